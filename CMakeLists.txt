@@ -1,0 +1,48 @@
+cmake_minimum_required(VERSION 3.25)
+project(viewaug VERSION 0.1.0 LANGUAGES CXX)
+
+option(VIEWAUG_BUILD_TESTS "Build the GoogleTest suite (registered with ctest)" ON)
+option(VIEWAUG_BUILD_BENCHMARKS "Build the Google Benchmark programs" ON)
+option(VIEWAUG_SANITIZE "Build with -fsanitize=address,undefined" OFF)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE RelWithDebInfo CACHE STRING "Build type" FORCE)
+endif()
+find_program(CCACHE_PROGRAM ccache)
+if(CCACHE_PROGRAM)
+  set(CMAKE_CXX_COMPILER_LAUNCHER ${CCACHE_PROGRAM})
+endif()
+
+add_compile_options(-Wall -Wextra -Wno-unused-parameter)
+# Release code paths are hot (renders, FHOG, convolutions): let the compiler vectorise.
+add_compile_options($<$<NOT:$<CONFIG:Debug>>:-O3> -march=x86-64-v2)
+if(VIEWAUG_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+include(cmake/Dependencies.cmake)
+
+# The source root is the include root: #include "core/camera.h".
+set(VIEWAUG_INCLUDE_ROOT ${CMAKE_CURRENT_SOURCE_DIR})
+# Where the schema and examples live at run time (tests and the CLI look here first).
+add_compile_definitions(VIEWAUG_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
+
+add_subdirectory(core)
+add_subdirectory(datasets_manifest)
+add_subdirectory(detectors)
+add_subdirectory(eval)
+add_subdirectory(augment)
+add_subdirectory(apps/viewaug)
+
+if(VIEWAUG_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(VIEWAUG_BUILD_BENCHMARKS)
+  add_subdirectory(benchmarks)
+endif()

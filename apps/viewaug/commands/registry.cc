@@ -1,0 +1,47 @@
+#include <cstring>
+#include <iostream>
+
+#include "apps/viewaug/commands/commands.h"
+
+namespace viewaug::cli {
+
+const std::vector<Command>& Commands() {
+  static const std::vector<Command> kCommands = {
+  };
+  return kCommands;
+}
+
+namespace {
+void PrintUsage(std::ostream& os) {
+  os << "viewaug: novel views of annotated objects for detector training (Rematas et al., TPAMI 2016)\n\n"
+     << "Usage: viewaug COMMAND [OPTIONS]   (viewaug COMMAND --help for its options)\n\nCommands:\n";
+  for (const auto& c : Commands()) {
+    os << "  " << c.name << std::string(c.name.size() < 14 ? 14 - c.name.size() : 1, ' ')
+       << c.summary << "\n";
+  }
+}
+}  // namespace
+
+int Main(int argc, char** argv) {
+  if (argc < 2) {
+    PrintUsage(std::cerr);
+    return 2;
+  }
+  const std::string name = argv[1];
+  if (name == "--help" || name == "-h" || name == "help") {
+    PrintUsage(std::cout);
+    return 0;
+  }
+  if (name == "--version") {
+    std::cout << "viewaug 0.1.0\n";
+    return 0;
+  }
+  for (const auto& c : Commands()) {
+    if (c.name == name) return c.run(Args(argv + 2, argv + argc));
+  }
+  std::cerr << "viewaug: unknown command '" << name << "'\n\n";
+  PrintUsage(std::cerr);
+  return 2;
+}
+
+}  // namespace viewaug::cli

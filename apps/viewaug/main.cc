@@ -1,0 +1,3 @@
+#include "apps/viewaug/commands/commands.h"
+
+int main(int argc, char** argv) { return viewaug::cli::Main(argc, argv); }

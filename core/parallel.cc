@@ -1,0 +1,68 @@
+#include "core/parallel.h"
+
+#include <tbb/blocked_range.h>
+#include <tbb/global_control.h>
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+
+#include <exception>
+#include <mutex>
+#include <thread>
+
+namespace viewaug {
+
+struct ThreadScope::Impl {
+  std::unique_ptr<tbb::global_control> control;
+};
+
+ThreadScope::ThreadScope(int threads) : impl_(std::make_unique<Impl>()) {
+  if (threads <= 0) threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  impl_->control = std::make_unique<tbb::global_control>(
+      tbb::global_control::max_allowed_parallelism, static_cast<size_t>(threads));
+}
+ThreadScope::~ThreadScope() = default;
+
+int MaxThreads() {
+  const int arena = tbb::this_task_arena::max_concurrency();
+  const int global = static_cast<int>(
+      tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism));
+  return std::max(1, std::min(arena, global));
+}
+
+void ParallelForRange(int64_t begin, int64_t end,
+                      const std::function<void(int64_t, int64_t)>& fn, int64_t grain) {
+  if (end <= begin) return;
+  if (grain < 1) grain = 1;
+  if (MaxThreads() == 1 || end - begin <= grain) {
+    fn(begin, end);
+    return;
+  }
+  std::mutex mu;
+  std::exception_ptr first;
+  int64_t first_index = end;
+  tbb::parallel_for(tbb::blocked_range<int64_t>(begin, end, grain),
+                    [&](const tbb::blocked_range<int64_t>& r) {
+                      try {
+                        fn(r.begin(), r.end());
+                      } catch (...) {
+                        std::lock_guard<std::mutex> lock(mu);
+                        if (r.begin() < first_index) {
+                          first_index = r.begin();
+                          first = std::current_exception();
+                        }
+                      }
+                    });
+  if (first) std::rethrow_exception(first);
+}
+
+void ParallelFor(int64_t begin, int64_t end, const std::function<void(int64_t)>& fn,
+                 int64_t grain) {
+  ParallelForRange(
+      begin, end,
+      [&](int64_t lo, int64_t hi) {
+        for (int64_t i = lo; i < hi; ++i) fn(i);
+      },
+      grain);
+}
+
+}  // namespace viewaug

@@ -1,0 +1,28 @@
+# One GoogleTest binary per folder of tests/ (tests/<module>/*_test.cc), each test registered
+# with ctest by gtest_discover_tests so `ctest -R` filters single tests.
+include(GoogleTest)
+set(VIEWAUG_TEST_DATA ${CMAKE_CURRENT_SOURCE_DIR}/data)
+# Tests that need the benchmark read it from here and skip (GTEST_SKIP) when it is absent.
+get_filename_component(VIEWAUG_SHARED_DIR ${CMAKE_SOURCE_DIR}/../shared ABSOLUTE)
+
+file(GLOB VIEWAUG_TEST_DIRS LIST_DIRECTORIES true ${CMAKE_CURRENT_SOURCE_DIR}/*)
+foreach(dir ${VIEWAUG_TEST_DIRS})
+  if(NOT IS_DIRECTORY ${dir})
+    continue()
+  endif()
+  file(GLOB test_sources CONFIGURE_DEPENDS ${dir}/*_test.cc)
+  if(NOT test_sources)
+    continue()
+  endif()
+  get_filename_component(name ${dir} NAME)
+  file(GLOB helper_sources CONFIGURE_DEPENDS ${dir}/*_helpers.cc)
+  add_executable(${name}_test ${test_sources} ${helper_sources})
+  target_link_libraries(${name}_test PRIVATE viewaug_cli viewaug_augment viewaug_detectors
+                        viewaug_eval viewaug_datasets viewaug_core GTest::gtest GTest::gtest_main
+                        dlib::dlib)
+  target_compile_definitions(${name}_test PRIVATE
+      VIEWAUG_TEST_DATA="${VIEWAUG_TEST_DATA}" VIEWAUG_SHARED_DIR="${VIEWAUG_SHARED_DIR}"
+      VIEWAUG_BINARY="$<TARGET_FILE:viewaug>")
+  add_dependencies(${name}_test viewaug)
+  gtest_discover_tests(${name}_test DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 900)
+endforeach()
