@@ -1,0 +1,108 @@
+#include "eval/subsets.h"
+
+#include <cmath>
+
+#include "core/error.h"
+
+namespace viewaug::eval {
+
+bool ViewpointFilter::Check(std::string* why) const {
+  auto fail = [&](const std::string& m) {
+    if (why) *why = m;
+    return false;
+  };
+  if (std::isnan(elevation_min) || std::isnan(elevation_max))
+    return fail("ViewpointFilter: elevation bounds must not be NaN");
+  if (!(elevation_min < elevation_max))
+    return fail(Str("ViewpointFilter.elevation_min = ", elevation_min,
+                    " must be less than elevation_max = ", elevation_max));
+  if (azimuth_bins < 0)
+    return fail(Str("ViewpointFilter.azimuth_bins = ", azimuth_bins, " must be >= 0 (0 = any)"));
+  if (azimuth_bins > 0 && (azimuth_bin < 0 || azimuth_bin >= azimuth_bins))
+    return fail(Str("ViewpointFilter.azimuth_bin = ", azimuth_bin, " must be in [0, ",
+                    azimuth_bins, ")"));
+  return true;
+}
+
+int AzimuthBin(double azimuth_deg, int bins) {
+  VA_CHECK(bins > 0);
+  VA_CHECK(std::isfinite(azimuth_deg), "azimuth ", azimuth_deg);
+  const double w = 360.0 / bins;
+  double a = std::fmod(azimuth_deg, 360.0);
+  if (a < 0) a += 360.0;
+  int k = static_cast<int>(std::floor((a + 0.5 * w) / w));
+  return k % bins;  // [360 - w/2, 360) wraps to bin 0
+}
+
+double AzimuthBinCenter(int bin, int bins) { return bin * 360.0 / bins; }
+
+bool ViewpointFilter::Accepts(const ViewParams& v) const {
+  if (!(v.elevation >= elevation_min && v.elevation < elevation_max)) return false;
+  if (azimuth_bins > 0) {
+    if (!std::isfinite(v.azimuth)) return false;
+    if (AzimuthBin(v.azimuth, azimuth_bins) != azimuth_bin) return false;
+  }
+  return true;
+}
+
+std::vector<ImageRecord> ViewpointSubset(const std::vector<ImageRecord>& images,
+                                         const std::string& cls, const ViewpointFilter& filter,
+                                         SubsetStats* stats) {
+  std::string why;
+  VA_CHECK(filter.Check(&why), why);
+  SubsetStats s;
+  s.images_in = static_cast<int>(images.size());
+  std::vector<ImageRecord> kept;
+  for (const ImageRecord& im : images) {
+    bool has_class = false, all_pass = true;
+    for (const Object& o : im.objects) {
+      if (o.name != cls) continue;
+      has_class = true;
+      if (!o.viewpoint) {
+        ++s.objects_without_viewpoint;
+        all_pass = false;
+      } else if (!filter.Accepts(*o.viewpoint)) {
+        all_pass = false;
+      }
+    }
+    if (!has_class) {
+      ++s.negative_images_kept;
+      kept.push_back(im);
+    } else if (all_pass) {
+      ++s.positive_images_kept;
+      kept.push_back(im);
+    } else {
+      ++s.images_dropped;
+    }
+  }
+  if (stats) *stats = s;
+  return kept;
+}
+
+SubsetAp EvaluateSubset(const std::vector<ImageRecord>& images, const std::string& cls,
+                        const std::vector<Detection>& detections, const ViewpointFilter& filter,
+                        const ApOptions& options) {
+  SubsetAp out;
+  out.filter = filter;
+  const std::vector<ImageRecord> subset = ViewpointSubset(images, cls, filter, &out.stats);
+  out.result = EvaluateDetections(GroundTruthForClass(subset, cls), detections, options);
+  return out;
+}
+
+std::vector<SubsetAp> PerAzimuthBinAp(const std::vector<ImageRecord>& images,
+                                      const std::string& cls,
+                                      const std::vector<Detection>& detections, int bins,
+                                      const ViewpointFilter& base, const ApOptions& options) {
+  VA_CHECK(bins > 0, "bins = ", bins);
+  std::vector<SubsetAp> out;
+  out.reserve(bins);
+  for (int k = 0; k < bins; ++k) {
+    ViewpointFilter f = base;
+    f.azimuth_bins = bins;
+    f.azimuth_bin = k;
+    out.push_back(EvaluateSubset(images, cls, detections, f, options));
+  }
+  return out;
+}
+
+}  // namespace viewaug::eval
