@@ -11,6 +11,7 @@
 #include <vector>
 
 #include <Eigen/Core>
+#include <Eigen/Geometry>  // cross products on positions/normals
 #include <opencv2/core.hpp>
 
 namespace viewaug {
@@ -53,8 +54,26 @@ struct Mesh {
   void Validate() const;
   // Recomputes per-vertex normals as area-weighted face normals (for meshes without normals).
   void ComputeVertexNormals();
-  // Applies p -> diag(s) p to positions (and the inverse transpose to normals).
+  // Applies p -> diag(s) p to positions (and the inverse transpose to normals, renormalised).
+  // Requires s > 0 componentwise (a mirror would flip the triangles' winding).
   void Stretch(const Eigen::Vector3f& s);
+  // Applies p -> r p to positions and normals. Requires r to be a rotation (orthonormal, det 1).
+  void Rotate(const Eigen::Matrix3f& r);
+  // Sum of the triangles' areas.
+  double SurfaceArea() const;
 };
+
+// What NormalizeViewbench did: p_normalised = scale * (p - offset).
+struct Normalization {
+  float scale = 1.0f;
+  Eigen::Vector3f offset{0, 0, 0};
+  BoundingBox before;  // bounds before normalisation
+};
+
+// Scales and translates the mesh (already in the viewbench axes: +Z up, front -Y) so that its
+// longest bounding-box side is 1, its bounding box is centred over the origin in x and y and
+// its lowest point is at z = 0. Throws InputError("SOURCE: ...") when the mesh is degenerate
+// (empty, or its longest side is zero or not finite).
+Normalization NormalizeViewbench(Mesh* mesh);
 
 }  // namespace viewaug

@@ -1,0 +1,685 @@
+#include "augment/mesh/import.h"
+
+#include <algorithm>
+#include <array>
+#include <cctype>
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <sstream>
+#include <unordered_map>
+
+#include <Eigen/Geometry>
+#include <assimp/IOStream.hpp>
+#include <assimp/IOSystem.hpp>
+#include <assimp/Importer.hpp>
+#include <assimp/config.h>
+#include <assimp/material.h>
+#include <assimp/postprocess.h>
+#include <assimp/scene.h>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "augment/mesh/zip_reader.h"
+#include "core/error.h"
+#include "core/io.h"
+#include "core/log.h"
+
+namespace viewaug {
+
+namespace fs = std::filesystem;
+
+// ---------------------------------------------------------------------------------------------
+// Axes
+
+Eigen::Vector3f AxisVector(Axis a) {
+  switch (a) {
+    case Axis::kPosX: return Eigen::Vector3f::UnitX();
+    case Axis::kNegX: return -Eigen::Vector3f::UnitX();
+    case Axis::kPosY: return Eigen::Vector3f::UnitY();
+    case Axis::kNegY: return -Eigen::Vector3f::UnitY();
+    case Axis::kPosZ: return Eigen::Vector3f::UnitZ();
+    case Axis::kNegZ: return -Eigen::Vector3f::UnitZ();
+  }
+  return Eigen::Vector3f::UnitZ();
+}
+
+std::string AxisName(Axis a) {
+  static const char* kNames[] = {"+x", "-x", "+y", "-y", "+z", "-z"};
+  return kNames[static_cast<int>(a)];
+}
+
+Axis ParseAxis(const std::string& text, const std::string& what) {
+  std::string t;
+  for (char c : text) t += static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  if (t.size() == 1) t = "+" + t;
+  for (int i = 0; i < 6; ++i) {
+    if (AxisName(static_cast<Axis>(i)) == t) return static_cast<Axis>(i);
+  }
+  throw InputError(Str(what, ": '", text, "' is not an axis (expected +x, -x, +y, -y, +z or -z)"));
+}
+
+Eigen::Matrix3f AxesToViewbench(Axis up, Axis front) {
+  const Eigen::Vector3f u = AxisVector(up), f = AxisVector(front);
+  VA_CHECK(std::abs(u.dot(f)) < 0.5f, "up ", AxisName(up), " and front ", AxisName(front), " are not perpendicular");
+  Eigen::Matrix3f r;
+  // The object's left side (as its driver sees it) is up x front; viewbench puts it on +X,
+  // the front on -Y and up on +Z. Rows orthonormal with det +1 (a rotation, no mirroring).
+  r.row(0) = u.cross(f);
+  r.row(1) = -f;
+  r.row(2) = u;
+  return r;
+}
+
+bool LoadOptions::Check(std::string* why) const {
+  auto fail = [&](const std::string& m) {
+    if (why) *why = m;
+    return false;
+  };
+  if (std::abs(AxisVector(up).dot(AxisVector(front))) > 0.5f)
+    return fail(Str("LoadOptions.up (", AxisName(up), ") and LoadOptions.front (", AxisName(front),
+                    ") must be perpendicular"));
+  if (!(smoothing_angle_deg > 0 && smoothing_angle_deg <= 180))
+    return fail(Str("LoadOptions.smoothing_angle_deg = ", smoothing_angle_deg, " is outside (0, 180]"));
+  return true;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Sources: a folder on disk or a folder inside a zip. Paths are '/'-separated.
+
+namespace {
+
+class Source {
+ public:
+  virtual ~Source() = default;
+  // The bytes of `path` (relative to the source's root), or nullopt when absent.
+  virtual std::optional<std::string> Read(const std::string& path) const = 0;
+  virtual bool Exists(const std::string& path) const = 0;
+  // For messages.
+  virtual std::string Describe(const std::string& path) const = 0;
+};
+
+class DiskSource : public Source {
+ public:
+  std::optional<std::string> Read(const std::string& path) const override {
+    std::error_code ec;
+    if (!fs::is_regular_file(path, ec)) return std::nullopt;
+    return ReadFile(path);
+  }
+  bool Exists(const std::string& path) const override {
+    std::error_code ec;
+    return fs::is_regular_file(path, ec);
+  }
+  std::string Describe(const std::string& path) const override { return path; }
+};
+
+class ZipSource : public Source {
+ public:
+  explicit ZipSource(const ZipReader* zip) : zip_(zip) {}
+  std::optional<std::string> Read(const std::string& path) const override { return zip_->Read(path); }
+  bool Exists(const std::string& path) const override { return zip_->Resolve(path).has_value(); }
+  std::string Describe(const std::string& path) const override { return zip_->path() + ":" + path; }
+
+ private:
+  const ZipReader* zip_;
+};
+
+// An assimp stream over bytes held in memory.
+class MemoryStream : public Assimp::IOStream {
+ public:
+  explicit MemoryStream(std::string data) : data_(std::move(data)) {}
+  size_t Read(void* buffer, size_t size, size_t count) override {
+    if (size == 0 || count == 0) return 0;
+    const size_t available = (data_.size() - pos_) / size;
+    const size_t n = std::min(count, available);
+    std::memcpy(buffer, data_.data() + pos_, n * size);
+    pos_ += n * size;
+    return n;
+  }
+  size_t Write(const void*, size_t, size_t) override { return 0; }
+  aiReturn Seek(size_t offset, aiOrigin origin) override {
+    size_t target = 0;
+    if (origin == aiOrigin_SET) target = offset;
+    else if (origin == aiOrigin_CUR) target = pos_ + offset;
+    else if (origin == aiOrigin_END) target = data_.size() - offset;
+    else return aiReturn_FAILURE;
+    if (target > data_.size()) return aiReturn_FAILURE;
+    pos_ = target;
+    return aiReturn_SUCCESS;
+  }
+  size_t Tell() const override { return pos_; }
+  size_t FileSize() const override { return data_.size(); }
+  void Flush() override {}
+
+ private:
+  std::string data_;
+  size_t pos_ = 0;
+};
+
+// Lets assimp open the model and its side files (MTL, ...) from a Source.
+class SourceIOSystem : public Assimp::IOSystem {
+ public:
+  explicit SourceIOSystem(const Source* source) : source_(source) {}
+  bool Exists(const char* file) const override { return source_->Exists(file); }
+  char getOsSeparator() const override { return '/'; }
+  Assimp::IOStream* Open(const char* file, const char* mode) override {
+    if (mode && std::strchr(mode, 'w')) return nullptr;  // read-only
+    auto data = source_->Read(file);
+    if (!data) return nullptr;
+    return new MemoryStream(std::move(*data));
+  }
+  void Close(Assimp::IOStream* stream) override { delete stream; }
+
+ private:
+  const Source* source_;
+};
+
+std::string ParentOf(const std::string& path) {
+  const size_t slash = path.find_last_of('/');
+  return slash == std::string::npos ? std::string() : path.substr(0, slash);
+}
+
+std::string JoinPath(const std::string& dir, const std::string& rel) {
+  if (rel.empty()) return dir;
+  if (rel[0] == '/' || dir.empty()) return rel;
+  return dir + "/" + rel;
+}
+
+// sRGB-encoded byte -> linear value (IEC 61966-2-1).
+const std::array<float, 256>& SrgbToLinearTable() {
+  static const std::array<float, 256> table = [] {
+    std::array<float, 256> t{};
+    for (int i = 0; i < 256; ++i) {
+      const double c = i / 255.0;
+      t[i] = static_cast<float>(c <= 0.04045 ? c / 12.92 : std::pow((c + 0.055) / 1.055, 2.4));
+    }
+    return t;
+  }();
+  return table;
+}
+
+// 8-bit BGR -> CV_32FC3 linear RGB.
+cv::Mat BgrToLinearRgb(const cv::Mat& bgr) {
+  const auto& lut = SrgbToLinearTable();
+  cv::Mat out(bgr.rows, bgr.cols, CV_32FC3);
+  for (int y = 0; y < bgr.rows; ++y) {
+    const uint8_t* in = bgr.ptr<uint8_t>(y);
+    float* o = out.ptr<float>(y);
+    for (int x = 0; x < bgr.cols; ++x) {
+      o[3 * x + 0] = lut[in[3 * x + 2]];
+      o[3 * x + 1] = lut[in[3 * x + 1]];
+      o[3 * x + 2] = lut[in[3 * x + 0]];
+    }
+  }
+  return out;
+}
+
+// Decodes an encoded image (PNG, JPEG, ...) to 8-bit BGR; empty Mat when it is not one.
+cv::Mat DecodeBgr(const std::string& bytes) {
+  if (bytes.empty()) return {};
+  const cv::Mat buf(1, static_cast<int>(bytes.size()), CV_8U, const_cast<char*>(bytes.data()));
+  try {
+    return cv::imdecode(buf, cv::IMREAD_COLOR);
+  } catch (const cv::Exception&) {
+    return {};
+  }
+}
+
+// Embedded assimp texture -> 8-bit BGR.
+cv::Mat DecodeEmbedded(const aiTexture* t) {
+  if (t->mHeight == 0) return DecodeBgr(std::string(reinterpret_cast<const char*>(t->pcData), t->mWidth));
+  cv::Mat bgra(static_cast<int>(t->mHeight), static_cast<int>(t->mWidth), CV_8UC4, const_cast<aiTexel*>(t->pcData));
+  cv::Mat bgr;
+  cv::cvtColor(bgra, bgr, cv::COLOR_BGRA2BGR);
+  return bgr;
+}
+
+Eigen::Vector3f Color(const aiMaterial* m, const char* key, unsigned type, unsigned index,
+                      const Eigen::Vector3f& fallback) {
+  aiColor3D c;
+  if (m->Get(key, type, index, c) != AI_SUCCESS) return fallback;
+  return Eigen::Vector3f(c.r, c.g, c.b);
+}
+
+struct TextureCache {
+  std::unordered_map<std::string, int> by_key;
+};
+
+// Converts a post-processed (triangulated, pre-transformed) assimp scene to a Mesh.
+Mesh ConvertScene(const aiScene* scene, const std::string& spec, const Source& source,
+                  const std::string& model_dir, const LoadOptions& options) {
+  Mesh mesh;
+  mesh.source = spec;
+  size_t nv = 0, nf = 0;
+  bool any_uv = false;
+  for (unsigned i = 0; i < scene->mNumMeshes; ++i) {
+    const aiMesh* m = scene->mMeshes[i];
+    if (!(m->mPrimitiveTypes & aiPrimitiveType_TRIANGLE)) continue;
+    nv += m->mNumVertices;
+    nf += m->mNumFaces;
+    any_uv |= m->HasTextureCoords(0);
+  }
+  mesh.positions.reserve(nv);
+  mesh.normals.reserve(nv);
+  if (any_uv) mesh.uvs.reserve(nv);
+  mesh.triangles.reserve(nf);
+  mesh.material_ids.reserve(nf);
+
+  // Scene material index -> compact index over the materials used by triangles.
+  std::vector<int> remap(scene->mNumMaterials, -1);
+  std::vector<unsigned> used;
+  for (unsigned i = 0; i < scene->mNumMeshes; ++i) {
+    const aiMesh* m = scene->mMeshes[i];
+    if (!(m->mPrimitiveTypes & aiPrimitiveType_TRIANGLE)) continue;
+    const int base = static_cast<int>(mesh.positions.size());
+    std::vector<char> bad_normal;
+    for (unsigned v = 0; v < m->mNumVertices; ++v) {
+      const aiVector3D& p = m->mVertices[v];
+      mesh.positions.emplace_back(p.x, p.y, p.z);
+      Eigen::Vector3f n = Eigen::Vector3f::Zero();
+      if (m->HasNormals()) n = Eigen::Vector3f(m->mNormals[v].x, m->mNormals[v].y, m->mNormals[v].z);
+      const float len = n.norm();
+      mesh.normals.push_back(len > 1e-12f && std::isfinite(len) ? Eigen::Vector3f(n / len)
+                                                               : Eigen::Vector3f::Constant(NAN));
+      if (any_uv) {
+        if (m->HasTextureCoords(0)) mesh.uvs.emplace_back(m->mTextureCoords[0][v].x, m->mTextureCoords[0][v].y);
+        else mesh.uvs.emplace_back(0.0f, 0.0f);
+      }
+    }
+    int mat = -1;
+    if (m->mMaterialIndex < scene->mNumMaterials) {
+      if (remap[m->mMaterialIndex] < 0) {
+        remap[m->mMaterialIndex] = static_cast<int>(used.size());
+        used.push_back(m->mMaterialIndex);
+      }
+      mat = remap[m->mMaterialIndex];
+    }
+    for (unsigned f = 0; f < m->mNumFaces; ++f) {
+      const aiFace& face = m->mFaces[f];
+      if (face.mNumIndices != 3) continue;  // points and lines of a mixed mesh
+      const Eigen::Vector3i t(base + static_cast<int>(face.mIndices[0]), base + static_cast<int>(face.mIndices[1]),
+                              base + static_cast<int>(face.mIndices[2]));
+      const Eigen::Vector3f& a = mesh.positions[t[0]];
+      const Eigen::Vector3f e = (mesh.positions[t[1]] - a).cross(mesh.positions[t[2]] - a);
+      if (!(e.squaredNorm() > 0)) continue;  // zero-area (or non-finite) triangle
+      mesh.triangles.push_back(t);
+      mesh.material_ids.push_back(mat);
+    }
+  }
+  if (mesh.triangles.empty())
+    throw InputError(Str(spec, ": degenerate mesh, no triangle with a non-zero area (", nf, " faces read)"));
+  for (const auto& p : mesh.positions) {
+    if (!std::isfinite(p.x()) || !std::isfinite(p.y()) || !std::isfinite(p.z()))
+      throw InputError(Str(spec, ": the file has non-finite vertex coordinates"));
+  }
+
+  // Vertices whose normal is missing or zero get the area-weighted face normal.
+  bool any_bad = false;
+  for (const auto& n : mesh.normals) any_bad |= !std::isfinite(n.x());
+  if (any_bad) {
+    Mesh tmp;
+    tmp.positions = mesh.positions;
+    tmp.triangles = mesh.triangles;
+    tmp.ComputeVertexNormals();
+    for (size_t i = 0; i < mesh.normals.size(); ++i) {
+      if (!std::isfinite(mesh.normals[i].x())) mesh.normals[i] = tmp.normals[i];
+    }
+  }
+
+  // A mesh without a material (some formats) gets the default one.
+  bool needs_default = false;
+  for (int& id : mesh.material_ids) needs_default |= id < 0;
+  std::unordered_map<std::string, int> texture_ids;
+  for (unsigned sm : used) {
+    const aiMaterial* am = scene->mMaterials[sm];
+    Material mat;
+    aiString name;
+    if (am->Get(AI_MATKEY_NAME, name) == AI_SUCCESS) mat.name = name.C_Str();
+    mat.kd = Color(am, AI_MATKEY_COLOR_DIFFUSE, mat.kd).cwiseMax(0.0f).cwiseMin(1.0f);
+    mat.ks = Color(am, AI_MATKEY_COLOR_SPECULAR, mat.ks).cwiseMax(0.0f);
+    float v = 0;
+    if (am->Get(AI_MATKEY_SHININESS, v) == AI_SUCCESS && std::isfinite(v)) mat.ns = std::max(0.0f, v);
+    if (am->Get(AI_MATKEY_OPACITY, v) == AI_SUCCESS && std::isfinite(v)) mat.opacity = std::clamp(v, 0.0f, 1.0f);
+    aiString tex;
+    const bool has_tex = am->GetTexture(aiTextureType_DIFFUSE, 0, &tex) == AI_SUCCESS ||
+                         am->GetTexture(aiTextureType_BASE_COLOR, 0, &tex) == AI_SUCCESS;
+    if (has_tex && options.load_textures && tex.length > 0) {
+      const std::string ref = tex.C_Str();
+      cv::Mat bgr;
+      std::string key, display;
+      if (const aiTexture* embedded = scene->GetEmbeddedTexture(ref.c_str())) {
+        key = "*embedded*" + ref;
+        display = ref;
+        if (!texture_ids.count(key)) bgr = DecodeEmbedded(embedded);
+      } else {
+        std::string rel = ref;
+        std::replace(rel.begin(), rel.end(), '\\', '/');
+        key = ZipReader::NormalizeName(JoinPath(model_dir, rel));
+        if (!model_dir.empty() && model_dir[0] == '/') key = "/" + key;  // absolute disk path
+        display = rel;
+        if (!texture_ids.count(key)) {
+          auto bytes = source.Read(key);
+          // Files exported on Windows sometimes name textures by a path that is not next to
+          // the model; fall back to the bare file name in the model's folder.
+          if (!bytes) {
+            const std::string base = JoinPath(model_dir, fs::path(rel).filename().string());
+            bytes = source.Read(base);
+          }
+          if (!bytes) {
+            LogWarning(spec, ": texture '", rel, "' of material '", mat.name, "' not found (",
+                       source.Describe(key), "); using its Kd");
+            texture_ids[key] = -1;
+          } else {
+            bgr = DecodeBgr(*bytes);
+            if (bgr.empty()) {
+              LogWarning(spec, ": texture '", rel, "' of material '", mat.name, "' is not a readable image; using its Kd");
+              texture_ids[key] = -1;
+            }
+          }
+        }
+      }
+      if (!texture_ids.count(key)) {
+        Texture t;
+        t.name = display;
+        t.image = BgrToLinearRgb(bgr);
+        texture_ids[key] = static_cast<int>(mesh.textures.size());
+        mesh.textures.push_back(std::move(t));
+      }
+      mat.texture = texture_ids[key];
+    }
+    mesh.materials.push_back(std::move(mat));
+  }
+  if (needs_default) {
+    const int id = static_cast<int>(mesh.materials.size());
+    Material def;
+    def.name = "default";
+    mesh.materials.push_back(def);
+    for (int& m : mesh.material_ids) if (m < 0) m = id;
+  }
+  if (!any_uv) {
+    for (auto& m : mesh.materials) m.texture = -1;  // nothing to map it with
+  }
+  return mesh;
+}
+
+Mesh ImportWithAssimp(const std::string& spec, const std::string& model_path, const Source& source,
+                      Assimp::IOSystem* io, const LoadOptions& options) {
+  Assimp::Importer importer;
+  if (io) importer.SetIOHandler(io);  // the importer takes ownership
+  importer.SetPropertyFloat(AI_CONFIG_PP_GSN_MAX_SMOOTHING_ANGLE, options.smoothing_angle_deg);
+  importer.SetPropertyInteger(AI_CONFIG_PP_SBP_REMOVE, aiPrimitiveType_POINT | aiPrimitiveType_LINE);
+  importer.SetPropertyBool(AI_CONFIG_PP_FD_REMOVE, true);
+  // assimp's area test uses an absolute 1e-6 threshold that would drop real triangles of
+  // models in small units; ConvertScene drops exactly-zero-area triangles instead.
+  importer.SetPropertyBool(AI_CONFIG_PP_FD_CHECKAREA, false);
+  const unsigned flags = aiProcess_Triangulate | aiProcess_JoinIdenticalVertices | aiProcess_GenSmoothNormals |
+                         aiProcess_SortByPType | aiProcess_FindDegenerates | aiProcess_PreTransformVertices |
+                         aiProcess_FindInvalidData;
+  const aiScene* scene = importer.ReadFile(model_path, flags);
+  if (!scene) {
+    std::string why = importer.GetErrorString();
+    if (why.empty()) why = "unknown error";
+    throw InputError(Str(spec, ": cannot import (", why, ")"));
+  }
+  if (!scene->HasMeshes()) throw InputError(Str(spec, ": the file contains no meshes"));
+  return ConvertScene(scene, spec, source, ParentOf(model_path), options);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Java .properties (ISO-8859-1 with \uXXXX escapes) -> UTF-8 key/value pairs.
+
+void AppendUtf8(std::string* out, uint32_t cp) {
+  if (cp < 0x80) {
+    out->push_back(static_cast<char>(cp));
+  } else if (cp < 0x800) {
+    out->push_back(static_cast<char>(0xC0 | (cp >> 6)));
+    out->push_back(static_cast<char>(0x80 | (cp & 0x3F)));
+  } else {
+    out->push_back(static_cast<char>(0xE0 | (cp >> 12)));
+    out->push_back(static_cast<char>(0x80 | ((cp >> 6) & 0x3F)));
+    out->push_back(static_cast<char>(0x80 | (cp & 0x3F)));
+  }
+}
+
+std::string Unescape(const std::string& s) {
+  std::string out;
+  for (size_t i = 0; i < s.size(); ++i) {
+    const unsigned char c = static_cast<unsigned char>(s[i]);
+    if (c == '\\' && i + 1 < s.size()) {
+      const char e = s[++i];
+      if (e == 'u') {
+        uint32_t cp = 0;
+        bool ok = i + 4 < s.size();
+        for (size_t k = 1; k <= 4 && ok; ++k) {
+          const char h = s[i + k];
+          if (!std::isxdigit(static_cast<unsigned char>(h))) ok = false;
+          else cp = cp * 16 + static_cast<uint32_t>(std::isdigit(static_cast<unsigned char>(h)) ? h - '0' : (std::tolower(h) - 'a' + 10));
+        }
+        if (ok) {
+          AppendUtf8(&out, cp);
+          i += 4;
+        } else {
+          out += 'u';
+        }
+      } else if (e == 't') out += '\t';
+      else if (e == 'n') out += '\n';
+      else if (e == 'r') out += '\r';
+      else out += e;
+    } else {
+      AppendUtf8(&out, c);  // ISO-8859-1 byte = code point
+    }
+  }
+  return out;
+}
+
+std::vector<std::pair<std::string, std::string>> ParseProperties(const std::string& text) {
+  std::vector<std::pair<std::string, std::string>> out;
+  std::vector<std::string> lines;
+  std::string logical;
+  std::istringstream in(text);
+  std::string line;
+  bool continuing = false;
+  while (std::getline(in, line)) {
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    size_t start = line.find_first_not_of(" \t\f");
+    std::string trimmed = start == std::string::npos ? std::string() : line.substr(start);
+    if (!continuing && (trimmed.empty() || trimmed[0] == '#' || trimmed[0] == '!')) continue;
+    // An odd number of trailing backslashes continues the line.
+    size_t bs = 0;
+    while (bs < trimmed.size() && trimmed[trimmed.size() - 1 - bs] == '\\') ++bs;
+    const bool cont = bs % 2 == 1;
+    if (cont) trimmed.pop_back();
+    logical += trimmed;
+    continuing = cont;
+    if (continuing) continue;
+    // Key ends at the first unescaped '=', ':' or whitespace.
+    size_t k = 0;
+    while (k < logical.size()) {
+      if (logical[k] == '\\') { k += 2; continue; }
+      if (logical[k] == '=' || logical[k] == ':' || logical[k] == ' ' || logical[k] == '\t') break;
+      ++k;
+    }
+    std::string key = logical.substr(0, std::min(k, logical.size()));
+    size_t v = std::min(k, logical.size());
+    while (v < logical.size() && (logical[v] == ' ' || logical[v] == '\t')) ++v;
+    if (v < logical.size() && (logical[v] == '=' || logical[v] == ':')) ++v;
+    while (v < logical.size() && (logical[v] == ' ' || logical[v] == '\t')) ++v;
+    out.emplace_back(Unescape(key), Unescape(logical.substr(v)));
+    logical.clear();
+  }
+  return out;
+}
+
+float ParseFloatField(const std::string& value, const std::string& where) {
+  try {
+    size_t used = 0;
+    const float f = std::stof(value, &used);
+    if (used == 0 || !std::isfinite(f)) throw std::invalid_argument("");
+    return f;
+  } catch (const std::exception&) {
+    throw InputError(Str(where, ": '", value, "' is not a number"));
+  }
+}
+
+std::vector<CatalogEntry> ParseCatalog(const std::string& catalog, const std::string& zip_path,
+                                       const std::string& text) {
+  std::map<int, std::map<std::string, std::string>> items;
+  for (const auto& [key, value] : ParseProperties(text)) {
+    const size_t hash = key.rfind('#');
+    if (hash == std::string::npos) continue;
+    const std::string field = key.substr(0, hash), num = key.substr(hash + 1);
+    if (num.empty() || !std::all_of(num.begin(), num.end(), [](unsigned char c) { return std::isdigit(c); }))
+      continue;
+    items[std::stoi(num)][field] = value;
+  }
+  const std::string where = zip_path + ":PluginFurnitureCatalog.properties";
+  std::vector<CatalogEntry> out;
+  for (const auto& [index, f] : items) {
+    auto get = [&](const char* name) {
+      auto it = f.find(name);
+      return it == f.end() ? std::string() : it->second;
+    };
+    CatalogEntry e;
+    e.catalog = catalog;
+    e.index = index;
+    e.id = get("id");
+    e.name = get("name");
+    e.category = get("category");
+    e.creator = get("creator");
+    e.model = ZipReader::NormalizeName(get("model"));
+    if (e.model.empty()) continue;  // not a piece of furniture with a model
+    const std::string parent = ParentOf(e.model);
+    e.folder = parent.substr(parent.find_last_of('/') == std::string::npos ? 0 : parent.find_last_of('/') + 1);
+    const std::string field_where = Str(where, ": entry #", index);
+    if (!get("width").empty()) e.width_cm = ParseFloatField(get("width"), field_where + " width");
+    if (!get("depth").empty()) e.depth_cm = ParseFloatField(get("depth"), field_where + " depth");
+    if (!get("height").empty()) e.height_cm = ParseFloatField(get("height"), field_where + " height");
+    const std::string rot = get("modelRotation");
+    if (!rot.empty()) {
+      std::istringstream rs(rot);
+      Eigen::Matrix3f m;
+      for (int i = 0; i < 9; ++i) {
+        std::string tok;
+        if (!(rs >> tok)) throw InputError(Str(field_where, " modelRotation: expected 9 numbers, got '", rot, "'"));
+        m(i / 3, i % 3) = ParseFloatField(tok, field_where + " modelRotation");
+      }
+      // Catalog matrices are rounded to ~7 digits; re-orthonormalise so that Rotate's
+      // contract holds exactly.
+      Eigen::JacobiSVD<Eigen::Matrix3f> svd(m, Eigen::ComputeFullU | Eigen::ComputeFullV);
+      Eigen::Matrix3f r = svd.matrixU() * svd.matrixV().transpose();
+      if (r.determinant() < 0 || (r - m).cwiseAbs().maxCoeff() > 1e-2f)
+        throw InputError(Str(field_where, " modelRotation '", rot, "' is not a rotation"));
+      e.model_rotation = r;
+    }
+    out.push_back(std::move(e));
+  }
+  return out;
+}
+
+}  // namespace
+
+// ---------------------------------------------------------------------------------------------
+
+std::string CatalogPath(const std::string& catalog, const std::string& sh3d_dir) {
+  if (catalog.size() > 5 && catalog.substr(catalog.size() - 5) == ".sh3f") return catalog;
+  return (fs::path(sh3d_dir) / (catalog + ".sh3f")).string();
+}
+
+std::vector<std::string> ListCatalogs(const std::string& sh3d_dir) {
+  std::vector<std::string> out;
+  std::error_code ec;
+  if (!fs::is_directory(sh3d_dir, ec)) return out;
+  for (const auto& e : fs::directory_iterator(sh3d_dir, ec)) {
+    if (e.path().extension() == ".sh3f") out.push_back(e.path().stem().string());
+  }
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
+namespace {
+std::vector<CatalogEntry> ListCatalogIn(const ZipReader& zip, const std::string& catalog) {
+  const auto text = zip.Read("PluginFurnitureCatalog.properties");
+  if (!text) throw InputError(Str(zip.path(), ": no PluginFurnitureCatalog.properties (not a Sweet Home 3D catalog)"));
+  return ParseCatalog(catalog, zip.path(), *text);
+}
+
+std::string CatalogName(const std::string& catalog) {
+  return fs::path(catalog).extension() == ".sh3f" ? fs::path(catalog).stem().string() : catalog;
+}
+}  // namespace
+
+std::vector<CatalogEntry> ListCatalog(const std::string& catalog, const std::string& sh3d_dir) {
+  const std::string path = CatalogPath(catalog, sh3d_dir);
+  std::error_code ec;
+  if (!fs::is_regular_file(path, ec)) {
+    throw InputError(Str(path, ": Sweet Home 3D catalog not found (is the sweethome3d-furniture package installed?)"));
+  }
+  ZipReader zip(path);
+  return ListCatalogIn(zip, CatalogName(catalog));
+}
+
+Mesh LoadMesh(const std::string& spec, const LoadOptions& options) {
+  std::string why;
+  if (!options.Check(&why)) throw InputError(Str(spec, ": ", why));
+  Mesh mesh;
+  Eigen::Matrix3f to_viewbench;
+  std::optional<Eigen::Matrix3f> model_rotation;
+  if (spec.rfind("sh3d:", 0) == 0) {
+    const std::string rest = spec.substr(5);
+    const size_t slash = rest.find('/');
+    if (slash == std::string::npos || slash == 0 || slash + 1 >= rest.size())
+      throw InputError(Str(spec, ": expected sh3d:CATALOG/FOLDER, e.g. sh3d:Scopia/peugeot-308"));
+    const std::string catalog = rest.substr(0, slash), folder = rest.substr(slash + 1);
+    const std::string path = CatalogPath(catalog, options.sh3d_dir);
+    std::error_code ec;
+    if (!fs::is_regular_file(path, ec))
+      throw InputError(Str(spec, ": catalog ", path, " not found (is the sweethome3d-furniture package installed?)"));
+    ZipReader zip(path);
+    std::string model;
+    for (const auto& e : ListCatalogIn(zip, catalog)) {
+      if (e.folder == folder) {
+        model = e.model;
+        model_rotation = e.model_rotation;
+        break;
+      }
+    }
+    if (model.empty())
+      throw InputError(Str(spec, ": no model in folder '", folder, "' of ", path, " (viewaug inspect-mesh --list ",
+                           catalog, " lists them)"));
+    if (!zip.Resolve(model)) throw InputError(Str(spec, ": ", path, " lists ", model, " but does not contain it"));
+    ZipSource source(&zip);
+    mesh = ImportWithAssimp(spec, *zip.Resolve(model), source, new SourceIOSystem(&source), options);
+    to_viewbench = AxesToViewbench(Axis::kPosY, Axis::kPosZ);
+  } else {
+    std::error_code ec;
+    if (!fs::exists(spec, ec)) throw InputError(Str(spec, ": file not found"));
+    if (!fs::is_regular_file(spec, ec)) throw InputError(Str(spec, ": not a regular file"));
+    DiskSource source;
+    std::string path = fs::absolute(spec).lexically_normal().string();
+    mesh = ImportWithAssimp(spec, path, source, nullptr, options);
+    to_viewbench = AxesToViewbench(options.up, options.front);
+  }
+  mesh.source = spec;
+  if (model_rotation) mesh.Rotate(*model_rotation);
+  if (options.normalize) {
+    mesh.Rotate(to_viewbench);
+    NormalizeViewbench(&mesh);
+  }
+  mesh.Validate();
+  return mesh;
+}
+
+std::shared_ptr<const Mesh> MeshCache::Get(const std::string& spec) {
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    auto it = meshes_.find(spec);
+    if (it != meshes_.end()) return it->second;
+  }
+  // Load outside the lock so that different models load in parallel; if two threads load the
+  // same model, the first one stored wins and both return it.
+  auto mesh = std::make_shared<const Mesh>(LoadMesh(spec, options_));
+  std::lock_guard<std::mutex> lock(mutex_);
+  return meshes_.emplace(spec, std::move(mesh)).first->second;
+}
+
+}  // namespace viewaug
