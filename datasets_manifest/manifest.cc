@@ -1,0 +1,825 @@
+#include "datasets_manifest/manifest.h"
+
+#include <glob.h>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <map>
+#include <set>
+#include <sstream>
+
+#include <nlohmann/json.hpp>
+
+#include "core/error.h"
+#include "core/io.h"
+
+namespace viewaug {
+
+using nlohmann::json;
+
+namespace {
+
+// ---------------------------------------------------------------------------------------------
+// A pointer-tracking reader over nlohmann::json that collects every problem.
+
+std::string Escape(const std::string& key) {
+  std::string s;
+  for (char c : key) {
+    if (c == '~') s += "~0";
+    else if (c == '/') s += "~1";
+    else s += c;
+  }
+  return s;
+}
+
+std::string TypeName(const json& j) {
+  switch (j.type()) {
+    case json::value_t::null: return "null";
+    case json::value_t::boolean: return "a boolean";
+    case json::value_t::string: return "a string";
+    case json::value_t::array: return "an array";
+    case json::value_t::object: return "an object";
+    case json::value_t::number_integer:
+    case json::value_t::number_unsigned: return "an integer";
+    case json::value_t::number_float: return "a number";
+    default: return "an unsupported value";
+  }
+}
+
+// The value as it appears in the file, shortened for messages.
+std::string Shown(const json& j) {
+  std::string s = j.dump();
+  if (s.size() > 40) s = s.substr(0, 37) + "...";
+  return s;
+}
+
+size_t EditDistance(const std::string& a, const std::string& b) {
+  std::vector<size_t> prev(b.size() + 1), cur(b.size() + 1);
+  for (size_t j = 0; j <= b.size(); ++j) prev[j] = j;
+  for (size_t i = 1; i <= a.size(); ++i) {
+    cur[0] = i;
+    for (size_t j = 1; j <= b.size(); ++j)
+      cur[j] = std::min({prev[j] + 1, cur[j - 1] + 1, prev[j - 1] + (a[i - 1] != b[j - 1] ? 1u : 0u)});
+    std::swap(prev, cur);
+  }
+  return prev[b.size()];
+}
+
+struct Ctx {
+  std::string file;  // as shown in messages
+  fs::path dir;      // relative paths resolve here
+  bool check_files = true;
+  std::vector<std::string>* problems;
+  void Error(const std::string& ptr, const std::string& msg) const {
+    problems->push_back(Str(file, ":", ptr.empty() ? "/" : ptr, ": ", msg));
+  }
+};
+
+class Obj {
+ public:
+  // j == nullptr: the section is absent; every getter leaves its default.
+  Obj(const Ctx& ctx, const json* j, std::string ptr) : ctx_(ctx), j_(j), ptr_(std::move(ptr)) {
+    if (j_ && !j_->is_object()) {
+      ctx_.Error(ptr_, Str("expected an object, got ", TypeName(*j_)));
+      j_ = nullptr;
+    }
+  }
+  ~Obj() { ReportUnknown(); }
+  Obj(const Obj&) = delete;
+
+  const std::string& ptr() const { return ptr_; }
+  bool present() const { return j_ != nullptr; }
+  std::string Ptr(const std::string& key) const { return ptr_ + "/" + Escape(key); }
+
+  // The raw value of `key` (marks it known), or nullptr.
+  const json* Get(const std::string& key, bool required = false) {
+    known_.insert(key);
+    if (!j_) return nullptr;
+    auto it = j_->find(key);
+    if (it == j_->end()) {
+      if (required) ctx_.Error(Ptr(key), "required key is missing");
+      return nullptr;
+    }
+    return &*it;
+  }
+
+  bool Int(const std::string& key, int* out, bool required = false) {
+    const json* v = Get(key, required);
+    return v && ParseInt(*v, Ptr(key), out);
+  }
+  bool Uint64(const std::string& key, uint64_t* out) {
+    const json* v = Get(key);
+    if (!v) return false;
+    if (v->is_number_unsigned() || (v->is_number_integer() && v->get<int64_t>() >= 0)) {
+      *out = v->get<uint64_t>();
+      return true;
+    }
+    Expect(*v, Ptr(key), "a non-negative integer");
+    return false;
+  }
+  bool Double(const std::string& key, double* out, bool required = false) {
+    const json* v = Get(key, required);
+    return v && ParseDouble(*v, Ptr(key), out);
+  }
+  bool Bool(const std::string& key, bool* out) {
+    const json* v = Get(key);
+    if (!v) return false;
+    if (!v->is_boolean()) return Expect(*v, Ptr(key), "true or false");
+    *out = v->get<bool>();
+    return true;
+  }
+  bool String(const std::string& key, std::string* out, bool required = false) {
+    const json* v = Get(key, required);
+    if (!v) return false;
+    if (!v->is_string()) return Expect(*v, Ptr(key), "a string");
+    *out = v->get<std::string>();
+    return true;
+  }
+  bool StringList(const std::string& key, std::vector<std::string>* out, bool required = false) {
+    const json* v = Get(key, required);
+    if (!v) return false;
+    if (!v->is_array()) return Expect(*v, Ptr(key), "an array of strings");
+    std::vector<std::string> r;
+    bool ok = true;
+    for (size_t i = 0; i < v->size(); ++i) {
+      const json& e = (*v)[i];
+      if (!e.is_string()) {
+        ok = Expect(e, Str(Ptr(key), "/", i), "a string");
+        continue;
+      }
+      r.push_back(e.get<std::string>());
+    }
+    if (ok) *out = std::move(r);
+    return ok;
+  }
+  bool IntList(const std::string& key, std::vector<int>* out) {
+    const json* v = Get(key);
+    if (!v) return false;
+    if (!v->is_array()) return Expect(*v, Ptr(key), "an array of integers");
+    std::vector<int> r(v->size());
+    bool ok = true;
+    for (size_t i = 0; i < v->size(); ++i) ok = ParseInt((*v)[i], Str(Ptr(key), "/", i), &r[i]) && ok;
+    if (ok) *out = std::move(r);
+    return ok;
+  }
+  bool RangeValue(const std::string& key, Range* out) {
+    const json* v = Get(key);
+    return v && ParseRange(*v, Ptr(key), out);
+  }
+  bool ParseRange(const json& v, const std::string& p, Range* out) {
+    if (!v.is_array() || v.size() != 2) return Expect(v, p, "an array of two numbers [low, high]");
+    Range r;
+    const bool ok = ParseDouble(v[0], p + "/0", &r[0]) & ParseDouble(v[1], p + "/1", &r[1]);
+    if (ok) *out = r;
+    return ok;
+  }
+
+  const Ctx& ctx() const { return ctx_; }
+
+ private:
+  bool Expect(const json& v, const std::string& p, const std::string& what) {
+    ctx_.Error(p, Str("expected ", what, ", got ", TypeName(v), " (", Shown(v), ")"));
+    return false;
+  }
+  bool ParseInt(const json& v, const std::string& p, int* out) {
+    if (v.is_number_integer()) {
+      const int64_t x = v.get<int64_t>();
+      if (x < std::numeric_limits<int>::min() || x > std::numeric_limits<int>::max()) {
+        ctx_.Error(p, Str(x, " is out of the integer range"));
+        return false;
+      }
+      *out = static_cast<int>(x);
+      return true;
+    }
+    if (v.is_number_unsigned()) {
+      ctx_.Error(p, Str(Shown(v), " is out of the integer range"));
+      return false;
+    }
+    return Expect(v, p, "an integer");
+  }
+  bool ParseDouble(const json& v, const std::string& p, double* out) {
+    if (!v.is_number()) return Expect(v, p, "a number");
+    *out = v.get<double>();
+    return true;
+  }
+  void ReportUnknown() {
+    if (!j_) return;
+    for (auto it = j_->begin(); it != j_->end(); ++it) {
+      if (known_.count(it.key())) continue;
+      std::string best;
+      size_t best_d = 3;  // suggest only close matches
+      for (const auto& k : known_) {
+        const size_t d = EditDistance(it.key(), k);
+        if (d < best_d) best_d = d, best = k;
+      }
+      ctx_.Error(Ptr(it.key()), best.empty() ? std::string("unknown key")
+                                             : Str("unknown key (did you mean \"", best, "\"?)"));
+    }
+  }
+
+  const Ctx& ctx_;
+  const json* j_;
+  std::string ptr_;
+  std::set<std::string> known_;
+};
+
+// Adds the OptionErrors of a struct, prefixed with the section's pointer.
+template <typename T>
+void Report(const Ctx& ctx, const std::string& ptr, const T& options) {
+  for (const auto& e : options.Errors()) ctx.Error(ptr + "/" + e.field, e.message);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Paths
+
+fs::path Resolve(const Ctx& ctx, const std::string& p) {
+  fs::path path(p);
+  if (path.is_relative()) path = ctx.dir / path;
+  return path.lexically_normal();
+}
+
+bool HasGlob(const std::string& s) { return s.find_first_of("*?[") != std::string::npos; }
+
+std::vector<std::string> ExpandGlob(const fs::path& pattern) {
+  glob_t g{};
+  std::vector<std::string> out;
+  if (::glob(pattern.c_str(), 0, nullptr, &g) == 0) {
+    for (size_t i = 0; i < g.gl_pathc; ++i) out.emplace_back(g.gl_pathv[i]);
+  }
+  ::globfree(&g);
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
+// Resolves one file or glob (at pointer `ptr`) into `out`; reports a missing file or an empty glob.
+void ResolveOne(const Ctx& ctx, const std::string& ptr, const std::string& spec, const char* what,
+                std::vector<std::string>* out) {
+  const fs::path p = Resolve(ctx, spec);
+  if (HasGlob(spec)) {
+    auto files = ExpandGlob(p);
+    if (files.empty() && ctx.check_files) ctx.Error(ptr, Str("no ", what, " matches ", p.string()));
+    out->insert(out->end(), files.begin(), files.end());
+    return;
+  }
+  std::error_code ec;
+  if (ctx.check_files && !fs::is_regular_file(p, ec)) ctx.Error(ptr, Str(what, " not found: ", p.string()));
+  out->push_back(p.string());
+}
+
+std::vector<std::string> ResolveFiles(const Ctx& ctx, const std::string& ptr,
+                                      const std::vector<std::string>& specs, const char* what) {
+  std::vector<std::string> out;
+  for (size_t i = 0; i < specs.size(); ++i) ResolveOne(ctx, Str(ptr, "/", i), specs[i], what, &out);
+  return out;
+}
+
+// Checks "sh3d:CATALOG/FOLDER" and keeps it as written, or resolves a mesh path / glob.
+void ResolveModels(const Ctx& ctx, const std::string& ptr, const std::vector<std::string>& specs,
+                   const fs::path& sh3d_root, std::vector<std::string>* out) {
+  for (size_t i = 0; i < specs.size(); ++i) {
+    const std::string& s = specs[i];
+    const std::string ip = Str(ptr, "/", i);
+    if (s.rfind("sh3d:", 0) != 0) {
+      ResolveOne(ctx, ip, s, "mesh file", out);
+      continue;
+    }
+    const std::string rest = s.substr(5);
+    const size_t slash = rest.find('/');
+    if (slash == std::string::npos || slash == 0 || slash + 1 == rest.size()) {
+      ctx.Error(ip, Str("\"", s, "\" is not of the form sh3d:CATALOG/FOLDER"));
+      continue;
+    }
+    const fs::path catalog = sh3d_root / (rest.substr(0, slash) + ".sh3f");
+    std::error_code ec;
+    if (ctx.check_files && !fs::is_regular_file(catalog, ec))
+      ctx.Error(ip, Str("Sweet Home 3D catalog not found: ", catalog.string(),
+                        " (Debian package sweethome3d-furniture)"));
+    out->push_back(s);
+  }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Sections
+
+void ReadRender(Obj& o, RenderSettings* r) {
+  if (o.String("envmap", &r->envmap) && !r->envmap.empty()) {
+    const fs::path p = Resolve(o.ctx(), r->envmap);
+    std::error_code ec;
+    if (o.ctx().check_files && !fs::is_regular_file(p, ec))
+      o.ctx().Error(o.Ptr("envmap"), Str("file not found: ", p.string()));
+    r->envmap = p.string();
+  }
+  o.Double("envmap_rotation", &r->envmap_rotation);
+  o.Int("ao_samples", &r->ao_samples);
+  o.Bool("supersample", &r->supersample);
+  o.Bool("background_sphere", &r->background_sphere);
+}
+
+void ReadAlignment(Obj& o, AlignmentOptions* a) {
+  if (o.String("database", &a->database) && !a->database.empty())
+    a->database = Resolve(o.ctx(), a->database).string();
+  if (o.String("lda_stats", &a->lda_stats) && !a->lda_stats.empty())
+    a->lda_stats = Resolve(o.ctx(), a->lda_stats).string();
+  std::vector<std::string> photos;
+  if (o.StringList("lda_photos", &photos))
+    a->lda_photos = ResolveFiles(o.ctx(), o.Ptr("lda_photos"), photos, "photo");
+  o.Int("samples_per_shape", &a->samples_per_shape);
+  o.Bool("vary_view", &a->vary_view);
+  o.Bool("vary_envmap", &a->vary_envmap);
+  o.Bool("vary_roll", &a->vary_roll);
+  o.RangeValue("focal_mm", &a->focal_mm);
+  o.RangeValue("roll", &a->roll);
+  o.Int("hog_cells", &a->hog_cells);
+  o.Double("prune_cells", &a->prune_cells);
+  o.Double("lda_regularization", &a->lda_regularization);
+  o.String("mask", &a->mask);
+  o.Int("fine_iterations", &a->fine_iterations);
+  o.Int("fine_params_per_move", &a->fine_params_per_move);
+  o.Int("part_passes", &a->part_passes);
+  o.Int("part_iterations", &a->part_iterations);
+  o.Int("render_size", &a->render_size);
+  o.Int("min_box_px", &a->min_box_px);
+}
+
+void ReadSynthesis(Obj& o, SynthesisOptions* s) {
+  o.String("method", &s->method);
+  o.Int("resolution", &s->resolution);
+  o.Double("inpaint_radius", &s->inpaint_radius);
+  {
+    Obj g(o.ctx(), o.Get("guided"), o.Ptr("guided"));
+    g.Double("w_p", &s->guided.w_p);
+    g.Double("w_n", &s->guided.w_n);
+    g.Double("w_r", &s->guided.w_r);
+    g.Double("w_L", &s->guided.w_L);
+    g.Double("w_l", &s->guided.w_l);
+    g.Double("s", &s->guided.s);
+    g.Int("window", &s->guided.window);
+  }
+  {
+    Obj r(o.ctx(), o.Get("reflectance_map"), o.Ptr("reflectance_map"));
+    r.Double("alpha", &s->reflectance_map.alpha);
+    r.Int("directions", &s->reflectance_map.directions);
+    r.Bool("histogram_matching", &s->reflectance_map.histogram_matching);
+    r.Double("unobserved_weight", &s->reflectance_map.unobserved_weight);
+  }
+}
+
+void ReadViews(Obj& o, ViewSamplingOptions* v) {
+  o.String("strategy", &v->strategy);
+  o.Int("count", &v->count);
+  o.RangeValue("azimuth", &v->azimuth);
+  o.RangeValue("elevation", &v->elevation);
+  o.RangeValue("distance_scale", &v->distance_scale);
+  o.RangeValue("roll", &v->roll);
+  if (const json* f = o.Get("focal_mm")) {
+    if (f->is_string() && f->get<std::string>() == "source") {
+      v->focal_mm.reset();
+    } else {
+      Range r;
+      if (o.ParseRange(*f, o.Ptr("focal_mm"), &r)) v->focal_mm = r;
+    }
+  }
+  o.Int("azimuth_bins", &v->azimuth_bins);
+  o.Int("elevation_bins", &v->elevation_bins);
+}
+
+void ReadComposite(Obj& o, CompositeOptions* c) {
+  o.String("mode", &c->mode);
+  o.Double("soft_edge_px", &c->soft_edge_px);
+  o.Bool("allow_border_cut", &c->allow_border_cut);
+  o.Int("jpeg_quality", &c->jpeg_quality);
+}
+
+void ReadOutput(Obj& o, OutputOptions* out) {
+  o.String("dir", &out->dir);
+  o.StringList("formats", &out->formats);
+  o.Bool("provenance", &out->provenance);
+  o.Bool("contact_sheet", &out->contact_sheet);
+  o.String("synth_set", &out->synth_set);
+}
+
+void ReadDetector(Obj& o, DetectorOptions* d) {
+  o.Int("components", &d->components);
+  o.Int("parts", &d->parts);
+  o.Int("cell_size", &d->cell_size);
+  o.Int("interval", &d->interval);
+  o.Double("C", &d->C);
+  o.Int("latent_iterations", &d->latent_iterations);
+  o.Int("mining_rounds", &d->mining_rounds);
+  o.Int("cache_megabytes", &d->cache_megabytes);
+  o.Double("positive_overlap", &d->positive_overlap);
+  o.Double("nms_overlap", &d->nms_overlap);
+  o.Bool("bbox_prediction", &d->bbox_prediction);
+}
+
+void ReadEvaluation(Obj& o, EvaluationOptions* e) {
+  o.StringList("metrics", &e->metrics);
+  o.StringList("test_sets", &e->test_sets);
+  o.Double("min_overlap", &e->min_overlap);
+  o.Double("rare_elevation", &e->rare_elevation);
+  if (const json* n = o.Get("normalized_ap")) {
+    if (n->is_null()) e->normalized_ap.reset();
+    else if (n->is_number()) e->normalized_ap = n->get<double>();
+    else o.ctx().Error(o.Ptr("normalized_ap"), Str("expected a number or null, got ", TypeName(*n), " (", Shown(*n), ")"));
+  }
+}
+
+void ReadExperiment(Obj& o, ExperimentOptions* x) {
+  o.IntList("components", &x->components);
+  o.Bool("pilot", &x->pilot);
+  if (const json* rows = o.Get("rows")) {
+    if (!rows->is_array()) {
+      o.ctx().Error(o.Ptr("rows"), Str("expected an array of rows, got ", TypeName(*rows)));
+      return;
+    }
+    x->rows.clear();
+    for (size_t i = 0; i < rows->size(); ++i) {
+      Obj r(o.ctx(), &(*rows)[i], Str(o.Ptr("rows"), "/", i));
+      ExperimentRow row;
+      r.String("name", &row.name, true);
+      r.StringList("train", &row.train, true);
+      r.Bool("synth", &row.synth);
+      x->rows.push_back(row);
+    }
+  }
+}
+
+void ReadGenerated(Obj& g, const fs::path& sh3d_root, GeneratedDatasetSpec* s) {
+  std::vector<std::string> models, envmaps, backgrounds;
+  if (g.StringList("models", &models, true)) {
+    if (models.empty()) g.ctx().Error(g.Ptr("models"), "must list at least one model");
+    ResolveModels(g.ctx(), g.Ptr("models"), models, sh3d_root, &s->models);
+  }
+  if (g.StringList("envmaps", &envmaps, true)) {
+    if (envmaps.empty()) g.ctx().Error(g.Ptr("envmaps"), "must list at least one light probe");
+    s->envmaps = ResolveFiles(g.ctx(), g.Ptr("envmaps"), envmaps, "light probe");
+  }
+  if (g.StringList("backgrounds", &backgrounds, true)) {
+    if (backgrounds.empty()) g.ctx().Error(g.Ptr("backgrounds"), "must list at least one background photo");
+    s->backgrounds = ResolveFiles(g.ctx(), g.Ptr("backgrounds"), backgrounds, "background photo");
+  }
+  g.String("class", &s->class_name);
+  if (const json* size = g.Get("size")) {
+    Range r{};
+    if (g.ParseRange(*size, g.Ptr("size"), &r)) {
+      if (r[0] < 32 || r[1] < 32 || r[0] > 4096 || r[1] > 4096 || r[0] != std::floor(r[0]) || r[1] != std::floor(r[1]))
+        g.ctx().Error(g.Ptr("size"), Str("[", r[0], ", ", r[1], "] must be two integers in [32, 4096] (pixels)"));
+      else
+        s->width = static_cast<int>(r[0]), s->height = static_cast<int>(r[1]);
+    }
+  }
+  for (auto [key, field] : {std::pair<const char*, int*>{"train_side", &s->train_side},
+                            {"train_neg", &s->train_neg}, {"test_pos", &s->test_pos},
+                            {"test_neg", &s->test_neg}}) {
+    if (g.Int(key, field) && (*field < 0 || *field > 100000))
+      g.ctx().Error(g.Ptr(key), Str(*field, " is outside [0, 100000] (images)"));
+  }
+  if (g.Double("rare_elevation", &s->rare_elevation) && (s->rare_elevation < 0 || s->rare_elevation > 90))
+    g.ctx().Error(g.Ptr("rare_elevation"), Str(s->rare_elevation, " is outside [0, 90] (degrees)"));
+}
+
+// Checks that an image-set reference names a dataset and an existing set file.
+void CheckSet(const Ctx& ctx, const Manifest& m, const std::string& ptr, const std::string& text) {
+  const size_t colon = text.find(':');
+  const std::string ds = colon == std::string::npos ? (m.datasets.empty() ? "" : m.datasets[0].name)
+                                                     : text.substr(0, colon);
+  const std::string set = colon == std::string::npos ? text : text.substr(colon + 1);
+  if (set.empty()) return ctx.Error(ptr, Str("\"", text, "\" names no image set"));
+  const DatasetSpec* d = nullptr;
+  for (const auto& x : m.datasets)
+    if (x.name == ds) d = &x;
+  if (!d) {
+    if (!m.datasets.empty()) ctx.Error(ptr, Str("\"", text, "\": no dataset called \"", ds, "\""));
+    return;
+  }
+  if (d->format == "generated") {
+    const auto names = GeneratedSetNames();
+    if (std::find(names.begin(), names.end(), set) == names.end())
+      ctx.Error(ptr, Str("\"", set, "\" is not a set of generated dataset \"", d->name, "\""));
+    return;
+  }
+  const fs::path f = d->root / "ImageSets" / "Main" / (set + ".txt");
+  std::error_code ec;
+  if (ctx.check_files && fs::is_directory(d->root, ec) && !fs::is_regular_file(f, ec))
+    ctx.Error(ptr, Str("image set not found: ", f.string()));
+}
+
+void CheckSets(const Ctx& ctx, const Manifest& m, const std::string& ptr,
+               const std::vector<std::string>& sets) {
+  for (size_t i = 0; i < sets.size(); ++i) CheckSet(ctx, m, Str(ptr, "/", i), sets[i]);
+}
+
+// Line and column (1-based) of a byte offset.
+std::pair<size_t, size_t> LineColumn(const std::string& text, size_t byte) {
+  size_t line = 1, col = 1;
+  for (size_t i = 0; i < byte && i < text.size(); ++i) {
+    if (text[i] == '\n') ++line, col = 1;
+    else ++col;
+  }
+  return {line, col};
+}
+
+}  // namespace
+
+// -----------------------------------------------------------------------------------------------
+
+ManifestError::ManifestError(std::vector<std::string> problems)
+    : std::runtime_error(problems.empty() ? "invalid manifest" : problems.front()),
+      problems_(std::move(problems)) {}
+
+fs::path Manifest::OutputDir() const {
+  fs::path p(output.dir);
+  return (p.is_relative() ? dir / p : p).lexically_normal();
+}
+
+const DatasetSpec& Manifest::Dataset(const std::string& name) const {
+  for (const auto& d : datasets)
+    if (d.name == name) return d;
+  throw InputError(Str(file.string(), ": no dataset called \"", name, "\""));
+}
+
+SetRef Manifest::ParseSetRef(const std::string& text) const {
+  const size_t colon = text.find(':');
+  if (colon == std::string::npos) {
+    if (datasets.empty()) throw InputError(Str(file.string(), ": no datasets for set \"", text, "\""));
+    return {datasets[0].name, text};
+  }
+  return {text.substr(0, colon), text.substr(colon + 1)};
+}
+
+std::vector<std::string> GeneratedSetNames() {
+  return {"train_side", "train_neg", "test_pos", "test_neg", "test", "test_rare", "test_common"};
+}
+
+std::vector<std::string> ValidateManifest(const fs::path& path, Manifest* out,
+                                          const ManifestLoadOptions& options) {
+  std::vector<std::string> problems;
+  const std::string shown = path.string();
+  std::string text;
+  try {
+    text = ReadFile(path);
+  } catch (const InputError& e) {
+    return {e.what()};
+  }
+  // Parse, rejecting duplicate keys (nlohmann would keep the last one silently).
+  std::vector<std::set<std::string>> keys_at_depth;
+  std::string duplicate;
+  json root;
+  try {
+    root = json::parse(text, [&](int depth, json::parse_event_t event, json& parsed) {
+      if (event == json::parse_event_t::object_start) keys_at_depth.emplace_back();
+      if (event == json::parse_event_t::object_end && !keys_at_depth.empty()) keys_at_depth.pop_back();
+      if (event == json::parse_event_t::key && !keys_at_depth.empty() && duplicate.empty()) {
+        if (!keys_at_depth.back().insert(parsed.get<std::string>()).second) duplicate = parsed.get<std::string>();
+      }
+      return true;
+    });
+  } catch (const json::parse_error& e) {
+    const auto [line, col] = LineColumn(text, e.byte == 0 ? 0 : e.byte - 1);
+    std::string what = e.what();
+    const size_t at = what.find("syntax error");
+    what = at == std::string::npos ? what : what.substr(at);
+    // Drop nlohmann's "while parsing ... - " preamble; keep the reason.
+    const size_t dash = what.find(" - ");
+    if (dash != std::string::npos) what = "syntax error: " + what.substr(dash + 3);
+    return {Str(shown, ":", line, ":", col, ": ", what)};
+  }
+  if (!duplicate.empty()) problems.push_back(Str(shown, ": duplicate key \"", duplicate, "\""));
+
+  Manifest m;
+  std::error_code ec;
+  m.file = fs::absolute(path, ec).lexically_normal();
+  m.dir = m.file.parent_path();
+  Ctx ctx{shown, m.dir, options.check_files, &problems};
+  {
+    Obj top(ctx, &root, "");
+    if (!top.present()) return problems;
+    std::string ignored;
+    top.String("$schema", &ignored);
+    top.String("description", &ignored);
+    if (top.Int("version", &m.version) && m.version != 1) {
+      ctx.Error("/version", m.version > 1 ? Str("version ", m.version, " is newer than this viewaug reads (1)")
+                                          : Str(m.version, " is not a manifest version (1)"));
+    }
+    top.String("name", &m.name);
+    top.Uint64("seed", &m.seed);
+    if (top.Int("threads", &m.threads) && (m.threads < 0 || m.threads > 1024))
+      ctx.Error("/threads", Str(m.threads, " is outside [0, 1024] (0 = all cores)"));
+    std::string sh3d;
+    if (top.String("sh3d_root", &sh3d)) {
+      m.sh3d_root = Resolve(ctx, sh3d);
+    }
+
+    // Option sections first: the output folder is the default root of generated datasets.
+    { Obj o(ctx, top.Get("output"), "/output"); ReadOutput(o, &m.output); Report(ctx, "/output", m.output); }
+    { Obj o(ctx, top.Get("render"), "/render"); ReadRender(o, &m.render); Report(ctx, "/render", m.render); }
+    { Obj o(ctx, top.Get("alignment"), "/alignment"); ReadAlignment(o, &m.alignment); Report(ctx, "/alignment", m.alignment); }
+    { Obj o(ctx, top.Get("synthesis"), "/synthesis"); ReadSynthesis(o, &m.synthesis); Report(ctx, "/synthesis", m.synthesis); }
+    { Obj o(ctx, top.Get("views"), "/views"); ReadViews(o, &m.views); Report(ctx, "/views", m.views); }
+    { Obj o(ctx, top.Get("composite"), "/composite"); ReadComposite(o, &m.composite); Report(ctx, "/composite", m.composite); }
+    { Obj o(ctx, top.Get("detector"), "/detector"); ReadDetector(o, &m.detector); Report(ctx, "/detector", m.detector); }
+    { Obj o(ctx, top.Get("evaluation"), "/evaluation"); ReadEvaluation(o, &m.evaluation); Report(ctx, "/evaluation", m.evaluation); }
+    { Obj o(ctx, top.Get("experiment"), "/experiment"); ReadExperiment(o, &m.experiment); Report(ctx, "/experiment", m.experiment); }
+
+    // Datasets.
+    if (const json* ds = top.Get("datasets", true)) {
+      if (!ds->is_array()) {
+        ctx.Error("/datasets", Str("expected an array of datasets, got ", TypeName(*ds)));
+      } else if (ds->empty()) {
+        ctx.Error("/datasets", "must list at least one dataset");
+      } else {
+        std::set<std::string> names;
+        for (size_t i = 0; i < ds->size(); ++i) {
+          const std::string p = Str("/datasets/", i);
+          Obj o(ctx, &(*ds)[i], p);
+          if (!o.present()) continue;
+          DatasetSpec d;
+          if (o.String("name", &d.name, true)) {
+            if (d.name.empty() || d.name.find(':') != std::string::npos)
+              ctx.Error(o.Ptr("name"), Str("\"", d.name, "\" is not a valid dataset name (non-empty, no ':')"));
+            else if (!names.insert(d.name).second)
+              ctx.Error(o.Ptr("name"), Str("\"", d.name, "\" is used by an earlier dataset"));
+          }
+          o.String("format", &d.format);
+          if (d.format != "voc" && d.format != "pascal3d" && d.format != "generated")
+            ctx.Error(o.Ptr("format"), Str("\"", d.format, "\" is not one of: voc, pascal3d, generated"));
+          std::string root, p3d;
+          const bool generated = d.format == "generated";
+          if (o.String("root", &root, !generated)) d.root = Resolve(ctx, root);
+          else if (generated) d.root = m.OutputDir() / d.name;
+          if (o.String("pascal3d", &p3d, d.format == "pascal3d")) d.pascal3d = Resolve(ctx, p3d);
+          if (!p3d.empty() && d.format != "pascal3d")
+            ctx.Error(o.Ptr("pascal3d"), "only datasets of format pascal3d have a Pascal3D+ root");
+          if (const json* g = o.Get("generate", generated)) {
+            if (!generated) {
+              ctx.Error(o.Ptr("generate"), "only datasets of format generated have a generate section");
+            } else {
+              Obj go(ctx, g, o.Ptr("generate"));
+              d.generate.emplace();
+              ReadGenerated(go, m.sh3d_root, &*d.generate);
+            }
+          }
+          if (options.check_files && !generated && !root.empty()) {
+            if (!fs::is_directory(d.root, ec)) {
+              ctx.Error(o.Ptr("root"), Str("dataset folder not found: ", d.root.string()));
+            } else {
+              for (const char* sub : {"Annotations", "ImageSets/Main", "JPEGImages"}) {
+                if (!fs::is_directory(d.root / sub, ec))
+                  ctx.Error(o.Ptr("root"), Str("not a VOC layout: missing folder ", (d.root / sub).string()));
+              }
+            }
+            if (d.format == "pascal3d" && !p3d.empty() && !fs::is_directory(d.pascal3d / "Annotations", ec))
+              ctx.Error(o.Ptr("pascal3d"), Str("not a Pascal3D+ root: missing folder ",
+                                               (d.pascal3d / "Annotations").string()));
+          }
+          m.datasets.push_back(std::move(d));
+        }
+      }
+    }
+
+    // Classes.
+    if (const json* cs = top.Get("classes", true)) {
+      if (!cs->is_array()) {
+        ctx.Error("/classes", Str("expected an array of classes, got ", TypeName(*cs)));
+      } else if (cs->empty()) {
+        ctx.Error("/classes", "must list at least one class");
+      } else {
+        std::set<std::string> names;
+        for (size_t i = 0; i < cs->size(); ++i) {
+          Obj o(ctx, &(*cs)[i], Str("/classes/", i));
+          if (!o.present()) continue;
+          ClassSpec c;
+          if (o.String("name", &c.name, true)) {
+            if (c.name.empty() || c.name.find_first_of(" \t/") != std::string::npos)
+              ctx.Error(o.Ptr("name"), Str("\"", c.name, "\" is not a valid class name"));
+            else if (!names.insert(c.name).second)
+              ctx.Error(o.Ptr("name"), Str("\"", c.name, "\" is used by an earlier class"));
+          }
+          std::vector<std::string> models;
+          if (o.StringList("models", &models, true)) {
+            if (models.empty()) ctx.Error(o.Ptr("models"), "must list at least one CAD model");
+            ResolveModels(ctx, o.Ptr("models"), models, m.sh3d_root, &c.models);
+          }
+          if (o.Int("parts", &c.parts) && (c.parts < 1 || c.parts > 64))
+            ctx.Error(o.Ptr("parts"), Str(c.parts, " is outside [1, 64] (parts per shape)"));
+          m.classes.push_back(std::move(c));
+        }
+      }
+    }
+
+    // Image sets (checked once datasets are known).
+    {
+      Obj s(ctx, top.Get("sets"), "/sets");
+      std::vector<std::string> aug, neg;
+      if (s.StringList("augment", &aug)) {
+        CheckSets(ctx, m, "/sets/augment", aug);
+        for (auto& a : aug) if (!m.datasets.empty()) m.augment_sets.push_back(m.ParseSetRef(a));
+      }
+      if (s.StringList("negatives", &neg)) {
+        CheckSets(ctx, m, "/sets/negatives", neg);
+        for (auto& a : neg) if (!m.datasets.empty()) m.negative_sets.push_back(m.ParseSetRef(a));
+      }
+    }
+    if (top.Get("experiment")) {
+      for (size_t i = 0; i < m.experiment.rows.size(); ++i)
+        CheckSets(ctx, m, Str("/experiment/rows/", i, "/train"), m.experiment.rows[i].train);
+    }
+    if (top.Get("evaluation")) CheckSets(ctx, m, "/evaluation/test_sets", m.evaluation.test_sets);
+  }
+  if (out) *out = std::move(m);
+  return problems;
+}
+
+Manifest LoadManifest(const fs::path& path, const ManifestLoadOptions& options) {
+  Manifest m;
+  auto problems = ValidateManifest(path, &m, options);
+  if (!problems.empty()) throw ManifestError(std::move(problems));
+  return m;
+}
+
+namespace {
+json RangeJson(const Range& r) { return json::array({r[0], r[1]}); }
+}  // namespace
+
+json ManifestToJson(const Manifest& m) {
+  json j;
+  j["version"] = m.version;
+  j["name"] = m.name;
+  j["seed"] = m.seed;
+  j["threads"] = m.threads;
+  j["sh3d_root"] = m.sh3d_root.string();
+  j["datasets"] = json::array();
+  for (const auto& d : m.datasets) {
+    json dj = {{"name", d.name}, {"format", d.format}, {"root", d.root.string()}};
+    if (!d.pascal3d.empty()) dj["pascal3d"] = d.pascal3d.string();
+    if (d.generate) {
+      const auto& g = *d.generate;
+      dj["generate"] = {{"models", g.models}, {"envmaps", g.envmaps}, {"backgrounds", g.backgrounds},
+                        {"class", g.class_name}, {"size", {g.width, g.height}},
+                        {"train_side", g.train_side}, {"train_neg", g.train_neg},
+                        {"test_pos", g.test_pos}, {"test_neg", g.test_neg},
+                        {"rare_elevation", g.rare_elevation}};
+    }
+    j["datasets"].push_back(dj);
+  }
+  j["classes"] = json::array();
+  for (const auto& c : m.classes) j["classes"].push_back({{"name", c.name}, {"models", c.models}, {"parts", c.parts}});
+  auto sets = [](const std::vector<SetRef>& v) {
+    json a = json::array();
+    for (const auto& s : v) a.push_back(s.ToString());
+    return a;
+  };
+  j["sets"] = {{"augment", sets(m.augment_sets)}, {"negatives", sets(m.negative_sets)}};
+  const auto& r = m.render;
+  j["render"] = {{"envmap", r.envmap}, {"envmap_rotation", r.envmap_rotation}, {"ao_samples", r.ao_samples},
+                 {"supersample", r.supersample}, {"background_sphere", r.background_sphere}};
+  const auto& a = m.alignment;
+  j["alignment"] = {{"database", a.database}, {"lda_stats", a.lda_stats}, {"lda_photos", a.lda_photos},
+                    {"samples_per_shape", a.samples_per_shape}, {"vary_view", a.vary_view},
+                    {"vary_envmap", a.vary_envmap}, {"vary_roll", a.vary_roll},
+                    {"focal_mm", RangeJson(a.focal_mm)}, {"roll", RangeJson(a.roll)},
+                    {"hog_cells", a.hog_cells}, {"prune_cells", a.prune_cells},
+                    {"lda_regularization", a.lda_regularization}, {"mask", a.mask},
+                    {"fine_iterations", a.fine_iterations}, {"fine_params_per_move", a.fine_params_per_move},
+                    {"part_passes", a.part_passes}, {"part_iterations", a.part_iterations},
+                    {"render_size", a.render_size}, {"min_box_px", a.min_box_px}};
+  const auto& s = m.synthesis;
+  j["synthesis"] = {{"method", s.method}, {"resolution", s.resolution}, {"inpaint_radius", s.inpaint_radius},
+                    {"guided", {{"w_p", s.guided.w_p}, {"w_n", s.guided.w_n}, {"w_r", s.guided.w_r},
+                                {"w_L", s.guided.w_L}, {"w_l", s.guided.w_l}, {"s", s.guided.s},
+                                {"window", s.guided.window}}},
+                    {"reflectance_map", {{"alpha", s.reflectance_map.alpha},
+                                         {"directions", s.reflectance_map.directions},
+                                         {"histogram_matching", s.reflectance_map.histogram_matching},
+                                         {"unobserved_weight", s.reflectance_map.unobserved_weight}}}};
+  const auto& v = m.views;
+  j["views"] = {{"strategy", v.strategy}, {"count", v.count}, {"azimuth", RangeJson(v.azimuth)},
+                {"elevation", RangeJson(v.elevation)}, {"distance_scale", RangeJson(v.distance_scale)},
+                {"roll", RangeJson(v.roll)},
+                {"focal_mm", v.focal_mm ? RangeJson(*v.focal_mm) : json("source")},
+                {"azimuth_bins", v.azimuth_bins}, {"elevation_bins", v.elevation_bins}};
+  const auto& c = m.composite;
+  j["composite"] = {{"mode", c.mode}, {"soft_edge_px", c.soft_edge_px},
+                    {"allow_border_cut", c.allow_border_cut}, {"jpeg_quality", c.jpeg_quality}};
+  const auto& o = m.output;
+  j["output"] = {{"dir", o.dir}, {"formats", o.formats}, {"provenance", o.provenance},
+                 {"contact_sheet", o.contact_sheet}, {"synth_set", o.synth_set}};
+  const auto& d = m.detector;
+  j["detector"] = {{"components", d.components}, {"parts", d.parts}, {"cell_size", d.cell_size},
+                   {"interval", d.interval}, {"C", d.C}, {"latent_iterations", d.latent_iterations},
+                   {"mining_rounds", d.mining_rounds}, {"cache_megabytes", d.cache_megabytes},
+                   {"positive_overlap", d.positive_overlap}, {"nms_overlap", d.nms_overlap},
+                   {"bbox_prediction", d.bbox_prediction}};
+  const auto& e = m.evaluation;
+  j["evaluation"] = {{"metrics", e.metrics}, {"test_sets", e.test_sets}, {"min_overlap", e.min_overlap},
+                     {"rare_elevation", e.rare_elevation},
+                     {"normalized_ap", e.normalized_ap ? json(*e.normalized_ap) : json(nullptr)}};
+  const auto& x = m.experiment;
+  json rows = json::array();
+  for (const auto& row : x.rows) rows.push_back({{"name", row.name}, {"train", row.train}, {"synth", row.synth}});
+  j["experiment"] = {{"components", x.components}, {"rows", rows}, {"pilot", x.pilot}};
+  return j;
+}
+
+}  // namespace viewaug

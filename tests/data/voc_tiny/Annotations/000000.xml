@@ -1,0 +1,13 @@
+<annotation>
+  <folder>VOC</folder>
+  <filename>000000.jpg</filename>
+  <size><width>64</width><height>48</height><depth>3</depth></size>
+  <segmented>0</segmented>
+  <object>
+    <name>car</name>
+    <pose>Left</pose>
+    <truncated>0</truncated>
+    <difficult>0</difficult>
+    <bndbox><xmin>5</xmin><ymin>10</ymin><xmax>50</xmax><ymax>40</ymax></bndbox>
+  </object>
+</annotation>
