@@ -3,8 +3,13 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <type_traits>
 
 #include <opencv2/imgproc.hpp>
+
+#if defined(__SSE2__)
+#include <immintrin.h>
+#endif
 
 #include "core/error.h"
 #include "core/parallel.h"
@@ -54,6 +59,24 @@ const uint8_t* OrientationLut() {
   return lut.data();
 }
 
+// mag[i] = sqrt(len2[i]) for i in [lo, hi). std::sqrt keeps errno semantics, which stops GCC
+// from vectorising it without -fno-math-errno; the SSE square root is exact (IEEE) as well.
+template <typename T>
+void SqrtRow(const T* __restrict len2, float* __restrict mag, int lo, int hi) {
+  int i = lo;
+#if defined(__SSE2__)
+  for (; i + 4 <= hi; i += 4) {
+    __m128 v;
+    if constexpr (std::is_same_v<T, int>)
+      v = _mm_cvtepi32_ps(_mm_loadu_si128(reinterpret_cast<const __m128i*>(len2 + i)));
+    else
+      v = _mm_loadu_ps(len2 + i);
+    _mm_storeu_ps(mag + i, _mm_sqrt_ps(v));
+  }
+#endif
+  for (; i < hi; ++i) mag[i] = std::sqrt(static_cast<float>(len2[i]));
+}
+
 // Cell grid and pixel ranges, computed with dlib's exact float/double mix.
 struct Grid {
   int cs = 8;
@@ -81,7 +104,7 @@ Grid MakeGrid(int rows, int cols, int cs) {
 // Per-column bilinear vote: weight w1 into histogram column col, w0 into col + 1 (histogram
 // columns include dlib's one-cell guard ring, so col is in [0, cells_c]).
 struct ColumnVote {
-  std::vector<int> col;
+  std::vector<int> col, base;  // base = col * 18
   std::vector<float> w1, w0;
 };
 
@@ -89,6 +112,7 @@ ColumnVote MakeColumnVotes(const Grid& g) {
   ColumnVote v;
   const int n = std::max(g.visible_c, 1);
   v.col.assign(n, 0);
+  v.base.assign(n, 0);
   v.w1.assign(n, 0.f);
   v.w0.assign(n, 0.f);
   for (int x = 1; x < g.visible_c; ++x) {
@@ -108,6 +132,7 @@ ColumnVote MakeColumnVotes(const Grid& g) {
       v.w1[x] = 1.0 - vx0;
     }
   }
+  for (int x = 0; x < n; ++x) v.base[x] = v.col[x] * kBins;
   return v;
 }
 
@@ -121,46 +146,110 @@ struct Planes {
 struct RowScratch {
   std::vector<int> gx, gy;       // chosen integer gradient (8-bit images)
   std::vector<float> fgx, fgy;   // chosen float gradient (float images)
+  std::vector<int> len2;
+  std::vector<float> flen2;
   std::vector<float> mag;
-  std::vector<uint8_t> bin;
+  std::vector<int> idx;           // histogram offset: column * 18 + bin
   std::vector<float> best;       // float snapping
   std::vector<int> ibin;
-  std::vector<float> rowhist;    // (cells_c + 2) x 18
+  std::vector<float> even, odd;  // row histograms, (cells_c + 2) x 18 each
   explicit RowScratch(const Grid& g) {
     const size_t n = std::max(g.visible_c + 1, 2);
     gx.resize(n);
     gy.resize(n);
     fgx.resize(n);
     fgy.resize(n);
+    len2.resize(n);
+    flen2.resize(n);
     mag.resize(n);
-    bin.resize(n);
+    idx.resize(n);
     best.resize(n);
     ibin.resize(n);
-    rowhist.resize(static_cast<size_t>(g.cells_c + 2) * kBins);
+    even.resize(static_cast<size_t>(g.cells_c + 2) * kBins);
+    odd.resize(even.size());
   }
 };
 
-// Colour channel choice, as dlib. SIMD columns: t = (r > g) ? r : g, then (t > b) ? t : b
-// (ties go to the later channel). Scalar columns: r, replaced by g if g > r, by b if b > that.
-template <typename T>
-inline void PickChannel(bool simd, T lr, T lg, T lb, int& which) {
-  if (simd) {
-    int t = lr > lg ? 2 : 1;
-    const T tl = lr > lg ? lr : lg;
-    which = tl > lb ? t : 0;
-  } else {
-    T len = lr;
-    which = 2;
-    if (lg > len) { len = lg; which = 1; }
-    if (lb > len) { which = 0; }
+// Colour rows: per pixel the channel with the largest squared gradient, with dlib's tie rules.
+// In its 8-wide SIMD columns (kSimdRule): t = (r > g) ? r : g, then (t > b) ? t : b, so ties go
+// to the later channel; in its scalar tail: r, replaced by g if g > r, then by b if b > that.
+// G is int for 8-bit planes, float for float planes. Branch-free so that it vectorises.
+template <typename P, typename G, bool kSimdRule>
+void ColourRowImpl(const P* __restrict cb, const P* __restrict ub, const P* __restrict db,
+                   const P* __restrict cg, const P* __restrict ug, const P* __restrict dg,
+                   const P* __restrict cr, const P* __restrict ur, const P* __restrict dr,
+                   G* __restrict gx, G* __restrict gy, G* __restrict len2, int lo, int hi) {
+  for (int x = lo; x < hi; ++x) {
+    const G bx = (G)cb[x + 1] - (G)cb[x - 1], by = (G)db[x] - (G)ub[x];
+    const G gxx = (G)cg[x + 1] - (G)cg[x - 1], gyy = (G)dg[x] - (G)ug[x];
+    const G rx = (G)cr[x + 1] - (G)cr[x - 1], ry = (G)dr[x] - (G)ur[x];
+    const G lb = bx * bx + by * by, lg = gxx * gxx + gyy * gyy, lr = rx * rx + ry * ry;
+    G ox, oy, ol;
+    if constexpr (kSimdRule) {
+      const bool c1 = lr > lg;
+      const G tx = c1 ? rx : gxx, ty = c1 ? ry : gyy, tl = c1 ? lr : lg;
+      const bool c2 = tl > lb;
+      ox = c2 ? tx : bx;
+      oy = c2 ? ty : by;
+      ol = c2 ? tl : lb;
+    } else {
+      const bool c1 = lg > lr;
+      const G tx = c1 ? gxx : rx, ty = c1 ? gyy : ry, tl = c1 ? lg : lr;
+      const bool c2 = lb > tl;
+      ox = c2 ? bx : tx;
+      oy = c2 ? by : ty;
+      ol = c2 ? lb : tl;
+    }
+    gx[x] = ox;
+    gy[x] = oy;
+    len2[x] = ol;
   }
 }
 
-void RowGradients8(const Planes& pl, const Grid& g, int y, RowScratch& s) {
+template <bool kSimdRule, typename G>
+void ColourRow(const Planes& pl, int y, G* gx, G* gy, G* len2, int lo, int hi) {
+  using P = std::conditional_t<std::is_same_v<G, int>, uint8_t, float>;
+  auto row = [&](int ch, int yy) { return pl.p[ch].ptr<P>(yy); };
+  ColourRowImpl<P, G, kSimdRule>(row(0, y), row(0, y - 1), row(0, y + 1), row(1, y), row(1, y - 1),
+                                 row(1, y + 1), row(2, y), row(2, y - 1), row(2, y + 1), gx, gy, len2,
+                                 lo, hi);
+}
+
+// idx[x] = base[x] + bin of (gx[x], gy[x]), for x in [lo, hi).
+[[gnu::noinline]] void LookupBins(const int* __restrict gx, const int* __restrict gy, const int* __restrict base,
+                int* __restrict idx, int lo, int hi) {
+  const uint8_t* __restrict lut = OrientationLut();
+  for (int x = lo; x < hi; ++x) idx[x] = base[x] + lut[(gy[x] + 255) * kLutSide + gx[x] + 255];
+}
+
+// Bilinear vote of one pixel row into a row histogram: magnitude * w1 into column idx, * w0
+// into the next column. Even and odd pixels go to separate histograms so that neighbours
+// falling in the same bin do not form one long load-add-store dependency chain.
+[[gnu::noinline]] void VoteRow(const int* __restrict idx, const float* __restrict mag, const float* __restrict w1,
+             const float* __restrict w0, int lo, int hi, float* __restrict even,
+             float* __restrict odd) {
+  int x = lo;
+  for (; x + 1 < hi; x += 2) {
+    const float m0 = mag[x], m1 = mag[x + 1];
+    float* h0 = even + idx[x];
+    float* h1 = odd + idx[x + 1];
+    h0[0] += m0 * w1[x];
+    h1[0] += m1 * w1[x + 1];
+    h0[kBins] += m0 * w0[x];
+    h1[kBins] += m1 * w0[x + 1];
+  }
+  for (; x < hi; ++x) {
+    float* h0 = even + idx[x];
+    h0[0] += mag[x] * w1[x];
+    h0[kBins] += mag[x] * w0[x];
+  }
+}
+
+void RowGradients8(const Planes& pl, const Grid& g, int y, const int* base, RowScratch& s) {
   const int n = g.visible_c;
   int* __restrict gx = s.gx.data();
   int* __restrict gy = s.gy.data();
-  float* __restrict mag = s.mag.data();
+  int* __restrict len2 = s.len2.data();
   if (pl.p.size() == 1) {
     const uint8_t* __restrict c = pl.p[0].ptr<uint8_t>(y);
     const uint8_t* __restrict u = pl.p[0].ptr<uint8_t>(y - 1);
@@ -170,58 +259,22 @@ void RowGradients8(const Planes& pl, const Grid& g, int y, RowScratch& s) {
       const int b = (int)d[x] - (int)u[x];
       gx[x] = a;
       gy[x] = b;
-      mag[x] = std::sqrt((float)(a * a + b * b));
+      len2[x] = a * a + b * b;
     }
   } else {
-    const uint8_t* __restrict cb = pl.p[0].ptr<uint8_t>(y);
-    const uint8_t* __restrict ub = pl.p[0].ptr<uint8_t>(y - 1);
-    const uint8_t* __restrict db = pl.p[0].ptr<uint8_t>(y + 1);
-    const uint8_t* __restrict cg = pl.p[1].ptr<uint8_t>(y);
-    const uint8_t* __restrict ug = pl.p[1].ptr<uint8_t>(y - 1);
-    const uint8_t* __restrict dg = pl.p[1].ptr<uint8_t>(y + 1);
-    const uint8_t* __restrict cr = pl.p[2].ptr<uint8_t>(y);
-    const uint8_t* __restrict ur = pl.p[2].ptr<uint8_t>(y - 1);
-    const uint8_t* __restrict dr = pl.p[2].ptr<uint8_t>(y + 1);
-    // Two branch-free loops (SIMD-rule columns, then tail columns) so both vectorise.
-    auto body = [&](int x, bool simd) {
-      const int bx = (int)cb[x + 1] - (int)cb[x - 1], by = (int)db[x] - (int)ub[x];
-      const int gxx = (int)cg[x + 1] - (int)cg[x - 1], gyy = (int)dg[x] - (int)ug[x];
-      const int rx = (int)cr[x + 1] - (int)cr[x - 1], ry = (int)dr[x] - (int)ur[x];
-      const int lb = bx * bx + by * by, lg = gxx * gxx + gyy * gyy, lr = rx * rx + ry * ry;
-      int ox, oy, ol;
-      if (simd) {
-        const bool c1 = lr > lg;
-        const int tx = c1 ? rx : gxx, ty = c1 ? ry : gyy, tl = c1 ? lr : lg;
-        const bool c2 = tl > lb;
-        ox = c2 ? tx : bx;
-        oy = c2 ? ty : by;
-        ol = c2 ? tl : lb;
-      } else {
-        const bool c1 = lg > lr;
-        const int tx = c1 ? gxx : rx, ty = c1 ? gyy : ry, tl = c1 ? lg : lr;
-        const bool c2 = lb > tl;
-        ox = c2 ? bx : tx;
-        oy = c2 ? by : ty;
-        ol = c2 ? lb : tl;
-      }
-      gx[x] = ox;
-      gy[x] = oy;
-      mag[x] = std::sqrt((float)ol);
-    };
     const int e = std::min(g.simd_end, n);
-    for (int x = 1; x < e; ++x) body(x, true);
-    for (int x = std::max(e, 1); x < n; ++x) body(x, false);
+    ColourRow<true>(pl, y, gx, gy, len2, 1, e);
+    ColourRow<false>(pl, y, gx, gy, len2, std::max(e, 1), n);
   }
-  const uint8_t* lut = OrientationLut();
-  uint8_t* __restrict bin = s.bin.data();
-  for (int x = 1; x < n; ++x) bin[x] = lut[(gy[x] + 255) * kLutSide + gx[x] + 255];
+  SqrtRow(len2, s.mag.data(), 1, n);
+  LookupBins(gx, gy, base, s.idx.data(), 1, n);
 }
 
-void RowGradientsF(const Planes& pl, const Grid& g, int y, RowScratch& s) {
+void RowGradientsF(const Planes& pl, const Grid& g, int y, const int* __restrict base, RowScratch& s) {
   const int n = g.visible_c;
   float* __restrict gx = s.fgx.data();
   float* __restrict gy = s.fgy.data();
-  float* __restrict mag = s.mag.data();
+  float* __restrict len2 = s.flen2.data();
   if (pl.p.size() == 1) {
     const float* c = pl.p[0].ptr<float>(y);
     const float* u = pl.p[0].ptr<float>(y - 1);
@@ -230,30 +283,14 @@ void RowGradientsF(const Planes& pl, const Grid& g, int y, RowScratch& s) {
       const float a = c[x + 1] - c[x - 1], b = d[x] - u[x];
       gx[x] = a;
       gy[x] = b;
-      mag[x] = std::sqrt(a * a + b * b);
+      len2[x] = a * a + b * b;
     }
   } else {
-    const float* cb = pl.p[0].ptr<float>(y);
-    const float* ub = pl.p[0].ptr<float>(y - 1);
-    const float* db = pl.p[0].ptr<float>(y + 1);
-    const float* cg = pl.p[1].ptr<float>(y);
-    const float* ug = pl.p[1].ptr<float>(y - 1);
-    const float* dg = pl.p[1].ptr<float>(y + 1);
-    const float* cr = pl.p[2].ptr<float>(y);
-    const float* ur = pl.p[2].ptr<float>(y - 1);
-    const float* dr = pl.p[2].ptr<float>(y + 1);
-    for (int x = 1; x < n; ++x) {
-      const float bx = cb[x + 1] - cb[x - 1], by = db[x] - ub[x];
-      const float gxx = cg[x + 1] - cg[x - 1], gyy = dg[x] - ug[x];
-      const float rx = cr[x + 1] - cr[x - 1], ry = dr[x] - ur[x];
-      const float l[3] = {bx * bx + by * by, gxx * gxx + gyy * gyy, rx * rx + ry * ry};
-      int w;
-      PickChannel(x < g.simd_end, l[2], l[1], l[0], w);
-      gx[x] = w == 0 ? bx : (w == 1 ? gxx : rx);
-      gy[x] = w == 0 ? by : (w == 1 ? gyy : ry);
-      mag[x] = std::sqrt(l[w]);
-    }
+    const int e = std::min(g.simd_end, n);
+    ColourRow<true>(pl, y, gx, gy, len2, 1, e);
+    ColourRow<false>(pl, y, gx, gy, len2, std::max(e, 1), n);
   }
+  SqrtRow(len2, s.mag.data(), 1, n);
   // Branch-free SnapOrientation across the row (vectorises over x).
   float* __restrict best = s.best.data();
   int* __restrict ib = s.ibin.data();
@@ -273,8 +310,8 @@ void RowGradientsF(const Planes& pl, const Grid& g, int y, RowScratch& s) {
       ib[x] = c2 ? o + 9 : bo;
     }
   }
-  uint8_t* bin = s.bin.data();
-  for (int x = 1; x < n; ++x) bin[x] = static_cast<uint8_t>(ib[x]);
+  int* __restrict idx = s.idx.data();
+  for (int x = 1; x < n; ++x) idx[x] = base[x] + ib[x];
 }
 
 Planes ToPlanes(const cv::Mat& image) {
@@ -336,31 +373,25 @@ FhogMap ComputeFhog(const cv::Mat& image, int cell_size) {
 
   ParallelForRange(0, nbands, [&](int64_t lo, int64_t hi) {
     RowScratch s(g);
-    const int* __restrict col = cv_votes.col.data();
-    const float* __restrict w1 = cv_votes.w1.data();
-    const float* __restrict w0 = cv_votes.w0.data();
     for (int64_t b = lo; b < hi; ++b) {
       float* __restrict a1 = acc1.data() + b * hrow;
       float* __restrict a0 = acc0.data() + b * hrow;
       for (int y = band_begin[b]; y < band_begin[b + 1]; ++y) {
         if (pl.is_float)
-          RowGradientsF(pl, g, y, s);
+          RowGradientsF(pl, g, y, cv_votes.base.data(), s);
         else
-          RowGradients8(pl, g, y, s);
-        float* __restrict rh = s.rowhist.data();
-        std::fill(rh, rh + hrow, 0.f);
-        const uint8_t* __restrict bin = s.bin.data();
-        const float* __restrict mag = s.mag.data();
-        for (int x = 1; x < g.visible_c; ++x) {
-          const float m = mag[x];
-          float* h = rh + col[x] * kBins + bin[x];
-          h[0] += m * w1[x];
-          h[kBins] += m * w0[x];
-        }
+          RowGradients8(pl, g, y, cv_votes.base.data(), s);
+        float* __restrict ev = s.even.data();
+        float* __restrict od = s.odd.data();
+        std::fill(ev, ev + hrow, 0.f);
+        std::fill(od, od + hrow, 0.f);
+        VoteRow(s.idx.data(), s.mag.data(), cv_votes.w1.data(), cv_votes.w0.data(), 1, g.visible_c,
+                ev, od);
         const float f1 = vy1[y], f0 = vy0[y];
         for (size_t i = 0; i < hrow; ++i) {
-          a1[i] += f1 * rh[i];
-          a0[i] += f0 * rh[i];
+          const float h = ev[i] + od[i];
+          a1[i] += f1 * h;
+          a0[i] += f0 * h;
         }
       }
     }
