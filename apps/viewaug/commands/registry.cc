@@ -7,6 +7,7 @@ namespace viewaug::cli {
 
 const std::vector<Command>& Commands() {
   static const std::vector<Command> kCommands = {
+      {"dataset-info", "Counts, box sizes and the azimuth x elevation histogram of a VOC set (--json, --plot)", RunDatasetInfo},
       {"inspect-mesh", "Describe a mesh or list a Sweet Home 3D catalog: triangles, materials, bounds, parts", RunInspectMesh},
   };
   return kCommands;

@@ -1,0 +1,64 @@
+// viewaug dataset-info --voc ROOT --set NAME [--json] [--plot PNG]: counts, box sizes and the
+// azimuth x elevation histogram of a VOC-layout set (datasets_manifest/dataset_info.h).
+#include <iostream>
+
+#include "apps/viewaug/commands/cli_util.h"
+#include "core/error.h"
+#include "core/io.h"
+#include "core/parallel.h"
+#include "datasets_manifest/dataset_info.h"
+#include "datasets_manifest/voc.h"
+
+namespace viewaug::cli {
+
+int RunDatasetInfo(const Args& args) {
+  CLI::App app{"Counts, box sizes and the viewpoint histogram of a PASCAL VOC layout set",
+               "viewaug dataset-info"};
+  std::string root, set, plot;
+  bool json = false, check_images = false, no_bounds = false, from_zero = false;
+  DatasetInfoOptions opt;
+  CommonOptions common;
+  app.add_option("--voc", root, "Dataset root (holding Annotations/, ImageSets/Main/)")->required();
+  app.add_option("--set", set, "Image set name (ImageSets/Main/NAME.txt)")->required();
+  app.add_flag("--json", json, "Print machine-readable JSON instead of text");
+  app.add_option("--plot", plot, "Write the azimuth x elevation heatmap to this PNG");
+  app.add_option("--azimuth-bin", opt.azimuth_bin_deg, "Azimuth bin width in degrees (divides 360)")
+      ->capture_default_str();
+  app.add_flag("--azimuth-bins-from-zero", from_zero,
+               "Azimuth bins start at 0 instead of being centred on 0, w, 2w, ...");
+  app.add_option("--elevation-bin", opt.elevation_bin_deg, "Elevation bin height in degrees")
+      ->capture_default_str();
+  app.add_option("--elevation-min", opt.elevation_min, "Lowest elevation binned (degrees)")
+      ->capture_default_str();
+  app.add_option("--elevation-max", opt.elevation_max, "Highest elevation binned (degrees)")
+      ->capture_default_str();
+  app.add_flag("--check-images", check_images, "Also require every JPEGImages/ file to exist");
+  app.add_flag("--no-box-bounds", no_bounds, "Accept boxes that leave the image");
+  AddCommonOptions(app, &common);
+  return RunApp(app, args, [&] {
+    ApplyCommonOptions(common);
+    opt.azimuth_centered = !from_zero;
+    ThreadScope threads(common.threads);
+    std::string why;
+    if (!opt.Check(&why)) throw InputError(why);
+    VocLoadOptions load;
+    load.check_images = check_images;
+    load.read.check_box_bounds = !no_bounds;
+    const VocDataset ds = LoadVocDataset(root, set, load);
+    DatasetInfo info = ComputeDatasetInfo(ds.images, opt);
+    info.root = root;
+    info.set = set;
+    if (json) {
+      std::cout << DatasetInfoJson(info).dump(2) << "\n";
+    } else {
+      std::cout << DatasetInfoText(info);
+    }
+    if (!plot.empty()) {
+      WriteImage(plot, PlotViewpointHistogram(info));
+      if (!json) std::cout << "wrote " << plot << "\n";
+    }
+    return 0;
+  });
+}
+
+}  // namespace viewaug::cli
