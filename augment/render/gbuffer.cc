@@ -1,0 +1,336 @@
+#include "augment/render/gbuffer.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "core/error.h"
+#include "core/parallel.h"
+#include "core/rng.h"
+
+namespace viewaug {
+namespace {
+
+constexpr float kPiF = 3.14159265358979323846f;
+constexpr float kInf = std::numeric_limits<float>::infinity();
+constexpr int kTile = 16;
+constexpr int kMaxLayers = 8;
+
+using V3 = Eigen::Vector3f;
+
+// Orthonormal basis around unit n (Duff et al. 2017).
+void Basis(const V3& n, V3* t, V3* b) {
+  const float s = std::copysign(1.0f, n.z());
+  const float a = -1.0f / (s + n.z());
+  const float c = n.x() * n.y() * a;
+  *t = V3(1.0f + s * n.x() * n.x() * a, s * c, -s * n.x());
+  *b = V3(c, s + n.y() * n.y() * a, -n.y());
+}
+
+// Bilinear lookup with wrap-around; v = 1 is row 0 (Texture contract).
+V3 SampleTexture(const cv::Mat& img, const Eigen::Vector2f& uv) {
+  const int w = img.cols, h = img.rows;
+  const float fx = uv.x() * w - 0.5f, fy = (1.0f - uv.y()) * h - 0.5f;
+  const float flx = std::floor(fx), fly = std::floor(fy);
+  const float ax = fx - flx, ay = fy - fly;
+  auto wrap = [](long long i, int n) { return static_cast<int>(((i % n) + n) % n); };
+  const int x0 = wrap(static_cast<long long>(flx), w), x1 = (x0 + 1) % w;
+  const int y0 = wrap(static_cast<long long>(fly), h), y1 = (y0 + 1) % h;
+  const cv::Vec3f* r0 = img.ptr<cv::Vec3f>(y0);
+  const cv::Vec3f* r1 = img.ptr<cv::Vec3f>(y1);
+  const cv::Vec3f c = (1 - ay) * ((1 - ax) * r0[x0] + ax * r0[x1]) + ay * ((1 - ax) * r1[x0] + ax * r1[x1]);
+  return {c[0], c[1], c[2]};
+}
+
+struct Context {
+  const RenderScene* scene;
+  const Mesh* mesh;
+  const EnvironmentLight* env;
+  const RenderOptions* opt;
+  Material default_material;
+  V3 eye;
+  V3 bg_center;
+  float bg_radius;
+  float eps;  // ray offset, relative to the scene size
+};
+
+// Reflectance of a hit.
+struct Surface {
+  V3 kd, ks;
+  float ns = 1, opacity = 1;
+  int material = -1;
+};
+
+Surface SurfaceOf(const Context& c, const SurfaceHit& h) {
+  Surface s;
+  const int mid = c.mesh->material_ids.empty() ? -1 : c.mesh->material_ids[h.triangle];
+  const Material& m = (mid >= 0 && mid < static_cast<int>(c.mesh->materials.size()))
+                          ? c.mesh->materials[mid] : c.default_material;
+  s.material = mid;
+  s.kd = m.kd;
+  if (m.texture >= 0 && m.texture < static_cast<int>(c.mesh->textures.size()) &&
+      !c.mesh->textures[m.texture].image.empty())
+    s.kd = s.kd.cwiseProduct(SampleTexture(c.mesh->textures[m.texture].image, h.uv));
+  s.ks = m.ks;
+  s.ns = m.ns;
+  s.opacity = std::clamp(m.opacity, 0.0f, 1.0f);
+  return s;
+}
+
+// Fraction of `n` cosine-weighted hemisphere rays about ns that escape within ao_distance.
+float AmbientOcclusion(const Context& c, const V3& p, const V3& ng, const V3& ns, int n, Rng* rng) {
+  if (n <= 0) return 1.0f;
+  V3 t, b;
+  Basis(ns, &t, &b);
+  const V3 org = p + c.eps * ng;
+  const float dist = static_cast<float>(c.opt->ao_distance);
+  int open = 0;
+  for (int i = 0; i < n; ++i) {
+    const float u1 = static_cast<float>(rng->Uniform()), u2 = static_cast<float>(rng->Uniform());
+    const float r = std::sqrt(u1), phi = 2.0f * kPiF * u2;
+    V3 d = r * std::cos(phi) * t + r * std::sin(phi) * b + std::sqrt(std::max(0.0f, 1.0f - u1)) * ns;
+    const float dn = d.dot(ng);
+    if (dn < 0) d -= 2.0f * dn * ng;  // mirror above the geometric tangent plane
+    if (c.opt->photo && d.z() < 0 && org.z() > 0 && -org.z() / d.z() < dist) continue;  // ground
+    if (!c.scene->Occluded(org, d, 0.0f, dist)) ++open;
+  }
+  return static_cast<float>(open) / static_cast<float>(n);
+}
+
+V3 Shade(const Context& c, const V3& p, const V3& ng, const V3& ns, const V3& view, const Surface& s,
+         int ao_n, Rng* rng) {
+  const float ao = AmbientOcclusion(c, p, ng, ns, ao_n, rng);
+  V3 l = s.kd.cwiseProduct(c.env->Irradiance(ns)) * (1.0f / kPiF);
+  if (s.ks.maxCoeff() > 0) {
+    const V3 refl = 2.0f * ns.dot(view) * ns - view;
+    if (c.opt->photo) {
+      l += s.ks.cwiseProduct(c.env->BlurredRadiance(refl));
+    } else {
+      const float norm = (s.ns + 2.0f) / (2.0f * kPiF);
+      V3 spec = V3::Zero();
+      for (const DirectionalLight& li : c.env->lights()) {
+        const float cr = refl.dot(li.direction), cn = ns.dot(li.direction);
+        if (cr > 0 && cn > 0) spec += (norm * std::pow(cr, s.ns) * cn) * li.power;
+      }
+      l += s.ks.cwiseProduct(spec);
+    }
+  }
+  return ao * l;
+}
+
+// Far (camera inside) or near intersection of the ray with the background sphere.
+bool HitBackground(const Context& c, const V3& o, const V3& d, float* t) {
+  const V3 oc = o - c.bg_center;
+  const float b = oc.dot(d), cc = oc.squaredNorm() - c.bg_radius * c.bg_radius;
+  const float disc = b * b - cc;
+  if (disc < 0) return false;
+  const float sq = std::sqrt(disc);
+  const float t0 = -b - sq, t1 = -b + sq;
+  *t = t0 > 0 ? t0 : t1;
+  return *t > 0;
+}
+
+struct SampleResult {
+  V3 radiance = V3::Zero();  // premultiplied
+  float alpha = 0;
+  float shadow = 0;
+  bool ground = false;  // photo mode: the ray reached the ground plane without hitting the model
+};
+
+// Ground shadow at world point g on z = 0: blocked fraction of the cosine-weighted light power.
+float GroundShadow(const Context& c, const V3& g) {
+  float total = 0, blocked = 0;
+  const V3 org = g + V3(0, 0, c.eps);
+  for (const DirectionalLight& li : c.env->lights()) {
+    const float w = std::max(0.0f, li.direction.z()) * (li.power.x() + li.power.y() + li.power.z());
+    if (w <= 0) continue;
+    total += w;
+    if (c.scene->Occluded(org, li.direction, 0.0f, kInf)) blocked += w;
+  }
+  return total > 0 ? blocked / total : 0.0f;
+}
+
+// Traces one camera ray through all transparent layers, shading each.
+SampleResult TraceRadiance(const Context& c, const V3& o, const V3& d, int ao_n, Rng* rng) {
+  SampleResult r;
+  float transmit = 1.0f, tnear = 0.0f;
+  for (int layer = 0; layer < kMaxLayers && transmit > 1e-4f; ++layer) {
+    SurfaceHit h;
+    if (!c.scene->Intersect(o, d, tnear, kInf, &h)) {
+      float tb;
+      if (c.opt->background_sphere && HitBackground(c, o, d, &tb)) {
+        const V3 p = o + tb * d;
+        const V3 n = (c.bg_center - p).normalized();
+        r.radiance += transmit * c.env->Irradiance(n) * (1.0f / kPiF);
+        transmit = 0;
+      } else if (c.opt->photo && layer == 0 && d.z() < 0 && o.z() > 0) {
+        r.ground = true;
+        r.shadow = GroundShadow(c, o + (-o.z() / d.z()) * d);
+      }
+      break;
+    }
+    const Surface s = SurfaceOf(c, h);
+    V3 ng = h.geometric_normal, ns = h.shading_normal;
+    if (ng.dot(d) > 0) ng = -ng;
+    if (ns.dot(d) > 0) ns = -ns;
+    const V3 l = Shade(c, h.position, ng, ns, -d, s, ao_n, rng);
+    r.radiance += (transmit * s.opacity) * l;
+    transmit *= 1.0f - s.opacity;
+    tnear = h.t + c.eps;
+  }
+  r.alpha = 1.0f - transmit;
+  return r;
+}
+
+}  // namespace
+
+bool RenderOptions::Check(std::string* why) const {
+  auto fail = [&](const std::string& m) {
+    if (why) *why = "RenderOptions." + m;
+    return false;
+  };
+  if (supersample != 1 && supersample != 2) return fail(Str("supersample: ", supersample, " is not 1 or 2"));
+  if (ao_samples < 0 || ao_samples > 4096) return fail(Str("ao_samples: ", ao_samples, " is not in [0, 4096]"));
+  if (!(ao_distance > 0) || !std::isfinite(ao_distance)) return fail(Str("ao_distance: ", ao_distance, " must be > 0"));
+  if (!std::isfinite(envmap_rotation_deg)) return fail("envmap_rotation_deg: not finite");
+  if (!(background_radius > 0) || !std::isfinite(background_radius))
+    return fail(Str("background_radius: ", background_radius, " must be > 0"));
+  if (photo && background_sphere) return fail("photo: photo mode renders no background sphere (set background_sphere = false)");
+  return true;
+}
+
+void GBuffer::Allocate(const Camera& cam) {
+  camera = cam;
+  const int h = cam.height, w = cam.width;
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  position.create(h, w, CV_32FC3);
+  position.setTo(cv::Scalar(nan, nan, nan));
+  normal = cv::Mat::zeros(h, w, CV_32FC3);
+  normal_view = cv::Mat::zeros(h, w, CV_32FC3);
+  kd = cv::Mat::zeros(h, w, CV_32FC3);
+  ks = cv::Mat::zeros(h, w, CV_32FC3);
+  ns = cv::Mat::zeros(h, w, CV_32F);
+  radiance = cv::Mat::zeros(h, w, CV_32FC3);
+  alpha = cv::Mat::zeros(h, w, CV_32F);
+  shadow = cv::Mat::zeros(h, w, CV_32F);
+  material = cv::Mat(h, w, CV_32S, cv::Scalar(-1));
+  part = cv::Mat(h, w, CV_32S, cv::Scalar(-1));
+  triangle = cv::Mat(h, w, CV_32S, cv::Scalar(-1));
+  mask = cv::Mat::zeros(h, w, CV_8U);
+  depth = cv::Mat(h, w, CV_32F, cv::Scalar(kInf));
+}
+
+GBuffer Render(const RenderScene& scene, const Camera& camera, const RenderOptions& options,
+               const EnvironmentLight& env) {
+  std::string why;
+  VA_CHECK(options.Check(&why), why);
+  VA_CHECK(camera.width > 0 && camera.height > 0, "empty camera");
+  GBuffer g;
+  g.Allocate(camera);
+
+  Context c;
+  c.scene = &scene;
+  c.mesh = &scene.mesh();
+  c.env = &env;
+  c.opt = &options;
+  const BoundingBox wb = scene.WorldBounds();
+  c.bg_center = wb.Center();
+  c.bg_radius = static_cast<float>(options.background_radius);
+  c.eye = camera.Center().cast<float>();
+  const float extent = std::max({wb.Size().maxCoeff(), (c.eye - c.bg_center).norm(), 1e-3f});
+  c.eps = 1e-5f * extent;
+  if (options.background_sphere)
+    VA_CHECK((c.eye - c.bg_center).norm() < c.bg_radius,
+             "the camera is outside the background sphere; raise background_radius");
+
+  const Eigen::Matrix3f rt = camera.R.transpose().cast<float>();
+  const Eigen::Matrix3f rot = camera.R.cast<float>();
+  const Eigen::Vector3f tr = camera.t.cast<float>();
+  const float fx = static_cast<float>(camera.fx), fy = static_cast<float>(camera.fy);
+  const float cx = static_cast<float>(camera.cx), cy = static_cast<float>(camera.cy);
+  auto ray_dir = [&](float u, float v) { return (rt * V3((u - cx) / fx, (v - cy) / fy, 1.0f)).normalized(); };
+
+  const int w = camera.width, h = camera.height;
+  const int tiles_x = (w + kTile - 1) / kTile, tiles_y = (h + kTile - 1) / kTile;
+  const int ss = options.supersample;
+  const int ao_per_sample = options.ao_samples == 0 ? 0 : std::max(1, (options.ao_samples + ss * ss - 1) / (ss * ss));
+
+  ParallelForRange(0, static_cast<int64_t>(tiles_x) * tiles_y, [&](int64_t lo, int64_t hi) {
+    for (int64_t tile = lo; tile < hi; ++tile) {
+      const int x0 = static_cast<int>(tile % tiles_x) * kTile, y0 = static_cast<int>(tile / tiles_x) * kTile;
+      for (int y = y0; y < std::min(h, y0 + kTile); ++y) {
+        for (int x = x0; x < std::min(w, x0 + kTile); ++x) {
+          const uint64_t pixel = static_cast<uint64_t>(y) * w + x;
+          Rng rng(Mix64(options.seed ^ Mix64(pixel + 0x632be59bd9b4e019ull)));
+          const V3 d = ray_dir(x + 0.5f, y + 0.5f);
+          // Geometry of the pixel centre ray.
+          SurfaceHit hit;
+          V3 p, n;
+          bool defined = false;
+          if (scene.Intersect(c.eye, d, 0.0f, kInf, &hit)) {
+            const Surface s = SurfaceOf(c, hit);
+            p = hit.position;
+            n = hit.shading_normal;
+            if (n.dot(d) > 0) n = -n;
+            g.kd.at<cv::Vec3f>(y, x) = cv::Vec3f(s.kd.x(), s.kd.y(), s.kd.z());
+            g.ks.at<cv::Vec3f>(y, x) = cv::Vec3f(s.ks.x(), s.ks.y(), s.ks.z());
+            g.ns.at<float>(y, x) = s.ns;
+            g.material.at<int>(y, x) = s.material;
+            g.part.at<int>(y, x) = hit.part;
+            g.triangle.at<int>(y, x) = hit.triangle;
+            g.mask.at<uint8_t>(y, x) = 1;
+            defined = true;
+          } else {
+            float tb;
+            if (options.background_sphere && HitBackground(c, c.eye, d, &tb)) {
+              p = c.eye + tb * d;
+              n = (c.bg_center - p).normalized();
+              g.kd.at<cv::Vec3f>(y, x) = cv::Vec3f(1, 1, 1);
+              g.ns.at<float>(y, x) = 1.0f;
+              defined = true;
+            }
+          }
+          if (defined) {
+            g.position.at<cv::Vec3f>(y, x) = cv::Vec3f(p.x(), p.y(), p.z());
+            g.normal.at<cv::Vec3f>(y, x) = cv::Vec3f(n.x(), n.y(), n.z());
+            const V3 nv = rot * n;
+            g.normal_view.at<cv::Vec3f>(y, x) = cv::Vec3f(nv.x(), nv.y(), nv.z());
+            g.depth.at<float>(y, x) = rot.row(2).dot(p) + tr.z();
+          }
+          // Radiance, alpha, shadow.
+          if (options.shade) {
+            V3 l = V3::Zero();
+            float a = 0, sh = 0;
+            int ground = 0;
+            for (int sy = 0; sy < ss; ++sy)
+              for (int sx = 0; sx < ss; ++sx) {
+                const V3 ds = ss == 1 ? d : ray_dir(x + (sx + 0.5f) / ss, y + (sy + 0.5f) / ss);
+                const SampleResult r = TraceRadiance(c, c.eye, ds, ao_per_sample, &rng);
+                l += r.radiance;
+                a += r.alpha;
+                if (r.ground) {
+                  sh += r.shadow;
+                  ++ground;
+                }
+              }
+            const float inv = 1.0f / (ss * ss);
+            l *= inv;
+            g.radiance.at<cv::Vec3f>(y, x) = cv::Vec3f(l.x(), l.y(), l.z());
+            g.alpha.at<float>(y, x) = a * inv;
+            g.shadow.at<float>(y, x) = ground > 0 ? sh / ground : 0.0f;
+          } else {
+            g.alpha.at<float>(y, x) = defined ? 1.0f : 0.0f;
+          }
+        }
+      }
+    }
+  });
+  return g;
+}
+
+GBuffer Render(const RenderScene& scene, const Camera& camera, const RenderOptions& options) {
+  const auto env = SharedEnvironment(options.envmap, options.envmap_rotation_deg);
+  return Render(scene, camera, options, *env);
+}
+
+}  // namespace viewaug

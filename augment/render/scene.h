@@ -1,0 +1,78 @@
+// An Embree 3 ray-tracing scene built once from a Mesh and shared read-only by concurrent
+// renders (gbuffer.h). Each part (Mesh::part_ids; the whole mesh when there are none) is one
+// Embree geometry in its own BVH, placed in a top-level scene by an instance whose transform is
+//   world = model * diag(scale) * part[j] * p_object,
+// so alignment can move parts independently (Sec. 4.2.3 per-part model matrices M_j) by
+// SetTransforms, which only rebuilds the small top-level BVH over the instances.
+// The Embree device is created once per process with one error callback that logs the error;
+// the scene then throws LogicError from the call that raised it.
+#pragma once
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "augment/mesh/mesh.h"
+
+namespace viewaug {
+
+struct SceneTransforms {
+  Eigen::Matrix4d model = Eigen::Matrix4d::Identity();  // affine model matrix
+  Eigen::Vector3d scale{1.0, 1.0, 1.0};                 // non-uniform scale, > 0
+  // Per part id (size RenderScene::num_parts()), or empty for identity on every part.
+  std::vector<Eigen::Matrix4d> parts;
+  // Empty string if valid, else the reason.
+  bool Check(int num_parts, std::string* why) const;
+};
+
+struct SceneOptions {
+  // BVH build quality: 0 low (fastest build), 1 medium (default: builds ~2x faster than high,
+  // traces about as fast on these meshes; see benchmarks/render_bench.cc), 2 high.
+  int build_quality = 1;
+  bool Check(std::string* why) const;
+};
+
+// The first surface hit by a ray (world space).
+struct SurfaceHit {
+  float t = 0;              // ray parameter (distance along the unit direction)
+  int triangle = -1;        // index into mesh().triangles
+  int part = -1;            // part id (0 when the mesh has no parts)
+  Eigen::Vector3f position;  // interpolated on the triangle, transformed to world
+  Eigen::Vector3f geometric_normal;  // unit, world, counterclockwise front (not flipped)
+  Eigen::Vector3f shading_normal;    // unit, world, interpolated vertex normals (not flipped)
+  Eigen::Vector2f uv{0, 0};           // interpolated texture coordinates (0 without uvs)
+};
+
+class RenderScene {
+ public:
+  // Copies the mesh (textures are shared cv::Mat headers). Requires mesh.Validate() to pass
+  // (throws its InputError otherwise).
+  explicit RenderScene(Mesh mesh, const SceneOptions& options = {});
+  ~RenderScene();
+  RenderScene(const RenderScene&) = delete;
+  RenderScene& operator=(const RenderScene&) = delete;
+
+  const Mesh& mesh() const;
+  int num_parts() const;
+  // Replaces the instance transforms (cheap: no per-part BVH rebuild). Not safe concurrently
+  // with renders of this scene. Throws LogicError if !t.Check(num_parts()).
+  void SetTransforms(const SceneTransforms& t);
+  const SceneTransforms& transforms() const;
+  // Bounds of the transformed mesh vertices (world).
+  BoundingBox WorldBounds() const;
+
+  // Closest hit along org + t dir, t in (tnear, tfar). dir must be unit. Thread-safe.
+  bool Intersect(const Eigen::Vector3f& org, const Eigen::Vector3f& dir, float tnear, float tfar,
+                 SurfaceHit* hit) const;
+  // Whether anything is hit in (tnear, tfar). Thread-safe.
+  bool Occluded(const Eigen::Vector3f& org, const Eigen::Vector3f& dir, float tnear,
+                float tfar) const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace viewaug
