@@ -1,6 +1,7 @@
 #include "datasets_manifest/voc.h"
 
 #include <array>
+#include <cstring>
 #include <fstream>
 #include <regex>
 
@@ -11,6 +12,7 @@
 #include "core/error.h"
 #include "core/io.h"
 #include "core/parallel.h"
+#include "core/rng.h"
 #include "tests/datasets/dataset_test_util.h"
 
 namespace viewaug {
@@ -183,6 +185,36 @@ TEST(VocAnnotation, MalformedInputNamesFileAndProblem) {
       EXPECT_EQ(std::string(e.what()), expected) << "case " << i;
     }
   }
+}
+
+// Truncations and random byte edits of a valid file either parse or throw InputError: never
+// another exception, never a crash.
+TEST(VocAnnotation, MutatedInputNeverCrashes) {
+  const std::string good = VocAnnotationXml(SampleRecord("m"));
+  Rng rng(11);
+  int parsed = 0, rejected = 0;
+  for (int trial = 0; trial < 3000; ++trial) {
+    std::string x = good;
+    if (trial < static_cast<int>(good.size())) {
+      x.resize(trial);
+    } else {
+      const int edits = 1 + static_cast<int>(rng.UniformInt(4));
+      for (int k = 0; k < edits; ++k) {
+        const size_t pos = rng.UniformInt(x.size());
+        const char* alphabet = "<>/0123456789.-eE naxy\x00";
+        x[pos] = alphabet[rng.UniformInt(std::strlen(alphabet))];
+      }
+    }
+    try {
+      ParseVocAnnotation(x, "fuzz.xml", "m");
+      ++parsed;
+    } catch (const InputError& e) {
+      EXPECT_EQ(std::string(e.what()).rfind("fuzz.xml: ", 0), 0u) << e.what();
+      ++rejected;
+    }
+  }
+  EXPECT_GT(parsed, 0);
+  EXPECT_GT(rejected, 0);
 }
 
 TEST(VocAnnotation, BoundsCheckCanBeDisabled) {
