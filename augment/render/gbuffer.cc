@@ -85,14 +85,26 @@ float AmbientOcclusion(const Context& c, const V3& p, const V3& ng, const V3& ns
   const V3 org = p + c.eps * ng;
   const float dist = static_cast<float>(c.opt->ao_distance);
   int open = 0;
-  for (int i = 0; i < n; ++i) {
-    const float u1 = static_cast<float>(rng->Uniform()), u2 = static_cast<float>(rng->Uniform());
-    const float r = std::sqrt(u1), phi = 2.0f * kPiF * u2;
-    V3 d = r * std::cos(phi) * t + r * std::sin(phi) * b + std::sqrt(std::max(0.0f, 1.0f - u1)) * ns;
-    const float dn = d.dot(ng);
-    if (dn < 0) d -= 2.0f * dn * ng;  // mirror above the geometric tangent plane
-    if (c.opt->photo && d.z() < 0 && org.z() > 0 && -org.z() / d.z() < dist) continue;  // ground
-    if (!c.scene->Occluded(org, d, 0.0f, dist)) ++open;
+  constexpr int kP = RenderScene::kPacket;
+  V3 orgs[kP], dirs[kP];
+  bool active[kP], occluded[kP];
+  for (int i = 0; i < kP; ++i) orgs[i] = org;
+  for (int start = 0; start < n; start += kP) {
+    const int m = std::min(kP, n - start);
+    for (int i = 0; i < m; ++i) {
+      const float u1 = static_cast<float>(rng->Uniform()), u2 = static_cast<float>(rng->Uniform());
+      const float r = std::sqrt(u1), phi = 2.0f * kPiF * u2;
+      V3 d = r * std::cos(phi) * t + r * std::sin(phi) * b + std::sqrt(std::max(0.0f, 1.0f - u1)) * ns;
+      const float dn = d.dot(ng);
+      if (dn < 0) d -= 2.0f * dn * ng;  // mirror above the geometric tangent plane
+      dirs[i] = d;
+      // Photo mode: the ground plane z = 0 blocks rays that reach it within dist.
+      const bool ground = c.opt->photo && d.z() < 0 && org.z() > 0 && -org.z() / d.z() < dist;
+      active[i] = !ground;
+      occluded[i] = ground;
+    }
+    c.scene->OccludedPacket(m, active, orgs, dirs, 0.0f, dist, occluded);
+    for (int i = 0; i < m; ++i) open += !occluded[i];
   }
   return static_cast<float>(open) / static_cast<float>(n);
 }
@@ -151,12 +163,16 @@ float GroundShadow(const Context& c, const V3& g) {
 }
 
 // Traces one camera ray through all transparent layers, shading each.
-SampleResult TraceRadiance(const Context& c, const V3& o, const V3& d, int ao_n, Rng* rng) {
+// `first` (may be null) is the already traced first layer: found = *first_found.
+SampleResult TraceRadiance(const Context& c, const V3& o, const V3& d, int ao_n, Rng* rng,
+                           const SurfaceHit* first = nullptr, bool first_found = false) {
   SampleResult r;
   float transmit = 1.0f, tnear = 0.0f;
   for (int layer = 0; layer < kMaxLayers && transmit > 1e-4f; ++layer) {
     SurfaceHit h;
-    if (!c.scene->Intersect(o, d, tnear, kInf, &h)) {
+    const bool found = (layer == 0 && first) ? first_found : c.scene->Intersect(o, d, tnear, kInf, &h);
+    if (layer == 0 && first && first_found) h = *first;
+    if (!found) {
       float tb;
       if (c.opt->background_sphere && HitBackground(c, o, d, &tb)) {
         const V3 p = o + tb * d;
@@ -258,16 +274,34 @@ GBuffer Render(const RenderScene& scene, const Camera& camera, const RenderOptio
   ParallelForRange(0, static_cast<int64_t>(tiles_x) * tiles_y, [&](int64_t lo, int64_t hi) {
     for (int64_t tile = lo; tile < hi; ++tile) {
       const int x0 = static_cast<int>(tile % tiles_x) * kTile, y0 = static_cast<int>(tile / tiles_x) * kTile;
-      for (int y = y0; y < std::min(h, y0 + kTile); ++y) {
-        for (int x = x0; x < std::min(w, x0 + kTile); ++x) {
+      const int x1 = std::min(w, x0 + kTile), y1 = std::min(h, y0 + kTile);
+      for (int by = y0; by < y1; by += 4)
+      for (int bx = x0; bx < x1; bx += 4) {
+        // Pixel centre rays of a 4 x 4 block as one coherent packet.
+        constexpr int kP = RenderScene::kPacket;
+        V3 orgs[kP], dirs[kP];
+        SurfaceHit hits[kP];
+        bool found[kP];
+        int px[kP], py[kP], np = 0;
+        for (int y = by; y < std::min(y1, by + 4); ++y)
+          for (int x = bx; x < std::min(x1, bx + 4); ++x) {
+            px[np] = x;
+            py[np] = y;
+            orgs[np] = c.eye;
+            dirs[np] = ray_dir(x + 0.5f, y + 0.5f);
+            ++np;
+          }
+        scene.IntersectPacket(np, orgs, dirs, 0.0f, kInf, true, hits, found);
+        for (int k = 0; k < np; ++k) {
+          const int x = px[k], y = py[k];
           const uint64_t pixel = static_cast<uint64_t>(y) * w + x;
           Rng rng(Mix64(options.seed ^ Mix64(pixel + 0x632be59bd9b4e019ull)));
-          const V3 d = ray_dir(x + 0.5f, y + 0.5f);
+          const V3& d = dirs[k];
           // Geometry of the pixel centre ray.
-          SurfaceHit hit;
+          const SurfaceHit& hit = hits[k];
           V3 p, n;
           bool defined = false;
-          if (scene.Intersect(c.eye, d, 0.0f, kInf, &hit)) {
+          if (found[k]) {
             const Surface s = SurfaceOf(c, hit);
             p = hit.position;
             n = hit.shading_normal;
@@ -305,7 +339,8 @@ GBuffer Render(const RenderScene& scene, const Camera& camera, const RenderOptio
             for (int sy = 0; sy < ss; ++sy)
               for (int sx = 0; sx < ss; ++sx) {
                 const V3 ds = ss == 1 ? d : ray_dir(x + (sx + 0.5f) / ss, y + (sy + 0.5f) / ss);
-                const SampleResult r = TraceRadiance(c, c.eye, ds, ao_per_sample, &rng);
+                const SampleResult r = ss == 1 ? TraceRadiance(c, c.eye, ds, ao_per_sample, &rng, &hit, found[k])
+                                               : TraceRadiance(c, c.eye, ds, ao_per_sample, &rng);
                 l += r.radiance;
                 a += r.alpha;
                 if (r.ground) {

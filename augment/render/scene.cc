@@ -232,28 +232,22 @@ void InitRay(RTCRay& r, const Eigen::Vector3f& org, const Eigen::Vector3f& dir, 
 }
 }  // namespace
 
-bool RenderScene::Intersect(const Eigen::Vector3f& org, const Eigen::Vector3f& dir, float tnear,
-                            float tfar, SurfaceHit* hit) const {
-  const Impl& m = *impl_;
-  RTCIntersectContext ctx;
-  rtcInitIntersectContext(&ctx);
-  RTCRayHit rh;
-  InitRay(rh.ray, org, dir, tnear, tfar);
-  rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
-  rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
-  rtcIntersect1(m.top, &ctx, &rh);
-  if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return false;
-  const int part = static_cast<int>(rh.hit.instID[0]);
-  const int tri = m.part_triangles[part][rh.hit.primID];
-  const Eigen::Vector3i& f = m.mesh.triangles[tri];
-  const float u = rh.hit.u, v = rh.hit.v, w = 1.0f - u - v;
-  const Mesh& me = m.mesh;
+namespace {
+// Fills `hit` from an Embree hit (part = instance id, primitive, barycentrics, distance).
+void FillHit(const Mesh& me, const std::vector<std::vector<int>>& part_triangles,
+             const std::vector<Eigen::Matrix4f>& xfm, const std::vector<Eigen::Matrix3f>& nrm,
+             unsigned inst, unsigned prim, float u, float v, float t, const Eigen::Vector3f& dir,
+             SurfaceHit* hit) {
+  const int part = static_cast<int>(inst);
+  const int tri = part_triangles[part][prim];
+  const Eigen::Vector3i& f = me.triangles[tri];
+  const float w = 1.0f - u - v;
   const Eigen::Vector3f& a = me.positions[f[0]];
   const Eigen::Vector3f& b = me.positions[f[1]];
   const Eigen::Vector3f& c = me.positions[f[2]];
-  const Eigen::Matrix4f& x = m.xfm[part];
-  const Eigen::Matrix3f& nm = m.nrm[part];
-  hit->t = rh.ray.tfar;
+  const Eigen::Matrix4f& x = xfm[part];
+  const Eigen::Matrix3f& nm = nrm[part];
+  hit->t = t;
   hit->triangle = tri;
   hit->part = part;
   hit->position = x.topLeftCorner<3, 3>() * (w * a + u * b + v * c) + x.topRightCorner<3, 1>();
@@ -268,7 +262,89 @@ bool RenderScene::Intersect(const Eigen::Vector3f& org, const Eigen::Vector3f& d
     hit->uv = w * me.uvs[f[0]] + u * me.uvs[f[1]] + v * me.uvs[f[2]];
   else
     hit->uv.setZero();
+}
+}  // namespace
+
+bool RenderScene::Intersect(const Eigen::Vector3f& org, const Eigen::Vector3f& dir, float tnear,
+                            float tfar, SurfaceHit* hit) const {
+  const Impl& m = *impl_;
+  RTCIntersectContext ctx;
+  rtcInitIntersectContext(&ctx);
+  RTCRayHit rh;
+  InitRay(rh.ray, org, dir, tnear, tfar);
+  rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+  rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+  rtcIntersect1(m.top, &ctx, &rh);
+  if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return false;
+  FillHit(m.mesh, m.part_triangles, m.xfm, m.nrm, rh.hit.instID[0], rh.hit.primID, rh.hit.u,
+          rh.hit.v, rh.ray.tfar, dir, hit);
   return true;
+}
+
+void RenderScene::IntersectPacket(int n, const Eigen::Vector3f* org, const Eigen::Vector3f* dir,
+                                  float tnear, float tfar, bool coherent, SurfaceHit* hits,
+                                  bool* found) const {
+  VA_CHECK(n >= 0 && n <= kPacket);
+  const Impl& m = *impl_;
+  RTCIntersectContext ctx;
+  rtcInitIntersectContext(&ctx);
+  if (coherent) ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+  alignas(64) RTCRayHit16 rh;
+  alignas(64) int valid[16];
+  for (int i = 0; i < 16; ++i) {
+    const int k = i < n ? i : 0;
+    valid[i] = i < n ? -1 : 0;
+    rh.ray.org_x[i] = org[k].x();
+    rh.ray.org_y[i] = org[k].y();
+    rh.ray.org_z[i] = org[k].z();
+    rh.ray.dir_x[i] = dir[k].x();
+    rh.ray.dir_y[i] = dir[k].y();
+    rh.ray.dir_z[i] = dir[k].z();
+    rh.ray.tnear[i] = tnear;
+    rh.ray.tfar[i] = tfar;
+    rh.ray.time[i] = 0;
+    rh.ray.mask[i] = 0xFFFFFFFFu;
+    rh.ray.id[i] = i;
+    rh.ray.flags[i] = 0;
+    rh.hit.geomID[i] = RTC_INVALID_GEOMETRY_ID;
+    rh.hit.instID[0][i] = RTC_INVALID_GEOMETRY_ID;
+  }
+  rtcIntersect16(valid, m.top, &ctx, &rh);
+  for (int i = 0; i < n; ++i) {
+    found[i] = rh.hit.geomID[i] != RTC_INVALID_GEOMETRY_ID;
+    if (found[i])
+      FillHit(m.mesh, m.part_triangles, m.xfm, m.nrm, rh.hit.instID[0][i], rh.hit.primID[i],
+              rh.hit.u[i], rh.hit.v[i], rh.ray.tfar[i], dir[i], &hits[i]);
+  }
+}
+
+void RenderScene::OccludedPacket(int n, const bool* active, const Eigen::Vector3f* org,
+                                 const Eigen::Vector3f* dir, float tnear, float tfar,
+                                 bool* occluded) const {
+  VA_CHECK(n >= 0 && n <= kPacket);
+  RTCIntersectContext ctx;
+  rtcInitIntersectContext(&ctx);
+  alignas(64) RTCRay16 r;
+  alignas(64) int valid[16];
+  for (int i = 0; i < 16; ++i) {
+    const int k = i < n ? i : 0;
+    valid[i] = (i < n && active[i]) ? -1 : 0;
+    r.org_x[i] = org[k].x();
+    r.org_y[i] = org[k].y();
+    r.org_z[i] = org[k].z();
+    r.dir_x[i] = dir[k].x();
+    r.dir_y[i] = dir[k].y();
+    r.dir_z[i] = dir[k].z();
+    r.tnear[i] = tnear;
+    r.tfar[i] = tfar;
+    r.time[i] = 0;
+    r.mask[i] = 0xFFFFFFFFu;
+    r.id[i] = i;
+    r.flags[i] = 0;
+  }
+  rtcOccluded16(valid, impl_->top, &ctx, &r);
+  for (int i = 0; i < n; ++i)
+    if (active[i]) occluded[i] = r.tfar[i] < 0;
 }
 
 bool RenderScene::Occluded(const Eigen::Vector3f& org, const Eigen::Vector3f& dir, float tnear,

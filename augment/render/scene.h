@@ -69,6 +69,14 @@ class RenderScene {
   // Whether anything is hit in (tnear, tfar). Thread-safe.
   bool Occluded(const Eigen::Vector3f& org, const Eigen::Vector3f& dir, float tnear,
                 float tfar) const;
+  // Packet versions (Embree rtcIntersect16 / rtcOccluded16) for n <= kPacket rays; `coherent`
+  // hints that the rays are neighbouring camera rays. Same results as the single-ray calls.
+  static constexpr int kPacket = 16;
+  void IntersectPacket(int n, const Eigen::Vector3f* org, const Eigen::Vector3f* dir, float tnear,
+                       float tfar, bool coherent, SurfaceHit* hits, bool* found) const;
+  // occluded[i] for rays with active[i]; inactive rays are skipped (occluded[i] untouched).
+  void OccludedPacket(int n, const bool* active, const Eigen::Vector3f* org,
+                      const Eigen::Vector3f* dir, float tnear, float tfar, bool* occluded) const;
 
  private:
   struct Impl;
