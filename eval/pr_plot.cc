@@ -61,6 +61,26 @@ void DrawPolyline(cv::Mat& img, const std::vector<cv::Point2d>& pts, const cv::S
   }
 }
 
+// Points sampled every pixel along the polylines that fall inside `r` (legend placement).
+long SamplesInside(const std::vector<std::vector<cv::Point2d>>& polylines, const cv::Rect& r) {
+  long n = 0;
+  auto inside = [&](const cv::Point2d& p) {
+    return p.x >= r.x && p.x < r.x + r.width && p.y >= r.y && p.y < r.y + r.height;
+  };
+  for (const auto& pts : polylines) {
+    for (size_t i = 0; i < pts.size(); ++i) {
+      if (i == 0) {
+        n += inside(pts[0]);
+        continue;
+      }
+      const cv::Point2d a = pts[i - 1], b = pts[i];
+      const int steps = std::max(1, static_cast<int>(std::ceil(cv::norm(b - a))));
+      for (int k = 1; k <= steps; ++k) n += inside(a + (b - a) * (static_cast<double>(k) / steps));
+    }
+  }
+  return n;
+}
+
 void PutText(cv::Mat& img, const std::string& text, cv::Point org, double scale,
              const cv::Scalar& color, int thickness = 1) {
   cv::putText(img, text, org, kFont, scale, color, thickness, cv::LINE_AA);
@@ -165,19 +185,22 @@ cv::Mat DrawPrPlot(const std::vector<PrCurve>& curves, const PrPlotOptions& opti
 
   // Curves, clipped to the plot area.
   cv::Mat area = img(plot);
+  std::vector<std::vector<cv::Point2d>> polylines(curves.size());  // in image pixels
   for (size_t c = 0; c < curves.size(); ++c) {
     std::vector<cv::Point2d> pts;
     for (size_t k = 0; k < curves[c].recall.size(); ++k) {
       const double r = curves[c].recall[k], p = curves[c].precision[k];
       if (!std::isfinite(r) || !std::isfinite(p)) continue;
       pts.emplace_back(X(r) - plot.x, Y(p) - plot.y);
+      polylines[c].emplace_back(X(r), Y(p));
     }
     if (pts.empty()) continue;
     DrawPolyline(area, pts, kPalette[c % kPaletteSize], options.line_thickness,
                  c >= static_cast<size_t>(kPaletteSize));
   }
 
-  // Legend, bottom-left inside the plot (PR curves rarely pass there).
+  // Legend inside the plot, in the corner that hides the least of the curves (bottom-left,
+  // where PR curves rarely pass, on ties).
   if (!curves.empty()) {
     std::vector<std::string> lines;
     int text_w = 0, text_h = 0;
@@ -191,7 +214,21 @@ cv::Mat DrawPrPlot(const std::vector<PrCurve>& curves, const PrPlotOptions& opti
     const int row = text_h + static_cast<int>(10 * s);
     const int box_w = pad + sample + pad + text_w + pad;
     const int box_h = pad + row * static_cast<int>(lines.size()) - static_cast<int>(10 * s) + pad;
-    const cv::Rect box(plot.x + pad, plot.y + plot.height - pad - box_h, box_w, box_h);
+    const int x0 = plot.x + pad, x1 = plot.x + plot.width - pad - box_w;
+    const int y0 = plot.y + pad, y1 = plot.y + plot.height - pad - box_h;
+    const cv::Rect candidates[] = {{x0, y1, box_w, box_h},
+                                   {x1, y0, box_w, box_h},
+                                   {x1, y1, box_w, box_h},
+                                   {x0, y0, box_w, box_h}};
+    cv::Rect box = candidates[0];
+    long best = -1;
+    for (const cv::Rect& cand : candidates) {
+      const long hidden = SamplesInside(polylines, cand);
+      if (best < 0 || hidden < best) {
+        best = hidden;
+        box = cand;
+      }
+    }
     const cv::Rect clipped = box & cv::Rect(0, 0, W, H);
     img(clipped).setTo(cv::Scalar(255, 255, 255));
     cv::rectangle(img, clipped, cv::Scalar(160, 160, 160), 1);

@@ -1,6 +1,7 @@
 // Precision-recall plots drawn with OpenCV (no plotting library): axes from 0 to 1 with ticks
 // every 0.1 and a light grid, axis labels, an optional title, one polyline per curve in a fixed
-// palette of distinct colours, and a legend "LABEL (AP 0.xyz)" per curve.
+// palette of distinct colours, and a legend "LABEL  (AP 0.xyz)" per curve, placed in the corner
+// of the plot that hides the least of the curves (bottom-left on ties).
 #pragma once
 
 #include <string>

@@ -308,3 +308,18 @@ TEST(GroundTruthForClass, CollectsClassBoxesAndRejectsRepeatedIds) {
 
 }  // namespace
 }  // namespace viewaug::eval
+
+namespace viewaug::eval {
+namespace {
+// eval::VocOverlap and datasets' BoxOverlap implement the same VOC convention.
+TEST(VocOverlap, AgreesWithBoxOverlap) {
+  for (int i = 0; i < 2000; ++i) {
+    // A small deterministic LCG sweep of boxes, including touching and disjoint ones.
+    const auto v = [&](int k) { return static_cast<double>((i * 7919 + k * 104729) % 37); };
+    const Box a{v(1), v(2), v(1) + v(3), v(2) + v(4)};
+    const Box b{v(5), v(6), v(5) + v(7), v(6) + v(8)};
+    EXPECT_DOUBLE_EQ(VocOverlap(a, b), BoxOverlap(a, b)) << i;
+  }
+}
+}  // namespace
+}  // namespace viewaug::eval

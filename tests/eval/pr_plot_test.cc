@@ -55,6 +55,16 @@ TEST(PrPlot, DrawsEachCurveWhereItBelongs) {
   EXPECT_EQ(cv::norm(img, again, cv::NORM_INF), 0.0);
 }
 
+TEST(PrPlot, LegendAvoidsTheCurves) {
+  // Curves along the bottom (precision 0.05, all recalls): the legend must go to the top and
+  // leave the whole line visible (~690 px long, 2 px thick at 800x600).
+  PrCurve a{"bottom", {0.0, 1.0}, {0.05, 0.05}, 0.05};
+  PrCurve b{"left", {0.02, 0.02}, {0.0, 1.0}, 0.02};  // and a vertical one on the left
+  const cv::Mat img = DrawPrPlot({a, b});
+  EXPECT_GT(CountColor(img, cv::Rect(0, 300, img.cols, 300), kBlue), 2 * 650);
+  EXPECT_GT(CountColor(img, cv::Rect(0, 0, 200, img.rows), kOrange), 2 * 450);
+}
+
 TEST(PrPlot, HandlesEmptyAndNaNCurvesAndManyCurves) {
   PrCurve nan_curve{"no positives", {std::nan("")}, {0.0}, std::nan("")};
   PrCurve empty{"no detections", {}, {}, 0.0};
@@ -63,8 +73,11 @@ TEST(PrPlot, HandlesEmptyAndNaNCurvesAndManyCurves) {
   // Nothing blue beyond the legend's short samples.
   EXPECT_LT(CountColor(img, cv::Rect(0, 0, img.cols, img.rows), kBlue), 200);
   std::vector<PrCurve> many;
-  for (int i = 0; i < 12; ++i)
-    many.push_back({"c" + std::to_string(i), {0.0, 1.0}, {0.05 + 0.08 * i, 0.05 + 0.08 * i}, 0.5});
+  for (int i = 0; i < 12; ++i) {
+    std::string label = "c";
+    label += std::to_string(i);  // not "c" + ...: g++ 12 -O3 false -Wrestrict (PR 105329)
+    many.push_back({label, {0.0, 1.0}, {0.05 + 0.08 * i, 0.05 + 0.08 * i}, 0.5});
+  }
   PrPlotOptions small;
   small.width = 400;
   small.height = 300;
