@@ -62,9 +62,17 @@ double MaxDiffVsDlib(const cv::Mat& img, int cell_size, std::string* where = nul
   return worst;
 }
 
+// Largest difference seen in the current test, printed by WorstDiffReport.
+double g_worst_diff = 0;
+struct WorstDiffReport {
+  WorstDiffReport() { g_worst_diff = 0; }
+  ~WorstDiffReport() { std::printf("largest |ours - dlib| in this test: %.3g\n", g_worst_diff); }
+};
+
 void ExpectMatchesDlib(const cv::Mat& img, int cell_size, const std::string& label) {
   std::string where;
   const double d = MaxDiffVsDlib(img, cell_size, &where);
+  g_worst_diff = std::max(g_worst_diff, d);
   EXPECT_GE(d, 0) << label << ": " << where;
   EXPECT_LE(d, 1e-4) << label << " " << img.cols << "x" << img.rows << " cell " << cell_size
                      << ": " << where;
@@ -115,6 +123,7 @@ const cv::Size kSizes[] = {{64, 64}, {53, 37}, {83, 100}, {500, 375}, {20, 20}, 
                            {127, 61}, {9, 9}, {31, 90}};
 
 TEST(FhogVsDlib, GreySyntheticSizes) {
+  WorstDiffReport report;
   uint64_t seed = 1;
   for (const cv::Size s : kSizes) {
     ExpectMatchesDlib(SyntheticScene(s.height, s.width, CV_8UC1, seed++), 8, "scene grey");
@@ -123,6 +132,7 @@ TEST(FhogVsDlib, GreySyntheticSizes) {
 }
 
 TEST(FhogVsDlib, ColourSyntheticSizes) {
+  WorstDiffReport report;
   uint64_t seed = 100;
   for (const cv::Size s : kSizes) {
     ExpectMatchesDlib(SyntheticScene(s.height, s.width, CV_8UC3, seed++), 8, "scene colour");
@@ -133,6 +143,7 @@ TEST(FhogVsDlib, ColourSyntheticSizes) {
 }
 
 TEST(FhogVsDlib, BinaryMasks) {
+  WorstDiffReport report;
   uint64_t seed = 200;
   for (const cv::Size s : kSizes) {
     const cv::Mat m = SyntheticMask(s.height, s.width, seed++);
@@ -144,6 +155,7 @@ TEST(FhogVsDlib, BinaryMasks) {
 }
 
 TEST(FhogVsDlib, OtherCellSizes) {
+  WorstDiffReport report;
   const cv::Mat scene = SyntheticScene(77, 131, CV_8UC3, 7);
   const cv::Mat mask = SyntheticMask(77, 131, 8);
   for (int cs : {2, 3, 4, 5, 6, 7, 9, 16}) {
@@ -153,6 +165,7 @@ TEST(FhogVsDlib, OtherCellSizes) {
 }
 
 TEST(FhogVsDlib, Photos) {
+  WorstDiffReport report;
   int used = 0;
   for (const char* name : {"baboon.jpg", "fruits.jpg", "building.jpg", "messi5.jpg", "lena.jpg"}) {
     const cv::Mat photo = LoadPhoto(name);
