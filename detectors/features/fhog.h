@@ -34,7 +34,9 @@ inline constexpr int kFhogTruncationChannel = 31;
 // A rows x cols grid of cells with `channels` floats each, contiguous and cell-major:
 // value(r, c, k) = data[(r * cols + c) * channels + k]. channels is kFhogChannels (31) except
 // for pyramid levels built with PyramidOptions::truncation_channel (32). An empty map (rows or
-// cols 0) is what a too-small image gives, as in dlib.
+// cols 0) is what a too-small image gives, as in dlib. `data` is already the flattened form: a
+// filter of h x w cells stored the same way is correlated at (r, c) by h contiguous dot products
+// of length w * channels, the i-th starting at cell(r + i, c); no copy is needed.
 struct FhogMap {
   int rows = 0;
   int cols = 0;
