@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <array>
 #include <cctype>
+#include <chrono>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
@@ -415,14 +416,20 @@ Mesh ImportWithAssimp(const std::string& spec, const std::string& model_path, co
   const unsigned flags = aiProcess_Triangulate | aiProcess_JoinIdenticalVertices | aiProcess_GenSmoothNormals |
                          aiProcess_SortByPType | aiProcess_FindDegenerates | aiProcess_PreTransformVertices |
                          aiProcess_FindInvalidData;
+  const auto t0 = std::chrono::steady_clock::now();
   const aiScene* scene = importer.ReadFile(model_path, flags);
+  const auto t1 = std::chrono::steady_clock::now();
   if (!scene) {
     std::string why = importer.GetErrorString();
     if (why.empty()) why = "unknown error";
     throw InputError(Str(spec, ": cannot import (", why, ")"));
   }
   if (!scene->HasMeshes()) throw InputError(Str(spec, ": the file contains no meshes"));
-  return ConvertScene(scene, spec, source, ParentOf(model_path), options);
+  Mesh mesh = ConvertScene(scene, spec, source, ParentOf(model_path), options);
+  const auto t2 = std::chrono::steady_clock::now();
+  LogDebug(spec, ": assimp ", std::chrono::duration<double, std::milli>(t1 - t0).count(), " ms, conversion and textures ",
+           std::chrono::duration<double, std::milli>(t2 - t1).count(), " ms");
+  return mesh;
 }
 
 // ---------------------------------------------------------------------------------------------
