@@ -7,10 +7,12 @@ namespace viewaug::cli {
 
 const std::vector<Command>& Commands() {
   static const std::vector<Command> kCommands = {
+      {"validate", "Check manifests: exit 0, or 2 with one line per problem", RunValidate},
       {"dataset-info", "Counts, box sizes and the azimuth x elevation histogram of a VOC set (--json, --plot)", RunDatasetInfo},
       {"inspect-mesh", "Describe a mesh or list a Sweet Home 3D catalog: triangles, materials, bounds, parts", RunInspectMesh},
       {"render", "Render a model's G-buffer (EXR) and PNG previews in the viewbench view convention", RunRender},
       {"eval", "VOC AP of a class's detections (comp3) on an image set, viewpoint subsets, PR plot", RunEval},
+      {"demo", "The embedded default: a small end-to-end run on data from Debian packages", RunDemo},
   };
   return kCommands;
 }
