@@ -18,6 +18,11 @@
 //  4. Positives n_positives = the non-difficult boxes; recall(k) = TP(k) / n_positives,
 //     precision(k) = TP(k) / (TP(k) + FP(k)) after the k-th ranked detection.
 //
+// NB: this follows the MATLAB devkit, not py-faster-rcnn's voc_eval.py, which differs in two
+// details: it matches on ovmax > 0.5 (strict) and sorts with numpy's unstable argsort.
+// Cross-checked against an independent Python port of the devkit on viewbench-cars (same AP
+// to 6 decimals for both metrics, whole test set and elevation >= 30 subset).
+//
 // Choices where the devkit errors out or is inconsistent (all tested in tests/eval/ap_test.cc):
 //  - Detections of images absent from the ground truth (not in the image set) are skipped and
 //    counted in n_unknown_image (the devkit stops with "unrecognized image"). This is what makes

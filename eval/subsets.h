@@ -8,6 +8,9 @@
 //   - an image with objects of class C is kept iff EVERY one of them (difficult ones included)
 //     has a viewpoint accepted by F; an object without a viewpoint is never accepted, so its
 //     image is dropped (counted in SubsetStats::objects_without_viewpoint).
+// (Hoiem et al. instead keep every image and ignore detections assigned to objects outside the
+// subset; the image rule here is the paper's and viewbench-cars' test_rare / test_common, which
+// tests/eval/eval_cli_test.cc checks it reproduces.)
 // Detections of dropped images are then skipped by EvaluateDetections (eval/ap.h), so the AP
 // of a subset needs only the subset's images and the full detections file.
 #pragma once
