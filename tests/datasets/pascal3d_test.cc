@@ -123,8 +123,10 @@ void WriteRecordMat(const fs::path& path, const std::string& filename, int W, in
     Mat_VarSetStructFieldByName(objects, "class", k, MatStr(o.cls));
     Mat_VarSetStructFieldByName(objects, "view", k, MatStr("Frontal"));
     Mat_VarSetStructFieldByName(objects, "bbox", k, Num(o.bbox));
-    matvar_t* vp = Empty();
-    if (o.vp) {
+    matvar_t* vp = nullptr;
+    if (!o.vp) {
+      vp = Empty();
+    } else {
       const Pascal3dViewpoint& p = *o.vp;
       vp = Struct({{"azimuth_coarse", Num({std::round(p.azimuth)})},
                    {"azimuth", Num({p.azimuth})},
