@@ -70,7 +70,7 @@ Surface SurfaceOf(const Context& c, const SurfaceHit& h) {
   s.kd = m.kd;
   if (m.texture >= 0 && m.texture < static_cast<int>(c.mesh->textures.size()) &&
       !c.mesh->textures[m.texture].image.empty())
-    s.kd = s.kd.cwiseProduct(SampleTexture(c.mesh->textures[m.texture].image, h.uv));
+    s.kd = SampleTexture(c.mesh->textures[m.texture].image, h.uv);  // replaces Kd (see header)
   s.ks = m.ks;
   s.ns = m.ns;
   s.opacity = std::clamp(m.opacity, 0.0f, 1.0f);

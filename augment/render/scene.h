@@ -28,8 +28,10 @@ struct SceneTransforms {
 };
 
 struct SceneOptions {
-  // BVH build quality: 0 low (fastest build), 1 medium (default: builds ~2x faster than high,
-  // traces about as fast on these meshes; see benchmarks/render_bench.cc), 2 high.
+  // BVH build quality: 0 low, 1 medium (default), 2 high. Measured on the 55k-triangle
+  // fordFocus (benchmarks/render_bench.cc, process CPU ms): build 4.9 / 16.6 / 95; a 512^2
+  // G-buffer then costs 17.8 / 17.1 / 17.0. Medium repays its extra build after ~15 renders
+  // (alignment renders thousands per scene); high never does.
   int build_quality = 1;
   bool Check(std::string* why) const;
 };

@@ -4,7 +4,8 @@
 //   [--seed S] --out DIR
 // Renders the G-buffer of a model in the viewbench view convention (camera target = centre of
 // the model's bounding box) and writes DIR/render.exr (augment/render/exr.h) with PNG previews
-// normals.png, mask.png, radiance.png (sRGB, auto exposure), material.png (id colours).
+// normals.png, mask.png, radiance.png (sRGB, auto exposure), material.png (id colours) and, with
+// --photo, composite.png (over a grey backdrop, with the ground shadow).
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
@@ -81,6 +82,10 @@ int RunRender(const Args& args) {
     WriteImage(dir / "mask.png", MaskPreview(g.mask));
     WriteImage(dir / "radiance.png", RadiancePreview(g));
     WriteImage(dir / "material.png", IdPreview(g.material));
+    if (opt.photo) {  // the photo-mode composite over a light grey backdrop shows the ground shadow
+      const cv::Mat grey(g.height(), g.width(), CV_8UC3, cv::Scalar(190, 190, 190));
+      WriteImage(dir / "composite.png", CompositeOverPhoto(g, grey, 1.0));
+    }
     if (!common.quiet) std::cout << "wrote " << (dir / "render.exr").string() << " and previews\n";
     return 0;
   });
