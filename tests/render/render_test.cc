@@ -4,6 +4,7 @@
 #include <filesystem>
 #include <fstream>
 #include <limits>
+#include <thread>
 
 #include <gtest/gtest.h>
 #include <opencv2/imgproc.hpp>
@@ -489,6 +490,27 @@ TEST(RenderDeterminism, OneAndTwoThreadsAreIdentical) {
     }
     ExpectIdentical(one, two);
   }
+}
+
+TEST(RenderDeterminism, ConcurrentRendersOfOneSceneMatchSerial) {
+  RenderScene scene(TestScene());
+  const EnvironmentLight env = TestSky();
+  const Camera a = CameraFromView({35, 25, 3, 45, 0, 0, 0}, Eigen::Vector3d(0, 0, 0.2), 64, 48);
+  const Camera b = CameraFromView({200, 40, 3, 45, 0, 0, 0}, Eigen::Vector3d(0, 0, 0.2), 64, 48);
+  const RenderOptions o = Shaded(8);
+  GBuffer ra, rb;
+  {
+    ThreadScope s(1);
+    ra = Render(scene, a, o, env);
+    rb = Render(scene, b, o, env);
+  }
+  GBuffer ca, cb;
+  std::thread ta([&] { ca = Render(scene, a, o, env); });
+  std::thread tb([&] { cb = Render(scene, b, o, env); });
+  ta.join();
+  tb.join();
+  ExpectIdentical(ra, ca);
+  ExpectIdentical(rb, cb);
 }
 
 TEST(RenderExr, RoundTripIsExact) {
