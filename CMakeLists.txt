@@ -18,8 +18,11 @@ if(CCACHE_PROGRAM)
 endif()
 
 add_compile_options(-Wall -Wextra -Wno-unused-parameter)
-# Release code paths are hot (renders, FHOG, convolutions): let the compiler vectorise.
-add_compile_options($<$<NOT:$<CONFIG:Debug>>:-O3> -march=x86-64-v2)
+# Release code paths are hot (renders, FHOG, convolutions, synthesis): let the compiler vectorise.
+# x86-64-v3 = AVX2 + FMA, which every machine of this project's kind has; set VIEWAUG_MARCH to
+# build for another target (results stay deterministic for a given build, whatever the threads).
+set(VIEWAUG_MARCH "x86-64-v3" CACHE STRING "Value of -march (e.g. x86-64-v2, native)")
+add_compile_options($<$<NOT:$<CONFIG:Debug>>:-O3> -march=${VIEWAUG_MARCH})
 if(VIEWAUG_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer)
   add_link_options(-fsanitize=address,undefined)
