@@ -30,6 +30,8 @@ int RunDatasetInfo(const Args& args);
 int RunInspectMesh(const Args& args);
 int RunRender(const Args& args);
 int RunEval(const Args& args);
+int RunTrain(const Args& args);
+int RunDetect(const Args& args);
 int RunDemo(const Args& args);
 
 }  // namespace viewaug::cli

@@ -1,0 +1,58 @@
+// viewaug detect --model MODEL --voc ROOT --set NAME --out DETS [--threshold T] [--nms O]
+// Runs a DPM (detectors/dpm/score.h) on every image of a VOC set and writes the detections as
+// a comp3 file (image_id score x1 y1 x2 y2, 1-based), in set order, each image's detections
+// by descending score. NMS is voc-release5's (overlap = intersection / candidate area).
+#include <iostream>
+
+#include "apps/viewaug/commands/cli_util.h"
+#include "core/error.h"
+#include "core/io.h"
+#include "core/log.h"
+#include "core/parallel.h"
+#include "core/progress.h"
+#include "datasets_manifest/voc.h"
+#include "detectors/dpm/model.h"
+#include "detectors/dpm/score.h"
+#include "eval/comp3.h"
+
+namespace viewaug::cli {
+
+int RunDetect(const Args& args) {
+  CLI::App app("Detect objects with a DPM model on a VOC image set; writes a comp3 file.",
+               "viewaug detect");
+  std::string model_path, root, set, out;
+  std::optional<double> threshold;
+  double nms = 0.5;
+  CommonOptions common;
+  app.add_option("--model", model_path, "Model written by viewaug train")->required();
+  app.add_option("--voc", root, "VOC root")->required();
+  app.add_option("--set", set, "Image set: ImageSets/Main/SET.txt")->required();
+  app.add_option("--out", out, "Detections file (comp3)")->required();
+  app.add_option("--threshold", threshold, "Score threshold (default: the model's, -1 ... see model)");
+  app.add_option("--nms", nms, "NMS overlap (intersection / area of the suppressed box)")->capture_default_str();
+  AddCommonOptions(app, &common);
+  return RunApp(app, args, [&]() -> int {
+    ApplyCommonOptions(common);
+    ThreadScope threads(common.threads);
+    const DpmModel model = ReadDpmModel(model_path);
+    const VocDataset voc = LoadVocDataset(root, set);
+    const double t = threshold ? *threshold : model.threshold;
+    std::vector<std::vector<eval::Detection>> per(voc.images.size());
+    Progress progress("detect", static_cast<int64_t>(voc.images.size()), common.quiet);
+    ParallelFor(0, static_cast<int64_t>(voc.images.size()), [&](int64_t i) {
+      const ImageRecord& r = voc.images[i];
+      const cv::Mat img = ReadImage(voc.ImagePath(r), true);
+      for (const Placement& p : DetectDpm(model, img, t, nms))
+        per[i].push_back({r.id, p.score, p.box});
+      progress.Add();
+    });
+    progress.Finish();
+    std::vector<eval::Detection> all;
+    for (auto& v : per) all.insert(all.end(), v.begin(), v.end());
+    eval::WriteComp3(out, all);
+    LogInfo("detect: ", all.size(), " detections on ", voc.images.size(), " images -> ", out);
+    return 0;
+  });
+}
+
+}  // namespace viewaug::cli

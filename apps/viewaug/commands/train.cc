@@ -1,0 +1,96 @@
+// viewaug train --voc ROOT --set NAME [--voc ROOT2 --set NAME2]... --class CLS --components N
+//   [--parts P] [--negatives-set NAME]... --out MODEL [--threads T] [training knobs]
+// Trains a DPM mixture (detectors/dpm/train.h). Positives: the non-difficult objects of CLS in
+// every given (ROOT, SET); negatives: the images of those sets without any CLS object, plus
+// every image of the --negatives-set sets (read from the first --voc ROOT) that lacks CLS.
+// Images whose only CLS objects are difficult are neither.
+#include <iostream>
+#include <set>
+
+#include "apps/viewaug/commands/cli_util.h"
+#include "core/error.h"
+#include "core/log.h"
+#include "core/parallel.h"
+#include "datasets_manifest/voc.h"
+#include "detectors/dpm/model.h"
+#include "detectors/dpm/train.h"
+
+namespace viewaug::cli {
+
+int RunTrain(const Args& args) {
+  CLI::App app("Train a deformable part model (Felzenszwalb et al. PAMI 2010, voc-release5 "
+               "design) for one class from PASCAL VOC image sets.", "viewaug train");
+  std::vector<std::string> roots, sets, neg_sets;
+  std::string cls, out;
+  DpmTrainOptions o;
+  bool no_bbox = false;
+  CommonOptions common;
+  app.add_option("--voc", roots, "VOC root (repeatable; paired in order with --set)")->required();
+  app.add_option("--set", sets, "Image set of the matching --voc root (repeatable)")->required();
+  app.add_option("--class", cls, "Class name, e.g. car")->required();
+  app.add_option("--components", o.components, "Mixture components (each + a mirror)")->capture_default_str();
+  app.add_option("--parts", o.parts, "Parts per component (0 = root only)")->capture_default_str();
+  app.add_option("--negatives-set", neg_sets,
+                 "Extra negative image set of the first --voc root (repeatable)");
+  app.add_option("--out", out, "Model file to write")->required();
+  app.add_option("--C", o.C, "SVM regularisation")->capture_default_str();
+  app.add_option("--root-iterations", o.root_iterations, "Latent iterations before parts")->capture_default_str();
+  app.add_option("--iterations", o.latent_iterations, "Latent iterations with parts")->capture_default_str();
+  app.add_option("--mining-rounds", o.mining_rounds, "Hard-negative rounds per iteration")->capture_default_str();
+  app.add_option("--cache-mb", o.cache_megabytes, "Negative cache limit (MB)")->capture_default_str();
+  app.add_option("--positive-overlap", o.positive_overlap, "Latent placement overlap")->capture_default_str();
+  app.add_option("--min-root-area", o.min_root_area, "Root filter area lower clamp (px^2)")->capture_default_str();
+  app.add_option("--max-root-area", o.max_root_area, "Root filter area upper clamp (px^2)")->capture_default_str();
+  app.add_option("--max-negatives-per-image", o.max_negatives_per_image, "Hard negatives per image and round")->capture_default_str();
+  app.add_option("--seed", o.seed, "Random seed")->capture_default_str();
+  app.add_flag("--no-bbox-prediction", no_bbox, "Do not fit bounding-box regressors");
+  AddCommonOptions(app, &common);
+
+  return RunApp(app, args, [&]() -> int {
+    ApplyCommonOptions(common);
+    ThreadScope threads(common.threads);
+    if (roots.size() != sets.size())
+      throw InputError(Str("--voc and --set must be given in pairs (", roots.size(), " roots, ",
+                           sets.size(), " sets)"));
+    o.bbox_prediction = !no_bbox;
+    o.quiet = common.quiet;
+    std::string why;
+    if (!o.Check(&why)) throw InputError(why);
+    std::vector<DpmTrainImage> pos, neg;
+    std::set<std::string> seen;
+    auto add = [&](const VocDataset& ds, bool allow_pos) {
+      for (const ImageRecord& r : ds.images) {
+        const std::string key = (ds.root / r.id).string();
+        if (!seen.insert(key).second) continue;
+        DpmTrainImage im;
+        im.id = r.id;
+        im.path = ds.ImagePath(r);
+        bool any = false;
+        for (const Object& ob : r.objects) {
+          if (ob.name != cls) continue;
+          any = true;
+          if (!ob.difficult) im.boxes.push_back(ob.box);
+        }
+        if (!any) neg.push_back(std::move(im));
+        else if (allow_pos && !im.boxes.empty()) pos.push_back(std::move(im));
+      }
+    };
+    for (size_t i = 0; i < roots.size(); ++i) add(LoadVocDataset(roots[i], sets[i]), true);
+    for (const auto& s : neg_sets) add(LoadVocDataset(roots[0], s), false);
+    size_t boxes = 0;
+    for (const auto& p : pos) boxes += p.boxes.size();
+    LogInfo("train: ", boxes, " '", cls, "' boxes in ", pos.size(), " images, ", neg.size(),
+            " negative images");
+    if (boxes == 0) throw InputError(Str("no non-difficult '", cls, "' objects in the given sets"));
+    if (neg.empty()) throw InputError(Str("no images without '", cls, "' in the given sets"));
+    DpmTrainReport rep;
+    const DpmModel model = TrainDpm(pos, neg, o, cls, &rep);
+    WriteDpmModel(out, model);
+    LogInfo("train: wrote ", out, " (", model.components.size(), " components, ",
+            rep.positives_used_last, "/", rep.positives_total, " positives used, objective ",
+            rep.objective_last, ")");
+    return 0;
+  });
+}
+
+}  // namespace viewaug::cli

@@ -1,0 +1,431 @@
+#include "detectors/dpm/score.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <numeric>
+
+#include "core/error.h"
+#include "core/parallel.h"
+
+#if defined(__x86_64__)
+#include <immintrin.h>
+#endif
+
+namespace viewaug {
+
+namespace {
+
+constexpr float kNegInf = -std::numeric_limits<float>::infinity();
+
+// Dot product of n floats with 8 independent partial sums (vectorisable without -ffast-math;
+// the summation order is fixed, so results are reproducible).
+float DotGeneric(const float* a, const float* b, int n) {
+  float acc[8] = {0, 0, 0, 0, 0, 0, 0, 0};
+  int i = 0;
+  for (; i + 8 <= n; i += 8)
+    for (int k = 0; k < 8; ++k) acc[k] += a[i + k] * b[i + k];
+  float s = ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7]));
+  for (; i < n; ++i) s += a[i] * b[i];
+  return s;
+}
+
+#if defined(__x86_64__)
+// One output row with AVX2/FMA: out[x] += dot(row + x * ch, f, n) for x < count. Four output
+// columns at a time share the filter loads. Selected at run time (same machine -> same bytes;
+// the generic path gives slightly different rounding).
+__attribute__((target("avx2,fma"))) inline float hsum(__m256 v) {
+  __m128 lo = _mm256_castps256_ps128(v), hi = _mm256_extractf128_ps(v, 1);
+  lo = _mm_add_ps(lo, hi);
+  lo = _mm_hadd_ps(lo, lo);
+  lo = _mm_hadd_ps(lo, lo);
+  return _mm_cvtss_f32(lo);
+}
+__attribute__((target("avx2,fma"))) void RowDotsAvx2(const float* row, int ch, const float* f,
+                                                     int n, int count, float* out) {
+  int x = 0;
+  const int n8 = n & ~7;
+  for (; x + 4 <= count; x += 4) {
+    const float* a0 = row + static_cast<size_t>(x) * ch;
+    const float* a1 = a0 + ch;
+    const float* a2 = a1 + ch;
+    const float* a3 = a2 + ch;
+    __m256 s0 = _mm256_setzero_ps(), s1 = _mm256_setzero_ps(), s2 = _mm256_setzero_ps(),
+           s3 = _mm256_setzero_ps();
+    for (int i = 0; i < n8; i += 8) {
+      const __m256 w = _mm256_loadu_ps(f + i);
+      s0 = _mm256_fmadd_ps(_mm256_loadu_ps(a0 + i), w, s0);
+      s1 = _mm256_fmadd_ps(_mm256_loadu_ps(a1 + i), w, s1);
+      s2 = _mm256_fmadd_ps(_mm256_loadu_ps(a2 + i), w, s2);
+      s3 = _mm256_fmadd_ps(_mm256_loadu_ps(a3 + i), w, s3);
+    }
+    float t0 = hsum(s0), t1 = hsum(s1), t2 = hsum(s2), t3 = hsum(s3);
+    for (int i = n8; i < n; ++i) {
+      t0 += a0[i] * f[i];
+      t1 += a1[i] * f[i];
+      t2 += a2[i] * f[i];
+      t3 += a3[i] * f[i];
+    }
+    out[x] += t0;
+    out[x + 1] += t1;
+    out[x + 2] += t2;
+    out[x + 3] += t3;
+  }
+  for (; x < count; ++x) {
+    const float* a = row + static_cast<size_t>(x) * ch;
+    __m256 s = _mm256_setzero_ps();
+    for (int i = 0; i < n8; i += 8) s = _mm256_fmadd_ps(_mm256_loadu_ps(a + i), _mm256_loadu_ps(f + i), s);
+    float t = hsum(s);
+    for (int i = n8; i < n; ++i) t += a[i] * f[i];
+    out[x] += t;
+  }
+}
+bool HasAvx2() {
+  static const bool ok = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+  return ok;
+}
+#endif
+
+void RowDots(const float* row, int ch, const float* f, int n, int count, float* out) {
+#if defined(__x86_64__)
+  if (HasAvx2()) return RowDotsAvx2(row, ch, f, n, count, out);
+#endif
+  for (int x = 0; x < count; ++x) out[x] += DotGeneric(row + static_cast<size_t>(x) * ch, f, n);
+}
+
+// 1-D generalised distance transform, max form: d[p] = max_q f[q] - (a (q - p) + b (q - p)^2),
+// b > 0, via the lower envelope of the parabolas of -d (Felzenszwalb & Huttenlocher, Alg. 1).
+void Dt1d(const float* f, int n, int stride, double a, double b, float* d, int dstride, int* arg,
+          std::vector<int>& v, std::vector<double>& z, std::vector<double>& g) {
+  // -d(p) = min_q -f(q) + a (q - p) + b (q - p)^2; the terms in q are
+  // G(q) = -f(q) + a q + b q^2 and -2 b p q. Parabolas q < r cross at
+  // p = (G(r) - G(q)) / (2 b (r - q)).
+  v.resize(n);
+  z.resize(n + 1);
+  g.resize(n);
+  for (int q = 0; q < n; ++q) g[q] = -static_cast<double>(f[q * stride]) + b * q * q + a * q;
+  int k = 0;
+  v[0] = 0;
+  z[0] = -std::numeric_limits<double>::infinity();
+  z[1] = std::numeric_limits<double>::infinity();
+  for (int q = 1; q < n; ++q) {
+    double s = (g[q] - g[v[k]]) / (2.0 * b * (q - v[k]));
+    while (s <= z[k]) {
+      --k;
+      s = (g[q] - g[v[k]]) / (2.0 * b * (q - v[k]));
+    }
+    ++k;
+    v[k] = q;
+    z[k] = s;
+    z[k + 1] = std::numeric_limits<double>::infinity();
+  }
+  k = 0;
+  for (int p = 0; p < n; ++p) {
+    while (z[k + 1] < p) ++k;
+    const int q = v[k];
+    const double dq = q - p;
+    d[p * dstride] = static_cast<float>(f[q * stride] - (a * dq + b * dq * dq));
+    if (arg) arg[p] = q;
+  }
+}
+
+}  // namespace
+
+ScoreMap Correlate(const FhogMap& map, const FhogMap& filter) {
+  VA_CHECK(map.channels == filter.channels, "map has ", map.channels, " channels, filter ",
+           filter.channels);
+  ScoreMap out;
+  if (map.rows < filter.rows || map.cols < filter.cols || filter.empty()) return out;
+  out.rows = map.rows - filter.rows + 1;
+  out.cols = map.cols - filter.cols + 1;
+  out.v.assign(static_cast<size_t>(out.rows) * out.cols, 0.f);
+  const int ch = map.channels;
+  const int n = filter.cols * ch;
+  for (int y = 0; y < out.rows; ++y)
+    for (int fy = 0; fy < filter.rows; ++fy)
+      RowDots(map.cell(y + fy, 0), ch, filter.cell(fy, 0), n, out.cols, &out.v[static_cast<size_t>(y) * out.cols]);
+  return out;
+}
+
+ScoreMap CorrelateNaive(const FhogMap& map, const FhogMap& filter) {
+  VA_CHECK(map.channels == filter.channels);
+  ScoreMap out;
+  if (map.rows < filter.rows || map.cols < filter.cols || filter.empty()) return out;
+  out.rows = map.rows - filter.rows + 1;
+  out.cols = map.cols - filter.cols + 1;
+  out.v.resize(static_cast<size_t>(out.rows) * out.cols);
+  for (int y = 0; y < out.rows; ++y)
+    for (int x = 0; x < out.cols; ++x) {
+      double s = 0;
+      for (int fy = 0; fy < filter.rows; ++fy)
+        for (int fx = 0; fx < filter.cols; ++fx)
+          for (int k = 0; k < map.channels; ++k)
+            s += static_cast<double>(map.at(y + fy, x + fx, k)) * filter.at(fy, fx, k);
+      out.at(y, x) = static_cast<float>(s);
+    }
+  return out;
+}
+
+ScoreMap DistanceTransform(const ScoreMap& in, const std::array<double, 4>& def,
+                           std::vector<int>* arg_x, std::vector<int>* arg_y) {
+  VA_CHECK(def[1] > 0 && def[3] > 0, "quadratic deformation weights must be positive");
+  VA_CHECK(in.rows > 0 && in.cols > 0);
+  ScoreMap tmp = in, out = in;
+  std::vector<int> ax(in.v.size()), ay(in.v.size());
+  std::vector<int> v;
+  std::vector<double> z, g;
+  for (int y = 0; y < in.rows; ++y)
+    Dt1d(&in.v[static_cast<size_t>(y) * in.cols], in.cols, 1, def[0], def[1],
+         &tmp.v[static_cast<size_t>(y) * in.cols], 1, &ax[static_cast<size_t>(y) * in.cols], v, z, g);
+  std::vector<int> col(in.rows);
+  for (int x = 0; x < in.cols; ++x) {
+    Dt1d(&tmp.v[x], in.rows, in.cols, def[2], def[3], &out.v[x], in.cols, col.data(), v, z, g);
+    for (int y = 0; y < in.rows; ++y) ay[static_cast<size_t>(y) * in.cols + x] = col[y];
+  }
+  if (arg_x || arg_y) {
+    // The maximising qy comes from the column pass; qx is the row pass's argmax in row qy.
+    if (arg_x) arg_x->resize(in.v.size());
+    if (arg_y) arg_y->resize(in.v.size());
+    for (int y = 0; y < in.rows; ++y)
+      for (int x = 0; x < in.cols; ++x) {
+        const size_t i = static_cast<size_t>(y) * in.cols + x;
+        const int qy = ay[i];
+        if (arg_y) (*arg_y)[i] = qy;
+        if (arg_x) (*arg_x)[i] = ax[static_cast<size_t>(qy) * in.cols + x];
+      }
+  }
+  return out;
+}
+
+FhogPyramid BuildDpmPyramid(const cv::Mat& image, const DpmModel& model) {
+  PyramidOptions o;
+  o.cell_size = model.cell_size;
+  o.interval = model.interval;
+  o.pad_x = model.pad_x;
+  o.pad_y = model.pad_y;
+  o.truncation_channel = true;
+  return BuildPyramid(image, o);
+}
+
+LevelScores ScoreComponentLevel(const DpmModel& model, const FhogPyramid& pyr, int level,
+                                int component) {
+  const DpmComponent& c = model.components[component];
+  LevelScores ls;
+  ls.level = level;
+  ls.component = component;
+  VA_CHECK(level >= pyr.interval && level < pyr.num_levels());
+  const FhogLevel& rl = pyr.levels[level];
+  const FhogLevel& pl = pyr.levels[level - pyr.interval];
+  ls.score = Correlate(rl.map, c.root);
+  if (ls.score.v.empty()) return ls;
+  const float bias = static_cast<float>(c.bias * model.bias_feature);
+  for (float& s : ls.score.v) s += bias;
+  const size_t npos = ls.score.v.size();
+  ls.part_x.resize(c.parts.size());
+  ls.part_y.resize(c.parts.size());
+  for (size_t i = 0; i < c.parts.size(); ++i) {
+    const DpmPart& part = c.parts[i];
+    ls.part_x[i].assign(npos, -1);
+    ls.part_y[i].assign(npos, -1);
+    ScoreMap resp = Correlate(pl.map, part.filter);
+    if (resp.v.empty()) {
+      std::fill(ls.score.v.begin(), ls.score.v.end(), kNegInf);
+      continue;
+    }
+    std::vector<int> qx, qy;
+    ScoreMap dt = DistanceTransform(resp, part.def, &qx, &qy);
+    for (int ry = 0; ry < ls.score.rows; ++ry) {
+      const int ay = PartLevelCell(ry, rl.pad_y, pl.pad_y) + part.anchor_y;
+      for (int rx = 0; rx < ls.score.cols; ++rx) {
+        const int ax = PartLevelCell(rx, rl.pad_x, pl.pad_x) + part.anchor_x;
+        const size_t pos = static_cast<size_t>(ry) * ls.score.cols + rx;
+        if (ay < 0 || ay >= dt.rows || ax < 0 || ax >= dt.cols) {
+          ls.score.v[pos] = kNegInf;
+          continue;
+        }
+        const size_t j = static_cast<size_t>(ay) * dt.cols + ax;
+        ls.score.v[pos] += dt.v[j];
+        ls.part_x[i][pos] = qx[j];
+        ls.part_y[i][pos] = qy[j];
+      }
+    }
+  }
+  return ls;
+}
+
+Box PlacementBox(const FhogLevel& l, int rx, int ry, int rows, int cols, cv::Size image) {
+  Box b;
+  b.xmin = std::clamp(l.CellX(rx) + 1, 1.0, static_cast<double>(image.width));
+  b.ymin = std::clamp(l.CellY(ry) + 1, 1.0, static_cast<double>(image.height));
+  b.xmax = std::clamp(l.CellX(rx + cols), 1.0, static_cast<double>(image.width));
+  b.ymax = std::clamp(l.CellY(ry + rows), 1.0, static_cast<double>(image.height));
+  return b;
+}
+
+std::vector<Placement> ScorePlacements(const DpmModel& model, const FhogPyramid& pyr,
+                                       cv::Size image_size, double threshold) {
+  const int nc = static_cast<int>(model.components.size());
+  const int first = pyr.interval, nl = pyr.num_levels();
+  const int jobs = std::max(0, nl - first) * nc;
+  std::vector<std::vector<Placement>> per(jobs);
+  ParallelFor(0, jobs, [&](int64_t j) {
+    const int comp = static_cast<int>(j) / (nl - first), level = first + static_cast<int>(j) % (nl - first);
+    LevelScores ls = ScoreComponentLevel(model, pyr, level, comp);
+    const DpmComponent& c = model.components[comp];
+    for (int ry = 0; ry < ls.score.rows; ++ry)
+      for (int rx = 0; rx < ls.score.cols; ++rx) {
+        const float s = ls.score.at(ry, rx);
+        if (!(s > threshold)) continue;
+        Placement p;
+        p.component = comp;
+        p.level = level;
+        p.rx = rx;
+        p.ry = ry;
+        p.score = s;
+        const size_t pos = static_cast<size_t>(ry) * ls.score.cols + rx;
+        for (size_t i = 0; i < c.parts.size(); ++i) {
+          p.px.push_back(ls.part_x[i][pos]);
+          p.py.push_back(ls.part_y[i][pos]);
+        }
+        p.box = PlacementBox(pyr.levels[level], rx, ry, c.root.rows, c.root.cols, image_size);
+        per[j].push_back(std::move(p));
+      }
+  });
+  std::vector<Placement> all;
+  for (auto& v : per)
+    for (auto& p : v) all.push_back(std::move(p));
+  return all;
+}
+
+std::vector<Placement> NonMaxSuppression(std::vector<Placement> ps, double overlap) {
+  std::stable_sort(ps.begin(), ps.end(),
+                   [](const Placement& a, const Placement& b) { return a.score > b.score; });
+  std::vector<char> dead(ps.size(), 0);
+  std::vector<Placement> kept;
+  for (size_t i = 0; i < ps.size(); ++i) {
+    if (dead[i]) continue;
+    const Box& a = ps[i].box;
+    for (size_t j = i + 1; j < ps.size(); ++j) {
+      if (dead[j]) continue;
+      const Box& b = ps[j].box;
+      const double iw = std::min(a.xmax, b.xmax) - std::max(a.xmin, b.xmin) + 1;
+      const double ih = std::min(a.ymax, b.ymax) - std::max(a.ymin, b.ymin) + 1;
+      if (iw > 0 && ih > 0 && iw * ih / b.Area() > overlap) dead[j] = 1;
+    }
+    kept.push_back(std::move(ps[i]));
+  }
+  return kept;
+}
+
+namespace {
+// voc-release5 bboxpred: predicted corners = features . coef, features relative to the root box.
+Box PredictBox(const DpmModel& model, const FhogPyramid& pyr, const Placement& p, cv::Size image) {
+  const DpmComponent& c = model.components[p.component];
+  const FhogLevel& rl = pyr.levels[p.level];
+  const FhogLevel& pl = pyr.levels[p.level - pyr.interval];
+  const double x1 = rl.CellX(p.rx), y1 = rl.CellY(p.ry);
+  const double w = rl.CellX(p.rx + c.root.cols) - x1, h = rl.CellY(p.ry + c.root.rows) - y1;
+  const size_t nf = 1 + 2 * c.parts.size();
+  std::vector<double> f(nf);
+  f[0] = 1.0;
+  for (size_t i = 0; i < c.parts.size(); ++i) {
+    f[1 + 2 * i] = (pl.CellX(p.px[i]) - x1) / w;
+    f[2 + 2 * i] = (pl.CellY(p.py[i]) - y1) / h;
+  }
+  double d[4] = {0, 0, 0, 0};
+  for (int k = 0; k < 4; ++k)
+    for (size_t j = 0; j < nf; ++j) d[k] += c.bbox_coef[k * nf + j] * f[j];
+  Box b;
+  b.xmin = std::clamp(x1 + d[0] * w + 1, 1.0, static_cast<double>(image.width));
+  b.ymin = std::clamp(y1 + d[1] * h + 1, 1.0, static_cast<double>(image.height));
+  b.xmax = std::clamp(x1 + w + d[2] * w, b.xmin, static_cast<double>(image.width));
+  b.ymax = std::clamp(y1 + h + d[3] * h, b.ymin, static_cast<double>(image.height));
+  return b;
+}
+}  // namespace
+
+std::vector<Placement> DetectDpm(const DpmModel& model, const cv::Mat& image, double threshold,
+                                 double nms_overlap) {
+  const FhogPyramid pyr = BuildDpmPyramid(image, model);
+  std::vector<Placement> ps = ScorePlacements(model, pyr, image.size(), threshold);
+  for (Placement& p : ps) {
+    const DpmComponent& c = model.components[p.component];
+    if (!c.bbox_coef.empty() && c.bbox_coef.size() == 4 * (1 + 2 * c.parts.size()))
+      p.box = PredictBox(model, pyr, p, image.size());
+  }
+  return NonMaxSuppression(std::move(ps), nms_overlap);
+}
+
+size_t BlockSize(const DpmComponent& c) {
+  size_t n = c.root.data.size() + 1;
+  for (const auto& p : c.parts) n += p.filter.data.size() + 4;
+  return n;
+}
+
+void ComponentToBlock(const DpmComponent& c, std::vector<float>* block) {
+  block->clear();
+  block->insert(block->end(), c.root.data.begin(), c.root.data.end());
+  for (const auto& p : c.parts) {
+    block->insert(block->end(), p.filter.data.begin(), p.filter.data.end());
+    for (int k = 0; k < 4; ++k) block->push_back(static_cast<float>(p.def[k]));
+  }
+  block->push_back(static_cast<float>(c.bias));
+}
+
+void BlockToComponent(const std::vector<float>& block, DpmComponent* c) {
+  VA_CHECK(block.size() == BlockSize(*c));
+  size_t at = 0;
+  std::copy(block.begin(), block.begin() + c->root.data.size(), c->root.data.begin());
+  at += c->root.data.size();
+  for (auto& p : c->parts) {
+    std::copy(block.begin() + at, block.begin() + at + p.filter.data.size(), p.filter.data.begin());
+    at += p.filter.data.size();
+    for (int k = 0; k < 4; ++k) p.def[k] = block[at++];
+  }
+  c->bias = block[at];
+}
+
+FhogMap CropFhog(const FhogMap& map, int r0, int c0, int rows, int cols) {
+  FhogMap out(rows, cols, map.channels);
+  for (int r = 0; r < rows; ++r)
+    for (int c = 0; c < cols; ++c) {
+      const int mr = r0 + r, mc = c0 + c;
+      if (mr < 0 || mc < 0 || mr >= map.rows || mc >= map.cols) continue;
+      std::copy(map.cell(mr, mc), map.cell(mr, mc) + map.channels, out.cell(r, c));
+    }
+  return out;
+}
+
+int PlacementFeatures(const DpmModel& model, const FhogPyramid& pyr, const Placement& p,
+                      std::vector<float>* x) {
+  const DpmComponent& c = model.components[p.component];
+  const bool mirrored = c.mirror_of >= 0;
+  const int base = mirrored ? c.mirror_of : p.component;
+  const DpmComponent& bc = model.components[base];
+  const FhogLevel& rl = pyr.levels[p.level];
+  x->clear();
+  FhogMap root = CropFhog(rl.map, p.ry, p.rx, c.root.rows, c.root.cols);
+  if (mirrored) root = FlipFhog(root);
+  x->insert(x->end(), root.data.begin(), root.data.end());
+  // Part i of a mirror is the mirror of the base's part i (Mirror() keeps the order).
+  for (size_t i = 0; i < bc.parts.size(); ++i) {
+    const DpmPart& part = c.parts[i];
+    const FhogLevel& pl = pyr.levels[p.level - pyr.interval];
+    FhogMap f = CropFhog(pl.map, p.py[i], p.px[i], part.filter.rows, part.filter.cols);
+    if (mirrored) f = FlipFhog(f);
+    x->insert(x->end(), f.data.begin(), f.data.end());
+    const int ax = PartLevelCell(p.rx, rl.pad_x, pl.pad_x) + part.anchor_x;
+    const int ay = PartLevelCell(p.ry, rl.pad_y, pl.pad_y) + part.anchor_y;
+    const double dx = (mirrored ? -1 : 1) * static_cast<double>(p.px[i] - ax);
+    const double dy = p.py[i] - ay;
+    x->push_back(static_cast<float>(-dx));
+    x->push_back(static_cast<float>(-dx * dx));
+    x->push_back(static_cast<float>(-dy));
+    x->push_back(static_cast<float>(-dy * dy));
+  }
+  x->push_back(static_cast<float>(model.bias_feature));
+  VA_CHECK(x->size() == BlockSize(bc));
+  return base;
+}
+
+}  // namespace viewaug

@@ -1,0 +1,114 @@
+// DPM scoring: filter responses on a feature pyramid, generalised distance transforms, the
+// score of every root placement of every component (PAMI 2010 eq. 9-10), detections, NMS,
+// and the feature vector of a placement (for latent-SVM training).
+#pragma once
+
+#include <array>
+#include <string>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "datasets_manifest/dataset.h"
+#include "detectors/dpm/model.h"
+#include "detectors/features/fhog.h"
+
+namespace viewaug {
+
+// A dense rows x cols grid of scores, row-major.
+struct ScoreMap {
+  int rows = 0, cols = 0;
+  std::vector<float> v;
+  float at(int r, int c) const { return v[static_cast<size_t>(r) * cols + c]; }
+  float& at(int r, int c) { return v[static_cast<size_t>(r) * cols + c]; }
+};
+
+// Cross-correlation (what DPM calls convolution) of `map` with `filter`:
+//   out(y, x) = sum_{fy, fx, k} map(y + fy, x + fx, k) * filter(fy, fx, k)
+// for 0 <= y <= map.rows - filter.rows, 0 <= x <= map.cols - filter.cols (an empty map if the
+// filter does not fit). Requires equal channel counts. Each filter row is one dot product
+// over filter.cols * channels contiguous floats (the map's cells are contiguous too), summed
+// in a fixed order: the result does not depend on threads.
+ScoreMap Correlate(const FhogMap& map, const FhogMap& filter);
+
+// The same, the obvious 5-loop way with double accumulation (the test's reference).
+ScoreMap CorrelateNaive(const FhogMap& map, const FhogMap& filter);
+
+// Generalised distance transform (Felzenszwalb & Huttenlocher, "Distance Transforms of
+// Sampled Functions", ToC 2012 / TR 2004; the lower-envelope algorithm, O(n) per line,
+// separable: first along x, then along y), in DPM's "max" form:
+//   out(y, x) = max_{qy, qx} in(qy, qx) - (def[0] dx + def[1] dx^2 + def[2] dy + def[3] dy^2)
+//   with dx = qx - x, dy = qy - y,
+// over all (qy, qx) of the input grid; arg_x/arg_y (if not null) get the maximising qx, qy
+// (ties: the first in the envelope). Requires def[1] > 0, def[3] > 0 and a non-empty map.
+ScoreMap DistanceTransform(const ScoreMap& in, const std::array<double, 4>& def,
+                           std::vector<int>* arg_x, std::vector<int>* arg_y);
+
+// The part-level padded cell that covers the same image point as root-level padded cell
+// `root_cell` (see FhogLevel::CellX): 2 root_cell - 2 root_pad + part_pad + 1.
+inline int PartLevelCell(int root_cell, int root_pad, int part_pad) {
+  return 2 * root_cell - 2 * root_pad + part_pad + 1;
+}
+
+// Cells [r0, r0 + rows) x [c0, c0 + cols) of `map`; cells outside the map are zero.
+FhogMap CropFhog(const FhogMap& map, int r0, int c0, int rows, int cols);
+
+// The pyramid a model is evaluated on (32 channels, the model's padding and cell size).
+FhogPyramid BuildDpmPyramid(const cv::Mat& image, const DpmModel& model);
+
+// Scores of one component at one root level l (>= interval): score(ry, rx) = root response +
+// sum over parts of the distance-transformed part response at the part's anchor on level
+// l - interval + bias * bias_feature; -infinity where an anchor falls outside the part level.
+// part_x/part_y[i][ry * cols + rx] hold the chosen position of part i (part-level cells).
+struct LevelScores {
+  int level = -1, component = -1;
+  ScoreMap score;
+  std::vector<std::vector<int>> part_x, part_y;
+};
+LevelScores ScoreComponentLevel(const DpmModel& model, const FhogPyramid& pyramid, int level,
+                                int component);
+
+// One root placement with its parts.
+struct Placement {
+  int component = -1, level = -1, rx = 0, ry = 0;
+  std::vector<int> px, py;   // part positions on level - interval
+  double score = 0.0;
+  Box box;                   // the root filter's extent in the image, clipped, VOC 1-based
+};
+
+// The root box of a placement in image pixels, 1-based inclusive, clipped to the image.
+Box PlacementBox(const FhogLevel& level, int rx, int ry, int rows, int cols, cv::Size image);
+
+// Every placement of every component on every root level with score > threshold, with boxes
+// (image_size is the original image's size). Order: component, level, ry, rx (deterministic).
+// Levels are scored in parallel.
+std::vector<Placement> ScorePlacements(const DpmModel& model, const FhogPyramid& pyramid,
+                                       cv::Size image_size, double threshold);
+
+// Greedy non-maximum suppression as voc-release5's nms.m: placements sorted by score
+// (descending, stable), each kept box suppresses every later box b with
+//   intersection(kept, b) / area(b) > overlap      (VOC +1 areas; area of the *candidate*)
+// Ensures: the kept placements in score order; the highest-scoring box is kept; no kept box
+// covers more than `overlap` of a lower-scoring kept box. Idempotent.
+std::vector<Placement> NonMaxSuppression(std::vector<Placement> placements, double overlap);
+
+// Detects with `model`: ScorePlacements, NMS, optional bbox prediction (components with
+// bbox_coef), boxes clipped to the image.
+std::vector<Placement> DetectDpm(const DpmModel& model, const cv::Mat& image, double threshold,
+                                 double nms_overlap);
+
+// Layout of the parameters of base component c in a flat vector: root filter, then per part
+// its filter and 4 deformation weights, then the bias. BlockSize is its length.
+size_t BlockSize(const DpmComponent& c);
+// Copies the parameters of base component c to/from a flat block (def weights as they are).
+void ComponentToBlock(const DpmComponent& c, std::vector<float>* block);
+void BlockToComponent(const std::vector<float>& block, DpmComponent* c);
+
+// The feature vector x of a placement in the parameter layout of its base component
+// (mirror_of, or itself), so that w_block . x == placement score (up to float rounding):
+// root cells, part cells (FlipFhog'ed for a mirrored component), -(dx, dx^2, dy, dy^2)
+// (dx negated for a mirrored component), bias_feature. Returns the base component index.
+int PlacementFeatures(const DpmModel& model, const FhogPyramid& pyramid, const Placement& p,
+                      std::vector<float>* x);
+
+}  // namespace viewaug

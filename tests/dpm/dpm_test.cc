@@ -1,0 +1,385 @@
+// Tests of the DPM detector: convolution, distance transform, NMS, model I/O, feature /
+// score consistency, the SVM solver, and a small end-to-end train + detect + AP run on a
+// synthetic VOC dataset through the CLI commands.
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <limits>
+
+#include <gtest/gtest.h>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "apps/viewaug/commands/commands.h"
+#include "core/error.h"
+#include "core/io.h"
+#include "core/parallel.h"
+#include "core/rng.h"
+#include "datasets_manifest/voc.h"
+#include "detectors/dpm/model.h"
+#include "detectors/dpm/score.h"
+#include "detectors/dpm/train.h"
+#include "eval/ap.h"
+#include "eval/comp3.h"
+
+namespace viewaug {
+namespace {
+
+namespace fs = std::filesystem;
+
+FhogMap RandomMap(Rng& rng, int rows, int cols, int ch = kFhogChannels + 1) {
+  FhogMap m(rows, cols, ch);
+  for (float& v : m.data) v = static_cast<float>(rng.Uniform(-1, 1));
+  return m;
+}
+
+TEST(DpmConvolution, MatchesNaiveReference) {
+  Rng rng(7);
+  for (int trial = 0; trial < 12; ++trial) {
+    const int ch = trial % 2 ? kFhogChannels : kFhogChannels + 1;
+    const int fr = 1 + static_cast<int>(rng.UniformInt(7)), fc = 1 + static_cast<int>(rng.UniformInt(9));
+    const int mr = fr + static_cast<int>(rng.UniformInt(12)), mc = fc + static_cast<int>(rng.UniformInt(15));
+    const FhogMap map = RandomMap(rng, mr, mc, ch), filter = RandomMap(rng, fr, fc, ch);
+    const ScoreMap fast = Correlate(map, filter), ref = CorrelateNaive(map, filter);
+    ASSERT_EQ(fast.rows, mr - fr + 1);
+    ASSERT_EQ(fast.cols, mc - fc + 1);
+    ASSERT_EQ(ref.rows, fast.rows);
+    for (size_t i = 0; i < fast.v.size(); ++i)
+      ASSERT_NEAR(fast.v[i], ref.v[i], 1e-4 * std::sqrt(fr * fc * ch)) << "trial " << trial << " i " << i;
+  }
+  // A filter larger than the map gives an empty response.
+  EXPECT_TRUE(Correlate(RandomMap(rng, 3, 3), RandomMap(rng, 4, 2)).v.empty());
+}
+
+TEST(DpmDistanceTransform, MatchesBruteForce) {
+  Rng rng(11);
+  for (int trial = 0; trial < 30; ++trial) {
+    ScoreMap in;
+    in.rows = 1 + static_cast<int>(rng.UniformInt(12));
+    in.cols = 1 + static_cast<int>(rng.UniformInt(14));
+    in.v.resize(static_cast<size_t>(in.rows) * in.cols);
+    for (float& v : in.v) v = static_cast<float>(rng.Uniform(-3, 3));
+    const std::array<double, 4> def = {rng.Uniform(-1, 1), rng.Uniform(0.01, 2), rng.Uniform(-1, 1),
+                                       rng.Uniform(0.01, 2)};
+    std::vector<int> ax, ay;
+    const ScoreMap out = DistanceTransform(in, def, &ax, &ay);
+    for (int y = 0; y < in.rows; ++y)
+      for (int x = 0; x < in.cols; ++x) {
+        double best = -std::numeric_limits<double>::infinity();
+        for (int qy = 0; qy < in.rows; ++qy)
+          for (int qx = 0; qx < in.cols; ++qx) {
+            const double dx = qx - x, dy = qy - y;
+            best = std::max(best, in.at(qy, qx) - (def[0] * dx + def[1] * dx * dx + def[2] * dy + def[3] * dy * dy));
+          }
+        ASSERT_NEAR(out.at(y, x), best, 1e-4) << "trial " << trial;
+        const size_t i = static_cast<size_t>(y) * in.cols + x;
+        const double dx = ax[i] - x, dy = ay[i] - y;
+        const double at_arg = in.at(ay[i], ax[i]) - (def[0] * dx + def[1] * dx * dx + def[2] * dy + def[3] * dy * dy);
+        ASSERT_NEAR(at_arg, best, 1e-4) << "argmax must attain the maximum";
+      }
+  }
+}
+
+Placement BoxPlacement(double x1, double y1, double w, double h, double score) {
+  Placement p;
+  p.box = {x1, y1, x1 + w - 1, y1 + h - 1};
+  p.score = score;
+  return p;
+}
+
+double CoverOfSecond(const Box& a, const Box& b) {
+  const double iw = std::min(a.xmax, b.xmax) - std::max(a.xmin, b.xmin) + 1;
+  const double ih = std::min(a.ymax, b.ymax) - std::max(a.ymin, b.ymin) + 1;
+  return iw > 0 && ih > 0 ? iw * ih / b.Area() : 0.0;
+}
+
+TEST(DpmNms, PropertiesOnRandomBoxes) {
+  Rng rng(3);
+  for (int trial = 0; trial < 20; ++trial) {
+    std::vector<Placement> ps;
+    const int n = 5 + static_cast<int>(rng.UniformInt(60));
+    for (int i = 0; i < n; ++i)
+      ps.push_back(BoxPlacement(rng.Uniform(1, 200), rng.Uniform(1, 200), rng.Uniform(5, 80),
+                                rng.Uniform(5, 80), std::round(rng.Uniform(-3, 3) * 4) / 4));
+    const double t = 0.5;
+    const auto kept = NonMaxSuppression(ps, t);
+    ASSERT_FALSE(kept.empty());
+    double top = -1e9;
+    for (const auto& p : ps) top = std::max(top, p.score);
+    EXPECT_EQ(kept[0].score, top);
+    for (size_t i = 0; i < kept.size(); ++i) {
+      if (i > 0) EXPECT_GE(kept[i - 1].score, kept[i].score);
+      for (size_t j = i + 1; j < kept.size(); ++j)
+        EXPECT_LE(CoverOfSecond(kept[i].box, kept[j].box), t) << "kept boxes overlap too much";
+    }
+    const auto again = NonMaxSuppression(kept, t);
+    ASSERT_EQ(again.size(), kept.size());
+    for (size_t i = 0; i < kept.size(); ++i) EXPECT_EQ(again[i].score, kept[i].score);
+    // Every suppressed box is covered by a higher-or-equal scoring kept box.
+    for (const auto& p : ps) {
+      bool ok = false;
+      for (const auto& k : kept)
+        if (k.score >= p.score && (CoverOfSecond(k.box, p.box) > t || (k.box.xmin == p.box.xmin && k.box.ymin == p.box.ymin && k.score == p.score))) ok = true;
+      EXPECT_TRUE(ok);
+    }
+  }
+}
+
+TEST(DpmNms, UsesCandidateArea) {
+  // A small box inside a big one is suppressed (intersection / small area = 1) even though
+  // their IoU is small; the reverse order keeps both.
+  std::vector<Placement> ps = {BoxPlacement(1, 1, 100, 100, 2.0), BoxPlacement(10, 10, 20, 20, 1.0)};
+  EXPECT_EQ(NonMaxSuppression(ps, 0.5).size(), 1u);
+  ps[1].score = 3.0;
+  EXPECT_EQ(NonMaxSuppression(ps, 0.5).size(), 2u);
+}
+
+DpmModel RandomModel(uint64_t seed, int parts) {
+  Rng rng(seed);
+  DpmModel m;
+  m.class_name = "car";
+  m.pad_x = 4;
+  m.pad_y = 3;
+  for (int k = 0; k < 2; ++k) {
+    DpmComponent c;
+    c.root = RandomMap(rng, 4 + k, 6 - k);
+    for (float& v : c.root.data) v *= 0.05f;
+    c.bias = rng.Uniform(-1, 1);
+    for (int p = 0; p < parts; ++p) {
+      DpmPart part;
+      part.filter = RandomMap(rng, 4, 4);
+      for (float& v : part.filter.data) v *= 0.05f;
+      part.anchor_x = static_cast<int>(rng.UniformInt(2 * c.root.cols - 3));
+      part.anchor_y = static_cast<int>(rng.UniformInt(2 * c.root.rows - 3));
+      part.def = {rng.Uniform(-0.1, 0.1), rng.Uniform(0.01, 0.3), rng.Uniform(-0.1, 0.1), rng.Uniform(0.01, 0.3)};
+      c.parts.push_back(part);
+    }
+    m.components.push_back(c);
+    DpmComponent mirror = c;
+    mirror.mirror_of = 2 * k;
+    m.components.push_back(mirror);
+  }
+  SyncMirrors(&m);
+  m.components[0].bbox_coef = std::vector<double>(4 * (1 + 2 * parts), 0.125);
+  return m;
+}
+
+TEST(DpmModelIo, RoundTripIsExact) {
+  const DpmModel m = RandomModel(5, 3);
+  const std::string bytes = SerializeDpmModel(m);
+  const DpmModel r = ParseDpmModel(bytes, "m.dpm");
+  EXPECT_EQ(SerializeDpmModel(r), bytes);
+  ASSERT_EQ(r.components.size(), m.components.size());
+  for (size_t k = 0; k < m.components.size(); ++k) {
+    const auto &a = m.components[k], &b = r.components[k];
+    EXPECT_EQ(a.root.data, b.root.data);
+    EXPECT_EQ(a.bias, b.bias);
+    EXPECT_EQ(a.mirror_of, b.mirror_of);
+    EXPECT_EQ(a.bbox_coef, b.bbox_coef);
+    ASSERT_EQ(a.parts.size(), b.parts.size());
+    for (size_t p = 0; p < a.parts.size(); ++p) {
+      EXPECT_EQ(a.parts[p].filter.data, b.parts[p].filter.data);
+      EXPECT_EQ(a.parts[p].def, b.parts[p].def);
+      EXPECT_EQ(a.parts[p].anchor_x, b.parts[p].anchor_x);
+    }
+  }
+  EXPECT_EQ(r.pad_x, 4);
+  EXPECT_EQ(r.class_name, "car");
+  // Through a file.
+  const fs::path dir = fs::temp_directory_path() / "viewaug_dpm_io";
+  fs::create_directories(dir);
+  WriteDpmModel(dir / "m.dpm", m);
+  EXPECT_EQ(SerializeDpmModel(ReadDpmModel(dir / "m.dpm")), bytes);
+}
+
+TEST(DpmModelIo, RejectsNewerVersionAndDamage) {
+  const std::string bytes = SerializeDpmModel(RandomModel(6, 1));
+  std::string newer = bytes;
+  const size_t at = newer.find("\"version\":1");
+  ASSERT_NE(at, std::string::npos);
+  newer.replace(at, 11, "\"version\":2");
+  try {
+    ParseDpmModel(newer, "future.dpm");
+    FAIL() << "expected InputError";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("future.dpm"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("newer"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(ParseDpmModel(bytes.substr(0, bytes.size() - 4), "cut.dpm"), InputError);
+  EXPECT_THROW(ParseDpmModel("{\"format\":\"other\"}\n", "o.dpm"), InputError);
+  EXPECT_THROW(ParseDpmModel("not json\n", "o.dpm"), InputError);
+  EXPECT_THROW(ReadDpmModel("/nonexistent/dir/m.dpm"), InputError);
+}
+
+cv::Mat NoiseImage(Rng& rng, int w, int h) {
+  cv::Mat img(h, w, CV_8UC3);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x)
+      for (int k = 0; k < 3; ++k) img.at<cv::Vec3b>(y, x)[k] = static_cast<uchar>(90 + rng.UniformInt(80));
+  cv::GaussianBlur(img, img, cv::Size(5, 5), 1.5);
+  return img;
+}
+
+TEST(DpmScoring, FeaturesReproducePlacementScores) {
+  // w . features(placement) must equal the score the detector computed, also for mirrored
+  // components (flipped features, negated dx), which is what latent training relies on.
+  const DpmModel m = RandomModel(9, 3);
+  Rng rng(2);
+  const cv::Mat img = NoiseImage(rng, 120, 90);
+  const FhogPyramid pyr = BuildDpmPyramid(img, m);
+  const std::vector<Placement> ps = ScorePlacements(m, pyr, img.size(), -1e9);
+  ASSERT_GT(ps.size(), 100u);
+  std::vector<std::vector<float>> blocks(m.components.size());
+  for (size_t k = 0; k < m.components.size(); ++k) ComponentToBlock(m.components[k], &blocks[k]);
+  int mirrored = 0;
+  for (size_t i = 0; i < ps.size(); i += 7) {
+    std::vector<float> x;
+    const int base = PlacementFeatures(m, pyr, ps[i], &x);
+    EXPECT_EQ(base, ps[i].component - ps[i].component % 2);
+    double s = 0;
+    for (size_t j = 0; j < x.size(); ++j) s += static_cast<double>(blocks[base][j]) * x[j];
+    ASSERT_NEAR(s, ps[i].score, 1e-3) << "placement " << i << " component " << ps[i].component;
+    mirrored += ps[i].component % 2;
+  }
+  EXPECT_GT(mirrored, 0);
+}
+
+TEST(DpmSolver, SeparableProblemAndBounds) {
+  Rng rng(4);
+  std::vector<SvmExample> ex;
+  for (int i = 0; i < 60; ++i) {
+    SvmExample e;
+    e.y = i % 2 ? 1.f : -1.f;
+    e.x = {static_cast<float>(e.y * 2 + rng.Uniform(-0.5, 0.5)), static_cast<float>(rng.Uniform(-1, 1)),
+           static_cast<float>(rng.Uniform(-1, 1)), 1.f};
+    ex.push_back(e);
+  }
+  std::vector<const SvmExample*> ptr;
+  for (const auto& e : ex) ptr.push_back(&e);
+  std::vector<std::vector<float>> w(1, std::vector<float>(4));
+  std::vector<double> alpha;
+  const double C = 10;
+  const double obj = SolveSvm(ptr, C, {{0, 2, 0.75f}}, 2000, 1e-4, 1, &w, &alpha);
+  EXPECT_GE(w[0][2], 0.75f - 1e-6);
+  for (double a : alpha) {
+    EXPECT_GE(a, 0);
+    EXPECT_LE(a, C);
+  }
+  // Optimality: small perturbations (that keep the bound) do not lower the objective.
+  auto objective = [&](const std::vector<float>& v) {
+    double o = 0;
+    for (float f : v) o += 0.5 * f * f;
+    for (const auto& e : ex) {
+      double s = 0;
+      for (int k = 0; k < 4; ++k) s += v[k] * e.x[k];
+      o += C * std::max(0.0, 1 - e.y * s);
+    }
+    return o;
+  };
+  EXPECT_NEAR(objective(w[0]), obj, 1e-3);
+  for (int k = 0; k < 4; ++k)
+    for (float d : {-0.01f, 0.01f}) {
+      std::vector<float> v = w[0];
+      v[k] += d;
+      if (k == 2 && v[k] < 0.75f) continue;
+      EXPECT_GE(objective(v), obj - 1e-3) << "coordinate " << k;
+    }
+}
+
+// ---------------------------------------------------------------------------------------
+// End to end: a synthetic "car" class (a dark body with a lighter cabin and two wheels, on
+// textured backgrounds with distractor blobs), trained and tested through the CLI.
+
+void DrawCar(cv::Mat& img, int x, int y, int w, int h, bool facing_left, Rng& rng) {
+  const cv::Scalar body(40 + rng.UniformInt(40), 40 + rng.UniformInt(40), 150 + rng.UniformInt(80));
+  const int body_top = y + h * 2 / 5, wheel_r = h / 5;
+  cv::rectangle(img, cv::Rect(x, body_top, w, h * 2 / 5), body, cv::FILLED);
+  const int cab_x = facing_left ? x + w / 5 : x + w * 2 / 5;
+  cv::rectangle(img, cv::Rect(cab_x, y, w * 2 / 5, h * 2 / 5), cv::Scalar(200, 200, 220), cv::FILLED);
+  cv::circle(img, {x + w / 5, y + h - wheel_r}, wheel_r, cv::Scalar(20, 20, 20), cv::FILLED);
+  cv::circle(img, {x + w * 4 / 5, y + h - wheel_r}, wheel_r, cv::Scalar(20, 20, 20), cv::FILLED);
+}
+
+void Distractors(cv::Mat& img, Rng& rng, int n) {
+  for (int i = 0; i < n; ++i) {
+    const cv::Scalar c(rng.UniformInt(256), rng.UniformInt(256), rng.UniformInt(256));
+    const cv::Point p(static_cast<int>(rng.UniformInt(img.cols)), static_cast<int>(rng.UniformInt(img.rows)));
+    if (i % 2) cv::circle(img, p, 5 + static_cast<int>(rng.UniformInt(25)), c, cv::FILLED);
+    else cv::line(img, p, {p.x + static_cast<int>(rng.UniformInt(80)) - 40, p.y + static_cast<int>(rng.UniformInt(80)) - 40}, c, 3);
+  }
+}
+
+// Writes ROOT with sets train (n_train pos + n_train neg) and test (n_test pos + n_test neg).
+void MakeSyntheticVoc(const fs::path& root, int n_train, int n_test) {
+  fs::create_directories(root / "JPEGImages");
+  std::vector<ImageRecord> train, test;
+  int id = 0;
+  for (int split = 0; split < 2; ++split) {
+    const int n = split == 0 ? n_train : n_test;
+    for (int i = 0; i < 2 * n; ++i, ++id) {
+      Rng rng(DeriveSeed(42, std::to_string(id)));
+      cv::Mat img = NoiseImage(rng, 200, 150);
+      Distractors(img, rng, 4);
+      ImageRecord r;
+      r.id = Str("img", id);
+      r.filename = r.id + ".png";
+      r.width = img.cols;
+      r.height = img.rows;
+      if (i < n) {
+        const int w = 80 + static_cast<int>(rng.UniformInt(30)), h = w / 2;
+        const int x = 5 + static_cast<int>(rng.UniformInt(img.cols - w - 10));
+        const int y = 5 + static_cast<int>(rng.UniformInt(img.rows - h - 10));
+        DrawCar(img, x, y, w, h, rng.UniformInt(2) == 0, rng);
+        Object o;
+        o.name = "car";
+        o.box = {static_cast<double>(x + 1), static_cast<double>(y + 1), static_cast<double>(x + w),
+                 static_cast<double>(y + h)};
+        r.objects.push_back(o);
+      }
+      cv::imwrite((root / "JPEGImages" / r.filename).string(), img);
+      (split == 0 ? train : test).push_back(r);
+    }
+  }
+  WriteVocDataset(root, "train", train, {"car"});
+  WriteVocDataset(root, "test", test, {"car"});
+}
+
+TEST(DpmEndToEnd, TrainDetectAndEvaluate) {
+  const fs::path dir = fs::temp_directory_path() / "viewaug_dpm_e2e";
+  fs::remove_all(dir);
+  MakeSyntheticVoc(dir / "voc", 20, 12);
+  const std::string root = (dir / "voc").string();
+  auto train = [&](int threads, const fs::path& out) {
+    return cli::RunTrain({"--voc", root, "--set", "train", "--class", "car", "--components", "1",
+                          "--parts", "4", "--out", out.string(), "--min-root-area", "1500",
+                          "--max-root-area", "2500", "--root-iterations", "1", "--iterations", "1",
+                          "--mining-rounds", "2", "--threads", std::to_string(threads), "--quiet"});
+  };
+  ASSERT_EQ(train(2, dir / "m2.dpm"), 0);
+  ASSERT_EQ(train(1, dir / "m1.dpm"), 0);
+  EXPECT_EQ(ReadFile(dir / "m1.dpm"), ReadFile(dir / "m2.dpm")) << "training must not depend on threads";
+  const DpmModel model = ReadDpmModel(dir / "m2.dpm");
+  ASSERT_EQ(model.components.size(), 2u);
+  EXPECT_EQ(model.components[0].parts.size(), 4u);
+  for (const auto& c : model.components)
+    for (const auto& p : c.parts) {
+      EXPECT_GE(p.def[1], model.min_quadratic - 1e-6);
+      EXPECT_GE(p.def[3], model.min_quadratic - 1e-6);
+    }
+  ASSERT_EQ(cli::RunDetect({"--model", (dir / "m2.dpm").string(), "--voc", root, "--set", "test",
+                            "--out", (dir / "dets.txt").string(), "--quiet"}),
+            0);
+  const auto dets = eval::ReadComp3(dir / "dets.txt");
+  const VocDataset test = LoadVocDataset(dir / "voc", "test");
+  const eval::ApResult ap = eval::EvaluateDetections(eval::GroundTruthForClass(test.images, "car"), dets);
+  // 12 clean, unoccluded objects of one shape on noise: a working DPM finds all of them
+  // first; 0.8 allows for two or three misses or high-scoring false positives among 24
+  // images, while a broken detector (wrong boxes, random scores) stays far below it.
+  std::cerr << "synthetic end-to-end AP (voc07): " << ap.ap << ", " << dets.size() << " detections\n";
+  EXPECT_GE(ap.ap, 0.8) << "AP " << ap.ap << " with " << dets.size() << " detections";
+  fs::remove_all(dir);
+}
+
+}  // namespace
+}  // namespace viewaug
