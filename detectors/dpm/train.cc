@@ -432,7 +432,7 @@ struct Trainer {
     const size_t limit = static_cast<size_t>(opt.cache_megabytes) * 1024 * 1024;
     size_t bytes = CacheBytes();
     int added = 0;
-    const int chunk = std::max(2, 2 * MaxThreads());
+    const int chunk = 8;  // fixed: chunking must not depend on the thread count
     Progress progress(label, static_cast<int64_t>(neg.size()), opt.quiet);
     size_t seen = 0;
     while (seen < neg.size() && bytes < limit) {
@@ -461,16 +461,22 @@ struct Trainer {
         }
         progress.Add();
       });
-      for (auto& v : found)
+      // Merge in image order; when the cache fills, the next pass restarts at the image that
+      // did not fit (so the result does not depend on how images were chunked).
+      int consumed = 0;
+      for (auto& v : found) {
+        if (bytes >= limit) break;
         for (auto& e : v) {
-          if (bytes >= limit) break;
           bytes += e.x.size() * sizeof(float);
           cache_keys.insert(e.key);
           cache.push_back(std::move(e));
           ++added;
         }
-      neg_cursor = (neg_cursor + n) % neg.size();
-      seen += n;
+        ++consumed;
+      }
+      neg_cursor = (neg_cursor + consumed) % neg.size();
+      seen += consumed;
+      if (consumed < n) break;
     }
     progress.Finish();
     return added;

@@ -15,7 +15,8 @@
 // IoU) is fixed; boxes without one are skipped; (b) `mining_rounds` rounds of: score every
 // negative image, add its placements with score > -1 (the margin; at most
 // max_negatives_per_image per image, highest first, not already cached) to the cache until
-// it holds cache_megabytes of features, optimise, then drop cached negatives that are not
+// it holds cache_megabytes of features (images are added whole, so the cache exceeds the
+// limit by at most one image's hard negatives; the next pass resumes at the next image), optimise, then drop cached negatives that are not
 // support vectors (margin > 1 and alpha = 0).
 // The optimiser minimises 1/2 |w|^2 + C sum_i max(0, 1 - y_i w.x_i) over all base-component
 // parameter blocks subject to def[1], def[3] >= min_quadratic, by dual coordinate descent

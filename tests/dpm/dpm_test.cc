@@ -350,15 +350,22 @@ TEST(DpmEndToEnd, TrainDetectAndEvaluate) {
   fs::remove_all(dir);
   MakeSyntheticVoc(dir / "voc", 20, 12);
   const std::string root = (dir / "voc").string();
-  auto train = [&](int threads, const fs::path& out) {
+  auto train = [&](int threads, const fs::path& out, int cache_mb) {
     return cli::RunTrain({"--voc", root, "--set", "train", "--class", "car", "--components", "1",
                           "--parts", "4", "--out", out.string(), "--min-root-area", "1500",
                           "--max-root-area", "2500", "--root-iterations", "1", "--iterations", "1",
-                          "--mining-rounds", "2", "--threads", std::to_string(threads), "--quiet"});
+                          "--mining-rounds", "2", "--threads", std::to_string(threads),
+                          "--cache-mb", std::to_string(cache_mb), "--quiet"});
   };
-  ASSERT_EQ(train(2, dir / "m2.dpm"), 0);
-  ASSERT_EQ(train(1, dir / "m1.dpm"), 0);
+  ASSERT_EQ(train(2, dir / "m2.dpm", 256), 0);
+  ASSERT_EQ(train(1, dir / "m1.dpm", 256), 0);
   EXPECT_EQ(ReadFile(dir / "m1.dpm"), ReadFile(dir / "m2.dpm")) << "training must not depend on threads";
+  // A 1 MB cache (a few dozen negatives) fills during mining: the result must still not
+  // depend on the thread count, and differ from the unbounded run.
+  ASSERT_EQ(train(2, dir / "c2.dpm", 1), 0);
+  ASSERT_EQ(train(1, dir / "c1.dpm", 1), 0);
+  EXPECT_EQ(ReadFile(dir / "c1.dpm"), ReadFile(dir / "c2.dpm"));
+  EXPECT_NE(ReadFile(dir / "c1.dpm"), ReadFile(dir / "m1.dpm"));
   const DpmModel model = ReadDpmModel(dir / "m2.dpm");
   ASSERT_EQ(model.components.size(), 2u);
   EXPECT_EQ(model.components[0].parts.size(), 4u);
