@@ -80,6 +80,52 @@ __attribute__((target("avx2,fma"))) void RowDotsAvx2(const float* row, int ch, c
     out[x] += t;
   }
 }
+// The same with AVX-512 (16 floats a step); used when the CPU has it. n is a multiple of 16
+// for 32-channel maps (every DPM filter), the tail loop covers the rest.
+__attribute__((target("avx512f"))) void RowDotsAvx512(const float* row, int ch, const float* f,
+                                                      int n, int count, float* out) {
+  int x = 0;
+  const int n16 = n & ~15;
+  for (; x + 4 <= count; x += 4) {
+    const float* a0 = row + static_cast<size_t>(x) * ch;
+    const float* a1 = a0 + ch;
+    const float* a2 = a1 + ch;
+    const float* a3 = a2 + ch;
+    __m512 s0 = _mm512_setzero_ps(), s1 = _mm512_setzero_ps(), s2 = _mm512_setzero_ps(),
+           s3 = _mm512_setzero_ps();
+    for (int i = 0; i < n16; i += 16) {
+      const __m512 w = _mm512_loadu_ps(f + i);
+      s0 = _mm512_fmadd_ps(_mm512_loadu_ps(a0 + i), w, s0);
+      s1 = _mm512_fmadd_ps(_mm512_loadu_ps(a1 + i), w, s1);
+      s2 = _mm512_fmadd_ps(_mm512_loadu_ps(a2 + i), w, s2);
+      s3 = _mm512_fmadd_ps(_mm512_loadu_ps(a3 + i), w, s3);
+    }
+    float t0 = _mm512_reduce_add_ps(s0), t1 = _mm512_reduce_add_ps(s1),
+          t2 = _mm512_reduce_add_ps(s2), t3 = _mm512_reduce_add_ps(s3);
+    for (int i = n16; i < n; ++i) {
+      t0 += a0[i] * f[i];
+      t1 += a1[i] * f[i];
+      t2 += a2[i] * f[i];
+      t3 += a3[i] * f[i];
+    }
+    out[x] += t0;
+    out[x + 1] += t1;
+    out[x + 2] += t2;
+    out[x + 3] += t3;
+  }
+  for (; x < count; ++x) {
+    const float* a = row + static_cast<size_t>(x) * ch;
+    __m512 s = _mm512_setzero_ps();
+    for (int i = 0; i < n16; i += 16) s = _mm512_fmadd_ps(_mm512_loadu_ps(a + i), _mm512_loadu_ps(f + i), s);
+    float t = _mm512_reduce_add_ps(s);
+    for (int i = n16; i < n; ++i) t += a[i] * f[i];
+    out[x] += t;
+  }
+}
+bool HasAvx512() {
+  static const bool ok = __builtin_cpu_supports("avx512f");
+  return ok;
+}
 bool HasAvx2() {
   static const bool ok = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
   return ok;
@@ -88,6 +134,7 @@ bool HasAvx2() {
 
 void RowDots(const float* row, int ch, const float* f, int n, int count, float* out) {
 #if defined(__x86_64__)
+  if (HasAvx512()) return RowDotsAvx512(row, ch, f, n, count, out);
   if (HasAvx2()) return RowDotsAvx2(row, ch, f, n, count, out);
 #endif
   for (int x = 0; x < count; ++x) out[x] += DotGeneric(row + static_cast<size_t>(x) * ch, f, n);
