@@ -33,5 +33,6 @@ int RunEval(const Args& args);
 int RunTrain(const Args& args);
 int RunDetect(const Args& args);
 int RunDemo(const Args& args);
+int RunSynthesize(const Args& args);
 
 }  // namespace viewaug::cli

@@ -11,6 +11,7 @@ const std::vector<Command>& Commands() {
       {"dataset-info", "Counts, box sizes and the azimuth x elevation histogram of a VOC set (--json, --plot)", RunDatasetInfo},
       {"inspect-mesh", "Describe a mesh or list a Sweet Home 3D catalog: triangles, materials, bounds, parts", RunInspectMesh},
       {"render", "Render a model's G-buffer (EXR) and PNG previews in the viewbench view convention", RunRender},
+      {"synthesize", "Novel view of a photographed object from its aligned model (guided, reflectance maps, baselines)", RunSynthesize},
       {"train", "Train a DPM mixture (latent SVM, voc-release5 design) for a class from VOC sets", RunTrain},
       {"detect", "Detect with a DPM model on a VOC set; writes a comp3 detections file", RunDetect},
       {"eval", "VOC AP of a class's detections (comp3) on an image set, viewpoint subsets, PR plot", RunEval},

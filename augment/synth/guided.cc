@@ -1,0 +1,351 @@
+#include "augment/synth/guided.h"
+
+#include <immintrin.h>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <vector>
+
+#include "augment/render/flow.h"
+#include "augment/synth/internal.h"
+#include "core/color.h"
+#include "core/error.h"
+#include "core/parallel.h"
+
+namespace viewaug {
+
+bool GuidedSampling::Check(std::string* why) const {
+  auto fail = [&](const std::string& m) {
+    if (why) *why = m;
+    return false;
+  };
+  if (window_stride < 1 || window_stride > 64) return fail(Str("window_stride: ", window_stride, " is not in [1, 64]"));
+  if (global_samples < 1 || global_samples > 4096)
+    return fail(Str("global_samples: ", global_samples, " is not in [1, 4096]"));
+  return true;
+}
+
+namespace {
+
+// CIE L*a*b* (D65) of linear sRGB primaries.
+void LinearRgbToLab(const float rgb[3], float lab[3]) {
+  const double r = rgb[0], g = rgb[1], b = rgb[2];
+  const double X = (0.4124564 * r + 0.3575761 * g + 0.1804375 * b) / 0.95047;
+  const double Y = 0.2126729 * r + 0.7151522 * g + 0.0721750 * b;
+  const double Z = (0.0193339 * r + 0.1191920 * g + 0.9503041 * b) / 1.08883;
+  auto f = [](double t) { return t > 216.0 / 24389.0 ? std::cbrt(t) : (24389.0 / 27.0 * t + 16.0) / 116.0; };
+  const double fx = f(X), fy = f(Y), fz = f(Z);
+  lab[0] = static_cast<float>(116.0 * fy - 16.0);
+  lab[1] = static_cast<float>(500.0 * (fx - fy));
+  lab[2] = static_cast<float>(200.0 * (fy - fz));
+}
+
+// Feature layout of one pixel (weights folded in so that the kernel only adds distances).
+enum Feature {
+  kP0, kP1, kP2,              // w_p * normalised position
+  kN0, kN1, kN2,              // unit normal (Dn = w_n (1 - dot); the target side carries w_n)
+  kR0, kR1, kR2, kR3, kR4,    // w_r * perceptual reflectance
+  kL0, kL1, kL2,              // w_L * radiance
+  kX, kY,                     // w_l * pixel centre / max(W, H)
+  kQ,                         // sampling quality q on object pixels (0 on the background)
+  kQB,                        // sampling quality q on background pixels (0 on the object)
+  kC0, kC1, kC2,              // f1, linear RGB (source only)
+  kNumFeatures
+};
+
+// Structure-of-arrays features of a set of pixels laid out as a (rows x cols) grid.
+struct Soa {
+  int rows = 0, cols = 0;
+  std::vector<float> data;  // feature k of element i at data[k * n + i]
+  size_t n() const { return static_cast<size_t>(rows) * cols; }
+  const float* f(int k) const { return data.data() + k * n(); }
+};
+
+struct Weights {
+  float wp, wn, wr, wL, wl;
+};
+
+// Features of a G-buffer pixel (no colour / q). Returns false where no surface is defined.
+bool PixelFeatures(const GBuffer& g, int x, int y, const Eigen::Vector3f& bmin, float inv_extent,
+                   const Weights& w, float inv_dim, float out[kNumFeatures]) {
+  const cv::Vec3f p = g.position.at<cv::Vec3f>(y, x);
+  if (!std::isfinite(p[0])) return false;
+  const cv::Vec3f n = g.normal.at<cv::Vec3f>(y, x);
+  const cv::Vec3f kd = g.kd.at<cv::Vec3f>(y, x), ks = g.ks.at<cv::Vec3f>(y, x);
+  const cv::Vec3f L = g.radiance.at<cv::Vec3f>(y, x);
+  for (int c = 0; c < 3; ++c) {
+    out[kP0 + c] = w.wp * (p[c] - bmin[c]) * inv_extent;
+    out[kN0 + c] = n[c];
+    out[kL0 + c] = w.wL * L[c];
+  }
+  float r[5];
+  const float kdv[3] = {kd[0], kd[1], kd[2]}, ksv[3] = {ks[0], ks[1], ks[2]};
+  PerceptualReflectance(kdv, ksv, g.ns.at<float>(y, x), r);
+  for (int k = 0; k < 5; ++k) out[kR0 + k] = w.wr * r[k];
+  out[kX] = w.wl * (x + 0.5f) * inv_dim;
+  out[kY] = w.wl * (y + 0.5f) * inv_dim;
+  return true;
+}
+
+// Sum of c^s (acc[0]) and c^s f1 (acc[1..3]) over elements [begin, end) of `s`.
+// t: target features (normal pre-multiplied by w_n). power: integer exponent (>= 1) or 0 for
+// the general exponent `s_exp`.
+struct Accum {
+  double w = 0, c[3] = {0, 0, 0};
+};
+
+inline float Eval(const float* const f[kNumFeatures], size_t i, const float* t, float wn, float eps, int qk) {
+  auto sq = [](float a) { return a * a; };
+  const float dp = std::sqrt(sq(f[kP0][i] - t[kP0]) + sq(f[kP1][i] - t[kP1]) + sq(f[kP2][i] - t[kP2]));
+  const float dn = wn - (f[kN0][i] * t[kN0] + f[kN1][i] * t[kN1] + f[kN2][i] * t[kN2]);
+  const float dr = std::sqrt(sq(f[kR0][i] - t[kR0]) + sq(f[kR1][i] - t[kR1]) + sq(f[kR2][i] - t[kR2]) +
+                             sq(f[kR3][i] - t[kR3]) + sq(f[kR4][i] - t[kR4]));
+  const float dL = std::sqrt(sq(f[kL0][i] - t[kL0]) + sq(f[kL1][i] - t[kL1]) + sq(f[kL2][i] - t[kL2]));
+  const float dl = std::sqrt(sq(f[kX][i] - t[kX]) + sq(f[kY][i] - t[kY]));
+  return f[qk][i] / std::max(eps, dp + dn + dr + dL + dl);
+}
+
+inline float PowS(float c, int power, float s) {
+  if (power == 0) return std::pow(c, s);
+  float r = c;
+  for (int k = 1; k < power; ++k) r *= c;
+  return r;
+}
+
+void AccumulateScalar(const float* const f[kNumFeatures], size_t begin, size_t end, const float* t,
+                      float wn, float eps, int qk, int power, float s, Accum* acc) {
+  float w = 0, c0 = 0, c1 = 0, c2 = 0;
+  for (size_t i = begin; i < end; ++i) {
+    const float cs = PowS(Eval(f, i, t, wn, eps, qk), power, s);
+    w += cs;
+    c0 += cs * f[kC0][i];
+    c1 += cs * f[kC1][i];
+    c2 += cs * f[kC2][i];
+  }
+  acc->w += w;
+  acc->c[0] += c0;
+  acc->c[1] += c1;
+  acc->c[2] += c2;
+}
+
+// AVX2 version of AccumulateScalar for integer powers (8 candidates per step; the tail and
+// the lane sums are added in a fixed order, so results do not depend on threads).
+__attribute__((target("avx2,fma"))) void AccumulateAvx2(const float* const f[kNumFeatures], size_t begin,
+                                                         size_t end, const float* t, float wn, float eps,
+                                                         int qk, int power, Accum* acc) {
+  __m256 vw = _mm256_setzero_ps(), v0 = _mm256_setzero_ps(), v1 = _mm256_setzero_ps(),
+         v2 = _mm256_setzero_ps();
+  __m256 tv[kNumFeatures];
+  for (int k = 0; k < kQ; ++k) tv[k] = _mm256_set1_ps(t[k]);
+  const __m256 vwn = _mm256_set1_ps(wn), veps = _mm256_set1_ps(eps);
+  size_t i = begin;
+  for (; i + 8 <= end; i += 8) {
+#define d(k) _mm256_sub_ps(_mm256_loadu_ps(f[k] + i), tv[k])
+    __m256 a = d(kP0), b = d(kP1), c = d(kP2);
+    const __m256 dp = _mm256_sqrt_ps(_mm256_fmadd_ps(a, a, _mm256_fmadd_ps(b, b, _mm256_mul_ps(c, c))));
+    const __m256 dot = _mm256_fmadd_ps(
+        _mm256_loadu_ps(f[kN0] + i), tv[kN0],
+        _mm256_fmadd_ps(_mm256_loadu_ps(f[kN1] + i), tv[kN1], _mm256_mul_ps(_mm256_loadu_ps(f[kN2] + i), tv[kN2])));
+    const __m256 dn = _mm256_sub_ps(vwn, dot);
+    a = d(kR0), b = d(kR1), c = d(kR2);
+    __m256 e = d(kR3), g = d(kR4);
+    const __m256 dr = _mm256_sqrt_ps(_mm256_fmadd_ps(
+        a, a, _mm256_fmadd_ps(b, b, _mm256_fmadd_ps(c, c, _mm256_fmadd_ps(e, e, _mm256_mul_ps(g, g))))));
+    a = d(kL0), b = d(kL1), c = d(kL2);
+    const __m256 dL = _mm256_sqrt_ps(_mm256_fmadd_ps(a, a, _mm256_fmadd_ps(b, b, _mm256_mul_ps(c, c))));
+    a = d(kX), b = d(kY);
+    const __m256 dl = _mm256_sqrt_ps(_mm256_fmadd_ps(a, a, _mm256_mul_ps(b, b)));
+    const __m256 D = _mm256_max_ps(veps, _mm256_add_ps(_mm256_add_ps(_mm256_add_ps(dp, dn), _mm256_add_ps(dr, dL)), dl));
+    const __m256 cc = _mm256_div_ps(_mm256_loadu_ps(f[qk] + i), D);
+    __m256 cs = cc;
+    for (int k = 1; k < power; ++k) cs = _mm256_mul_ps(cs, cc);
+    vw = _mm256_add_ps(vw, cs);
+    v0 = _mm256_fmadd_ps(cs, _mm256_loadu_ps(f[kC0] + i), v0);
+    v1 = _mm256_fmadd_ps(cs, _mm256_loadu_ps(f[kC1] + i), v1);
+    v2 = _mm256_fmadd_ps(cs, _mm256_loadu_ps(f[kC2] + i), v2);
+#undef d
+  }
+  alignas(32) float lw[8], l0[8], l1[8], l2[8];
+  _mm256_store_ps(lw, vw);
+  _mm256_store_ps(l0, v0);
+  _mm256_store_ps(l1, v1);
+  _mm256_store_ps(l2, v2);
+  for (int l = 0; l < 8; ++l) {
+    acc->w += lw[l];
+    acc->c[0] += l0[l];
+    acc->c[1] += l1[l];
+    acc->c[2] += l2[l];
+  }
+  if (i < end) AccumulateScalar(f, i, end, t, wn, eps, qk, power, 0.0f, acc);
+}
+
+const bool kHaveAvx2 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+
+void Accumulate(const Soa& s, size_t begin, size_t end, const float* t, float wn, float eps, int qk, int power,
+                float sexp, Accum* acc) {
+  const float* f[kNumFeatures];
+  for (int k = 0; k < kNumFeatures; ++k) f[k] = s.f(k);
+  if (kHaveAvx2 && power > 0)
+    AccumulateAvx2(f, begin, end, t, wn, eps, qk, power, acc);
+  else
+    AccumulateScalar(f, begin, end, t, wn, eps, qk, power, sexp, acc);
+}
+
+// Grid of pixels (stride*i + stride/2, stride*j + stride/2) of a full-resolution Soa.
+Soa Subsample(const Soa& full, int stride) {
+  const int off = stride / 2;
+  Soa g;
+  g.cols = std::max(1, (full.cols - off + stride - 1) / stride);
+  g.rows = std::max(1, (full.rows - off + stride - 1) / stride);
+  g.data.resize(g.n() * kNumFeatures);
+  for (int k = 0; k < kNumFeatures; ++k)
+    for (int j = 0; j < g.rows; ++j)
+      for (int i = 0; i < g.cols; ++i) {
+        const int x = std::min(full.cols - 1, i * stride + off), y = std::min(full.rows - 1, j * stride + off);
+        g.data[k * g.n() + static_cast<size_t>(j) * g.cols + i] = full.f(k)[static_cast<size_t>(y) * full.cols + x];
+      }
+  return g;
+}
+
+}  // namespace
+
+void PerceptualReflectance(const float kd[3], const float ks[3], float ns, float out[5]) {
+  float lab[3];
+  const float kdc[3] = {std::clamp(kd[0], 0.f, 1.f), std::clamp(kd[1], 0.f, 1.f), std::clamp(kd[2], 0.f, 1.f)};
+  LinearRgbToLab(kdc, lab);
+  out[0] = lab[0] / 100.0f;
+  out[1] = lab[1] / 100.0f;
+  out[2] = lab[2] / 100.0f;
+  auto lum = [](const float v[3]) {
+    return std::clamp(0.2126f * v[0] + 0.7152f * v[1] + 0.0722f * v[2], 0.0f, 1.0f);
+  };
+  const float rd = lum(kd), rs = lum(ks);
+  out[3] = std::cbrt(rs + 0.5f * rd) - std::cbrt(0.5f * rd);
+  out[4] = 1.0f - std::sqrt(2.0f / (std::max(0.0f, ns) + 2.0f));
+}
+
+SynthesisResult GuidedReconstruction(const SynthesisInput& input, const GuidedOptions& options,
+                                     const GuidedSampling& sampling) {
+  synth_internal::RequireValid(input);
+  std::string why;
+  VA_CHECK(options.Check(&why), why);
+  VA_CHECK(sampling.Check(&why), why);
+
+  const GBuffer gs = synth_internal::RenderGuide(input, input.source, true, true, input.render.ao_samples);
+  const GBuffer gt = synth_internal::RenderGuide(input, input.target, true, true, input.render.ao_samples);
+  FlowOptions fo;
+  fo.include_background = true;
+  const Flow flow = ComputeFlow(gt, gs, input.source, fo);
+  const cv::Mat q = SamplingQuality(gs, input.source);
+  const cv::Mat f1 = BgrToLinearRgb(input.photo);
+
+  const BoundingBox bb = input.scene->WorldBounds();
+  const Eigen::Vector3f bmin = bb.min;
+  const float inv_extent = 1.0f / std::max(1e-6f, bb.Size().maxCoeff());
+  const Weights w{static_cast<float>(options.w_p), static_cast<float>(options.w_n), static_cast<float>(options.w_r),
+                  static_cast<float>(options.w_L), static_cast<float>(options.w_l)};
+  const int W1 = input.source.width, H1 = input.source.height;
+  const float inv_dim = 1.0f / std::max(W1, H1);
+
+  // Full-resolution source features.
+  Soa full;
+  full.rows = H1;
+  full.cols = W1;
+  full.data.assign(full.n() * kNumFeatures, 0.0f);
+  ParallelForRange(0, H1, [&](int64_t lo, int64_t hi) {
+    float fv[kNumFeatures];
+    for (int y = static_cast<int>(lo); y < hi; ++y)
+      for (int x = 0; x < W1; ++x) {
+        const size_t i = static_cast<size_t>(y) * W1 + x;
+        if (!PixelFeatures(gs, x, y, bmin, inv_extent, w, inv_dim, fv)) continue;  // q stays 0
+        const bool object = gs.mask.at<uint8_t>(y, x) != 0;
+        fv[kQ] = object ? q.at<float>(y, x) : 0.0f;
+        fv[kQB] = object ? 0.0f : q.at<float>(y, x);
+        const cv::Vec3f c = f1.at<cv::Vec3f>(y, x);
+        fv[kC0] = c[0], fv[kC1] = c[1], fv[kC2] = c[2];
+        for (int k = 0; k < kNumFeatures; ++k) full.data[k * full.n() + i] = fv[k];
+      }
+  });
+
+  const double scale = std::max(W1, H1) / 512.0;
+  const int window = std::max(1, static_cast<int>(std::lround(options.window * scale)));
+  const int half = window / 2;
+  const int wstride = std::max(1, static_cast<int>(std::lround(sampling.window_stride * scale)));
+  const int gstride = std::max(1, (std::max(W1, H1) + sampling.global_samples - 1) / sampling.global_samples);
+  const Soa wgrid = Subsample(full, wstride);
+  const Soa ggrid = Subsample(full, gstride);
+  const int woff = wstride / 2;
+
+  const double sd = options.s;
+  const int power = (sd == std::floor(sd) && sd >= 1 && sd <= 8) ? static_cast<int>(sd) : 0;
+  const float sexp = static_cast<float>(sd);
+  const float eps = 1e-4f;
+  const float wn = w.wn;
+
+  const int W2 = input.target.width, H2 = input.target.height;
+  cv::Mat out(H2, W2, CV_32FC3, cv::Scalar(0, 0, 0));
+  ParallelForRange(
+      0, H2,
+      [&](int64_t lo, int64_t hi) {
+        float t[kNumFeatures];
+        for (int y = static_cast<int>(lo); y < hi; ++y)
+          for (int x = 0; x < W2; ++x) {
+            if (!PixelFeatures(gt, x, y, bmin, inv_extent, w, inv_dim, t)) continue;
+            for (int k = kN0; k <= kN2; ++k) t[k] *= wn;
+            // Locality against the projection of p2 into the photo (see the header).
+            const cv::Vec3f p2 = gt.position.at<cv::Vec3f>(y, x);
+            const Eigen::Vector3d pc = input.source.ToCamera(Eigen::Vector3d(p2[0], p2[1], p2[2]));
+            if (pc.z() > 1e-9) {
+              const Eigen::Vector2d uv = input.source.Project(Eigen::Vector3d(p2[0], p2[1], p2[2]));
+              t[kX] = w.wl * static_cast<float>(uv.x()) * inv_dim;
+              t[kY] = w.wl * static_cast<float>(uv.y()) * inv_dim;
+            }
+            // Object pixels draw on object pixels, background on background (see the header).
+            const int qk = gt.mask.at<uint8_t>(y, x) ? kQ : kQB;
+            Accum acc;
+            const cv::Vec2f sxy = flow.source_xy.at<cv::Vec2f>(y, x);
+            if (flow.visible.at<uint8_t>(y, x)) {
+              const int cx = std::clamp(static_cast<int>(sxy[0]), 0, W1 - 1);
+              const int cy = std::clamp(static_cast<int>(sxy[1]), 0, H1 - 1);
+              // Dense 3x3 around the correspondence.
+              for (int yy = std::max(0, cy - 1); yy <= std::min(H1 - 1, cy + 1); ++yy) {
+                const size_t b = static_cast<size_t>(yy) * W1;
+                Accumulate(full, b + std::max(0, cx - 1), b + std::min(W1 - 1, cx + 1) + 1, t, wn, eps, qk, power, sexp,
+                           &acc);
+              }
+              // Strided window: grid indices i with i*wstride + woff in [c - half, c + half).
+              auto lo_idx = [&](int p) {
+                return std::max(0, static_cast<int>(std::ceil((p - half - woff) / static_cast<double>(wstride))));
+              };
+              auto hi_idx = [&](int p, int n) {
+                return std::min(n - 1, static_cast<int>(std::floor((p + half - 1 - woff) / static_cast<double>(wstride))));
+              };
+              const int i0 = lo_idx(cx), i1 = hi_idx(cx, wgrid.cols);
+              const int j0 = lo_idx(cy), j1 = hi_idx(cy, wgrid.rows);
+              if (i0 <= i1)
+                for (int j = j0; j <= j1; ++j) {
+                  const size_t b = static_cast<size_t>(j) * wgrid.cols;
+                  Accumulate(wgrid, b + i0, b + i1 + 1, t, wn, eps, qk, power, sexp, &acc);
+                }
+            }
+            if (!(acc.w > 0)) {
+              acc = Accum();
+              Accumulate(ggrid, 0, ggrid.n(), t, wn, eps, qk, power, sexp, &acc);
+            }
+            if (acc.w > 0)
+              out.at<cv::Vec3f>(y, x) = cv::Vec3f(static_cast<float>(acc.c[0] / acc.w),
+                                                  static_cast<float>(acc.c[1] / acc.w),
+                                                  static_cast<float>(acc.c[2] / acc.w));
+          }
+      },
+      2);
+
+  SynthesisResult r;
+  r.image = LinearRgbToBgr(out);
+  r.mask = synth_internal::To255(gt.mask);
+  r.visible = synth_internal::VisibleObject(gt, flow);
+  return r;
+}
+
+}  // namespace viewaug

@@ -1,0 +1,59 @@
+// Novel-view synthesis of a photographed object from an aligned 3D model (Rematas et al.,
+// TPAMI 2016): the common input/output types and the method dispatcher.
+//
+// Methods (SynthesisOptions::method, datasets_manifest/options.h):
+//   "guided"             Sec. 3.1-3.2, Eq. 1 (guided.h): every output pixel is a weighted sum of
+//                        photo pixels, weighted by the similarity of the model's position,
+//                        normal, reflectance, radiance and image locality; reconstructs the
+//                        object and its surroundings (white background sphere).
+//   "reflectance-map"    Sec. 5 (reflectance_map.h): one view-space reflectance map per
+//                        material, looked up with the target's view-space normals, times
+//                        ambient occlusion, then CIE LAB histogram matching. View-dependent.
+//   "projective"         baseline: copy the photo along the flow; disoccluded pixels black.
+//   "projective-inpaint" baseline: the above plus cv::inpaint (Telea) of the disoccluded
+//                        object pixels.
+// Colour: photos are 8-bit sRGB (BGR); all averaging happens in linear RGB (core/color.h).
+#pragma once
+
+#include <string>
+
+#include <opencv2/core.hpp>
+
+#include "augment/render/gbuffer.h"
+#include "augment/render/scene.h"
+#include "core/camera.h"
+#include "datasets_manifest/options.h"
+
+namespace viewaug {
+
+// What every method needs. The scene's current transforms (RenderScene::SetTransforms: model
+// matrix, scale and the per-part matrices M_j of Sec. 4.2.3) are the alignment of the model to
+// the photo; the novel view keeps them (only the camera changes).
+struct SynthesisInput {
+  cv::Mat photo;                       // f1: CV_8UC3 BGR (sRGB), the size of `source`
+  const RenderScene* scene = nullptr;  // the aligned model
+  Camera source;                       // V: the photo's camera
+  Camera target;                       // V': the novel view (defines the output size)
+  // Environment and AO of the guide renders (radiance L of Sec. 3.1; ao_samples also sets the
+  // ambient occlusion of the reflectance-map method). background_sphere and photo are set by
+  // the methods themselves.
+  RenderOptions render;
+  // Empty if usable, else the reason ("photo: ..."); checked by every method (LogicError).
+  bool Check(std::string* why) const;
+};
+
+struct SynthesisResult {
+  cv::Mat image;    // CV_8UC3 BGR, the target's size: the synthesized novel view
+  cv::Mat mask;     // CV_8U 255 where the model covers the pixel in the novel view, else 0
+  // CV_8U 255 where the target pixel's model surface is seen in the photo (flow defined,
+  // object pixels only), 0 where it is disoccluded or background.
+  cv::Mat visible;
+};
+
+// Runs options.method at a working resolution of at most options.resolution (longest side of
+// each camera; the photo is shrunk with INTER_AREA, the result resized back to the target's size).
+// Requires input.Check() and options.Check() (throws InputError with the
+// reason otherwise, since both come from user input).
+SynthesisResult Synthesize(const SynthesisInput& input, const SynthesisOptions& options);
+
+}  // namespace viewaug

@@ -1,0 +1,57 @@
+#include <algorithm>
+
+#include <opencv2/imgproc.hpp>
+
+#include "augment/synth/guided.h"
+#include "augment/synth/projective.h"
+#include "augment/synth/reflectance_map.h"
+#include "augment/synth/synth.h"
+#include "core/error.h"
+
+namespace viewaug {
+
+namespace {
+
+// Scale factor bringing a camera's longest side down to `resolution` (never up).
+double Shrink(const Camera& c, int resolution) {
+  const int longest = std::max(c.width, c.height);
+  return longest > resolution ? static_cast<double>(resolution) / longest : 1.0;
+}
+
+}  // namespace
+
+SynthesisResult Synthesize(const SynthesisInput& input, const SynthesisOptions& options) {
+  std::string why;
+  if (!input.Check(&why)) throw InputError("synthesis input: " + why);
+  if (!options.Check(&why)) throw InputError("synthesis options: " + why);
+  // Work at most at options.resolution (longest side), then resize to the target's size.
+  SynthesisInput in = input;
+  const double ss = Shrink(input.source, options.resolution), st = Shrink(input.target, options.resolution);
+  if (ss < 1.0) {
+    in.source = input.source.Scaled(ss);
+    cv::resize(input.photo, in.photo, cv::Size(in.source.width, in.source.height), 0, 0, cv::INTER_AREA);
+  }
+  if (st < 1.0) in.target = input.target.Scaled(st);
+  SynthesisResult r;
+  if (options.method == "guided") {
+    r = GuidedReconstruction(in, options.guided);
+  } else if (options.method == "reflectance-map") {
+    r = ReflectanceMapSynthesis(in, options.reflectance_map);
+  } else if (options.method == "projective") {
+    r = ProjectiveTexturing(in);
+  } else if (options.method == "projective-inpaint") {
+    r = ProjectiveInpaint(in, options.inpaint_radius);
+  } else {
+    throw InputError(Str("synthesis method: '", options.method,
+                         "' is not one of guided, reflectance-map, projective, projective-inpaint"));
+  }
+  if (st < 1.0) {
+    const cv::Size size(input.target.width, input.target.height);
+    cv::resize(r.image, r.image, size, 0, 0, cv::INTER_LINEAR);
+    cv::resize(r.mask, r.mask, size, 0, 0, cv::INTER_NEAREST);
+    cv::resize(r.visible, r.visible, size, 0, 0, cv::INTER_NEAREST);
+  }
+  return r;
+}
+
+}  // namespace viewaug

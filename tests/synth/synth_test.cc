@@ -1,0 +1,349 @@
+// Tests of novel-view synthesis (augment/synth): a two-material sphere whose unseen back must
+// get the right material colours, the reflectance-map direction parameterisation, LAB histogram
+// matching, masked metrics, determinism across thread counts and identity views.
+#include <cmath>
+#include <filesystem>
+#include <memory>
+
+#include <gtest/gtest.h>
+#include <opencv2/imgproc.hpp>
+
+#include "augment/render/gbuffer.h"
+#include "augment/render/preview.h"
+#include "augment/synth/guided.h"
+#include "augment/synth/histogram.h"
+#include "augment/synth/metrics.h"
+#include "augment/synth/projective.h"
+#include "augment/synth/reflectance_map.h"
+#include "augment/synth/synth.h"
+#include "core/camera.h"
+#include "core/color.h"
+#include "core/error.h"
+#include "core/io.h"
+#include "core/parallel.h"
+#include "core/rng.h"
+
+namespace viewaug {
+namespace {
+
+const char* kEnv = "/usr/share/blender/datafiles/studiolights/world/forest.exr";
+
+// UV sphere of radius 0.5 standing on z = 0; triangles with centroid x < 0 are material 0
+// (red), the others material 1 (blue).
+Mesh TwoMaterialSphere() {
+  Mesh m;
+  m.source = "two-material-sphere";
+  const int lat = 48, lon = 96;
+  const Eigen::Vector3f c(0, 0, 0.5f);
+  for (int i = 0; i <= lat; ++i) {
+    const double th = kPi * i / lat;
+    for (int j = 0; j < lon; ++j) {
+      const double ph = 2 * kPi * j / lon;
+      const Eigen::Vector3f n(std::sin(th) * std::cos(ph), std::sin(th) * std::sin(ph), std::cos(th));
+      m.positions.push_back(c + 0.5f * n);
+      m.normals.push_back(n);
+    }
+  }
+  auto id = [&](int i, int j) { return i * lon + (j % lon); };
+  for (int i = 0; i < lat; ++i)
+    for (int j = 0; j < lon; ++j) {
+      if (i > 0) m.triangles.emplace_back(id(i, j), id(i + 1, j), id(i, j + 1));
+      if (i < lat - 1) m.triangles.emplace_back(id(i, j + 1), id(i + 1, j), id(i + 1, j + 1));
+    }
+  for (const auto& t : m.triangles) {
+    const float cx = (m.positions[t[0]].x() + m.positions[t[1]].x() + m.positions[t[2]].x()) / 3;
+    m.material_ids.push_back(cx < 0 ? 0 : 1);
+  }
+  m.materials.resize(2);
+  m.materials[0].name = "red";
+  m.materials[0].kd = {0.7f, 0.08f, 0.05f};
+  m.materials[1].name = "blue";
+  m.materials[1].kd = {0.05f, 0.1f, 0.7f};
+  return m;
+}
+
+Camera View(double azimuth, double elevation, int size) {
+  ViewParams v;
+  v.azimuth = azimuth;
+  v.elevation = elevation;
+  v.distance = 3.0;
+  v.focal_mm = 50.0;
+  return CameraFromView(v, Eigen::Vector3d(0, 0, 0.5), size, size);
+}
+
+// A "photo" of the scene: photo-mode render under the forest probe (or a constant white sky)
+// over a grey-green gradient.
+cv::Mat Photo(const RenderScene& scene, const Camera& cam, bool forest = true) {
+  RenderOptions o;
+  o.photo = true;
+  o.envmap = forest && std::filesystem::exists(kEnv) ? kEnv : "";
+  o.ao_samples = 8;
+  const GBuffer g = Render(scene, cam, o);
+  cv::Mat bg(cam.height, cam.width, CV_8UC3);
+  for (int y = 0; y < bg.rows; ++y)
+    for (int x = 0; x < bg.cols; ++x) bg.at<cv::Vec3b>(y, x) = cv::Vec3b(90 + y / 4, 120, 100 + x / 4);
+  return CompositeOverPhoto(g, bg, 1.0);
+}
+
+struct Fixture {
+  std::unique_ptr<RenderScene> scene;
+  SynthesisInput input;
+};
+
+Fixture Make(double src_az, double tgt_az, int size = 96, double tgt_el = 0, bool forest = true) {
+  Fixture f;
+  f.scene = std::make_unique<RenderScene>(TwoMaterialSphere());
+  f.input.scene = f.scene.get();
+  f.input.source = View(src_az, 0, size);
+  f.input.target = View(tgt_az, tgt_el, size);
+  f.input.photo = Photo(*f.scene, f.input.source, forest);
+  f.input.render.ao_samples = 4;
+  return f;
+}
+
+// Mean BGR of `img` over target object pixels of material `mat` that are disoccluded.
+cv::Vec3d MeanOver(const cv::Mat& img, const GBuffer& g, const cv::Mat& visible, int mat, int* count) {
+  cv::Vec3d s(0, 0, 0);
+  int n = 0;
+  for (int y = 0; y < img.rows; ++y)
+    for (int x = 0; x < img.cols; ++x)
+      if (g.mask.at<uint8_t>(y, x) && !visible.at<uint8_t>(y, x) && g.material.at<int>(y, x) == mat) {
+        const cv::Vec3b v = img.at<cv::Vec3b>(y, x);
+        s += cv::Vec3d(v[0], v[1], v[2]);
+        ++n;
+      }
+  *count = n;
+  return n ? s / n : s;
+}
+
+void Save(const std::string& name, const cv::Mat& img) {
+  const char* dir = std::getenv("VIEWAUG_SYNTH_TEST_OUT");
+  if (dir) WriteImage(std::filesystem::path(dir) / name, img);
+}
+
+// The source sees the front (both halves); the target (rear) sees only unseen surface. Each
+// paper method must colour the red half red and the blue half blue like the ground truth. The
+// light is a constant sky, so that the unseen side looks like the seen one (the methods cannot
+// know a directional light's effect on unseen surfaces).
+void ExpectMaterialColours(const std::string& method) {
+  Fixture f = Make(0, 180, 96, 0, false);
+  SynthesisOptions opt;
+  opt.method = method;
+  const SynthesisResult r = Synthesize(f.input, opt);
+  const cv::Mat truth = Photo(*f.scene, f.input.target, false);
+  RenderOptions go;
+  go.shade = false;
+  const GBuffer gt = Render(*f.scene, f.input.target, go);
+  Save(method + "_rear.png", r.image);
+  Save("truth_rear.png", truth);
+  Save("photo_front.png", f.input.photo);
+  ASSERT_EQ(r.image.size(), truth.size());
+  EXPECT_EQ(cv::countNonZero(r.mask), cv::countNonZero(gt.mask));
+  for (int mat = 0; mat < 2; ++mat) {
+    int n = 0, nt = 0;
+    const cv::Vec3d got = MeanOver(r.image, gt, r.visible, mat, &n);
+    const cv::Vec3d want = MeanOver(truth, gt, r.visible, mat, &nt);
+    ASSERT_GT(n, 500) << "too few disoccluded pixels of material " << mat;
+    // BGR: red material -> channel 2 dominant; blue -> channel 0 dominant.
+    const int hi = mat == 0 ? 2 : 0, lo = mat == 0 ? 0 : 2;
+    EXPECT_GT(got[hi], got[lo] + 40) << method << " material " << mat << " got " << got;
+    for (int c = 0; c < 3; ++c)
+      EXPECT_NEAR(got[c], want[c], 30.0) << method << " material " << mat << " channel " << c << " got " << got
+                                         << " truth " << want;
+  }
+}
+
+TEST(SynthTwoMaterials, GuidedColoursTheUnseenSideByMaterial) { ExpectMaterialColours("guided"); }
+TEST(SynthTwoMaterials, ReflectanceMapColoursTheUnseenSideByMaterial) { ExpectMaterialColours("reflectance-map"); }
+
+TEST(SynthTwoMaterials, ProjectiveLeavesDisocclusionsBlackAndInpaintFillsThem) {
+  Fixture f = Make(0, 120);
+  const SynthesisResult p = ProjectiveTexturing(f.input);
+  const SynthesisResult pi = ProjectiveInpaint(f.input, 5.0);
+  cv::Mat holes;
+  cv::bitwise_and(p.mask, ~p.visible, holes);
+  ASSERT_GT(cv::countNonZero(holes), 1000);
+  cv::Mat grey, grey_i;
+  cv::cvtColor(p.image, grey, cv::COLOR_BGR2GRAY);
+  cv::cvtColor(pi.image, grey_i, cv::COLOR_BGR2GRAY);
+  EXPECT_EQ(cv::mean(grey, holes)[0], 0.0);
+  EXPECT_GT(cv::mean(grey_i, holes)[0], 10.0);
+}
+
+TEST(SynthDirections, HemiOctahedralRoundTrip) {
+  Rng rng(7);
+  for (int k = 0; k < 20000; ++k) {
+    Eigen::Vector3f n(static_cast<float>(rng.Normal()), static_cast<float>(rng.Normal()),
+                      static_cast<float>(rng.Normal()));
+    n.normalize();
+    n.z() = -std::abs(n.z());
+    const Eigen::Vector2f uv = EncodeViewDirection(n);
+    ASSERT_LE(std::abs(uv.x()), 1.0f + 1e-6f);
+    ASSERT_LE(std::abs(uv.y()), 1.0f + 1e-6f);
+    const Eigen::Vector3f back = DecodeViewDirection(uv);
+    ASSERT_NEAR((back - n).norm(), 0.0f, 1e-5f) << n.transpose();
+  }
+  // The square's corners and centre: horizon directions and the view axis.
+  EXPECT_NEAR((DecodeViewDirection({0, 0}) - Eigen::Vector3f(0, 0, -1)).norm(), 0, 1e-6);
+  EXPECT_NEAR((DecodeViewDirection({1, 1}) - Eigen::Vector3f(1, 0, 0)).norm(), 0, 1e-6);
+  EXPECT_NEAR((DecodeViewDirection({-1, 1}) - Eigen::Vector3f(0, -1, 0)).norm(), 0, 1e-6);
+  // Cell centres decode to distinct directions that re-encode into their own cell.
+  const int N = 32;
+  for (int j = 0; j < N; ++j)
+    for (int i = 0; i < N; ++i) {
+      const Eigen::Vector2f uv(-1 + (i + 0.5f) * 2 / N, -1 + (j + 0.5f) * 2 / N);
+      const Eigen::Vector2f re = EncodeViewDirection(DecodeViewDirection(uv));
+      EXPECT_NEAR((re - uv).norm(), 0, 1e-5);
+    }
+  // Normals behind the horizon clamp onto it.
+  const Eigen::Vector2f h = EncodeViewDirection(Eigen::Vector3f(0.6f, 0.0f, 0.8f));
+  EXPECT_NEAR(std::abs(h.x()) + 0.0f, 1.0f, 1e-6);
+}
+
+TEST(SynthReflectanceMap, ConstantMaterialGivesConstantMap) {
+  // A photo of constant colour gives maps of that colour in every direction.
+  Fixture f = Make(0, 0, 64);
+  RenderOptions go;
+  go.shade = false;
+  const GBuffer gs = Render(*f.scene, f.input.source, go);
+  cv::Mat photo(gs.height(), gs.width(), CV_32FC3, cv::Scalar(0.2, 0.4, 0.6));
+  ReflectanceMapOptions ro;
+  const ReflectanceMaps maps = BuildReflectanceMaps(photo, gs, 2, ro);
+  ASSERT_EQ(maps.maps.size(), 2u);
+  for (int m = 0; m < 2; ++m) {
+    EXPECT_GT(maps.pixels[m], 100);
+    for (int j = 0; j < 32; ++j)
+      for (int i = 0; i < 32; ++i) {
+        const cv::Vec3f v = maps.maps[m].at<cv::Vec3f>(j, i);
+        ASSERT_NEAR(v[0], 0.2f, 1e-4);
+        ASSERT_NEAR(v[1], 0.4f, 1e-4);
+        ASSERT_NEAR(v[2], 0.6f, 1e-4);
+      }
+  }
+}
+
+TEST(SynthReflectanceMap, UnobservedMaterialTakesTheOthersColours) {
+  // Source from the +X side sees only material 1; material 0's map is then (through the 1e-4
+  // weight) material 1's colours.
+  Fixture f = Make(90, 270, 64);
+  RenderOptions go;
+  go.shade = false;
+  const GBuffer gs = Render(*f.scene, f.input.source, go);
+  const cv::Mat photo = BgrToLinearRgb(f.input.photo);
+  const ReflectanceMaps maps = BuildReflectanceMaps(photo, gs, 2, ReflectanceMapOptions{});
+  EXPECT_EQ(maps.pixels[0], 0);
+  EXPECT_GT(maps.pixels[1], 100);
+  const cv::Vec3f a = maps.Lookup(0, Eigen::Vector3f(0, 0, -1)), b = maps.Lookup(1, Eigen::Vector3f(0, 0, -1));
+  for (int c = 0; c < 3; ++c) EXPECT_NEAR(a[c], b[c], 1e-3 + 0.02 * b[c]);
+  EXPECT_GT(b[2], 2 * b[0]);  // blue
+}
+
+TEST(SynthHistogram, RestoresContrast) {
+  Rng rng(3);
+  cv::Mat ref(64, 64, CV_32FC3), mask(64, 64, CV_8U, cv::Scalar(255));
+  for (int y = 0; y < 64; ++y)
+    for (int x = 0; x < 64; ++x)
+      ref.at<cv::Vec3f>(y, x) = cv::Vec3f(static_cast<float>(0.05 + 0.9 * rng.Uniform()),
+                                          static_cast<float>(0.02 + 0.5 * x / 64.0),
+                                          static_cast<float>(0.1 + 0.6 * y / 64.0));
+  // A low-contrast version: the average with its mean (a convex combination, as A_i is).
+  const cv::Scalar mean = cv::mean(ref);
+  cv::Mat flat = 0.4 * ref + 0.6 * cv::Mat(ref.size(), CV_32FC3, mean);
+  const cv::Mat matched = MatchHistogramsLab(flat, mask, ref, mask);
+  cv::Mat lab_ref, lab_flat, lab_m;
+  cv::cvtColor(ref, lab_ref, cv::COLOR_LRGB2Lab);
+  cv::cvtColor(flat, lab_flat, cv::COLOR_LRGB2Lab);
+  cv::cvtColor(matched, lab_m, cv::COLOR_LRGB2Lab);
+  cv::Scalar m_ref, s_ref, m_flat, s_flat, m_m, s_m;
+  cv::meanStdDev(lab_ref, m_ref, s_ref);
+  cv::meanStdDev(lab_flat, m_flat, s_flat);
+  cv::meanStdDev(lab_m, m_m, s_m);
+  for (int c = 0; c < 3; ++c) {
+    EXPECT_LT(s_flat[c], 0.7 * s_ref[c]) << c;
+    EXPECT_NEAR(s_m[c], s_ref[c], 0.08 * s_ref[c] + 0.5) << c;
+    EXPECT_NEAR(m_m[c], m_ref[c], 1.0) << c;
+  }
+  // Monotone per channel: the order of L* values is kept.
+  int inversions = 0, pairs = 0;
+  for (int k = 0; k + 1 < 64 * 64; k += 7) {
+    const float a = lab_flat.at<cv::Vec3f>(k / 64, k % 64)[0], b = lab_flat.at<cv::Vec3f>((k + 1) / 64, (k + 1) % 64)[0];
+    const float ma = lab_m.at<cv::Vec3f>(k / 64, k % 64)[0], mb = lab_m.at<cv::Vec3f>((k + 1) / 64, (k + 1) % 64)[0];
+    if (std::abs(a - b) < 0.5f) continue;
+    ++pairs;
+    if ((a < b) != (ma < mb)) ++inversions;
+  }
+  EXPECT_GT(pairs, 100);
+  EXPECT_EQ(inversions, 0);
+  // Unmasked pixels are untouched.
+  cv::Mat half = mask.clone();
+  half(cv::Rect(0, 0, 32, 64)).setTo(0);
+  const cv::Mat partial = MatchHistogramsLab(flat, half, ref, mask);
+  EXPECT_EQ(cv::norm(partial(cv::Rect(0, 0, 32, 64)), flat(cv::Rect(0, 0, 32, 64)), cv::NORM_INF), 0.0);
+}
+
+TEST(SynthMetrics, PsnrAndSsim) {
+  cv::Mat a(32, 32, CV_8UC3, cv::Scalar(100, 100, 100)), mask(32, 32, CV_8U, cv::Scalar(255));
+  cv::Mat b = a.clone();
+  EXPECT_TRUE(std::isinf(MaskedPsnr(a, b, mask)));
+  EXPECT_NEAR(MaskedSsim(a, b, mask), 1.0, 1e-12);
+  b.setTo(cv::Scalar(110, 110, 110));
+  EXPECT_NEAR(MaskedPsnr(a, b, mask), 10 * std::log10(255.0 * 255.0 / 100.0), 1e-9);
+  // Outside the mask differences do not count.
+  cv::Mat c = a.clone(), m2 = cv::Mat::zeros(32, 32, CV_8U);
+  c(cv::Rect(0, 0, 16, 32)).setTo(cv::Scalar(0, 0, 0));
+  m2(cv::Rect(16, 0, 16, 32)).setTo(255);
+  EXPECT_TRUE(std::isinf(MaskedPsnr(a, c, m2)));
+  EXPECT_TRUE(std::isnan(MaskedPsnr(a, c, cv::Mat::zeros(32, 32, CV_8U))));
+  Rng rng(1);
+  cv::Mat noisy = a.clone();
+  for (int y = 0; y < 32; ++y)
+    for (int x = 0; x < 32; ++x) noisy.at<cv::Vec3b>(y, x) = cv::Vec3b(rng.UniformInt(256), rng.UniformInt(256), 100);
+  EXPECT_LT(MaskedSsim(a, noisy, mask), 0.5);
+}
+
+TEST(SynthIdentity, GuidedAndProjectiveReproduceThePhoto) {
+  Fixture f = Make(30, 30, 96);
+  const SynthesisResult g = GuidedReconstruction(f.input, GuidedOptions{});
+  const SynthesisResult p = ProjectiveTexturing(f.input);
+  Save("identity_guided.png", g.image);
+  EXPECT_EQ(cv::countNonZero(g.visible), cv::countNonZero(g.mask));
+  EXPECT_GT(MaskedPsnr(g.image, f.input.photo, g.mask), 40.0);
+  EXPECT_GT(MaskedPsnr(p.image, f.input.photo, p.mask), 45.0);
+  // The background sphere (surroundings) is reconstructed too.
+  cv::Mat bg;
+  cv::bitwise_not(g.mask, bg);
+  EXPECT_GT(MaskedPsnr(g.image, f.input.photo, bg), 35.0);
+}
+
+TEST(SynthDeterminism, OneAndTwoThreadsGiveIdenticalBytes) {
+  Fixture f = Make(0, 60, 80, 20);
+  for (const char* method : {"guided", "reflectance-map", "projective-inpaint"}) {
+    SynthesisOptions opt;
+    opt.method = method;
+    SynthesisResult one, two;
+    {
+      ThreadScope t(1);
+      one = Synthesize(f.input, opt);
+    }
+    {
+      ThreadScope t(2);
+      two = Synthesize(f.input, opt);
+    }
+    EXPECT_EQ(cv::norm(one.image, two.image, cv::NORM_INF), 0.0) << method;
+    EXPECT_EQ(cv::norm(one.mask, two.mask, cv::NORM_INF), 0.0) << method;
+  }
+}
+
+TEST(SynthInput, BadInputIsReported) {
+  Fixture f = Make(0, 60, 48);
+  SynthesisOptions opt;
+  opt.method = "nonsense";
+  EXPECT_THROW(Synthesize(f.input, opt), InputError);
+  SynthesisInput bad = f.input;
+  bad.photo = cv::Mat(10, 10, CV_8UC3);
+  opt.method = "guided";
+  EXPECT_THROW(Synthesize(bad, opt), InputError);
+}
+
+}  // namespace
+}  // namespace viewaug
