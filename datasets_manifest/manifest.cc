@@ -317,6 +317,7 @@ void ReadRender(Obj& o, RenderSettings* r) {
 }
 
 void ReadAlignment(Obj& o, AlignmentOptions* a) {
+  o.String("source", &a->source);
   if (o.String("database", &a->database) && !a->database.empty())
     a->database = Resolve(o.ctx(), a->database).string();
   if (o.String("lda_stats", &a->lda_stats) && !a->lda_stats.empty())
@@ -470,7 +471,7 @@ void ReadGenerated(Obj& g, const fs::path& sh3d_root, GeneratedDatasetSpec* s) {
     }
   }
   for (auto [key, field] : {std::pair<const char*, int*>{"train_side", &s->train_side},
-                            {"train_neg", &s->train_neg}, {"test_pos", &s->test_pos},
+                            {"train_full", &s->train_full}, {"train_neg", &s->train_neg}, {"test_pos", &s->test_pos},
                             {"test_neg", &s->test_neg}}) {
     if (g.Int(key, field) && (*field < 0 || *field > 100000))
       g.ctx().Error(g.Ptr(key), Str(*field, " is outside [0, 100000] (images)"));
@@ -524,9 +525,16 @@ std::pair<size_t, size_t> LineColumn(const std::string& text, size_t byte) {
 
 // -----------------------------------------------------------------------------------------------
 
+namespace {
+std::string JoinLines(const std::vector<std::string>& lines) {
+  std::string s;
+  for (const auto& l : lines) s += (s.empty() ? "" : "\n") + l;
+  return s.empty() ? "invalid manifest" : s;
+}
+}  // namespace
+
 ManifestError::ManifestError(std::vector<std::string> problems)
-    : std::runtime_error(problems.empty() ? "invalid manifest" : problems.front()),
-      problems_(std::move(problems)) {}
+    : InputError(JoinLines(problems)), problems_(std::move(problems)) {}
 
 fs::path Manifest::OutputDir() const {
   fs::path p(output.dir);
@@ -549,7 +557,7 @@ SetRef Manifest::ParseSetRef(const std::string& text) const {
 }
 
 std::vector<std::string> GeneratedSetNames() {
-  return {"train_side", "train_neg", "test_pos", "test_neg", "test", "test_rare", "test_common"};
+  return {"train_side", "train_full", "train_neg", "test_pos", "test_neg", "test", "test_rare", "test_common"};
 }
 
 std::vector<std::string> ValidateManifest(const fs::path& path, Manifest* out,
@@ -757,7 +765,7 @@ json ManifestToJson(const Manifest& m) {
       const auto& g = *d.generate;
       dj["generate"] = {{"models", g.models}, {"envmaps", g.envmaps}, {"backgrounds", g.backgrounds},
                         {"class", g.class_name}, {"size", {g.width, g.height}},
-                        {"train_side", g.train_side}, {"train_neg", g.train_neg},
+                        {"train_side", g.train_side}, {"train_full", g.train_full}, {"train_neg", g.train_neg},
                         {"test_pos", g.test_pos}, {"test_neg", g.test_neg},
                         {"rare_elevation", g.rare_elevation}};
     }
@@ -775,7 +783,7 @@ json ManifestToJson(const Manifest& m) {
   j["render"] = {{"envmap", r.envmap}, {"envmap_rotation", r.envmap_rotation}, {"ao_samples", r.ao_samples},
                  {"supersample", r.supersample}, {"background_sphere", r.background_sphere}};
   const auto& a = m.alignment;
-  j["alignment"] = {{"database", a.database}, {"lda_stats", a.lda_stats}, {"lda_photos", a.lda_photos},
+  j["alignment"] = {{"source", a.source}, {"database", a.database}, {"lda_stats", a.lda_stats}, {"lda_photos", a.lda_photos},
                     {"samples_per_shape", a.samples_per_shape}, {"vary_view", a.vary_view},
                     {"vary_envmap", a.vary_envmap}, {"vary_roll", a.vary_roll},
                     {"focal_mm", RangeJson(a.focal_mm)}, {"roll", RangeJson(a.roll)},

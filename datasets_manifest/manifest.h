@@ -17,6 +17,7 @@
 
 #include <nlohmann/json_fwd.hpp>
 
+#include "core/error.h"
 #include "datasets_manifest/options.h"
 
 namespace viewaug {
@@ -35,6 +36,7 @@ struct GeneratedDatasetSpec {
   std::string class_name = "car";
   int width = 500, height = 375;
   int train_side = 20;   // side views (azimuth 90/270 +- 8, elevation 0-8)
+  int train_full = 0;    // photographer's viewpoints (canonical azimuths, elevation half-normal, sigma 8)
   int train_neg = 40;    // images without the class
   int test_pos = 60;     // uniform azimuth 0-360, elevation 0-60
   int test_neg = 30;
@@ -94,8 +96,9 @@ struct Manifest {
   SetRef ParseSetRef(const std::string& text) const;
 };
 
-// Thrown by LoadManifest: every problem found, each a complete "FILE:/pointer: message" line.
-class ManifestError : public std::runtime_error {
+// Thrown by LoadManifest: every problem found, each a complete "FILE:/pointer: message" line
+// (what() joins them with newlines). Bad input, so an InputError.
+class ManifestError : public InputError {
  public:
   explicit ManifestError(std::vector<std::string> problems);
   const std::vector<std::string>& problems() const { return problems_; }

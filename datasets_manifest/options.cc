@@ -73,6 +73,7 @@ std::vector<OptionError> RenderSettings::Errors() const {
 std::vector<OptionError> AlignmentOptions::Errors() const {
   std::vector<OptionError> e;
   Rules r(&e);
+  r.OneOf("source", source, {"align", "annotation"});
   r.Within("samples_per_shape", samples_per_shape, 1, 1000000);
   r.Interval("focal_mm", focal_mm, 1, 2000, "mm");
   if (focal_mm[0] <= 0) r.Fail("focal_mm/0", "focal length must be positive");

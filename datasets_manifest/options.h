@@ -47,6 +47,10 @@ struct RenderSettings : Checkable<RenderSettings> {
 
 // "alignment": 2D-to-3D alignment (paper Sec. 4).
 struct AlignmentOptions : Checkable<AlignmentOptions> {
+  // Where each object's alignment comes from: "align" runs the paper's coarse -> fine -> part
+  // alignment on the box and the photo; "annotation" takes the dataset's own <viewpoint> (and
+  // <shape> when it names a loadable model, else the class's first model), e.g. Pascal3D+.
+  std::string source = "align";
   std::string database;            // shape-view database file; "" = OUTPUT/shapeview.db
   std::string lda_stats;           // whitening statistics file; "" = OUTPUT/lda_stats.bin
   std::vector<std::string> lda_photos;  // natural photos without the classes (globs); [] = Debian defaults

@@ -75,8 +75,10 @@ void WriteYolo(const fs::path& out_dir, const std::vector<ImageRecord>& records,
   }
   WriteFileAtomic(out_dir / "classes.txt", names);
   WriteFileAtomic(out_dir / "data.yaml",
+                  // No "path:" key: YOLO tools then resolve train/val against this file's folder,
+                  // and the file does not depend on where the dataset was written (byte-identical
+                  // shards, moved datasets).
                   Str("# written by viewaug: YOLO labels in labels/, one file per image\n",
-                      "path: ", YamlQuote(fs::absolute(out_dir).lexically_normal().string()), "\n",
                       "train: ", YamlQuote(options.images_dir), "\n",
                       "val: ", YamlQuote(options.images_dir), "\n",
                       "nc: ", classes.size(), "\n", "names:\n", yaml_names));

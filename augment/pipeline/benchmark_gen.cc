@@ -114,6 +114,11 @@ ImageRecord MakePositive(const Shared& sh, const Item& item, const fs::path& roo
   if (item.set == "train_side") {
     v.azimuth = (rng.Uniform() < 0.5 ? 90.0 : 270.0) + rng.Uniform(-8, 8);
     v.elevation = rng.Uniform(0, 8);
+  } else if (item.set == "train_full") {
+    // Photographer's viewpoints: a canonical azimuth (front, side, rear, side) with a little
+    // spread, elevation half-normal with sigma 8 degrees.
+    v.azimuth = 90.0 * static_cast<double>(rng.UniformInt(4)) + 12.0 * rng.Normal();
+    v.elevation = std::min(60.0, std::fabs(8.0 * rng.Normal()));
   } else {
     v.azimuth = rng.Uniform(0, 360);
     v.elevation = rng.Uniform(0, 60);
@@ -211,7 +216,7 @@ ImageRecord MakeNegative(const Shared& sh, const Item& item, const fs::path& roo
 
 std::string StampOf(const GeneratedDatasetSpec& s, const GenerateOptions& o) {
   nlohmann::json j = {{"models", s.models}, {"envmaps", s.envmaps}, {"backgrounds", s.backgrounds},
-                      {"class", s.class_name}, {"size", {s.width, s.height}}, {"train_side", s.train_side},
+                      {"class", s.class_name}, {"size", {s.width, s.height}}, {"train_side", s.train_side}, {"train_full", s.train_full},
                       {"train_neg", s.train_neg}, {"test_pos", s.test_pos}, {"test_neg", s.test_neg},
                       {"rare_elevation", s.rare_elevation}, {"seed", o.seed}, {"ao_samples", o.ao_samples},
                       {"supersample", o.supersample}, {"generator", 1}};
@@ -249,7 +254,8 @@ int GenerateBenchmark(const GeneratedDatasetSpec& spec, const fs::path& root, co
 
   std::vector<Item> items;
   int next = 0;
-  for (auto [set, count] : {std::pair<const char*, int>{"train_side", spec.train_side}, {"train_neg", spec.train_neg},
+  for (auto [set, count] : {std::pair<const char*, int>{"train_side", spec.train_side},
+                            {"train_full", spec.train_full}, {"train_neg", spec.train_neg},
                             {"test_pos", spec.test_pos}, {"test_neg", spec.test_neg}}) {
     for (int i = 0; i < count; ++i) {
       char id[16];
@@ -262,7 +268,7 @@ int GenerateBenchmark(const GeneratedDatasetSpec& spec, const fs::path& root, co
   Progress progress("generate benchmark", static_cast<int64_t>(items.size()), o.quiet);
   ParallelFor(0, static_cast<int64_t>(items.size()), [&](int64_t i) {
     const Item& it = items[i];
-    const bool positive = it.set == "train_side" || it.set == "test_pos";
+    const bool positive = it.set == "train_side" || it.set == "train_full" || it.set == "test_pos";
     records[i] = positive ? MakePositive(sh, it, root, o.seed, o) : MakeNegative(sh, it, root, o.seed);
     progress.Add();
   });

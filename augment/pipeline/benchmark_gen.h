@@ -2,7 +2,8 @@
 // viewbench-cars was made (shared/benchmarks/viewbench-cars/README.md) but with our own
 // renderer and from Debian packages only: the embedded demo's dataset ("format": "generated").
 //
-// Sets: train_side (azimuth 90 or 270 +- 8, elevation 0-8), train_neg (no objects), test_pos
+// Sets: train_side (azimuth 90 or 270 +- 8, elevation 0-8), train_full (canonical azimuths +-
+// 12, elevation half-normal sigma 8), train_neg (no objects), test_pos
 // (azimuth uniform 0-360, elevation uniform 0-60), test_neg, test = test_pos + test_neg,
 // test_rare = test_pos with elevation >= rare_elevation + test_neg, test_common = the other
 // positives + test_neg; plus <class>_<set>.txt. Every object carries its exact <viewpoint>

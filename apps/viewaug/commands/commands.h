@@ -32,7 +32,11 @@ int RunRender(const Args& args);
 int RunEval(const Args& args);
 int RunTrain(const Args& args);
 int RunDetect(const Args& args);
+int RunAugment(const Args& args);
+int RunMerge(const Args& args);
 int RunDemo(const Args& args);
 int RunSynthesize(const Args& args);
+int RunBuildDb(const Args& args);
+int RunAlign(const Args& args);
 
 }  // namespace viewaug::cli

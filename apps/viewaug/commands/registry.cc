@@ -15,6 +15,8 @@ const std::vector<Command>& Commands() {
       {"train", "Train a DPM mixture (latent SVM, voc-release5 design) for a class from VOC sets", RunTrain},
       {"detect", "Detect with a DPM model on a VOC set; writes a comp3 detections file", RunDetect},
       {"eval", "VOC AP of a class's detections (comp3) on an image set, viewpoint subsets, PR plot", RunEval},
+      {"augment", "The main job: manifest -> aligned objects -> novel views -> training images + annotations", RunAugment},
+      {"merge", "Join the outputs of sharded augment runs", RunMerge},
       {"demo", "The embedded default: a small end-to-end run on data from Debian packages", RunDemo},
   };
   return kCommands;

@@ -1,0 +1,540 @@
+#include "augment/pipeline/augment.h"
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <map>
+#include <mutex>
+#include <set>
+
+#include <opencv2/imgproc.hpp>
+#include <opencv2/photo.hpp>
+
+#include "augment/pipeline/benchmark_gen.h"
+#include "augment/pipeline/contact_sheet.h"
+#include "augment/pipeline/view_sampling.h"
+#include "augment/render/gbuffer.h"
+#include "augment/synth/synth.h"
+#include "core/error.h"
+#include "core/io.h"
+#include "core/log.h"
+#include "core/parallel.h"
+#include "core/progress.h"
+#include "core/rng.h"
+#include "datasets_manifest/coco.h"
+#include "datasets_manifest/voc.h"
+#include "datasets_manifest/yolo.h"
+
+namespace viewaug {
+
+using nlohmann::json;
+
+namespace {
+
+json ViewJson(const ViewParams& v) {
+  return {{"azimuth", v.azimuth}, {"elevation", v.elevation}, {"distance", v.distance},
+          {"focal_mm", v.focal_mm}, {"roll", v.roll}, {"shift_x", v.shift_x}, {"shift_y", v.shift_y}};
+}
+ViewParams ViewFrom(const json& j) {
+  ViewParams v;
+  v.azimuth = j.at("azimuth");
+  v.elevation = j.at("elevation");
+  v.distance = j.at("distance");
+  v.focal_mm = j.at("focal_mm");
+  v.roll = j.at("roll");
+  v.shift_x = j.value("shift_x", 0.0);
+  v.shift_y = j.value("shift_y", 0.0);
+  return v;
+}
+json MatrixJson(const Eigen::Matrix4d& m) {
+  json a = json::array();
+  for (int r = 0; r < 4; ++r)
+    for (int c = 0; c < 4; ++c) a.push_back(m(r, c));
+  return a;
+}
+Eigen::Matrix4d MatrixFrom(const json& a) {
+  Eigen::Matrix4d m;
+  if (!a.is_array() || a.size() != 16) throw InputError("a 4x4 matrix needs 16 numbers");
+  for (int r = 0; r < 4; ++r)
+    for (int c = 0; c < 4; ++c) m(r, c) = a[r * 4 + c].get<double>();
+  return m;
+}
+
+std::string Pose(double azimuth) {
+  const double a = std::fmod(std::fmod(azimuth, 360.0) + 360.0, 360.0);
+  if (a >= 45 && a < 135) return "Left";
+  if (a >= 135 && a < 225) return "Rear";
+  if (a >= 225 && a < 315) return "Right";
+  return "Frontal";
+}
+
+std::string ObjectKey(const std::string& id, int k) { return Str(id, "_", k); }
+
+// Moves the principal point (lens shift) and the camera back until the object's mask is inside
+// the image with a margin. Uses quarter-resolution geometry renders.
+Camera FitView(const RenderScene& scene, ViewParams view, const Eigen::Vector3d& target, int w, int h,
+               bool allow_cut) {
+  Camera cam = CameraFromView(view, target, w, h);
+  if (allow_cut) return cam;
+  RenderOptions geo;
+  geo.shade = false;
+  geo.ao_samples = 0;
+  const double s = std::min(1.0, 160.0 / std::max(w, h));
+  for (int iter = 0; iter < 6; ++iter) {
+    const GBuffer g = Render(scene, cam.Scaled(s), geo);
+    const cv::Rect r = cv::boundingRect(g.mask);
+    if (r.area() == 0) break;
+    const double W = g.width(), H = g.height();
+    const double margin = 0.04;
+    const bool inside = r.x >= margin * W && r.y >= margin * H && r.x + r.width <= (1 - margin) * W &&
+                        r.y + r.height <= (1 - margin) * H;
+    if (inside) break;
+    // Centre the box, then back off if it is too large to fit.
+    const double du = (r.x + 0.5 * r.width - 0.5 * W) / s, dv = (r.y + 0.5 * r.height - 0.5 * H) / s;
+    view.shift_x += du / w;
+    view.shift_y -= dv / w;
+    const double grow = std::max(r.width / ((1 - 2.5 * margin) * W), r.height / ((1 - 2.5 * margin) * H));
+    if (grow > 1) view.distance *= grow;
+    cam = CameraFromView(view, target, w, h);
+  }
+  return cam;
+}
+
+// A crop of a negative image covering w x h, chosen by `rng`.
+cv::Mat NegativeBackground(const std::string& path, int w, int h, Rng& rng) {
+  const cv::Mat img = ReadImage(path);
+  const double s = std::max(static_cast<double>(w) / img.cols, static_cast<double>(h) / img.rows) * rng.Uniform(1.0, 1.4);
+  cv::Mat big;
+  cv::resize(img, big, cv::Size(std::max(w, static_cast<int>(img.cols * s + 0.5)), std::max(h, static_cast<int>(img.rows * s + 0.5))),
+             0, 0, cv::INTER_AREA);
+  const int x = static_cast<int>(rng.UniformInt(big.cols - w + 1)), y = static_cast<int>(rng.UniformInt(big.rows - h + 1));
+  return big(cv::Rect(x, y, w, h)).clone();
+}
+
+// The photo with the aligned object removed (cv::inpaint of its dilated mask).
+cv::Mat InpaintObject(const cv::Mat& photo, const RenderScene& scene, const Camera& cam, double radius) {
+  RenderOptions geo;
+  geo.shade = false;
+  geo.ao_samples = 0;
+  const GBuffer g = Render(scene, cam, geo);
+  cv::Mat mask = g.mask * 255;
+  const int d = std::max(3, static_cast<int>(0.02 * std::max(photo.cols, photo.rows)));
+  cv::dilate(mask, mask, cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * d + 1, 2 * d + 1)));
+  cv::Mat out;
+  cv::inpaint(photo, mask, out, std::max(1.0, radius), cv::INPAINT_TELEA);
+  return out;
+}
+
+cv::Mat AlphaComposite(const cv::Mat& fg, const cv::Mat& mask255, const cv::Mat& bg, double soft_edge_px) {
+  cv::Mat alpha;
+  mask255.convertTo(alpha, CV_32F, 1.0 / 255);
+  if (soft_edge_px > 0) cv::GaussianBlur(alpha, alpha, cv::Size(0, 0), soft_edge_px);
+  cv::Mat out(fg.size(), CV_8UC3);
+  for (int y = 0; y < fg.rows; ++y) {
+    const auto* f = fg.ptr<cv::Vec3b>(y);
+    const auto* b = bg.ptr<cv::Vec3b>(y);
+    const float* a = alpha.ptr<float>(y);
+    auto* o = out.ptr<cv::Vec3b>(y);
+    for (int x = 0; x < fg.cols; ++x)
+      for (int c = 0; c < 3; ++c) o[x][c] = cv::saturate_cast<uchar>(a[x] * f[x][c] + (1 - a[x]) * b[x][c]);
+  }
+  return out;
+}
+
+struct Work {
+  const DatasetSpec* dataset;
+  std::string set;
+  ImageRecord record;
+  int object = 0;
+  const ClassSpec* cls;
+};
+
+const ClassSpec* FindClass(const Manifest& m, const std::string& name) {
+  for (const auto& c : m.classes)
+    if (c.name == name) return &c;
+  return nullptr;
+}
+
+fs::path EnsureDataset(const Manifest& m, const DatasetSpec& d) {
+  if (d.format == "generated") {
+    GenerateOptions g;
+    g.seed = m.seed;
+    GenerateBenchmark(*d.generate, d.root, g);
+  } else if (d.format != "voc") {
+    throw InputError(Str(m.file.string(), ": dataset \"", d.name, "\": format ", d.format,
+                         " is not yet supported by augment (use voc)"));
+  }
+  return d.root;
+}
+
+std::vector<std::string> SortedStems(const fs::path& dir, const std::string& ext) {
+  std::vector<std::string> out;
+  std::error_code ec;
+  if (!fs::is_directory(dir, ec)) return out;
+  for (const auto& e : fs::directory_iterator(dir)) {
+    if (e.path().extension() == ext) out.push_back(e.path().stem().string());
+  }
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
+}  // namespace
+
+std::string SyntheticId(const std::string& id, int object_index, int view_index) {
+  char v[16];
+  std::snprintf(v, sizeof v, "%02d", view_index);
+  return Str(id, "_o", object_index, "_v", v);
+}
+
+json AlignmentToJson(const ObjectAlignment& a) {
+  json parts = json::array();
+  for (const auto& p : a.transforms.parts) parts.push_back(MatrixJson(p));
+  const Camera& c = a.camera;
+  return {{"shape", a.shape},
+          {"camera", {{"width", c.width}, {"height", c.height}, {"fx", c.fx}, {"fy", c.fy}, {"cx", c.cx}, {"cy", c.cy},
+                      {"R", {c.R(0, 0), c.R(0, 1), c.R(0, 2), c.R(1, 0), c.R(1, 1), c.R(1, 2), c.R(2, 0), c.R(2, 1), c.R(2, 2)}},
+                      {"t", {c.t.x(), c.t.y(), c.t.z()}}}},
+          {"view", ViewJson(a.view)},
+          {"target", {a.target.x(), a.target.y(), a.target.z()}},
+          {"model", MatrixJson(a.transforms.model)},
+          {"scale", {a.transforms.scale.x(), a.transforms.scale.y(), a.transforms.scale.z()}},
+          {"parts", parts},
+          {"details", a.details}};
+}
+
+ObjectAlignment AlignmentFromJson(const json& j, const std::string& source) {
+  try {
+    ObjectAlignment a;
+    a.shape = j.at("shape");
+    const auto& c = j.at("camera");
+    a.camera.width = c.at("width");
+    a.camera.height = c.at("height");
+    a.camera.fx = c.at("fx");
+    a.camera.fy = c.at("fy");
+    a.camera.cx = c.at("cx");
+    a.camera.cy = c.at("cy");
+    for (int i = 0; i < 9; ++i) a.camera.R(i / 3, i % 3) = c.at("R").at(i);
+    for (int i = 0; i < 3; ++i) a.camera.t[i] = c.at("t").at(i);
+    a.view = ViewFrom(j.at("view"));
+    for (int i = 0; i < 3; ++i) a.target[i] = j.at("target").at(i);
+    a.transforms.model = MatrixFrom(j.at("model"));
+    for (int i = 0; i < 3; ++i) a.transforms.scale[i] = j.at("scale").at(i);
+    for (const auto& p : j.at("parts")) a.transforms.parts.push_back(MatrixFrom(p));
+    a.details = j.value("details", json::object());
+    return a;
+  } catch (const json::exception& e) {
+    throw InputError(Str(source, ": not an alignment (", e.what(), ")"));
+  }
+}
+
+Aligner AnnotationAligner(MeshCache* cache) {
+  return [cache](const cv::Mat& photo, const ImageRecord& rec, int k, const ClassSpec& cls) {
+    const Object& obj = rec.objects.at(k);
+    if (!obj.viewpoint) throw InputError(Str(rec.id, ": object ", k, " has no <viewpoint> (alignment.source is \"annotation\")"));
+    ObjectAlignment a;
+    std::shared_ptr<const Mesh> mesh;
+    if (obj.shape) {
+      try {
+        mesh = cache->Get(obj.shape->model);
+        a.shape = obj.shape->model;
+        a.transforms.scale = obj.shape->stretch;
+      } catch (const InputError&) {
+        mesh.reset();
+      }
+    }
+    if (!mesh) {
+      a.shape = cls.models.at(0);
+      mesh = cache->Get(a.shape);
+    }
+    BoundingBox bb = mesh->Bounds();
+    const Eigen::Vector3d s = a.transforms.scale;
+    a.target = Eigen::Vector3d(bb.Center().x() * s.x(), bb.Center().y() * s.y(), bb.Center().z() * s.z());
+    a.view = *obj.viewpoint;
+    a.camera = CameraFromView(a.view, a.target, photo.cols, photo.rows);
+    a.details = {{"source", "annotation"}};
+    return a;
+  };
+}
+
+bool AugmentRunOptions::Check(std::string* why) const {
+  if (num_shards < 1 || shard < 0 || shard >= num_shards)
+    return *why = Str("shard ", shard, "/", num_shards, " is not K/N with 0 <= K < N"), false;
+  return true;
+}
+
+AugmentSummary RunAugmentation(const Manifest& m, const AugmentRunOptions& o, Aligner aligner) {
+  std::string why;
+  if (!o.Check(&why)) throw InputError(why);
+  const fs::path out = m.OutputDir();
+  fs::create_directories(out);
+  {
+    // The effective manifest, with the output folder as "." so that shards of one run (and
+    // the merged folder) hold identical copies that load with their own folder as output.
+    json effective = ManifestToJson(m);
+    effective["output"]["dir"] = ".";
+    const std::string text = effective.dump(2) + "\n";
+    std::error_code ec;
+    if (fs::exists(out / "manifest.json", ec) && ReadFile(out / "manifest.json") != text)
+      LogWarning(out.string(), " holds the output of a different manifest; items made with it are kept only if still valid names");
+    WriteFileAtomic(out / "manifest.json", text);
+  }
+  MeshCache cache;
+  if (!aligner) {
+    if (m.alignment.source == "annotation") {
+      aligner = AnnotationAligner(&cache);
+    } else {
+      throw InputError(Str(m.file.string(), ":/alignment/source: \"align\" needs the alignment stage, "
+                           "which is not built yet; use \"annotation\" for datasets with viewpoints"));
+    }
+  }
+
+  // The objects to augment, in a fixed order (sets, then images, then objects).
+  std::vector<Work> work;
+  std::set<std::string> seen;
+  std::vector<ViewParams> source_views;
+  for (const auto& ref : m.augment_sets) {
+    const DatasetSpec& d = m.Dataset(ref.dataset);
+    const fs::path root = EnsureDataset(m, d);
+    VocDataset ds = LoadVocDataset(root, ref.set);
+    for (auto& rec : ds.images) {
+      for (int k = 0; k < static_cast<int>(rec.objects.size()); ++k) {
+        const Object& obj = rec.objects[k];
+        const ClassSpec* cls = FindClass(m, obj.name);
+        if (!cls || obj.difficult) continue;
+        if (obj.viewpoint) source_views.push_back(*obj.viewpoint);
+        if (!seen.insert(ObjectKey(rec.id, k)).second) continue;
+        work.push_back({&d, ref.set, rec, k, cls});
+      }
+    }
+  }
+  const ViewHistogram histogram = BinViews(source_views, m.views);
+  std::vector<size_t> mine;
+  for (size_t i = 0; i < work.size(); ++i)
+    if (static_cast<int>(i % o.num_shards) == o.shard) mine.push_back(i);
+  if (o.max_objects >= 0 && mine.size() > static_cast<size_t>(o.max_objects)) mine.resize(o.max_objects);
+
+  AugmentSummary summary;
+  summary.objects = static_cast<int>(mine.size());
+  std::mutex mu;
+  std::atomic<int> written{0}, reused{0}, aligned{0};
+  std::atomic<double> t_align{0}, t_synth{0};
+  Progress progress("augment (views)", static_cast<int64_t>(mine.size()) * m.views.count, o.quiet);
+  ParallelFor(0, static_cast<int64_t>(mine.size()), [&](int64_t wi) {
+    const Work& w = work[mine[wi]];
+    const std::string key = ObjectKey(w.record.id, w.object);
+    try {
+      const cv::Mat photo = ReadImage(w.dataset->root / "JPEGImages" / w.record.filename);
+      if (photo.cols != w.record.width || photo.rows != w.record.height)
+        throw InputError(Str(w.record.id, ": image is ", photo.cols, "x", photo.rows, " but the annotation says ",
+                             w.record.width, "x", w.record.height));
+      const Box& box = w.record.objects[w.object].box;
+      if (std::min(box.Width(), box.Height()) < m.alignment.min_box_px)
+        throw InputError(Str(w.record.id, ": object ", w.object, " box ", box.Width(), "x", box.Height(),
+                             " is smaller than alignment.min_box_px ", m.alignment.min_box_px));
+      // Alignment, reused from an earlier run when present.
+      const fs::path align_file = out / "align" / (key + ".json");
+      ObjectAlignment a;
+      std::error_code ec;
+      if (fs::exists(align_file, ec)) {
+        a = AlignmentFromJson(json::parse(ReadFile(align_file)), align_file.string());
+      } else {
+        const auto t0 = std::chrono::steady_clock::now();
+        a = aligner(photo, w.record, w.object, *w.cls);
+        t_align = t_align + std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        WriteFileAtomic(align_file, AlignmentToJson(a).dump(2) + "\n");
+      }
+      ++aligned;
+      auto mesh = cache.Get(a.shape);
+      RenderScene scene(*mesh);
+      scene.SetTransforms(a.transforms);
+      Rng view_rng(DeriveSeed(m.seed, w.record.id, w.object, -1));
+      const auto views = SampleViews(m.views, a.view, histogram, view_rng);
+      cv::Mat inpainted;  // the photo without the object, made on first use
+      for (int v = 0; v < static_cast<int>(views.size()); ++v) {
+        const std::string sid = SyntheticId(w.record.id, w.object, v);
+        const fs::path prov = out / "provenance" / (sid + ".json");
+        if (fs::exists(prov, ec)) {
+          ++reused;
+          progress.Add();
+          continue;
+        }
+        const uint64_t seed = DeriveSeed(m.seed, w.record.id, w.object, v);
+        Rng rng(seed);
+        const auto t0 = std::chrono::steady_clock::now();
+        SynthesisInput in;
+        in.photo = photo;
+        in.scene = &scene;
+        in.source = a.camera;
+        in.target = FitView(scene, views[v], a.target, photo.cols, photo.rows, m.composite.allow_border_cut);
+        in.render.envmap = m.render.envmap;
+        in.render.envmap_rotation_deg = m.render.envmap_rotation;
+        in.render.ao_samples = m.render.ao_samples;
+        in.render.supersample = m.render.supersample ? 2 : 1;
+        in.render.seed = seed;
+        const SynthesisResult r = Synthesize(in, m.synthesis);
+        cv::Mat image;
+        const bool full_frame = m.composite.mode == "resynthesized" && m.synthesis.method == "guided";
+        if (full_frame) {
+          image = r.image;
+        } else {
+          cv::Mat bg;
+          if (m.composite.mode == "paste-negative") {
+            throw InputError("composite.mode paste-negative needs negative images (sets.negatives); not wired yet");
+          }
+          if (inpainted.empty()) inpainted = InpaintObject(photo, scene, a.camera, m.synthesis.inpaint_radius);
+          bg = inpainted;
+          image = AlphaComposite(r.image, r.mask, bg, m.composite.soft_edge_px);
+        }
+        t_synth = t_synth + std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        const cv::Rect rb = cv::boundingRect(r.mask);
+        if (rb.area() == 0) throw InputError(Str(sid, ": the object left the novel view entirely"));
+        ImageRecord rec;
+        rec.id = sid;
+        rec.filename = sid + ".jpg";
+        rec.width = image.cols;
+        rec.height = image.rows;
+        Object obj;
+        obj.name = w.cls->name;
+        const ViewParams tv = ViewFromCamera(in.target, a.target);
+        obj.pose = Pose(tv.azimuth);
+        obj.truncated = rb.x == 0 || rb.y == 0 || rb.x + rb.width == image.cols || rb.y + rb.height == image.rows;
+        obj.box = {static_cast<double>(rb.x + 1), static_cast<double>(rb.y + 1), static_cast<double>(rb.x + rb.width),
+                   static_cast<double>(rb.y + rb.height)};
+        obj.viewpoint = tv;
+        obj.shape = ShapeRef{a.shape, a.transforms.scale};
+        rec.objects.push_back(obj);
+        WriteImage(out / "JPEGImages" / rec.filename, image, m.composite.jpeg_quality);
+        WriteVocAnnotation(out / "Annotations" / (sid + ".xml"), rec);
+        const json p = {{"id", sid}, {"dataset", w.dataset->name}, {"set", w.set}, {"source_image", w.record.id},
+                        {"object", w.object}, {"class", w.cls->name}, {"shape", a.shape}, {"view", ViewJson(tv)},
+                        {"method", m.synthesis.method}, {"composite", full_frame ? "resynthesized" : "paste-inpainted"},
+                        {"seed", seed}, {"manifest_seed", m.seed}};
+        WriteFileAtomic(prov, p.dump(2) + "\n");  // last: marks the item done
+        ++written;
+        progress.Add();
+      }
+    } catch (const InputError& e) {
+      const json s = {{"image", w.record.id}, {"object", w.object}, {"set", w.set}, {"reason", e.what()}};
+      WriteFileAtomic(out / "skipped" / (key + ".json"), s.dump(2) + "\n");
+      std::lock_guard<std::mutex> lock(mu);
+      summary.problems.push_back(Str("skipped ", key, ": ", e.what()));
+      progress.Add(m.views.count);
+    }
+  });
+  progress.Finish();
+  std::sort(summary.problems.begin(), summary.problems.end());
+  summary.skipped = static_cast<int>(summary.problems.size());
+  summary.aligned = aligned;
+  summary.views_written = written;
+  summary.views_reused = reused;
+  WriteFileAtomic(out / "timing.json",
+                  json{{"align_s", t_align.load()}, {"synthesize_s", t_synth.load()}, {"views_written", written.load()},
+                       {"shard", o.shard}, {"num_shards", o.num_shards}}
+                          .dump(2) + "\n");
+  if (o.strict && summary.skipped > 0)
+    throw InputError(Str(summary.skipped, " objects were skipped (--strict); first: ", summary.problems[0]));
+  if (o.finalize) FinalizeAugmentation(m, out);
+  return summary;
+}
+
+void FinalizeAugmentation(const Manifest& m, const fs::path& out) {
+  // Synthetic items on disk, by source image.
+  std::map<std::string, std::vector<std::string>> synth_by_source;
+  std::vector<std::string> synth_ids = SortedStems(out / "provenance", ".json");
+  for (const auto& sid : synth_ids) {
+    const json p = json::parse(ReadFile(out / "provenance" / (sid + ".json")));
+    synth_by_source[Str(p.at("dataset").get<std::string>(), "/", p.at("source_image").get<std::string>())].push_back(sid);
+  }
+  std::vector<std::string> classes;
+  for (const auto& c : m.classes) classes.push_back(c.name);
+  std::vector<ImageRecord> synth_records;
+  for (const auto& sid : synth_ids) synth_records.push_back(ReadVocAnnotation(out / "Annotations" / (sid + ".xml")));
+  WriteVocDataset(out, m.output.synth_set, synth_records, classes);
+
+  std::vector<ImageRecord> all = synth_records;
+  std::set<std::string> in_all(synth_ids.begin(), synth_ids.end());
+  for (const auto& ref : m.augment_sets) {
+    const DatasetSpec& d = m.Dataset(ref.dataset);
+    const VocDataset ds = LoadVocDataset(d.root, ref.set);
+    std::vector<ImageRecord> merged;
+    for (const auto& rec : ds.images) {
+      // Originals are copied so the output is a self-contained dataset.
+      const fs::path jpg = out / "JPEGImages" / rec.filename;
+      std::error_code ec;
+      if (!fs::exists(jpg, ec)) WriteFileAtomic(jpg, ReadFile(ds.ImagePath(rec)));
+      WriteVocAnnotation(out / "Annotations" / (rec.id + ".xml"), rec);
+      merged.push_back(rec);
+      if (in_all.insert(rec.id).second) all.push_back(rec);
+    }
+    WriteVocDataset(out, ref.set, ds.images, classes);
+    for (const auto& rec : ds.images) {
+      auto it = synth_by_source.find(Str(d.name, "/", rec.id));
+      if (it == synth_by_source.end()) continue;
+      for (const auto& sid : it->second)
+        for (const auto& s : synth_records)
+          if (s.id == sid) merged.push_back(s);
+    }
+    WriteVocDataset(out, ref.set + "+" + m.output.synth_set, merged, classes);
+  }
+  std::sort(all.begin(), all.end(), [](const ImageRecord& a, const ImageRecord& b) { return a.id < b.id; });
+  for (const auto& f : m.output.formats) {
+    if (f == "coco") WriteCoco(out / "coco.json", all);
+    if (f == "yolo") WriteYolo(out / "yolo", all);
+  }
+  // Summary: deterministic (no timings).
+  json skipped = json::array();
+  for (const auto& k : SortedStems(out / "skipped", ".json")) skipped.push_back(json::parse(ReadFile(out / "skipped" / (k + ".json"))));
+  const json summary = {{"synthetic_images", synth_ids.size()}, {"images", all.size()},
+                        {"sets", [&] {
+                           json s = json::array();
+                           for (const auto& ref : m.augment_sets) s.push_back(ref.set + "+" + m.output.synth_set);
+                           return s;
+                         }()},
+                        {"skipped", skipped},
+                        {"method", m.synthesis.method},
+                        {"views_per_object", m.views.count}};
+  WriteFileAtomic(out / "summary.json", summary.dump(2) + "\n");
+  if (m.output.contact_sheet && !synth_records.empty()) {
+    std::vector<ImageRecord> sample;
+    const size_t step = std::max<size_t>(1, synth_records.size() / 24);
+    for (size_t i = 0; i < synth_records.size() && sample.size() < 24; i += step) sample.push_back(synth_records[i]);
+    WriteImage(out / "contact_sheet.png", MakeContactSheet(sample, out / "JPEGImages"));
+  }
+}
+
+void MergeShards(const std::vector<fs::path>& shards, const fs::path& out) {
+  if (shards.empty()) throw InputError("merge: no shard folders given");
+  std::string manifest_text;
+  for (const auto& s : shards) {
+    const std::string t = ReadFile(s / "manifest.json");
+    if (manifest_text.empty()) manifest_text = t;
+    else if (t != manifest_text)
+      throw InputError(Str((s / "manifest.json").string(), ": made from a different manifest than ",
+                           (shards[0] / "manifest.json").string()));
+  }
+  for (const auto& s : shards) {
+    for (const char* sub : {"JPEGImages", "Annotations", "provenance", "align", "skipped"}) {
+      std::error_code ec;
+      if (!fs::is_directory(s / sub, ec)) continue;
+      std::vector<fs::path> files;
+      for (const auto& e : fs::directory_iterator(s / sub)) files.push_back(e.path());
+      std::sort(files.begin(), files.end());
+      for (const auto& f : files) {
+        const fs::path dst = out / sub / f.filename();
+        const std::string bytes = ReadFile(f);
+        if (fs::exists(dst, ec)) {
+          if (ReadFile(dst) != bytes) throw InputError(Str(f.string(), ": differs from ", dst.string(), " of another shard"));
+          continue;
+        }
+        WriteFileAtomic(dst, bytes);
+      }
+    }
+  }
+  json j = json::parse(manifest_text);
+  j["output"]["dir"] = ".";
+  WriteFileAtomic(out / "manifest.json", j.dump(2) + "\n");
+  const Manifest m = LoadManifest(out / "manifest.json");
+  FinalizeAugmentation(m, out);
+}
+
+}  // namespace viewaug

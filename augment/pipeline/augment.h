@@ -1,0 +1,94 @@
+// The augmentation pipeline (`viewaug augment MANIFEST`): for every annotated object of the
+// manifest's classes in its augment sets, align it to a CAD shape, sample target views on the
+// viewing sphere, synthesize each view (augment/synth), composite it into a training image,
+// and write a PASCAL VOC dataset (plus COCO / YOLO) whose boxes are the synthesized objects'
+// tight boxes.
+//
+// Output folder (Manifest::OutputDir()):
+//   JPEGImages/, Annotations/       originals (copied) and synthetic images, VOC layout
+//   provenance/<id>.json            per synthetic image: source image, object, shape, view, method, seed
+//   align/<src>_<k>.json            the alignment used for object k of image src (reused on rerun)
+//   skipped/<src>_<k>.json          objects that could not be augmented, with the reason
+//   ImageSets/Main/                 synth.txt, <set>.txt and <set>+synth.txt per augment set, + <class>_*.txt
+//   coco.json, yolo/                when asked for in output.formats
+//   summary.json                    counts and skipped items (deterministic); timing.json: seconds per stage
+//   contact_sheet.png               a sample of the synthetic images with their boxes
+// Determinism: view v of object k of image `id` draws from DeriveSeed(seed, id, k, v), so the
+// output is byte-identical for any thread count and any sharding (--shard K/N + merge).
+// Resumable: a synthetic image is done when its provenance file exists (written last, each file
+// atomically); a rerun skips done items.
+#pragma once
+
+#include <filesystem>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+#include <opencv2/core.hpp>
+
+#include "augment/mesh/import.h"
+#include "augment/render/scene.h"
+#include "core/camera.h"
+#include "datasets_manifest/dataset.h"
+#include "datasets_manifest/manifest.h"
+
+namespace viewaug {
+
+// An object's alignment to a CAD shape: what synthesis needs.
+struct ObjectAlignment {
+  std::string shape;           // model spec (path or sh3d:CATALOG/FOLDER)
+  Camera camera;               // the photo's camera (photo size)
+  SceneTransforms transforms;  // model matrix, non-uniform scale, per-part matrices
+  Eigen::Vector3d target = Eigen::Vector3d::Zero();  // world point views are taken about
+  ViewParams view;             // `camera` in the viewbench convention about `target`
+  nlohmann::json details;      // aligner-specific scores and timings (stored in align/*.json)
+};
+
+nlohmann::json AlignmentToJson(const ObjectAlignment& a);
+// Throws InputError naming `source` when the JSON is not an alignment.
+ObjectAlignment AlignmentFromJson(const nlohmann::json& j, const std::string& source);
+
+// Aligns object `object_index` of `record` in `photo`. Throws InputError when it cannot (the
+// pipeline then skips the object and reports why).
+using Aligner = std::function<ObjectAlignment(const cv::Mat& photo, const ImageRecord& record,
+                                              int object_index, const ClassSpec& cls)>;
+
+// The "annotation" aligner: the object's own <viewpoint>, its <shape> model when it names one
+// that loads (stretch as the non-uniform scale), else the class's first model.
+Aligner AnnotationAligner(MeshCache* cache);
+
+struct AugmentRunOptions {
+  int shard = 0, num_shards = 1;  // this run does the objects with index % num_shards == shard
+  bool strict = false;            // a skipped object fails the run
+  bool quiet = false;             // no progress output
+  int max_objects = -1;           // stop after this many objects (tests, previews); -1 = all
+  bool finalize = true;           // write sets, COCO/YOLO, summary after the items
+  bool Check(std::string* why) const;
+};
+
+struct AugmentSummary {
+  int objects = 0;            // objects considered (this shard)
+  int aligned = 0;
+  int skipped = 0;
+  int views_written = 0;      // synthesized this run
+  int views_reused = 0;       // already on disk
+  std::vector<std::string> problems;  // one line per skipped object
+};
+
+// Runs the pipeline for `manifest` with `aligner` (the manifest's alignment.source when null).
+AugmentSummary RunAugmentation(const Manifest& manifest, const AugmentRunOptions& options,
+                               Aligner aligner = nullptr);
+
+// Writes the dataset-level files (sets, originals, COCO/YOLO, summary, contact sheet) of an
+// output folder from the items on disk. A pure function of those items and the manifest.
+void FinalizeAugmentation(const Manifest& manifest, const std::filesystem::path& out_dir);
+
+// Joins shard outputs into `out_dir` (copies the items, then FinalizeAugmentation). Every shard
+// must come from the same manifest. Throws InputError naming the folder otherwise.
+void MergeShards(const std::vector<std::filesystem::path>& shard_dirs, const std::filesystem::path& out_dir);
+
+// The synthetic image id of view v of object k of image `id`: "<id>_o<k>_v<vv>".
+std::string SyntheticId(const std::string& id, int object_index, int view_index);
+
+}  // namespace viewaug

@@ -1,0 +1,154 @@
+// End-to-end tests of the augmentation pipeline on a tiny generated benchmark: determinism
+// across thread counts and shards, resume after deleted items, and annotation consistency.
+#include "augment/pipeline/augment.h"
+
+#include <gtest/gtest.h>
+
+#include <map>
+
+#include <nlohmann/json.hpp>
+
+#include "apps/viewaug/commands/commands.h"
+#include "core/error.h"
+#include "core/io.h"
+#include "core/log.h"
+#include "core/parallel.h"
+#include "datasets_manifest/voc.h"
+
+namespace viewaug {
+namespace {
+
+bool HaveData() {
+  return fs::exists("/usr/share/sweethome3d/furniture/Scopia.sh3f") &&
+         fs::exists("/usr/share/blender/datafiles/studiolights/world/city.exr") &&
+         fs::exists("/usr/share/doc/opencv-doc/examples/data/home.jpg");
+}
+
+// Every file under `dir` (relative path -> bytes), except the run's timing.json.
+std::map<std::string, std::string> Snapshot(const fs::path& dir) {
+  std::map<std::string, std::string> files;
+  for (const auto& e : fs::recursive_directory_iterator(dir)) {
+    if (!e.is_regular_file()) continue;
+    const std::string rel = fs::relative(e.path(), dir).string();
+    if (rel == "timing.json") continue;
+    files[rel] = ReadFile(e.path());
+  }
+  return files;
+}
+
+class AugmentTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    if (!HaveData()) return;
+    SetLogLevel(LogLevel::kWarning);
+    root_ = fs::temp_directory_path() / Str("viewaug_augment_", ::getpid());
+    fs::remove_all(root_);
+    fs::create_directories(root_);
+    const nlohmann::json m = {
+        {"seed", 7},
+        {"datasets", {{{"name", "tiny"}, {"format", "generated"}, {"root", (root_ / "bench").string()},
+                       {"generate", {{"models", {"sh3d:Scopia/van"}},
+                                     {"envmaps", {"/usr/share/blender/datafiles/studiolights/world/city.exr"}},
+                                     {"backgrounds", {"/usr/share/doc/opencv-doc/examples/data/home.jpg"}},
+                                     {"size", {160, 120}}, {"train_side", 3}, {"train_neg", 1},
+                                     {"test_pos", 0}, {"test_neg", 0}}}}}},
+        {"classes", {{{"name", "car"}, {"models", {"sh3d:Scopia/suv"}}}}},
+        {"sets", {{"augment", {"train_side"}}}},
+        {"alignment", {{"source", "annotation"}}},
+        {"synthesis", {{"method", "reflectance-map"}, {"resolution", 160}}},
+        {"render", {{"ao_samples", 4}}},
+        {"views", {{"count", 3}, {"elevation", {20, 60}}}},
+        {"composite", {{"mode", "paste-inpainted"}}},
+        {"output", {{"dir", "out"}, {"formats", {"voc", "coco", "yolo"}}}}};
+    WriteFileAtomic(root_ / "m.json", m.dump(2));
+  }
+  static void TearDownTestSuite() {
+    if (!root_.empty()) fs::remove_all(root_);
+  }
+  void SetUp() override {
+    if (!HaveData()) GTEST_SKIP() << "needs sweethome3d-furniture, blender-data, opencv-doc (scripts/setup.sh)";
+  }
+  static Manifest Load(const std::string& out) {
+    Manifest m = LoadManifest(root_ / "m.json");
+    m.output.dir = (root_ / out).string();
+    return m;
+  }
+  static AugmentSummary Run(const std::string& out, int threads, int shard = 0, int shards = 1) {
+    ThreadScope scope(threads);
+    AugmentRunOptions o;
+    o.quiet = true;
+    o.shard = shard;
+    o.num_shards = shards;
+    return RunAugmentation(Load(out), o);
+  }
+  static fs::path root_;
+};
+fs::path AugmentTest::root_;
+
+TEST_F(AugmentTest, WritesAConsistentVocDataset) {
+  const AugmentSummary s = Run("one", 1);
+  EXPECT_EQ(s.objects, 3);
+  EXPECT_EQ(s.skipped, 0) << (s.problems.empty() ? "" : s.problems[0]);
+  EXPECT_EQ(s.views_written, 9);
+  const fs::path out = root_ / "one";
+  const VocDataset synth = LoadVocDataset(out, "synth", {.check_images = true});
+  ASSERT_EQ(synth.images.size(), 9u);
+  for (const auto& r : synth.images) {
+    ASSERT_EQ(r.objects.size(), 1u);
+    const Object& o = r.objects[0];
+    ASSERT_TRUE(o.viewpoint.has_value());
+    EXPECT_GE(o.viewpoint->elevation, 20 - 1e-6) << r.id;
+    EXPECT_LE(o.viewpoint->elevation, 60 + 1e-6) << r.id;
+    EXPECT_FALSE(o.truncated) << r.id << ": the view was fitted inside the image";
+    EXPECT_TRUE(fs::exists(out / "provenance" / (r.id + ".json")));
+  }
+  EXPECT_EQ(LoadVocDataset(out, "train_side").images.size(), 3u);
+  EXPECT_EQ(LoadVocDataset(out, "train_side+synth", {.check_images = true}).images.size(), 12u);
+  EXPECT_TRUE(fs::exists(out / "coco.json"));
+  EXPECT_TRUE(fs::exists(out / "yolo" / "classes.txt"));
+  EXPECT_TRUE(fs::exists(out / "contact_sheet.png"));
+  const auto summary = nlohmann::json::parse(ReadFile(out / "summary.json"));
+  EXPECT_EQ(summary["synthetic_images"], 9);
+}
+
+TEST_F(AugmentTest, SameBytesForAnyThreadCountAndSharding) {
+  Run("t1", 1);
+  Run("t2", 2);
+  const auto a = Snapshot(root_ / "t1");
+  const auto b = Snapshot(root_ / "t2");
+  EXPECT_EQ(a.size(), b.size());
+  for (const auto& [name, bytes] : a) EXPECT_TRUE(b.count(name) && b.at(name) == bytes) << name;
+  Run("s0", 2, 0, 2);
+  Run("s1", 1, 1, 2);
+  MergeShards({root_ / "s0", root_ / "s1"}, root_ / "merged");
+  const auto c = Snapshot(root_ / "merged");
+  EXPECT_EQ(a.size(), c.size());
+  for (const auto& [name, bytes] : a) EXPECT_TRUE(c.count(name) && c.at(name) == bytes) << name;
+}
+
+TEST_F(AugmentTest, ResumesAfterLostItems) {
+  Run("r", 2);
+  const auto full = Snapshot(root_ / "r");
+  // Simulate a kill: one item lost its provenance (not done), another is gone entirely, and a
+  // stray temporary is left.
+  const fs::path out = root_ / "r";
+  fs::remove(out / "provenance" / "000001_o0_v01.json");
+  fs::remove(out / "provenance" / "000002_o0_v02.json");
+  fs::remove(out / "JPEGImages" / "000002_o0_v02.jpg");
+  fs::remove(out / "Annotations" / "000002_o0_v02.xml");
+  fs::remove(out / "align" / "000002_0.json");
+  const AugmentSummary s = Run("r", 1);
+  EXPECT_EQ(s.views_written, 2);
+  EXPECT_EQ(s.views_reused, 7);
+  const auto again = Snapshot(out);
+  EXPECT_EQ(full.size(), again.size());
+  for (const auto& [name, bytes] : full) EXPECT_TRUE(again.count(name) && again.at(name) == bytes) << name;
+}
+
+TEST_F(AugmentTest, CliRejectsBadShard) {
+  EXPECT_EQ(cli::RunAugment({(root_ / "m.json").string(), "--shard", "2/2", "-q"}), 2);
+  EXPECT_EQ(cli::RunAugment({(root_ / "nope.json").string(), "-q"}), 1);
+}
+
+}  // namespace
+}  // namespace viewaug
