@@ -479,7 +479,18 @@ void FinalizeAugmentation(const Manifest& m, const fs::path& out) {
   std::sort(all.begin(), all.end(), [](const ImageRecord& a, const ImageRecord& b) { return a.id < b.id; });
   for (const auto& f : m.output.formats) {
     if (f == "coco") WriteCoco(out / "coco.json", all);
-    if (f == "yolo") WriteYolo(out / "yolo", all);
+    if (f == "yolo") {
+      // YOLO tools find labels/<id>.txt beside images/<id>.jpg: link the images there.
+      for (const auto& r : all) {
+        const fs::path dst = out / "yolo" / "images" / r.filename;
+        std::error_code ec;
+        if (fs::exists(dst, ec)) continue;
+        fs::create_directories(dst.parent_path());
+        fs::create_hard_link(out / "JPEGImages" / r.filename, dst, ec);
+        if (ec) WriteFileAtomic(dst, ReadFile(out / "JPEGImages" / r.filename));
+      }
+      WriteYolo(out / "yolo", all);
+    }
   }
   // Summary: deterministic (no timings).
   json skipped = json::array();
