@@ -18,6 +18,8 @@ const std::vector<Command>& Commands() {
       {"augment", "The main job: manifest -> aligned objects -> novel views -> training images + annotations", RunAugment},
       {"merge", "Join the outputs of sharded augment runs", RunMerge},
       {"demo", "The embedded default: a small end-to-end run on data from Debian packages", RunDemo},
+      {"build-db", "Build the shape-view database of 2D-to-3D alignment (renders, LDA exemplars)", RunBuildDb},
+      {"align", "Align CAD shapes to the objects of a manifest's sets (coarse, fine, per part)", RunAlign},
   };
   return kCommands;
 }

@@ -1,0 +1,57 @@
+// viewaug build-db MANIFEST [--out FILE] [--lda-stats FILE] [--samples N]
+// The off-line phase of 2D-to-3D alignment (paper Sec. 4.1): learns (or loads) the whitening
+// statistics, then renders samples_per_shape shape-view samples of every CAD model of every
+// class and trains their calibrated LDA exemplars (augment/align/shapeview_db.h).
+#include <filesystem>
+#include <iostream>
+
+#include "augment/align/align_setup.h"
+#include "apps/viewaug/commands/cli_util.h"
+#include "augment/align/shapeview_db.h"
+#include "core/error.h"
+#include "core/log.h"
+#include "core/parallel.h"
+#include "datasets_manifest/manifest.h"
+
+namespace viewaug::cli {
+
+int RunBuildDb(const Args& args) {
+  CLI::App app{"Build the shape-view database of 2D-to-3D alignment (renders + LDA exemplars)",
+               "viewaug build-db"};
+  std::string manifest_path, out, stats_path;
+  int samples = 0;
+  CommonOptions common;
+  app.add_option("manifest", manifest_path, "Manifest (JSON)")->required();
+  app.add_option("--out", out, "Database file (default: alignment.database or OUTPUT/shapeview.db)");
+  app.add_option("--lda-stats", stats_path,
+                 "Whitening statistics file, learned and written when missing (default: "
+                 "alignment.lda_stats or OUTPUT/lda_stats.bin)");
+  app.add_option("--samples", samples, "Override alignment.samples_per_shape");
+  AddCommonOptions(app, &common);
+  return RunApp(app, args, [&] {
+    ApplyCommonOptions(common);
+    ThreadScope threads(common.threads);
+    const Manifest m = LoadManifest(manifest_path);
+    AlignmentOptions align = m.alignment;
+    if (samples > 0) align.samples_per_shape = samples;
+    if (out.empty()) out = AlignDatabasePath(m);
+    if (stats_path.empty()) stats_path = AlignStatsPath(m);
+    const LdaStats stats = LoadOrLearnLdaStats(m, stats_path, !common.quiet);
+    const LdaWhitener img(stats.image, align.lda_regularization);
+    const LdaWhitener msk(stats.mask, align.lda_regularization);
+    std::vector<ShapeViewShape> shapes;
+    for (const auto& c : m.classes)
+      for (const auto& model : c.models) shapes.push_back({c.name, model, c.parts});
+    if (shapes.empty()) throw InputError(Str(manifest_path, ": no CAD models in classes[].models"));
+    DatabaseBuildOptions bo = AlignBuildOptions(m);
+    if (!common.quiet)
+      std::cout << "rendering " << align.samples_per_shape << " samples of each of " << shapes.size()
+                << " shapes\n";
+    const ShapeViewDatabase db = BuildShapeViewDatabase(shapes, align, bo, img, msk, m.seed);
+    SaveShapeViewDatabase(out, db);
+    if (!common.quiet) std::cout << "wrote " << out << " (" << db.samples.size() << " samples)\n";
+    return 0;
+  });
+}
+
+}  // namespace viewaug

@@ -1,0 +1,522 @@
+#include "augment/align/align.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <fstream>
+
+#include <nlohmann/json.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "augment/align/anneal.h"
+#include "augment/mesh/import.h"
+#include "augment/mesh/parts.h"
+#include "augment/render/gbuffer.h"
+#include "augment/render/preview.h"
+#include "augment/render/scene.h"
+#include "core/error.h"
+#include "core/io.h"
+#include "core/rng.h"
+
+namespace viewaug {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double Since(Clock::time_point t0) {
+  return std::chrono::duration<double>(Clock::now() - t0).count();
+}
+
+PixelBox ToPixelBox(const Box& b) { return {b.xmin - 1, b.ymin - 1, b.Width(), b.Height()}; }
+
+// The sample's render camera moved to the photo: the similarity taking the sample's box onto the
+// query box (same area, same centre) applied to the intrinsics.
+Camera SampleToPhoto(const ShapeViewSample& s, const PixelBox& q, int width, int height) {
+  const double k = std::sqrt((q.w * q.h) / (s.box.w * s.box.h));
+  Camera c = s.camera;
+  c.width = width;
+  c.height = height;
+  c.fx = k * s.camera.fx;
+  c.fy = k * s.camera.fy;
+  c.cx = k * (s.camera.cx - s.box.cx()) + q.cx();
+  c.cy = k * (s.camera.cy - s.box.cy()) + q.cy();
+  return c;
+}
+
+// The photo camera restricted to `window` and resampled to w x h pixels.
+Camera WindowCamera(const Camera& photo, const PixelBox& window, int w, int h) {
+  Camera c = photo;
+  const double kx = w / window.w, ky = h / window.h;
+  c.width = w;
+  c.height = h;
+  c.fx = photo.fx * kx;
+  c.fy = photo.fy * ky;
+  c.cx = (photo.cx - window.x0) * kx;
+  c.cy = (photo.cy - window.y0) * ky;
+  return c;
+}
+
+Eigen::Matrix3d RotationFromVector(double x, double y, double z) {
+  const Eigen::Vector3d v(x, y, z);
+  const double a = v.norm();
+  if (a < 1e-15) return Eigen::Matrix3d::Identity();
+  return Eigen::AngleAxisd(a, v / a).toRotationMatrix();
+}
+
+// Fine-alignment state (10 parameters, see align.h) about a base camera.
+struct FineBase {
+  Camera camera;        // the coarse photo camera
+  Eigen::Vector3d o0;   // the unscaled shape's box centre (object frame)
+  Eigen::Vector3d T0;   // that centre in camera coordinates
+};
+FineBase MakeFineBase(const Camera& c, const Eigen::Vector3d& o0) {
+  return {c, o0, c.ToCamera(o0)};
+}
+Camera FineCamera(const FineBase& b, const std::vector<double>& x, Eigen::Vector3d* scale) {
+  Camera c = b.camera;
+  c.R = RotationFromVector(x[0], x[1], x[2]) * b.camera.R;
+  const double tz = b.T0.z() * std::exp(x[5] + x[6]);
+  const Eigen::Vector3d T((b.T0.x() / b.T0.z() + x[3]) * tz, (b.T0.y() / b.T0.z() + x[4]) * tz, tz);
+  c.fx = b.camera.fx * std::exp(x[6]);
+  c.fy = b.camera.fy * std::exp(x[6]);
+  *scale = Eigen::Vector3d(std::exp(x[7]), std::exp(x[8]), std::exp(x[9]));
+  c.t = T - c.R * scale->cwiseProduct(b.o0);
+  return c;
+}
+
+Eigen::Matrix4d PartMatrix(const Eigen::Vector3d& centre, const std::vector<double>& x) {
+  Eigen::Matrix4d m = Eigen::Matrix4d::Identity();
+  const Eigen::Matrix3d R = RotationFromVector(x[0], x[1], x[2]);
+  const Eigen::Vector3d s(std::exp(x[6]), std::exp(x[7]), std::exp(x[8]));
+  const Eigen::Matrix3d A = R * s.asDiagonal();
+  m.topLeftCorner<3, 3>() = A;
+  m.topRightCorner<3, 1>() = centre + Eigen::Vector3d(x[3], x[4], x[5]) - A * centre;
+  return m;
+}
+
+// Cost of a render against the query features (Sec. 4.2.2: luminance + mask HOG distance).
+struct RenderCost {
+  const RenderScene* scene;
+  PixelBox window;
+  HogGrid grid;
+  int cell = 8;
+  FhogMap q_lum, q_mask;
+  RenderOptions ro;
+  double operator()(const Camera& photo_cam) const {
+    const int w = (grid.cols + 2) * cell, h = (grid.rows + 2) * cell;
+    const GBuffer g = Render(*scene, WindowCamera(photo_cam, window, w, h), ro);
+    const FhogMap lum = ComputeFhog(RenderLuminance(g.radiance, g.mask), cell);
+    const FhogMap msk = ComputeFhog(MaskImage(g.mask), cell);
+    return MeanSquaredDistance(lum, q_lum) + MeanSquaredDistance(msk, q_mask);
+  }
+};
+
+}  // namespace
+
+const StageResult* Alignment::Stage(const std::string& name) const {
+  for (const auto& s : stages)
+    if (s.name == name) return &s;
+  return nullptr;
+}
+
+cv::Mat QueryMask(const cv::Mat& photo, const Box& box, const std::string& method) {
+  cv::Mat mask(photo.size(), CV_8UC1, cv::Scalar(0));
+  const cv::Rect r(cv::Point(std::max(0, static_cast<int>(std::lround(box.xmin - 1))),
+                             std::max(0, static_cast<int>(std::lround(box.ymin - 1)))),
+                   cv::Point(std::min(photo.cols, static_cast<int>(std::lround(box.xmax))),
+                             std::min(photo.rows, static_cast<int>(std::lround(box.ymax)))));
+  if (r.width <= 0 || r.height <= 0) throw InputError("query box is outside the photo");
+  mask(r).setTo(1);
+  if (method == "box") return mask;
+  VA_CHECK(method == "grabcut", "unknown mask method ", method);
+  // Work on the box grown by 10% (context for the background model), downscaled.
+  const int gx = r.width / 10 + 2, gy = r.height / 10 + 2;
+  const cv::Rect roi = cv::Rect(r.x - gx, r.y - gy, r.width + 2 * gx, r.height + 2 * gy) &
+                       cv::Rect(0, 0, photo.cols, photo.rows);
+  const double k = std::min(1.0, 240.0 / std::max(roi.width, roi.height));
+  cv::Mat crop;
+  cv::resize(photo(roi), crop, cv::Size(), k, k, cv::INTER_AREA);
+  cv::Rect inner(static_cast<int>((r.x - roi.x) * k), static_cast<int>((r.y - roi.y) * k),
+                 static_cast<int>(r.width * k), static_cast<int>(r.height * k));
+  inner &= cv::Rect(0, 0, crop.cols, crop.rows);
+  if (inner.width < 4 || inner.height < 4) return mask;
+  cv::Mat gc, bgd, fgd;
+  cv::setRNGSeed(12345);  // grabCut's GMM init uses OpenCV's RNG (kmeans): keep it repeatable
+  cv::grabCut(crop, gc, inner, bgd, fgd, 5, cv::GC_INIT_WITH_RECT);
+  cv::Mat fg = (gc == cv::GC_FGD) | (gc == cv::GC_PR_FGD);
+  cv::Mat full;
+  cv::resize(fg, full, roi.size(), 0, 0, cv::INTER_LINEAR);
+  cv::Mat out(photo.size(), CV_8UC1, cv::Scalar(0));
+  cv::Mat sub = out(roi);
+  sub.setTo(1, full > 127);
+  cv::Mat clipped;
+  cv::bitwise_and(out, mask, clipped);  // never outside the box
+  if (cv::countNonZero(clipped) < 0.15 * r.area()) return mask;
+  return clipped;
+}
+
+std::shared_ptr<const Mesh> ShapeLibrary::Get(int shape) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  auto& slot = meshes_[shape];
+  if (!slot) {
+    VA_CHECK(shape >= 0 && shape < static_cast<int>(db_->shapes.size()));
+    auto m = std::make_shared<Mesh>(LoadMesh(db_->shapes[shape].spec));
+    PartOptions po;
+    po.num_parts = std::max(1, db_->shapes[shape].parts);
+    SegmentParts(m.get(), po);
+    slot = m;
+  }
+  return slot;
+}
+
+Alignment AlignObject(const ShapeViewDatabase& db, ShapeLibrary& shapes, const AlignQuery& query,
+                      const AlignmentOptions& options, uint64_t seed, const AlignStages& stages,
+                      const std::string& envmap) {
+  VA_CHECK(query.photo.type() == CV_8UC3, "photo must be BGR 8-bit");
+  Alignment out;
+  out.image_id = query.image_id;
+  out.object_index = query.object_index;
+  out.class_name = query.class_name;
+  out.box = query.box;
+  out.width = query.photo.cols;
+  out.height = query.photo.rows;
+  const PixelBox qbox = ToPixelBox(query.box);
+  if (qbox.w < options.min_box_px || qbox.h < options.min_box_px)
+    throw InputError(Str(query.image_id, " object ", query.object_index, ": box ", qbox.w, "x", qbox.h,
+                         " px is smaller than min_box_px ", options.min_box_px));
+  if (qbox.x0 >= out.width || qbox.y0 >= out.height || qbox.x0 + qbox.w <= 0 || qbox.y0 + qbox.h <= 0)
+    throw InputError(Str(query.image_id, " object ", query.object_index, ": box is outside the photo"));
+
+  // Query mask.
+  auto t0 = Clock::now();
+  cv::Mat qmask;
+  if (options.mask == "annotation") {
+    if (query.mask.empty())
+      throw InputError(Str(query.image_id, ": alignment mask \"annotation\" needs a mask"));
+    qmask = query.mask != 0;
+  } else {
+    qmask = QueryMask(query.photo, query.box, options.mask);
+  }
+  const cv::Mat qlum = PhotoLuminance(query.photo);
+  const cv::Mat qmask_img = MaskImage(qmask);
+  out.mask_seconds = Since(t0);
+
+  // a) coarse: pruning, then calibrated LDA scores.
+  t0 = Clock::now();
+  const HogGrid qgrid = ChooseGrid(qbox.w, qbox.h, db.hog_cells, db.max_side);
+  std::vector<int> cand;
+  for (double p = options.prune_cells; cand.empty() && p <= 64; p = p * 2 + 1) {
+    for (int i : db.Prune(qgrid, p))
+      if (query.class_name.empty() || db.shapes[db.samples[i].shape].class_name == query.class_name)
+        cand.push_back(i);
+  }
+  if (cand.empty())
+    throw InputError(Str("shape-view database has no samples for class '", query.class_name, "'"));
+  std::map<HogGrid, std::pair<FhogMap, FhogMap>> qfeat;
+  for (int i : cand) {
+    const HogGrid& g = db.samples[i].grid;
+    if (!qfeat.count(g))
+      qfeat[g] = {BoxFeatures(qlum, qbox, g, db.cell_size), BoxFeatures(qmask_img, qbox, g, db.cell_size)};
+  }
+  int best = -1, best_nn = -1, best_lda = -1;
+  double best_s = -1e300, best_d = 1e300, best_l = -1e300;
+  for (int i : cand) {
+    const ShapeViewSample& s = db.samples[i];
+    const auto& f = qfeat.at(s.grid);
+    const double sl = s.lum.Score(f.first);
+    const double sc = sl + s.mask.Score(f.second);
+    if (sc > best_s) best_s = sc, best = i;
+    if (stages.baselines) {
+      if (sl > best_l) best_l = sl, best_lda = i;
+      const double d = MeanSquaredDistance(s.luminance, f.first);
+      if (d < best_d) best_d = d, best_nn = i;
+    }
+  }
+  const double coarse_seconds = Since(t0);
+  auto detection_stage = [&](const std::string& name, int i, double score) {
+    StageResult r;
+    r.name = name;
+    r.sample = i;
+    r.shape = db.samples[i].shape;
+    r.camera = SampleToPhoto(db.samples[i], qbox, out.width, out.height);
+    r.score = score;
+    r.seconds = coarse_seconds;
+    out.stages.push_back(r);
+  };
+  if (stages.baselines) {
+    detection_stage("nn", best_nn, best_d);
+    detection_stage("lda", best_lda, best_l);
+  }
+  detection_stage("coarse", best, best_s);
+  StageResult cur = out.stages.back();
+
+  if (stages.fine || stages.part) {
+    t0 = Clock::now();
+    const auto mesh = shapes.Get(cur.shape);
+    RenderScene scene(*mesh);
+    RenderCost cost;
+    cost.scene = &scene;
+    cost.window = FeatureWindow(qbox, qgrid);
+    cost.grid = qgrid;
+    cost.cell = std::max(4, options.render_size / (std::max(qgrid.cols, qgrid.rows) + 2));
+    cost.q_lum = BoxFeatures(qlum, qbox, qgrid, cost.cell);
+    cost.q_mask = BoxFeatures(qmask_img, qbox, qgrid, cost.cell);
+    cost.ro.ao_samples = 0;
+    cost.ro.envmap = envmap;
+    Rng rng(DeriveSeed(seed, query.image_id, query.object_index));
+    const Eigen::Vector3d o0 = mesh->Bounds().Center().cast<double>();
+    AnnealOptions ao;
+    ao.params_per_move = options.fine_params_per_move;
+
+    if (stages.fine) {
+      const FineBase base = MakeFineBase(cur.camera, o0);
+      const std::vector<double> x0(10, 0.0);
+      const std::vector<double> step = {0.12, 0.12, 0.12, 0.03, 0.03, 0.05, 0.25, 0.06, 0.06, 0.06};
+      const std::vector<double> lo = {-0.8, -0.8, -0.8, -0.3, -0.3, -0.5, -1.2, -0.3, -0.3, -0.3};
+      const std::vector<double> hi = {0.8, 0.8, 0.8, 0.3, 0.3, 0.5, 1.2, 0.3, 0.3, 0.3};
+      ao.iterations = options.fine_iterations;
+      const AnnealResult res = Anneal(
+          x0, step, lo, hi,
+          [&](const std::vector<double>& x) {
+            Eigen::Vector3d s;
+            const Camera c = FineCamera(base, x, &s);
+            SceneTransforms tr;
+            tr.scale = s;
+            scene.SetTransforms(tr);
+            return cost(c);
+          },
+          ao, &rng);
+      cur.name = "fine";
+      cur.camera = FineCamera(base, res.best, &cur.scale);
+      cur.score = res.best_cost;
+      cur.seconds = Since(t0);
+      out.stages.push_back(cur);
+    }
+
+    if (stages.part && scene.num_parts() > 1) {
+      t0 = Clock::now();
+      const auto infos = DescribeParts(*mesh);
+      const int P = scene.num_parts();
+      std::vector<std::vector<double>> px(P, std::vector<double>(9, 0.0));
+      std::vector<Eigen::Matrix4d> mats(P, Eigen::Matrix4d::Identity());
+      SceneTransforms tr;
+      tr.scale = cur.scale;
+      tr.parts = mats;
+      scene.SetTransforms(tr);
+      double current = cost(cur.camera);
+      const PartLimits lim;
+      const std::vector<double> step = {0.03, 0.03, 0.03, 0.01, 0.01, 0.01, 0.03, 0.03, 0.03};
+      std::vector<double> lo(9), hi(9);
+      for (int k = 0; k < 9; ++k) {
+        const double l = k < 3 ? lim.rotation : k < 6 ? lim.translation : lim.log_scale;
+        lo[k] = -l;
+        hi[k] = l;
+      }
+      AnnealOptions po = ao;
+      po.iterations = options.part_iterations;
+      for (int pass = 0; pass < options.part_passes; ++pass) {
+        const int j = static_cast<int>(rng.UniformInt(P));
+        const Eigen::Vector3d centre = infos[j].bounds.Center().cast<double>();
+        const AnnealResult res = Anneal(
+            px[j], step, lo, hi,
+            [&](const std::vector<double>& x) {
+              tr.parts = mats;
+              tr.parts[j] = PartMatrix(centre, x);
+              scene.SetTransforms(tr);
+              return cost(cur.camera);
+            },
+            po, &rng);
+        if (res.best_cost < current) {
+          current = res.best_cost;
+          px[j] = res.best;
+          mats[j] = PartMatrix(centre, res.best);
+        }
+      }
+      cur.name = "part";
+      cur.parts = mats;
+      cur.score = current;
+      cur.seconds = Since(t0);
+      out.stages.push_back(cur);
+    }
+  }
+
+  const StageResult& fin = out.stages.back();
+  out.shape_spec = db.shapes[fin.shape].spec;
+  out.camera = fin.camera;
+  out.scale = fin.scale;
+  out.parts = fin.parts;
+  const Eigen::Vector3d centre =
+      fin.scale.cwiseProduct(shapes.Get(fin.shape)->Bounds().Center().cast<double>());
+  out.view = ViewFromCamera(fin.camera, centre);
+  return out;
+}
+
+AlignedRender RenderAlignment(const Mesh& mesh, const Camera& camera, const Eigen::Vector3d& scale,
+                              const std::vector<Eigen::Matrix4d>& parts, const cv::Mat& photo) {
+  Mesh m = mesh;
+  if (m.part_ids.empty() && !parts.empty()) VA_CHECK(parts.size() == 1);
+  RenderScene scene(std::move(m));
+  SceneTransforms tr;
+  tr.scale = scale;
+  if (static_cast<int>(parts.size()) == scene.num_parts()) tr.parts = parts;
+  scene.SetTransforms(tr);
+  RenderOptions ro;
+  ro.shade = false;
+  ro.ao_samples = 0;
+  const GBuffer g = Render(scene, camera, ro);
+  AlignedRender out;
+  out.mask = g.mask.clone();
+  if (!photo.empty()) {
+    const cv::Mat normals = NormalsPreview(g.normal);
+    out.overlay = photo.clone();
+    cv::Mat blended;
+    cv::addWeighted(photo, 0.35, normals, 0.65, 0.0, blended);
+    blended.copyTo(out.overlay, g.mask);
+  }
+  return out;
+}
+
+double MaskIoU(const cv::Mat& a, const cv::Mat& b) {
+  VA_CHECK(a.size() == b.size() && a.type() == CV_8UC1 && b.type() == CV_8UC1);
+  const cv::Mat A = a != 0, B = b != 0;
+  const int inter = cv::countNonZero(A & B), uni = cv::countNonZero(A | B);
+  return uni == 0 ? 0.0 : static_cast<double>(inter) / uni;
+}
+
+// ---- JSON ----
+namespace {
+using nlohmann::json;
+json CameraJson(const Camera& c) {
+  json R = json::array();
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) R.push_back(c.R(i, j));
+  return {{"width", c.width}, {"height", c.height}, {"fx", c.fx}, {"fy", c.fy}, {"cx", c.cx},
+          {"cy", c.cy}, {"R", R}, {"t", {c.t.x(), c.t.y(), c.t.z()}}};
+}
+json MatricesJson(const std::vector<Eigen::Matrix4d>& ms) {
+  json a = json::array();
+  for (const auto& m : ms) {
+    json v = json::array();
+    for (int i = 0; i < 4; ++i)
+      for (int j = 0; j < 4; ++j) v.push_back(m(i, j));
+    a.push_back(v);
+  }
+  return a;
+}
+json StageJson(const StageResult& s) {
+  return {{"name", s.name}, {"shape", s.shape}, {"sample", s.sample}, {"camera", CameraJson(s.camera)},
+          {"scale", {s.scale.x(), s.scale.y(), s.scale.z()}}, {"parts", MatricesJson(s.parts)},
+          {"score", s.score}, {"seconds", s.seconds}};
+}
+Camera CameraFrom(const json& j) {
+  Camera c;
+  c.width = j.at("width").get<int>();
+  c.height = j.at("height").get<int>();
+  c.fx = j.at("fx").get<double>();
+  c.fy = j.at("fy").get<double>();
+  c.cx = j.at("cx").get<double>();
+  c.cy = j.at("cy").get<double>();
+  const auto& R = j.at("R");
+  if (R.size() != 9 || j.at("t").size() != 3) throw std::invalid_argument("camera R/t size");
+  for (int i = 0; i < 9; ++i) c.R(i / 3, i % 3) = R[i].get<double>();
+  for (int i = 0; i < 3; ++i) c.t[i] = j.at("t")[i].get<double>();
+  return c;
+}
+Eigen::Vector3d Vec3From(const json& j) {
+  if (j.size() != 3) throw std::invalid_argument("expected 3 numbers");
+  return {j[0].get<double>(), j[1].get<double>(), j[2].get<double>()};
+}
+std::vector<Eigen::Matrix4d> MatricesFrom(const json& j) {
+  std::vector<Eigen::Matrix4d> out;
+  for (const auto& v : j) {
+    if (v.size() != 16) throw std::invalid_argument("part matrix needs 16 numbers");
+    Eigen::Matrix4d m;
+    for (int i = 0; i < 16; ++i) m(i / 4, i % 4) = v[i].get<double>();
+    out.push_back(m);
+  }
+  return out;
+}
+}  // namespace
+
+nlohmann::json AlignmentResultToJson(const Alignment& a) {
+  json stages = json::array();
+  for (const auto& s : a.stages) stages.push_back(StageJson(s));
+  return {{"format", "viewaug-alignment"},
+          {"version", 1},
+          {"image_id", a.image_id},
+          {"object_index", a.object_index},
+          {"class", a.class_name},
+          {"box", {a.box.xmin, a.box.ymin, a.box.xmax, a.box.ymax}},
+          {"width", a.width},
+          {"height", a.height},
+          {"shape", a.shape_spec},
+          {"camera", CameraJson(a.camera)},
+          {"view",
+           {{"azimuth", a.view.azimuth}, {"elevation", a.view.elevation}, {"distance", a.view.distance},
+            {"focal_mm", a.view.focal_mm}, {"roll", a.view.roll}, {"shift_x", a.view.shift_x},
+            {"shift_y", a.view.shift_y}}},
+          {"scale", {a.scale.x(), a.scale.y(), a.scale.z()}},
+          {"parts", MatricesJson(a.parts)},
+          {"mask_seconds", a.mask_seconds},
+          {"stages", stages}};
+}
+
+Alignment AlignmentResultFromJson(const nlohmann::json& j, const std::string& what) {
+  try {
+    if (j.at("format").get<std::string>() != "viewaug-alignment")
+      throw InputError(Str(what, ": not a viewaug alignment"));
+    if (j.at("version").get<int>() != 1) throw InputError(Str(what, ": unsupported alignment version"));
+    Alignment a;
+    a.image_id = j.at("image_id").get<std::string>();
+    a.object_index = j.at("object_index").get<int>();
+    a.class_name = j.at("class").get<std::string>();
+    const auto& b = j.at("box");
+    if (b.size() != 4) throw std::invalid_argument("box needs 4 numbers");
+    a.box = {b[0].get<double>(), b[1].get<double>(), b[2].get<double>(), b[3].get<double>()};
+    a.width = j.at("width").get<int>();
+    a.height = j.at("height").get<int>();
+    a.shape_spec = j.at("shape").get<std::string>();
+    a.camera = CameraFrom(j.at("camera"));
+    const auto& v = j.at("view");
+    a.view = {v.at("azimuth").get<double>(), v.at("elevation").get<double>(), v.at("distance").get<double>(),
+              v.at("focal_mm").get<double>(), v.at("roll").get<double>(), v.at("shift_x").get<double>(),
+              v.at("shift_y").get<double>()};
+    a.scale = Vec3From(j.at("scale"));
+    a.parts = MatricesFrom(j.at("parts"));
+    a.mask_seconds = j.at("mask_seconds").get<double>();
+    for (const auto& s : j.at("stages")) {
+      StageResult r;
+      r.name = s.at("name").get<std::string>();
+      r.shape = s.at("shape").get<int>();
+      r.sample = s.at("sample").get<int>();
+      r.camera = CameraFrom(s.at("camera"));
+      r.scale = Vec3From(s.at("scale"));
+      r.parts = MatricesFrom(s.at("parts"));
+      r.score = s.at("score").get<double>();
+      r.seconds = s.at("seconds").get<double>();
+      a.stages.push_back(r);
+    }
+    return a;
+  } catch (const InputError&) {
+    throw;
+  } catch (const std::exception& e) {
+    throw InputError(Str(what, ": malformed alignment JSON (", e.what(), ")"));
+  }
+}
+
+void WriteAlignmentJson(const std::string& path, const Alignment& a) {
+  WriteFileAtomic(path, AlignmentResultToJson(a).dump(1) + "\n");
+}
+
+Alignment ReadAlignmentJson(const std::string& path) {
+  const std::string text = ReadFile(path);
+  json j;
+  try {
+    j = json::parse(text);
+  } catch (const std::exception& e) {
+    throw InputError(Str(path, ": not JSON (", e.what(), ")"));
+  }
+  return AlignmentResultFromJson(j, path);
+}
+
+}  // namespace viewaug

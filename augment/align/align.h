@@ -1,0 +1,139 @@
+// The on-line phase of 2D-to-3D alignment (Rematas et al. 2016, Sec. 4.2): for one object of a
+// photo (its box, plus a foreground mask made from the box) find a CAD shape, a camera and
+// per-part model matrices.
+//  a) coarse (Sec. 4.2.1): the shape-view sample (shapeview_db.h) whose grid is within
+//     prune_cells of the query's (pruning) and that maximises S(d, x) + S(d_mask, x_mask)
+//     (calibrated LDA scores, equal weights). The sample's render camera is mapped to the photo
+//     by the 2-D similarity taking the sample's box to the query box (equal area, same centre),
+//     i.e. by changing focal length and principal point.
+//  b) fine (Sec. 4.2.2): simulated annealing (anneal.h) over 10 parameters: rotation (3, an
+//     axis-angle in camera coordinates about the object's centre), translation (2 in the image
+//     plane, as a fraction of depth, and 1 along the view axis, log depth), FOV (1, log focal,
+//     with a compensating dolly so the object keeps its image size) and non-uniform scale (3,
+//     log scale along the object's x, y, z about the origin, i.e. the car stays on the ground).
+//     Cost = mean squared FHOG difference of luminance + the same for the mask, between a
+//     render of the candidate (render_size, AO off) and the query, over the query's feature
+//     window (the box grown by one cell).
+//  c) per part (Sec. 4.2.3): part_passes passes; each picks a random part and anneals its
+//     rotation (3), translation (3) and log scale (3) about the part's centre for
+//     part_iterations iterations, clamped to small perturbations (kPartLimits); the camera
+//     stays fixed. A pass keeps its result only if it lowers the cost.
+// Baselines (for benchmarks): "nn" = pruned sample nearest in raw luminance FHOG (L2), "lda" =
+// best calibrated luminance LDA score alone.
+#pragma once
+
+#include <memory>
+#include <mutex>
+#include <map>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json_fwd.hpp>
+#include <opencv2/core.hpp>
+
+#include "augment/align/features.h"
+#include "augment/align/shapeview_db.h"
+#include "augment/mesh/mesh.h"
+#include "core/camera.h"
+#include "datasets_manifest/dataset.h"
+#include "datasets_manifest/options.h"
+
+namespace viewaug {
+
+// The result of one stage.
+struct StageResult {
+  std::string name;                   // "nn", "lda", "coarse", "fine", "part"
+  int shape = -1;                     // index into the database's shapes
+  int sample = -1;                    // database sample (detection stages), else the coarse one
+  Camera camera;                      // photo camera (photo size), object at identity
+  Eigen::Vector3d scale = Eigen::Vector3d::Ones();  // object stretch (x, y, z)
+  std::vector<Eigen::Matrix4d> parts;               // per-part model matrices (empty = identity)
+  double score = 0;                   // detection stages: S; annealing stages: final cost
+  double seconds = 0;                 // wall time of the stage
+};
+
+struct Alignment {
+  std::string image_id;
+  int object_index = 0;
+  std::string class_name;
+  Box box;                            // query box (VOC, 1-based inclusive)
+  int width = 0, height = 0;          // photo size
+  std::string shape_spec;             // the chosen CAD shape
+  // Final result (the last stage run):
+  Camera camera;
+  ViewParams view;                    // viewbench convention about the stretched shape's box centre
+  Eigen::Vector3d scale = Eigen::Vector3d::Ones();
+  std::vector<Eigen::Matrix4d> parts;
+  double mask_seconds = 0;            // time to make the query mask
+  std::vector<StageResult> stages;    // in the order run
+
+  const StageResult* Stage(const std::string& name) const;
+};
+
+nlohmann::json AlignmentResultToJson(const Alignment& a);
+// Throws InputError naming `what` (e.g. the file) for missing or malformed fields.
+Alignment AlignmentResultFromJson(const nlohmann::json& j, const std::string& what);
+void WriteAlignmentJson(const std::string& path, const Alignment& a);
+Alignment ReadAlignmentJson(const std::string& path);
+
+struct AlignStages {
+  bool baselines = false;  // also run nn and lda
+  bool fine = true;
+  bool part = true;
+};
+
+struct AlignQuery {
+  cv::Mat photo;           // BGR 8-bit
+  Box box;                 // VOC box of the object
+  cv::Mat mask;            // optional CV_8U photo-size foreground mask (used when options.mask
+                           // is "annotation"; required then)
+  std::string image_id;
+  int object_index = 0;
+  std::string class_name;  // restricts the database to this class ("" = all shapes)
+};
+
+// Per-part alignment limits (absolute values about the fine alignment).
+struct PartLimits {
+  double rotation = 0.08;     // radians per axis
+  double translation = 0.03;  // object units (the shape's longest side is 1)
+  double log_scale = 0.08;
+};
+
+// Foreground mask (CV_8U 0/1, photo size) from a box: "box" fills it; "grabcut" runs
+// cv::grabCut (5 iterations, initialised with the box) on the box grown by 10%, downscaled so
+// its longest side is at most 240 px, and falls back to the box when GrabCut keeps less than
+// 15% of it.
+cv::Mat QueryMask(const cv::Mat& photo, const Box& box, const std::string& method);
+
+// Meshes of the database shapes with their part segmentation (K = shape.parts), loaded once.
+// Thread-safe.
+class ShapeLibrary {
+ public:
+  explicit ShapeLibrary(const ShapeViewDatabase* db) : db_(db) {}
+  std::shared_ptr<const Mesh> Get(int shape);
+
+ private:
+  const ShapeViewDatabase* db_;
+  std::mutex mutex_;
+  std::map<int, std::shared_ptr<const Mesh>> meshes_;
+};
+
+// Runs the stages on one object. Requires a non-empty database with shapes of the class.
+// Deterministic: annealing uses Rng(DeriveSeed(seed, image_id, object_index)). Throws
+// InputError when the box is outside the photo or smaller than options.min_box_px.
+Alignment AlignObject(const ShapeViewDatabase& db, ShapeLibrary& shapes, const AlignQuery& query,
+                      const AlignmentOptions& options, uint64_t seed, const AlignStages& stages = {},
+                      const std::string& envmap = "");
+
+// Renders the shape with a stage's (or the final) result at photo size.
+struct AlignedRender {
+  cv::Mat mask;     // CV_8U 0/1
+  cv::Mat overlay;  // BGR: normal-shaded mesh blended over the photo
+};
+AlignedRender RenderAlignment(const Mesh& mesh, const Camera& camera, const Eigen::Vector3d& scale,
+                              const std::vector<Eigen::Matrix4d>& parts, const cv::Mat& photo);
+
+// Mask IoU (non-zero = foreground) of two same-size CV_8U masks; 0 when both are empty.
+double MaskIoU(const cv::Mat& a, const cv::Mat& b);
+
+}  // namespace viewaug

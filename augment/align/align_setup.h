@@ -1,0 +1,25 @@
+// Shared helpers of `viewaug build-db` and `viewaug align`: default file locations and the
+// whitening statistics (learned once and saved, then reused).
+#pragma once
+
+#include <string>
+
+#include "augment/align/shapeview_db.h"
+#include "datasets_manifest/manifest.h"
+#include "detectors/lda/whitening.h"
+
+namespace viewaug {
+
+// alignment.database resolved against the manifest's folder, or OUTPUT/shapeview.db.
+std::string AlignDatabasePath(const Manifest& m);
+// alignment.lda_stats resolved likewise, or OUTPUT/lda_stats.bin.
+std::string AlignStatsPath(const Manifest& m);
+// The manifest's environment map for alignment renders (render.envmap, default blender-data's
+// forest.exr when installed, else "" = white sky).
+std::string AlignEnvmap(const Manifest& m);
+DatabaseBuildOptions AlignBuildOptions(const Manifest& m);
+// Loads `path`, or learns the statistics (alignment.lda_photos or DefaultLdaPhotos(), random
+// blob masks; LdaLearnOptions defaults, max_offset 30) and writes them there.
+LdaStats LoadOrLearnLdaStats(const Manifest& m, const std::string& path, bool verbose);
+
+}  // namespace viewaug

@@ -1,0 +1,219 @@
+#include "augment/align/align.h"
+
+#include <filesystem>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "augment/align/anneal.h"
+#include "augment/mesh/import.h"
+#include "augment/render/gbuffer.h"
+#include "augment/render/preview.h"
+#include "core/error.h"
+#include "core/io.h"
+#include "core/rng.h"
+
+namespace viewaug {
+namespace {
+
+TEST(Anneal, FindsTheMinimumOfAToyQuadratic) {
+  // 10-D bowl with its minimum away from the start and different curvatures per axis.
+  const std::vector<double> target = {0.5, -0.3, 0.8, 0.1, -0.7, 0.2, 0.6, -0.5, 0.3, -0.1};
+  auto cost = [&](const std::vector<double>& x) {
+    double c = 0;
+    for (size_t i = 0; i < x.size(); ++i) c += (1 + i) * (x[i] - target[i]) * (x[i] - target[i]);
+    return c;
+  };
+  AnnealOptions o;
+  o.iterations = 3000;
+  Rng rng(1);
+  const AnnealResult r = Anneal(std::vector<double>(10, 0.0), std::vector<double>(10, 0.2),
+                                std::vector<double>(10, -1.0), std::vector<double>(10, 1.0), cost, o, &rng);
+  EXPECT_EQ(r.evaluations, 3001);
+  EXPECT_LT(r.best_cost, 0.01 * r.initial_cost);
+  for (int i = 0; i < 10; ++i) EXPECT_NEAR(r.best[i], target[i], 0.1) << i;
+  // Deterministic given the seed.
+  Rng rng2(1);
+  const AnnealResult r2 = Anneal(std::vector<double>(10, 0.0), std::vector<double>(10, 0.2),
+                                 std::vector<double>(10, -1.0), std::vector<double>(10, 1.0), cost, o, &rng2);
+  EXPECT_EQ(r.best, r2.best);
+}
+
+TEST(Anneal, RespectsBoundsAndEscapesALocalMinimum) {
+  // f(x) = x^2 - 0.6 cos(8 x): local minima every ~0.8; the start sits in one at x ~ 0.77.
+  auto cost = [](const std::vector<double>& x) { return x[0] * x[0] - 0.6 * std::cos(8 * x[0]) + 1; };
+  AnnealOptions o;
+  o.iterations = 600;
+  o.temperature_fraction = 0.5;
+  Rng rng(3);
+  const AnnealResult r = Anneal({0.77}, {0.4}, {-0.9}, {2.0}, cost, o, &rng);
+  EXPECT_NEAR(r.best[0], 0.0, 0.05);
+  EXPECT_GE(r.best[0], -0.9);
+}
+
+TEST(Pruning, IndexMatchesBruteForce) {
+  ShapeViewDatabase db;
+  db.shapes = {{"car", "a", 8}, {"car", "b", 8}};
+  Rng rng(9);
+  for (int i = 0; i < 800; ++i) {
+    ShapeViewSample s;
+    s.shape = static_cast<int>(rng.UniformInt(2));
+    s.index = i;
+    s.grid = {2 + static_cast<int>(rng.UniformInt(20)), 2 + static_cast<int>(rng.UniformInt(28))};
+    db.samples.push_back(s);
+  }
+  db.SortSamples();
+  for (int q = 0; q < 200; ++q) {
+    const HogGrid g{1 + static_cast<int>(rng.UniformInt(24)), 1 + static_cast<int>(rng.UniformInt(32))};
+    for (double p : {0.0, 1.0, 2.0, 1.5}) {
+      EXPECT_EQ(db.Prune(g, p), db.PruneBruteForce(g, p)) << g.rows << "x" << g.cols << " p " << p;
+    }
+  }
+  EXPECT_FALSE(db.Prune({10, 10}, 1).empty());
+}
+
+TEST(Features, GridFollowsAspectAndCellCount) {
+  const HogGrid g = ChooseGrid(300, 100, 150, 30);
+  EXPECT_EQ(g.cols, 21);
+  EXPECT_EQ(g.rows, 7);
+  const HogGrid t = ChooseGrid(50, 400, 150, 30);
+  EXPECT_EQ(t.cols, 4);
+  EXPECT_EQ(t.rows, 30);  // clamped
+}
+
+// Everything the recovery test needs, built once (small: one shape, few samples, ~60 cells).
+struct SmallSetup {
+  AlignmentOptions align;
+  ShapeViewDatabase db;
+  std::string envmap;
+};
+
+const SmallSetup& SharedSetup() {
+  static SmallSetup* s = [] {
+    auto* out = new SmallSetup;
+    const auto photos = DefaultLdaPhotos();
+    LdaLearnOptions lo;
+    lo.max_offset = 14;
+    lo.scales = {0.5, 0.35};
+    lo.mask_images = 60;
+    lo.mask_size = 320;
+    const LdaWhitener img(LearnImageStats(photos, lo), 0.01);
+    const LdaWhitener msk(LearnMaskStats(lo), 0.01);
+    out->align.samples_per_shape = 96;
+    out->align.hog_cells = 60;
+    out->align.focal_mm = {35.0, 85.0};
+    out->align.fine_iterations = 200;
+    out->align.part_passes = 6;
+    out->align.part_iterations = 10;
+    out->align.render_size = 120;
+    DatabaseBuildOptions bo;
+    bo.render_size = 160;
+    bo.max_side = 14;
+    bo.ao_samples = 2;
+    out->envmap = "/usr/share/blender/datafiles/studiolights/world/forest.exr";
+    if (!std::filesystem::exists(out->envmap)) out->envmap.clear();
+    bo.envmap = out->envmap;
+    out->db = BuildShapeViewDatabase({{"car", "sh3d:Scopia/peugeot-308", 4}}, out->align, bo, img, msk, 7);
+    return out;
+  }();
+  return *s;
+}
+
+bool HaveData() {
+  return std::filesystem::exists("/usr/share/sweethome3d/furniture/Scopia.sh3f") &&
+         DefaultLdaPhotos().size() >= 5;
+}
+
+TEST(ShapeViewDatabase, SamplesCoverTheRequestedElevationsAndRoundTrip) {
+  if (!HaveData()) GTEST_SKIP() << "needs sweethome3d-furniture and opencv-doc";
+  const SmallSetup& s = SharedSetup();
+  ASSERT_EQ(s.db.samples.size(), 96u);
+  int below = 0;
+  for (const auto& smp : s.db.samples) {
+    // The look-at point is off-centre, so the elevation about the box centre can leave the band a bit.
+    EXPECT_GT(smp.view.elevation, -25);
+    EXPECT_LT(smp.view.elevation, 75);
+    below += smp.view.elevation < 0;
+    EXPECT_EQ(smp.lum.w.size(), static_cast<size_t>(smp.grid.rows * smp.grid.cols * kFhogChannels));
+    EXPECT_GT(smp.box.w, 40);  // the shape fills the view
+  }
+  EXPECT_LT(below, 30);
+  const auto path = std::filesystem::temp_directory_path() / "viewaug_svdb_test.db";
+  SaveShapeViewDatabase(path.string(), s.db);
+  const ShapeViewDatabase back = LoadShapeViewDatabase(path.string());
+  ASSERT_EQ(back.samples.size(), s.db.samples.size());
+  EXPECT_EQ(back.samples[17].lum.w, s.db.samples[17].lum.w);
+  EXPECT_EQ(back.samples[17].camera.R, s.db.samples[17].camera.R);
+  EXPECT_EQ(back.shapes[0].spec, "sh3d:Scopia/peugeot-308");
+  std::filesystem::remove(path);
+}
+
+TEST(AlignObject, RecoversAKnownPoseOverAPhoto) {
+  if (!HaveData()) GTEST_SKIP() << "needs sweethome3d-furniture and opencv-doc";
+  const SmallSetup& s = SharedSetup();
+  // The query: the database shape at a known pose, photo-mode render over a real photo.
+  Mesh mesh = LoadMesh("sh3d:Scopia/peugeot-308");
+  RenderScene scene(mesh);
+  const ViewParams truth{40.0, 18.0, 2.6, 50.0, 0.0, 0.0, 0.0};
+  const Eigen::Vector3d centre = scene.WorldBounds().Center().cast<double>();
+  const Camera cam = CameraFromView(truth, centre, 400, 300);
+  RenderOptions ro;
+  ro.photo = true;
+  ro.envmap = s.envmap;
+  ro.ao_samples = 4;
+  const GBuffer g = Render(scene, cam, ro);
+  cv::Mat bg = ReadImage(DefaultLdaPhotos()[1]);  // fruits
+  cv::resize(bg, bg, cv::Size(400, 300));
+  const cv::Mat photo = CompositeOverPhoto(g, bg, 1.0);
+  const PixelBox pb = MaskBox(g.mask);
+  AlignQuery q;
+  q.photo = photo;
+  q.box = {pb.x0 + 1, pb.y0 + 1, pb.x0 + pb.w, pb.y0 + pb.h};
+  q.image_id = "synthetic";
+  q.class_name = "car";
+  ShapeLibrary lib(&s.db);
+  AlignStages st;
+  st.baselines = true;
+  const Alignment a = AlignObject(s.db, lib, q, s.align, 1, st, s.envmap);
+  ASSERT_NE(a.Stage("coarse"), nullptr);
+  ASSERT_NE(a.Stage("fine"), nullptr);
+  ASSERT_NE(a.Stage("part"), nullptr);
+  const auto iou = [&](const StageResult& r) {
+    return MaskIoU(RenderAlignment(*lib.Get(r.shape), r.camera, r.scale, r.parts, cv::Mat()).mask, g.mask);
+  };
+  const double iou_coarse = iou(*a.Stage("coarse")), iou_fine = iou(*a.Stage("fine"));
+  const double iou_part = iou(*a.Stage("part"));
+  std::printf("IoU coarse %.3f fine %.3f part %.3f; azimuth %.1f (truth %.1f) elevation %.1f\n",
+              iou_coarse, iou_fine, iou_part, a.view.azimuth, truth.azimuth, a.view.elevation);
+  EXPECT_LT(AzimuthErrorDeg(a.view.azimuth, truth.azimuth), 10.0);
+  EXPECT_LT(std::abs(a.view.elevation - truth.elevation), 10.0);
+  EXPECT_GE(iou_fine, 0.9);
+  EXPECT_GE(iou_part, 0.9);
+  EXPECT_GE(iou_fine, iou_coarse - 0.02);
+  // Annealing never ends worse than it started.
+  EXPECT_LE(a.Stage("part")->score, a.Stage("fine")->score);
+
+  // JSON round trip.
+  const Alignment b = AlignmentResultFromJson(AlignmentResultToJson(a), "test");
+  EXPECT_EQ(b.shape_spec, a.shape_spec);
+  EXPECT_EQ(b.stages.size(), a.stages.size());
+  EXPECT_NEAR((b.camera.R - a.camera.R).norm(), 0.0, 1e-12);
+  EXPECT_EQ(b.parts.size(), a.parts.size());
+  EXPECT_DOUBLE_EQ(b.view.azimuth, a.view.azimuth);
+
+  // Deterministic.
+  const Alignment c = AlignObject(s.db, lib, q, s.align, 1, st, s.envmap);
+  EXPECT_EQ(c.camera.R, a.camera.R);
+  EXPECT_EQ(c.parts, a.parts);
+}
+
+TEST(AlignJson, MalformedInputIsAnInputError) {
+  EXPECT_THROW(AlignmentResultFromJson(nlohmann::json::parse(R"({"format": "viewaug-alignment"})"), "x.json"),
+               InputError);
+  EXPECT_THROW(AlignmentResultFromJson(nlohmann::json::parse(R"({"format": "other", "version": 1})"), "x.json"),
+               InputError);
+}
+
+}  // namespace
+}  // namespace viewaug
