@@ -91,7 +91,7 @@ cv::Mat PhotoOf(const RenderScene& scene, const Camera& cam, const cv::Mat& back
   RenderOptions o;
   o.photo = true;
   o.envmap = std::filesystem::exists(kEnv) ? kEnv : "";
-  o.ao_samples = 16;
+  o.ao_samples = 64;  // low AO noise: independent noise in photo and truth would cap the PSNR
   const GBuffer g = Render(scene, cam, o);
   return CompositeOverPhoto(g, backdrop, 1.0);
 }

@@ -180,13 +180,19 @@ __attribute__((target("avx2,fma"))) void AccumulateAvx2(const float* const f[kNu
   if (i < end) AccumulateScalar(f, i, end, t, wn, eps, qk, power, 0.0f, acc);
 }
 
-const bool kHaveAvx2 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+bool HaveAvx2() {
+  static const bool have = [] {
+    __builtin_cpu_init();  // may run before libgcc's own initialiser
+    return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+  }();
+  return have;
+}
 
 void Accumulate(const Soa& s, size_t begin, size_t end, const float* t, float wn, float eps, int qk, int power,
                 float sexp, Accum* acc) {
   const float* f[kNumFeatures];
   for (int k = 0; k < kNumFeatures; ++k) f[k] = s.f(k);
-  if (kHaveAvx2 && power > 0)
+  if (power > 0 && HaveAvx2())
     AccumulateAvx2(f, begin, end, t, wn, eps, qk, power, acc);
   else
     AccumulateScalar(f, begin, end, t, wn, eps, qk, power, sexp, acc);

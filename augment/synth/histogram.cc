@@ -60,36 +60,43 @@ cv::Mat MatchHistogramsLab(const cv::Mat& image, const cv::Mat& mask, const cv::
   VA_CHECK(mask.size() == image.size() && reference_mask.size() == reference.size(), "mask sizes differ");
   cv::Mat out = image.clone();
   if (cv::countNonZero(mask) == 0 || cv::countNonZero(reference_mask) == 0) return out;
-  cv::Mat img_c, ref_c, lab, ref_lab;
-  cv::min(cv::max(image, 0.0), 1.0, img_c);
-  cv::min(cv::max(reference, 0.0), 1.0, ref_c);
-  cv::cvtColor(img_c, lab, cv::COLOR_LRGB2Lab);
-  cv::cvtColor(ref_c, ref_lab, cv::COLOR_LRGB2Lab);
+  // Work on the masked pixels only, gathered into N x 1 images.
+  auto gather = [](const cv::Mat& img, const cv::Mat& m) {
+    cv::Mat g(cv::countNonZero(m), 1, CV_32FC3);
+    int k = 0;
+    for (int y = 0; y < img.rows; ++y)
+      for (int x = 0; x < img.cols; ++x)
+        if (m.at<uint8_t>(y, x)) {
+          const cv::Vec3f v = img.at<cv::Vec3f>(y, x);
+          g.at<cv::Vec3f>(k++) = cv::Vec3f(std::clamp(v[0], 0.f, 1.f), std::clamp(v[1], 0.f, 1.f),
+                                          std::clamp(v[2], 0.f, 1.f));
+        }
+    return g;
+  };
+  cv::Mat lab, ref_lab;
+  cv::cvtColor(gather(image, mask), lab, cv::COLOR_LRGB2Lab);
+  cv::cvtColor(gather(reference, reference_mask), ref_lab, cv::COLOR_LRGB2Lab);
   const int n = options.bins;
   for (int c = 0; c < 3; ++c) {
     double lo = 1e30, hi = -1e30;
-    auto range = [&](const cv::Mat& m, const cv::Mat& k) {
-      for (int y = 0; y < m.rows; ++y)
-        for (int x = 0; x < m.cols; ++x)
-          if (k.at<uint8_t>(y, x)) {
-            const double v = m.at<cv::Vec3f>(y, x)[c];
-            lo = std::min(lo, v), hi = std::max(hi, v);
-          }
+    auto range = [&](const cv::Mat& m) {
+      for (int i = 0; i < m.rows; ++i) {
+        const double v = m.at<cv::Vec3f>(i)[c];
+        lo = std::min(lo, v), hi = std::max(hi, v);
+      }
     };
-    range(lab, mask);
-    range(ref_lab, reference_mask);
+    range(lab);
+    range(ref_lab);
     if (!(hi > lo)) continue;
     const double bw = (hi - lo) / n;
     auto pos = [&](double v) { return std::clamp((v - lo) / bw, 0.0, static_cast<double>(n)); };
-    auto hist = [&](const cv::Mat& m, const cv::Mat& k) {
+    auto hist = [&](const cv::Mat& m) {
       std::vector<double> h(n, 0.0);
-      for (int y = 0; y < m.rows; ++y)
-        for (int x = 0; x < m.cols; ++x)
-          if (k.at<uint8_t>(y, x)) h[std::min(n - 1, static_cast<int>(pos(m.at<cv::Vec3f>(y, x)[c])))] += 1;
+      for (int i = 0; i < m.rows; ++i) h[std::min(n - 1, static_cast<int>(pos(m.at<cv::Vec3f>(i)[c])))] += 1;
       return h;
     };
-    const std::vector<double> hi_img = Smooth(hist(lab, mask), options.smoothing);
-    const std::vector<double> hi_ref = Smooth(hist(ref_lab, reference_mask), options.smoothing);
+    const std::vector<double> hi_img = Smooth(hist(lab), options.smoothing);
+    const std::vector<double> hi_ref = Smooth(hist(ref_lab), options.smoothing);
     const std::vector<double> ci = Cdf(hi_img), cr = Cdf(hi_ref);
     // Lookup table at bin edges: value whose reference CDF equals the image CDF there.
     std::vector<double> lut(n + 1);
@@ -108,22 +115,21 @@ cv::Mat MatchHistogramsLab(const cv::Mat& image, const cv::Mat& mask, const cv::
         lut[e] = lo + (k + f) * bw;
       }
     }
-    for (int y = 0; y < lab.rows; ++y)
-      for (int x = 0; x < lab.cols; ++x)
-        if (mask.at<uint8_t>(y, x)) {
-          float& v = lab.at<cv::Vec3f>(y, x)[c];
-          const double p = pos(v);
-          const int e = std::min(n - 1, static_cast<int>(p));
-          const double f = p - e;
-          v = static_cast<float>(lut[e] * (1 - f) + lut[e + 1] * f);
-        }
+    for (int i = 0; i < lab.rows; ++i) {
+      float& v = lab.at<cv::Vec3f>(i)[c];
+      const double p = pos(v);
+      const int e = std::min(n - 1, static_cast<int>(p));
+      const double f = p - e;
+      v = static_cast<float>(lut[e] * (1 - f) + lut[e + 1] * f);
+    }
   }
   cv::Mat rgb;
   cv::cvtColor(lab, rgb, cv::COLOR_Lab2LRGB);
+  int k = 0;
   for (int y = 0; y < out.rows; ++y)
     for (int x = 0; x < out.cols; ++x)
       if (mask.at<uint8_t>(y, x)) {
-        const cv::Vec3f v = rgb.at<cv::Vec3f>(y, x);
+        const cv::Vec3f v = rgb.at<cv::Vec3f>(k++);
         out.at<cv::Vec3f>(y, x) = cv::Vec3f(std::clamp(v[0], 0.f, 1.f), std::clamp(v[1], 0.f, 1.f),
                                             std::clamp(v[2], 0.f, 1.f));
       }
