@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <map>
 #include <memory>
 
 #include "augment/align/binary_io.h"
@@ -158,6 +159,7 @@ ShapeViewDatabase BuildShapeViewDatabase(const std::vector<ShapeViewShape>& shap
               [&](int64_t s) { scenes[s] = std::make_unique<RenderScene>(LoadMesh(shapes[s].spec)); });
   std::vector<ShapeViewSample> samples(shapes.size() * n);
   std::vector<char> valid(samples.size(), 0);
+  std::vector<FhogMap> mask_maps(samples.size());
   ParallelFor(0, static_cast<int64_t>(samples.size()), [&](int64_t k) {
     const int s = static_cast<int>(k / n), i = static_cast<int>(k % n);
     const RenderScene& scene = *scenes[s];
@@ -180,9 +182,29 @@ ShapeViewDatabase BuildShapeViewDatabase(const std::vector<ShapeViewShape>& shap
     if (out.box.w < 8 || out.box.h < 8) return;
     out.grid = ChooseGrid(out.box.w, out.box.h, align.hog_cells, build.max_side);
     out.luminance = BoxFeatures(RenderLuminance(g.radiance, g.mask), out.box, out.grid, build.cell_size);
-    out.lum = image_lda.Train(out.luminance);
-    out.mask = mask_lda.Train(BoxFeatures(MaskImage(g.mask), out.box, out.grid, build.cell_size));
+    mask_maps[k] = BoxFeatures(MaskImage(g.mask), out.box, out.grid, build.cell_size);
     valid[k] = 1;
+  });
+  // Exemplars, one template size at a time: one Cholesky factor per size and statistics, freed
+  // before the next (a factor of 150 cells is 173 MB; there are tens of sizes).
+  std::map<HogGrid, std::vector<int64_t>> by_grid;
+  for (size_t k = 0; k < samples.size(); ++k)
+    if (valid[k]) by_grid[samples[k].grid].push_back(static_cast<int64_t>(k));
+  std::vector<std::vector<int64_t>> groups;
+  for (auto& [g, ks] : by_grid) groups.push_back(std::move(ks));
+  ParallelFor(0, static_cast<int64_t>(groups.size()), [&](int64_t gi) {
+    std::vector<const FhogMap*> lum, msk;
+    for (int64_t k : groups[gi]) {
+      lum.push_back(&samples[k].luminance);
+      msk.push_back(&mask_maps[k]);
+    }
+    const auto el = image_lda.TrainBatch(lum);
+    const auto em = mask_lda.TrainBatch(msk);
+    for (size_t j = 0; j < groups[gi].size(); ++j) {
+      samples[groups[gi][j]].lum = el[j];
+      samples[groups[gi][j]].mask = em[j];
+      mask_maps[groups[gi][j]] = FhogMap();
+    }
   });
   for (size_t k = 0; k < samples.size(); ++k) {
     if (valid[k])

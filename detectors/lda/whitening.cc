@@ -132,21 +132,26 @@ const Eigen::LLT<Eigen::MatrixXd>& LdaWhitener::Factor(int rows, int cols) const
   return e->llt;
 }
 
-LdaExemplar LdaWhitener::Train(const FhogMap& d) const {
-  if (d.channels != stats_.channels || d.rows < 1 || d.cols < 1 || d.rows > stats_.max_offset ||
-      d.cols > stats_.max_offset)
+namespace {
+void CheckTemplate(const WhiteningStats& st, const FhogMap& d) {
+  if (d.channels != st.channels || d.rows < 1 || d.cols < 1 || d.rows > st.max_offset ||
+      d.cols > st.max_offset)
     throw InputError(Str("LDA template of ", d.rows, "x", d.cols, "x", d.channels,
-                         " cells does not fit the statistics (at most ", stats_.max_offset, "x",
-                         stats_.max_offset, "x", stats_.channels, ")"));
+                         " cells does not fit the statistics (at most ", st.max_offset, "x",
+                         st.max_offset, "x", st.channels, ")"));
+}
+
+LdaExemplar TrainWithFactor(const WhiteningStats& st, const Eigen::LLT<Eigen::MatrixXd>& llt,
+                            const FhogMap& d) {
   const int K = d.channels, n = d.rows * d.cols;
   Eigen::VectorXd dm(n * K), mu_full(n * K);
   for (int i = 0; i < n; ++i) {
     for (int k = 0; k < K; ++k) {
-      dm[i * K + k] = d.data[static_cast<size_t>(i) * K + k] - stats_.mu[k];
-      mu_full[i * K + k] = stats_.mu[k];
+      dm[i * K + k] = d.data[static_cast<size_t>(i) * K + k] - st.mu[k];
+      mu_full[i * K + k] = st.mu[k];
     }
   }
-  const Eigen::VectorXd w = Factor(d.rows, d.cols).solve(dm);
+  const Eigen::VectorXd w = llt.solve(dm);
   LdaExemplar e;
   e.rows = d.rows;
   e.cols = d.cols;
@@ -158,6 +163,25 @@ LdaExemplar LdaWhitener::Train(const FhogMap& d) const {
   e.a = static_cast<float>(a);
   e.b = static_cast<float>(-a * w.dot(mu_full));
   return e;
+}
+}  // namespace
+
+LdaExemplar LdaWhitener::Train(const FhogMap& d) const {
+  CheckTemplate(stats_, d);
+  return TrainWithFactor(stats_, Factor(d.rows, d.cols), d);
+}
+
+std::vector<LdaExemplar> LdaWhitener::TrainBatch(const std::vector<const FhogMap*>& ds) const {
+  std::vector<LdaExemplar> out;
+  if (ds.empty()) return out;
+  for (const FhogMap* d : ds) {
+    CheckTemplate(stats_, *d);
+    VA_CHECK(d->rows == ds[0]->rows && d->cols == ds[0]->cols, "TrainBatch needs one template size");
+  }
+  Eigen::LLT<Eigen::MatrixXd> llt(BuildSigma(stats_, ds[0]->rows, ds[0]->cols, lambda_));
+  VA_CHECK(llt.info() == Eigen::Success, "Sigma is not positive definite; raise lambda");
+  for (const FhogMap* d : ds) out.push_back(TrainWithFactor(stats_, llt, *d));
+  return out;
 }
 
 std::vector<std::string> DefaultLdaPhotos() {

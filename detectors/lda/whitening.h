@@ -97,8 +97,13 @@ class LdaWhitener {
   // w = Sigma^-1 (d - mu) with a, b as above. Requires d.channels == stats.channels and
   // 1 <= d.rows, d.cols <= stats.max_offset (InputError otherwise).
   LdaExemplar Train(const FhogMap& d) const;
-  // The Cholesky factor of Sigma(rows, cols) (computed on first use).
+  // The Cholesky factor of Sigma(rows, cols) (computed on first use and kept: n^2 doubles for
+  // n = 31 rows cols, 173 MB for 150 cells).
   const Eigen::LLT<Eigen::MatrixXd>& Factor(int rows, int cols) const;
+  // Trains templates that all have the same size with one factorisation that is NOT cached
+  // (for building many exemplars of many sizes without keeping every factor in memory).
+  // Same results as Train on each.
+  std::vector<LdaExemplar> TrainBatch(const std::vector<const FhogMap*>& ds) const;
 
  private:
   struct Entry {

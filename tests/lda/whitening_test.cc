@@ -78,6 +78,10 @@ TEST(Whitening, CalibratedScoresOfTheGaussianAreStandardNormal) {
   FhogMap d = field.Sample(3, 4, rng);
   for (auto& v : d.data) v += 0.05f;
   const LdaExemplar e = lda.Train(d);
+  const LdaExemplar batch = lda.TrainBatch({&d})[0];  // uncached factor: same exemplar
+  EXPECT_EQ(batch.w, e.w);
+  EXPECT_EQ(batch.a, e.a);
+  EXPECT_EQ(batch.b, e.b);
   // The exemplar's negatives: fresh draws of the same field.
   double sum = 0, sum2 = 0;
   const int n = 4000;
