@@ -174,7 +174,9 @@ ShapeViewDatabase BuildShapeViewDatabase(const std::vector<ShapeViewShape>& shap
     RenderOptions ro;
     ro.ao_samples = build.ao_samples;
     ro.envmap = build.envmap;
-    out.envmap_rotation = build.envmap_rotation + (align.vary_envmap ? rng.Uniform(0, 360) : 0.0);
+    // 12 rotations (30 degree steps): the renderer caches one environment per rotation.
+    out.envmap_rotation =
+        build.envmap_rotation + (align.vary_envmap ? 30.0 * static_cast<double>(rng.UniformInt(12)) : 0.0);
     ro.envmap_rotation_deg = out.envmap_rotation;
     ro.seed = rng.Next();
     const GBuffer g = Render(scene, out.camera, ro);

@@ -13,7 +13,8 @@
 // uniform on that band of the sphere) instead of over the whole sphere, so no samples are wasted
 // on views from below the ground.
 // Rendering: luminance with image-based lighting (the manifest's envmap, randomly rotated per
-// sample when vary_envmap) and ambient occlusion; the mask from the same ray cast.
+// sample when vary_envmap, by one of 12 multiples of 30 degrees since the renderer keeps every
+// rotated environment it has used) and ambient occlusion; the mask from the same ray cast.
 //
 // Pruning (Sec. 4.2.1 "Pruning"): samples are kept sorted by (grid.cols, grid.rows); the
 // samples whose grid differs from the query's by at most p cells in both directions are found
