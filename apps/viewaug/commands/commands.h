@@ -34,6 +34,7 @@ int RunTrain(const Args& args);
 int RunDetect(const Args& args);
 int RunAugment(const Args& args);
 int RunMerge(const Args& args);
+int RunExperiment(const Args& args);
 int RunDemo(const Args& args);
 int RunSynthesize(const Args& args);
 int RunBuildDb(const Args& args);

@@ -17,6 +17,7 @@
 #include "datasets_manifest/dataset_info.h"
 #include "datasets_manifest/manifest.h"
 #include "datasets_manifest/voc.h"
+#include "eval/experiment.h"
 #include "demo_manifest.h"
 
 namespace viewaug::cli {
@@ -37,12 +38,12 @@ int RunDemo(const Args& args) {
     nlohmann::json j = nlohmann::json::parse(kDemoManifestJson);
     j["output"]["dir"] = ".";
     WriteFileAtomic(dir / "manifest.json", j.dump(2) + "\n");
-    std::cout << "[1/4] manifest: " << (dir / "manifest.json").string() << "\n";
+    std::cout << "[1/5] manifest: " << (dir / "manifest.json").string() << "\n";
     const Manifest m = LoadManifest(dir / "manifest.json");
     ThreadScope threads(common.threads > 0 ? common.threads : m.threads);
 
     const DatasetSpec& ds = m.datasets.at(0);
-    std::cout << "[2/4] generating the benchmark (photo-mode renders of "
+    std::cout << "[2/5] generating the benchmark (photo-mode renders of "
               << ds.generate->models.size() << " cars not in the CAD library over "
               << ds.generate->backgrounds.size() << " photos) in " << ds.root.string() << "\n";
     GenerateOptions g;
@@ -50,7 +51,7 @@ int RunDemo(const Args& args) {
     g.quiet = common.quiet;
     GenerateBenchmark(*ds.generate, ds.root, g);
 
-    std::cout << "[3/4] dataset-info\n";
+    std::cout << "[3/5] dataset-info\n";
     for (const char* set : {"train_side", "test"}) {
       const VocDataset d = LoadVocDataset(ds.root, set);
       DatasetInfo info = ComputeDatasetInfo(d.images);
@@ -63,7 +64,7 @@ int RunDemo(const Args& args) {
       std::cout << "  " << (dir / Str("contact_", set, ".png")).string() << "\n";
     }
 
-    std::cout << "[4/4] rendering each CAD model from a rare viewpoint (azimuth 150, elevation 45)\n";
+    std::cout << "[4/5] rendering each CAD model from a rare viewpoint (azimuth 150, elevation 45)\n";
     for (const auto& spec : m.classes.at(0).models) {
       const Mesh mesh = LoadMesh(spec);
       RenderScene scene(mesh);
@@ -82,10 +83,16 @@ int RunDemo(const Args& args) {
       WriteImage(png, RadiancePreview(gb, 0.0, cv::Vec3f(1, 1, 1)));
       std::cout << "  " << spec << ": " << mesh.triangles.size() << " triangles -> " << png.string() << "\n";
     }
+    std::cout << "[5/5] experiment: augment " << m.augment_sets.size() << " set(s) with " << m.views.count
+              << " novel views per object (" << m.synthesis.method << ", alignment from " << m.alignment.source
+              << "), train the DPM detector per row and N, evaluate VOC AP\n";
+    ExperimentRunOptions eo;
+    eo.quiet = common.quiet;
+    const auto rows = viewaug::RunExperiment(m, dir / "experiment", eo);
+    std::cout << "\n" << ResultsMarkdown(rows);
     const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    std::cout << "\nDone in " << static_cast<int>(s) << " s. Not yet implemented, so not run: alignment, "
-              << "novel-view synthesis, augmentation, detector training and the AP table.\n"
-              << "Outputs: " << dir.string() << "\n";
+    std::cout << "Done in " << static_cast<int>(s) << " s. Report: " << (dir / "experiment" / "report.html").string()
+              << "\nOutputs: " << dir.string() << "\n";
     return 0;
   });
 }

@@ -1,0 +1,41 @@
+// `viewaug experiment MANIFEST --out DIR`: the paper's protocol (Sec. 6.2, Tables 2 and 3).
+// For every training row of the manifest (e.g. Side, Side+synth, Full, Full+synth) and every
+// mixture size N: train the DPM detector (detectors/dpm) on the row's image sets (a "+synth"
+// row on the augmented dataset's <set>+synth), detect on the test sets, and report VOC AP for
+// each test set and metric. Writes DIR/results.json, results.md (tables in the layout of the
+// paper's Tables 2 and 3, with #views real / synth), report.html (tables, PR curves per subset,
+// viewpoint histograms of the training sets, a gallery of synthesized views), and keeps the
+// models and detections so a rerun reuses finished stages.
+#pragma once
+
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "datasets_manifest/manifest.h"
+
+namespace viewaug {
+
+struct ExperimentResultRow {
+  std::string train;   // row name, e.g. "Side+synth"
+  int components = 0;
+  std::string test;    // test set
+  std::string metric;  // voc07 | voc10
+  double ap = 0;       // fraction; NaN without positives
+  int real = 0;        // real training images with the class
+  int synth = 0;       // synthesized training images
+};
+
+struct ExperimentRunOptions {
+  bool quiet = false;
+  bool Check(std::string* why) const { return true; }
+};
+
+// Runs (or resumes) the experiment into `out`; returns every result row.
+std::vector<ExperimentResultRow> RunExperiment(const Manifest& manifest, const std::filesystem::path& out,
+                                               const ExperimentRunOptions& options = {});
+
+// The tables of results.md (exposed for tests).
+std::string ResultsMarkdown(const std::vector<ExperimentResultRow>& rows);
+
+}  // namespace viewaug
