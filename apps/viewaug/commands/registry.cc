@@ -19,6 +19,8 @@ const std::vector<Command>& Commands() {
       {"merge", "Join the outputs of sharded augment runs", RunMerge},
       {"experiment", "The paper's AP tables: train Side/Side+synth/Full/Full+synth x N, evaluate, report", RunExperiment},
       {"demo", "The embedded default: a small end-to-end run on data from Debian packages", RunDemo},
+      {"build-db", "Build the shape-view database of 2D-to-3D alignment (renders, LDA exemplars)", RunBuildDb},
+      {"align", "Align CAD shapes to the objects of a manifest's sets (coarse, fine, per part)", RunAlign},
   };
   return kCommands;
 }
