@@ -445,9 +445,15 @@ struct Trainer {
         std::vector<Placement> ps = ScorePlacements(model, pyr, img.size(), -1.0);
         std::stable_sort(ps.begin(), ps.end(),
                          [](const Placement& a, const Placement& b) { return a.score > b.score; });
-        int taken = 0;
+        // The cap is per base component: with one cap per image, a component whose scores
+        // are lower than another's everywhere got no negatives at all, and a block without
+        // examples is the zero vector (score 0 everywhere, above every real detection).
+        std::vector<int> taken(NumBlocks(), 0);
         for (const Placement& p : ps) {
-          if (taken >= opt.max_negatives_per_image) break;
+          const int block = model.components[p.component].mirror_of >= 0
+                                ? model.components[p.component].mirror_of / 2
+                                : p.component / 2;
+          if (taken[block] >= opt.max_negatives_per_image) continue;
           uint64_t key = Mix64(HashString(neg[i].id) ^ Mix64(p.component * 1000003ull + p.level));
           key = Mix64(key ^ (static_cast<uint64_t>(p.ry) << 32 | static_cast<uint32_t>(p.rx)));
           if (key == 0) key = 1;
@@ -456,8 +462,9 @@ struct Trainer {
           e.y = -1;
           e.key = key;
           e.block = PlacementFeatures(model, pyr, p, &e.x) / 2;
+          VA_CHECK(e.block == block);
           found[t].push_back(std::move(e));
-          ++taken;
+          ++taken[block];
         }
         progress.Add();
       });
@@ -483,13 +490,26 @@ struct Trainer {
   }
 
   double Optimise(const std::vector<LatentPositive>& lps, uint64_t round_seed) {
+    // Blocks (base components) without a latent positive keep their parameters: the solver
+    // would set them from negatives alone (or to zero, with no examples at all), and a
+    // component that lost its positives in one iteration may win some back in the next.
+    std::vector<char> has_pos(NumBlocks(), 0);
+    for (const auto& p : lps) has_pos[p.example.block] = 1;
     std::vector<const SvmExample*> ex;
     for (const auto& p : lps) ex.push_back(&p.example);
-    for (const auto& e : cache) ex.push_back(&e);
-    std::vector<std::vector<float>> w = Blocks();
+    std::vector<long> cache_slot(cache.size(), -1);  // index of cache[i] in ex, -1 if not solved
+    for (size_t i = 0; i < cache.size(); ++i)
+      if (has_pos[cache[i].block]) {
+        cache_slot[i] = static_cast<long>(ex.size());
+        ex.push_back(&cache[i]);
+      }
+    const std::vector<std::vector<float>> old = Blocks();
+    std::vector<std::vector<float>> w = old;
     std::vector<double> alpha;
     const double obj = SolveSvm(ex, opt.C, Bounds(), opt.solver_max_passes, opt.solver_tolerance,
                                 round_seed, &w, &alpha);
+    for (int b = 0; b < NumBlocks(); ++b)
+      if (!has_pos[b]) w[b] = old[b];
     SetBlocks(w);
     // Shrink: keep cached negatives that are support vectors or inside the margin.
     std::vector<SvmExample> kept;
@@ -497,7 +517,7 @@ struct Trainer {
     for (size_t i = 0; i < cache.size(); ++i) {
       const SvmExample& e = cache[i];
       const double score = Dot(w[e.block].data(), e.x.data(), e.x.size());
-      if (alpha[lps.size() + i] > 0 || score > -1.0) {
+      if ((cache_slot[i] >= 0 && alpha[cache_slot[i]] > 0) || score > -1.0) {
         keys.insert(e.key);
         kept.push_back(std::move(cache[i]));
       }

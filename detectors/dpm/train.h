@@ -14,10 +14,11 @@
 // component, either mirror) whose clipped root box overlaps it by >= positive_overlap (VOC
 // IoU) is fixed; boxes without one are skipped; (b) `mining_rounds` rounds of: score every
 // negative image, add its placements with score > -1 (the margin; at most
-// max_negatives_per_image per image, highest first, not already cached) to the cache until
+// max_negatives_per_image per image and base component, highest first, not already cached) to the cache until
 // it holds cache_megabytes of features (images are added whole, so the cache exceeds the
 // limit by at most one image's hard negatives; the next pass resumes at the next image), optimise, then drop cached negatives that are not
-// support vectors (margin > 1 and alpha = 0).
+// support vectors (margin > 1 and alpha = 0). A base component without latent positives in an
+// iteration keeps its parameters (the solver alone would give it w = 0: score 0 everywhere).
 // The optimiser minimises 1/2 |w|^2 + C sum_i max(0, 1 - y_i w.x_i) over all base-component
 // parameter blocks subject to def[1], def[3] >= min_quadratic, by dual coordinate descent
 // (Hsieh et al. 2008, liblinear's L1-loss SVC dual) with the bounds as extra dual
@@ -43,7 +44,11 @@ struct DpmTrainOptions {
   int part_size = 6;              // part filter side, cells at 2x resolution
   int cell_size = 8;
   int interval = 10;
-  double C = 0.002;               // SVM regularisation (voc-release5 scale)
+  // SVM regularisation, per example as in voc-release5. Its 0.001-0.002 suits VOC-sized sets
+  // (~1000s of positives); with the 26 viewbench side views it collapses the model (every
+  // score in [-1.2, -0.8], no training positive above -0.9). 0.01: root-only N=1 test AP
+  // 0.29 (C=0.002) -> 0.32, flat up to C=0.2.
+  double C = 0.01;
   int root_iterations = 1;        // latent iterations before parts are added
   int latent_iterations = 4;      // latent iterations with parts
   int mining_rounds = 4;          // hard-negative rounds per latent iteration

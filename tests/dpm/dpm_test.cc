@@ -6,6 +6,8 @@
 #include <fstream>
 #include <iostream>
 #include <limits>
+#include <set>
+#include <algorithm>
 
 #include <gtest/gtest.h>
 #include <opencv2/imgcodecs.hpp>
@@ -386,6 +388,93 @@ TEST(DpmEndToEnd, TrainDetectAndEvaluate) {
   std::cerr << "synthetic end-to-end AP (voc07): " << ap.ap << ", " << dets.size() << " detections\n";
   EXPECT_GE(ap.ap, 0.8) << "AP " << ap.ap << " with " << dets.size() << " detections";
   fs::remove_all(dir);
+}
+
+// ---------------------------------------------------------------------------------------
+// Real photographs: the viewbench-cars benchmark (skipped when it is not installed). The
+// synthetic case above did not catch a mixture whose weakest component received no hard
+// negatives (the mining cap was per image, filled by the strongest component) and no
+// positives, so the solver left it at w = 0: a score of exactly 0 at every window of every
+// image, above every real detection (train_side AP 0.006, one distinct score in 4676 lines).
+// With the old default C = 0.002 and 26 positives the model also collapsed (best training
+// positive ~ -0.93, root norms ~1e-4); both are checked below.
+
+fs::path ViewbenchRoot() { return fs::path(VIEWAUG_SHARED_DIR) / "benchmarks" / "viewbench-cars"; }
+
+std::vector<DpmTrainImage> TrainImages(const VocDataset& ds, size_t limit) {
+  std::vector<DpmTrainImage> out;
+  for (const ImageRecord& r : ds.images) {
+    if (out.size() >= limit) break;
+    DpmTrainImage im;
+    im.id = r.id;
+    im.path = ds.ImagePath(r);
+    for (const Object& o : r.objects)
+      if (o.name == "car" && !o.difficult) im.boxes.push_back(o.box);
+    out.push_back(std::move(im));
+  }
+  return out;
+}
+
+TEST(DpmViewbench, MixtureTrainedOnSideViewsDetectsCars) {
+  const fs::path root = ViewbenchRoot();
+  if (!fs::exists(root / "ImageSets" / "Main" / "train_side.txt"))
+    GTEST_SKIP() << "viewbench-cars not installed at " << root;
+  const VocDataset side = LoadVocDataset(root, "train_side");
+  const VocDataset negs = LoadVocDataset(root, "train_neg");
+  const std::vector<DpmTrainImage> pos = TrainImages(side, 1000), neg = TrainImages(negs, 60);
+  DpmTrainOptions o;
+  o.components = 3;  // the failing configuration: 3 aspect groups of 8-9 side views
+  o.parts = 0;
+  o.root_iterations = 1;
+  o.latent_iterations = 0;
+  o.mining_rounds = 2;
+  o.quiet = true;
+  DpmTrainReport rep;
+  const DpmModel m = TrainDpm(pos, neg, o, "car", &rep);
+  ASSERT_EQ(m.components.size(), 6u);
+  // No component is the zero model, and each fits some of its training positives: its best
+  // root placement on a positive image scores above the negatives' margin (-1).
+  std::vector<double> best(m.components.size(), -std::numeric_limits<double>::infinity());
+  std::vector<eval::Detection> dets;
+  for (const DpmTrainImage& im : pos) {
+    const cv::Mat img = ReadImage(im.path, true);
+    const FhogPyramid pyr = BuildDpmPyramid(img, m);
+    for (const Placement& p : ScorePlacements(m, pyr, img.size(), -1e9))
+      best[p.component] = std::max(best[p.component], p.score);
+    for (const Placement& p : DetectDpm(m, img, -1.5, 0.5)) dets.push_back({im.id, p.score, p.box});
+  }
+  for (size_t k = 0; k < m.components.size(); ++k) {
+    double norm = 0;
+    for (float v : m.components[k].root.data) norm += static_cast<double>(v) * v;
+    EXPECT_GT(norm, 1e-4) << "component " << k << " root filter is (nearly) zero";
+    EXPECT_GT(best[k], -0.9) << "component " << k << " scores no positive above the margin";
+  }
+  std::set<double> distinct;
+  for (const auto& d : dets) distinct.insert(d.score);
+  EXPECT_GT(distinct.size(), dets.size() / 2) << dets.size() << " detections";
+  // Training views are found (the broken model: AP 0.006) ...
+  const eval::ApResult train_ap =
+      eval::EvaluateDetections(eval::GroundTruthForClass(side.images, "car"), dets);
+  std::cerr << "viewbench train_side AP (voc07): " << train_ap.ap << "\n";
+  EXPECT_GE(train_ap.ap, 0.9);
+  // ... and so are held-out low-elevation cars among negatives (this model: ~0.35 on these
+  // 40 + 40 images; root-only N = 1 on the full sets: test_common AP 0.42).
+  const VocDataset common = LoadVocDataset(root, "test_common");
+  std::vector<ImageRecord> subset;
+  int npos = 0, nneg = 0;
+  for (const ImageRecord& r : common.images) {
+    const bool has_car = std::any_of(r.objects.begin(), r.objects.end(),
+                                     [](const Object& ob) { return ob.name == "car"; });
+    if (has_car ? npos++ < 40 : nneg++ < 40) subset.push_back(r);
+  }
+  std::vector<eval::Detection> test_dets;
+  for (const ImageRecord& r : subset)
+    for (const Placement& p : DetectDpm(m, ReadImage(common.ImagePath(r), true), -1.5, 0.5))
+      test_dets.push_back({r.id, p.score, p.box});
+  const eval::ApResult test_ap =
+      eval::EvaluateDetections(eval::GroundTruthForClass(subset, "car"), test_dets);
+  std::cerr << "viewbench test_common subset AP (voc07): " << test_ap.ap << "\n";
+  EXPECT_GE(test_ap.ap, 0.15);
 }
 
 }  // namespace
