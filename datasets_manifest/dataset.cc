@@ -1,6 +1,7 @@
 #include "datasets_manifest/dataset.h"
 
 #include <algorithm>
+#include <cmath>
 
 namespace viewaug {
 
@@ -13,6 +14,14 @@ double BoxOverlap(const Box& a, const Box& b) {
   const double inter = iw * ih;
   const double uni = a.Area() + b.Area() - inter;
   return uni > 0 ? inter / uni : 0.0;
+}
+
+std::string PoseFromAzimuth(double azimuth) {
+  const double a = std::fmod(std::fmod(azimuth, 360.0) + 360.0, 360.0);
+  if (a >= 45 && a < 135) return "Left";
+  if (a >= 135 && a < 225) return "Rear";
+  if (a >= 225 && a < 315) return "Right";
+  return "Frontal";
 }
 
 }  // namespace viewaug

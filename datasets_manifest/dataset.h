@@ -24,6 +24,10 @@ struct Box {
 // Intersection over union with VOC's +1 convention (VOCevaldet); 0 when disjoint.
 double BoxOverlap(const Box& a, const Box& b);
 
+// The VOC <pose> word for an azimuth in the viewbench convention (0 front, 90 left side):
+// Frontal [315, 45), Left [45, 135), Rear [135, 225), Right [225, 315).
+std::string PoseFromAzimuth(double azimuth_deg);
+
 // The ground-truth alignment of a photographed object (viewbench-cars' <shape>).
 struct ShapeRef {
   std::string model;                                     // e.g. "sh3d:Scopia/van"

@@ -139,7 +139,7 @@ struct DetectorOptions : Checkable<DetectorOptions> {
   int parts = 8;               // parts per component (0 = root only)
   int cell_size = 8;           // HOG cell size (px)
   int interval = 10;           // pyramid levels per octave
-  double C = 0.002;            // SVM regularisation (voc-release5 scale)
+  double C = 0.01;             // SVM regularisation per example (voc-release5 uses 0.001 for VOC-sized sets; 0.01 suits tens of positives)
   int latent_iterations = 4;   // relabel-positives iterations
   int mining_rounds = 4;       // hard-negative data-mining rounds per iteration
   int cache_megabytes = 1024;  // feature-cache limit

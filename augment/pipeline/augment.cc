@@ -10,6 +10,10 @@
 #include <opencv2/imgproc.hpp>
 #include <opencv2/photo.hpp>
 
+#include "augment/align/align.h"
+#include "augment/align/align_setup.h"
+#include "augment/align/shapeview_db.h"
+#include "augment/mesh/parts.h"
 #include "augment/pipeline/benchmark_gen.h"
 #include "augment/pipeline/contact_sheet.h"
 #include "augment/pipeline/view_sampling.h"
@@ -58,14 +62,6 @@ Eigen::Matrix4d MatrixFrom(const json& a) {
   for (int r = 0; r < 4; ++r)
     for (int c = 0; c < 4; ++c) m(r, c) = a[r * 4 + c].get<double>();
   return m;
-}
-
-std::string Pose(double azimuth) {
-  const double a = std::fmod(std::fmod(azimuth, 360.0) + 360.0, 360.0);
-  if (a >= 45 && a < 135) return "Left";
-  if (a >= 135 && a < 225) return "Rear";
-  if (a >= 225 && a < 315) return "Right";
-  return "Frontal";
 }
 
 std::string ObjectKey(const std::string& id, int k) { return Str(id, "_", k); }
@@ -199,6 +195,7 @@ json AlignmentToJson(const ObjectAlignment& a) {
           {"model", MatrixJson(a.transforms.model)},
           {"scale", {a.transforms.scale.x(), a.transforms.scale.y(), a.transforms.scale.z()}},
           {"parts", parts},
+          {"parts_k", a.parts_k},
           {"details", a.details}};
 }
 
@@ -220,6 +217,7 @@ ObjectAlignment AlignmentFromJson(const json& j, const std::string& source) {
     a.transforms.model = MatrixFrom(j.at("model"));
     for (int i = 0; i < 3; ++i) a.transforms.scale[i] = j.at("scale").at(i);
     for (const auto& p : j.at("parts")) a.transforms.parts.push_back(MatrixFrom(p));
+    a.parts_k = j.value("parts_k", 0);
     a.details = j.value("details", json::object());
     return a;
   } catch (const json::exception& e) {
@@ -256,6 +254,46 @@ Aligner AnnotationAligner(MeshCache* cache) {
   };
 }
 
+Aligner PaperAligner(const Manifest& m) {
+  const std::string path = AlignDatabasePath(m);
+  std::error_code ec;
+  if (!fs::exists(path, ec))
+    throw InputError(Str(path, ": no shape-view database; run `viewaug build-db ", m.file.string(), "` first"));
+  auto db = std::make_shared<ShapeViewDatabase>(LoadShapeViewDatabase(path));
+  auto library = std::make_shared<ShapeLibrary>(db.get());
+  const std::string envmap = AlignEnvmap(m);
+  const AlignmentOptions options = m.alignment;
+  const uint64_t seed = m.seed;
+  return [db, library, envmap, options, seed](const cv::Mat& photo, const ImageRecord& rec, int k,
+                                              const ClassSpec& cls) {
+    AlignQuery q;
+    q.photo = photo;
+    q.box = rec.objects.at(k).box;
+    q.image_id = rec.id;
+    q.object_index = k;
+    q.class_name = cls.name;
+    const Alignment r = AlignObject(*db, *library, q, options, seed, {}, envmap);
+    ObjectAlignment a;
+    a.shape = r.shape_spec;
+    a.camera = r.camera;
+    a.view = r.view;
+    a.transforms.scale = r.scale;
+    a.transforms.parts = r.parts;
+    int shape = -1;
+    for (size_t i = 0; i < db->shapes.size(); ++i)
+      if (db->shapes[i].spec == r.shape_spec) shape = static_cast<int>(i);
+    VA_CHECK(shape >= 0, "aligned shape ", r.shape_spec, " is not in the database");
+    a.parts_k = r.parts.empty() ? 0 : std::max(1, db->shapes[shape].parts);
+    const BoundingBox bb = library->Get(shape)->Bounds();
+    a.target = Eigen::Vector3d(bb.Center().x() * r.scale.x(), bb.Center().y() * r.scale.y(), bb.Center().z() * r.scale.z());
+    // Scores only: timings would make the output depend on the machine.
+    json stages = json::array();
+    for (const auto& st : r.stages) stages.push_back({{"name", st.name}, {"score", st.score}});
+    a.details = {{"source", "align"}, {"stages", stages}};
+    return a;
+  };
+}
+
 bool AugmentRunOptions::Check(std::string* why) const {
   if (num_shards < 1 || shard < 0 || shard >= num_shards)
     return *why = Str("shard ", shard, "/", num_shards, " is not K/N with 0 <= K < N"), false;
@@ -280,12 +318,7 @@ AugmentSummary RunAugmentation(const Manifest& m, const AugmentRunOptions& o, Al
   }
   MeshCache cache;
   if (!aligner) {
-    if (m.alignment.source == "annotation") {
-      aligner = AnnotationAligner(&cache);
-    } else {
-      throw InputError(Str(m.file.string(), ":/alignment/source: \"align\" needs the alignment stage, "
-                           "which is not built yet; use \"annotation\" for datasets with viewpoints"));
-    }
+    aligner = m.alignment.source == "annotation" ? AnnotationAligner(&cache) : PaperAligner(m);
   }
 
   // The objects to augment, in a fixed order (sets, then images, then objects).
@@ -344,8 +377,17 @@ AugmentSummary RunAugmentation(const Manifest& m, const AugmentRunOptions& o, Al
         WriteFileAtomic(align_file, AlignmentToJson(a).dump(2) + "\n");
       }
       ++aligned;
-      auto mesh = cache.Get(a.shape);
-      RenderScene scene(*mesh);
+      Mesh mesh = *cache.Get(a.shape);
+      if (!a.transforms.parts.empty()) {
+        // The part matrices refer to the alignment's segmentation: make the same one.
+        PartOptions po;
+        po.num_parts = std::max(1, a.parts_k);
+        SegmentParts(&mesh, po);
+      }
+      RenderScene scene(std::move(mesh));
+      if (!a.transforms.parts.empty() && static_cast<int>(a.transforms.parts.size()) != scene.num_parts())
+        throw InputError(Str(align_file.string(), ": ", a.transforms.parts.size(), " part transforms for a shape with ",
+                             scene.num_parts(), " parts"));
       scene.SetTransforms(a.transforms);
       Rng view_rng(DeriveSeed(m.seed, w.record.id, w.object, -1));
       const auto views = SampleViews(m.views, a.view, histogram, view_rng);
@@ -396,7 +438,7 @@ AugmentSummary RunAugmentation(const Manifest& m, const AugmentRunOptions& o, Al
         Object obj;
         obj.name = w.cls->name;
         const ViewParams tv = ViewFromCamera(in.target, a.target);
-        obj.pose = Pose(tv.azimuth);
+        obj.pose = PoseFromAzimuth(tv.azimuth);
         obj.truncated = rb.x == 0 || rb.y == 0 || rb.x + rb.width == image.cols || rb.y + rb.height == image.rows;
         obj.box = {static_cast<double>(rb.x + 1), static_cast<double>(rb.y + 1), static_cast<double>(rb.x + rb.width),
                    static_cast<double>(rb.y + rb.height)};

@@ -40,6 +40,7 @@ struct ObjectAlignment {
   std::string shape;           // model spec (path or sh3d:CATALOG/FOLDER)
   Camera camera;               // the photo's camera (photo size)
   SceneTransforms transforms;  // model matrix, non-uniform scale, per-part matrices
+  int parts_k = 0;             // K of the part segmentation the part matrices refer to (0 = none)
   Eigen::Vector3d target = Eigen::Vector3d::Zero();  // world point views are taken about
   ViewParams view;             // `camera` in the viewbench convention about `target`
   nlohmann::json details;      // aligner-specific scores and timings (stored in align/*.json)
@@ -57,6 +58,12 @@ using Aligner = std::function<ObjectAlignment(const cv::Mat& photo, const ImageR
 // The "annotation" aligner: the object's own <viewpoint>, its <shape> model when it names one
 // that loads (stretch as the non-uniform scale), else the class's first model.
 Aligner AnnotationAligner(MeshCache* cache);
+
+// The paper's alignment (augment/align: coarse by whitened-LDA shape-view detectors, fine and
+// per-part simulated annealing) against the manifest's shape-view database, which must exist
+// (`viewaug build-db MANIFEST`); throws InputError naming the file otherwise. The returned
+// aligner keeps the database alive.
+Aligner PaperAligner(const Manifest& manifest);
 
 struct AugmentRunOptions {
   int shard = 0, num_shards = 1;  // this run does the objects with index % num_shards == shard

@@ -28,14 +28,6 @@ struct Item {
   std::string id;   // image id
 };
 
-std::string Pose(double azimuth) {
-  const double a = std::fmod(std::fmod(azimuth, 360.0) + 360.0, 360.0);
-  if (a >= 45 && a < 135) return "Left";
-  if (a >= 135 && a < 225) return "Rear";
-  if (a >= 225 && a < 315) return "Right";
-  return "Frontal";
-}
-
 // A crop of a background photo of the output's aspect ratio, random position and scale,
 // randomly mirrored, resized to width x height; linear RGB.
 cv::Mat BackgroundCrop(const cv::Mat& photo, int width, int height, Rng& rng) {
@@ -188,7 +180,7 @@ ImageRecord MakePositive(const Shared& sh, const Item& item, const fs::path& roo
   rec.segmented = true;
   Object obj;
   obj.name = spec.class_name;
-  obj.pose = Pose(v.azimuth);
+  obj.pose = PoseFromAzimuth(v.azimuth);
   const cv::Rect r = cv::boundingRect(mask);
   obj.truncated = r.x == 0 || r.y == 0 || r.x + r.width == mask.cols || r.y + r.height == mask.rows;
   obj.box = {static_cast<double>(r.x + 1), static_cast<double>(r.y + 1),
