@@ -12,11 +12,17 @@ BUILD_TYPE=Release "$root/scripts/build.sh" "$build" -DVIEWAUG_BUILD_TESTS=OFF
 raw=$(mktemp -d)
 trap 'rm -rf "$raw"' EXIT
 reps=${BENCH_REPETITIONS:-5}
+# The end-to-end harnesses (alignment on viewbench-cars) take minutes per run: one repetition
+# on a reduced set unless asked otherwise.
+export ALIGN_BENCH_SAMPLES=${ALIGN_BENCH_SAMPLES:-64}
+export ALIGN_BENCH_TEST_POS=${ALIGN_BENCH_TEST_POS:-10}
 for bin in "$build"/benchmarks/*_bench; do
   [[ -x $bin ]] || continue
   name=$(basename "$bin")
   echo "[bench] $name" >&2
-  "$bin" --benchmark_repetitions="$reps" --benchmark_report_aggregates_only=true \
+  r=$reps
+  [[ $name == align_bench ]] && r=1
+  "$bin" --benchmark_repetitions="$r" --benchmark_report_aggregates_only=true \
          --benchmark_format=json --benchmark_out="$raw/$name.json" --benchmark_out_format=json \
          ${BENCH_FILTER:+--benchmark_filter="$BENCH_FILTER"} >/dev/null
 done
