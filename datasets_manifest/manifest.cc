@@ -441,6 +441,7 @@ void ReadExperiment(Obj& o, ExperimentOptions* x) {
       r.String("name", &row.name, true);
       r.StringList("train", &row.train, true);
       r.Bool("synth", &row.synth);
+      r.StringList("synth_from", &row.synth_from);
       x->rows.push_back(row);
     }
   }
@@ -592,6 +593,13 @@ std::vector<std::string> ValidateManifest(const fs::path& path, Manifest* out,
     const size_t dash = what.find(" - ");
     if (dash != std::string::npos) what = "syntax error: " + what.substr(dash + 3);
     return {Str(shown, ":", line, ":", col, ": ", what)};
+  } catch (const json::exception& e) {
+    // Not a syntax error but a value nlohmann cannot hold, e.g. out_of_range.406 for 1e400
+    // ("number overflow parsing '1e400'"): still bad input, reported with the file's name.
+    std::string what = e.what();
+    const size_t bracket = what.find("] ");
+    if (bracket != std::string::npos) what = what.substr(bracket + 2);
+    return {Str(shown, ": ", what)};
   }
   if (!duplicate.empty()) problems.push_back(Str(shown, ": duplicate key \"", duplicate, "\""));
 
@@ -730,8 +738,22 @@ std::vector<std::string> ValidateManifest(const fs::path& path, Manifest* out,
       }
     }
     if (top.Get("experiment")) {
-      for (size_t i = 0; i < m.experiment.rows.size(); ++i)
-        CheckSets(ctx, m, Str("/experiment/rows/", i, "/train"), m.experiment.rows[i].train);
+      for (size_t i = 0; i < m.experiment.rows.size(); ++i) {
+        const ExperimentRow& row = m.experiment.rows[i];
+        CheckSets(ctx, m, Str("/experiment/rows/", i, "/train"), row.train);
+        CheckSets(ctx, m, Str("/experiment/rows/", i, "/synth_from"), row.synth_from);
+        if (!row.synth || m.datasets.empty()) continue;
+        // Synthesized views exist only for the augmented sets.
+        const std::vector<std::string>& from = row.SynthSources();
+        for (size_t k = 0; k < from.size(); ++k) {
+          const SetRef ref = m.ParseSetRef(from[k]);
+          bool augmented = false;
+          for (const auto& a : m.augment_sets) augmented |= a.dataset == ref.dataset && a.set == ref.set;
+          if (!augmented)
+            ctx.Error(Str("/experiment/rows/", i, row.synth_from.empty() ? "/train/" : "/synth_from/", k),
+                      Str("\"", from[k], "\" is not in /sets/augment, so it has no synthesized views"));
+        }
+      }
     }
     if (top.Get("evaluation")) CheckSets(ctx, m, "/evaluation/test_sets", m.evaluation.test_sets);
   }
@@ -825,7 +847,8 @@ json ManifestToJson(const Manifest& m) {
                      {"normalized_ap", e.normalized_ap ? json(*e.normalized_ap) : json(nullptr)}};
   const auto& x = m.experiment;
   json rows = json::array();
-  for (const auto& row : x.rows) rows.push_back({{"name", row.name}, {"train", row.train}, {"synth", row.synth}});
+  for (const auto& row : x.rows)
+    rows.push_back({{"name", row.name}, {"train", row.train}, {"synth", row.synth}, {"synth_from", row.synth_from}});
   j["experiment"] = {{"components", x.components}, {"rows", rows}, {"pilot", x.pilot}};
   return j;
 }

@@ -162,17 +162,21 @@ struct EvaluationOptions : Checkable<EvaluationOptions> {
 // One training row of the experiment, e.g. {"name": "Side+synth", "train": ["train_side"], "synth": true}.
 struct ExperimentRow {
   std::string name;
-  std::vector<std::string> train;  // image-set references
-  bool synth = false;              // add the synthesized views of these sets
+  std::vector<std::string> train;  // image-set references: the real positives
+  bool synth = false;              // add synthesized views (of synth_from)
+  // Sets whose synthesized views are added when synth is true; empty = the row's train sets.
+  // The paper's Full+synth adds the 728 views made from the side set to the full set.
+  std::vector<std::string> synth_from;
+  const std::vector<std::string>& SynthSources() const { return synth_from.empty() ? train : synth_from; }
 };
 
 // "experiment": the paper's Tables 2 and 3.
 struct ExperimentOptions : Checkable<ExperimentOptions> {
   std::vector<int> components = {3, 4, 5};
-  std::vector<ExperimentRow> rows = {{"Side", {"train_side"}, false},
-                                     {"Side+synth", {"train_side"}, true},
-                                     {"Full", {"train_full"}, false},
-                                     {"Full+synth", {"train_full"}, true}};
+  std::vector<ExperimentRow> rows = {{"Side", {"train_side"}, false, {}},
+                                     {"Side+synth", {"train_side"}, true, {}},
+                                     {"Full", {"train_full"}, false, {}},
+                                     {"Full+synth", {"train_full"}, true, {"train_side"}}};
   bool pilot = false;  // also the "Rendered" and "Resynthesized" rows of Table 1
   std::vector<OptionError> Errors() const;
 };

@@ -56,6 +56,35 @@ void EnsureDatasets(const Manifest& m) {
   }
 }
 
+// The training images of one row: the real images of its sets (from the source datasets) and,
+// when the row adds synthesized views, the synthetic images made from its synth sources (from
+// the augmented dataset; the "<set>+synth" lists there hold both, the "synth" list tells them apart).
+struct RowImage {
+  fs::path path;
+  ImageRecord record;
+  bool synthetic = false;
+};
+std::vector<RowImage> CollectRowImages(const Manifest& m, const fs::path& augmented, const ExperimentRow& row) {
+  std::vector<RowImage> out;
+  std::set<std::string> seen;
+  for (const auto& t : row.train) {
+    const SetRef ref = m.ParseSetRef(t);
+    const VocDataset ds = LoadVocDataset(m.Dataset(ref.dataset).root, ref.set);
+    for (const auto& r : ds.images)
+      if (seen.insert(r.id).second) out.push_back({ds.ImagePath(r), r, false});
+  }
+  if (!row.synth) return out;
+  std::set<std::string> synthetic;
+  for (const auto& r : LoadVocDataset(augmented, m.output.synth_set).images) synthetic.insert(r.id);
+  for (const auto& t : row.SynthSources()) {
+    const SetRef ref = m.ParseSetRef(t);
+    const VocDataset ds = LoadVocDataset(augmented, ref.set + "+" + m.output.synth_set);
+    for (const auto& r : ds.images)
+      if (synthetic.count(r.id) && seen.insert(r.id).second) out.push_back({ds.ImagePath(r), r, true});
+  }
+  return out;
+}
+
 }  // namespace
 
 std::string ResultsMarkdown(const std::vector<ExperimentResultRow>& rows) {
@@ -142,23 +171,16 @@ std::vector<ExperimentResultRow> RunExperiment(const Manifest& m, const fs::path
   std::map<std::string, std::vector<eval::PrCurve>> curves;  // per test set (voc07)
   DetectorOptions det = m.detector;
   for (const auto& row : m.experiment.rows) {
-    // Positives: the row's sets, from the augmented dataset when the row adds synthetic views.
+    // Positives: the real images of the row's sets plus, for "+synth" rows, the synthesized views of its sources.
     std::vector<DpmTrainImage> positives;
     int real = 0, synth = 0;
-    std::set<std::string> seen;
-    for (const auto& t : row.train) {
-      const SetRef ref = m.ParseSetRef(t);
-      const VocDataset ds = row.synth ? LoadVocDataset(augmented, ref.set + "+" + m.output.synth_set)
-                                      : LoadVocDataset(m.Dataset(ref.dataset).root, ref.set);
-      for (const auto& r : ds.images) {
-        if (!seen.insert(r.id).second) continue;
-        DpmTrainImage im{r.id, ds.ImagePath(r), {}};
-        for (const auto& ob : r.objects)
-          if (ob.name == cls && !ob.difficult) im.boxes.push_back(ob.box);
-        if (im.boxes.empty()) continue;
-        (r.id.find("_o") != std::string::npos && row.synth ? synth : real)++;
-        positives.push_back(std::move(im));
-      }
+    for (const auto& ri : CollectRowImages(m, augmented, row)) {
+      DpmTrainImage im{ri.record.id, ri.path, {}};
+      for (const auto& ob : ri.record.objects)
+        if (ob.name == cls && !ob.difficult) im.boxes.push_back(ob.box);
+      if (im.boxes.empty()) continue;
+      (ri.synthetic ? synth : real)++;
+      positives.push_back(std::move(im));
     }
     for (int n : m.experiment.components) {
       const std::string tag = Str(Slug(row.name), "_N", n);
@@ -272,12 +294,7 @@ std::vector<ExperimentResultRow> RunExperiment(const Manifest& m, const fs::path
   html += "<h2>Viewpoints of the training sets</h2>";
   for (const auto& row : m.experiment.rows) {
     std::vector<ImageRecord> recs;
-    for (const auto& t : row.train) {
-      const SetRef ref = m.ParseSetRef(t);
-      const VocDataset ds = row.synth ? LoadVocDataset(augmented, ref.set + "+" + m.output.synth_set)
-                                      : LoadVocDataset(m.Dataset(ref.dataset).root, ref.set);
-      recs.insert(recs.end(), ds.images.begin(), ds.images.end());
-    }
+    for (auto& ri : CollectRowImages(m, augmented, row)) recs.push_back(std::move(ri.record));
     DatasetInfo info = ComputeDatasetInfo(recs);
     info.set = row.name;
     const std::string png = Str("viewpoints_", Slug(row.name), ".png");

@@ -101,6 +101,8 @@ TEST(Manifest, FullFillsEveryStruct) {
   EXPECT_DOUBLE_EQ(*m.evaluation.normalized_ap, 0.15);
   ASSERT_EQ(m.experiment.rows.size(), 2u);
   EXPECT_TRUE(m.experiment.rows[1].synth);
+  EXPECT_EQ(m.experiment.rows[1].synth_from, std::vector<std::string>{"other:train"});
+  EXPECT_EQ(m.experiment.rows[0].SynthSources(), std::vector<std::string>{"train"});
   EXPECT_TRUE(m.experiment.pilot);
 }
 
