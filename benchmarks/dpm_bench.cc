@@ -1,8 +1,10 @@
 // DPM detection speed: one DetectDpm call (pyramid + all filter responses + distance
 // transforms + NMS) on a 500x375 colour image with a 3-component model (each with its mirror,
 // i.e. 6 root filters of car-like shapes) and 8 parts of 6x6 cells per component, as
-// voc-release5's car model. Reports the median wall time per call as dpm_detect_ms
-// (target <= 150 ms on 2 cores). Filter weights are random (speed does not depend on them;
+// voc-release5's car model. Reports the median wall time per call on 2 threads as
+// dpm_detect_ms (target <= 150 ms on 2 cores), the same for the detector before the batched
+// path (dpm_detect_baseline_ms, timed in the same run), process-CPU medians (*_cpu_ms) and
+// 1-thread variants (*_1t_*). Filter weights are random (speed does not depend on them;
 // the threshold is set so that a few hundred placements reach NMS, as with a real model).
 //
 // BM_DpmTrainSide (only when VIEWAUG_BENCH_DPM_TRAIN=1 in the environment: it takes minutes)
@@ -13,6 +15,8 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdlib>
+#include <ctime>
+#include <string>
 #include <filesystem>
 #include <vector>
 
@@ -79,8 +83,58 @@ DpmModel CarLikeModel() {
   return m;
 }
 
+double ProcessCpuMs() {
+  timespec t;
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
+  return t.tv_sec * 1e3 + t.tv_nsec * 1e-6;
+}
+
+// The detector before the batched path (ScoreComponentLevelReference with naive = false is
+// that code: one job per component x level, Correlate per filter, full-map distance
+// transforms), the same pyramid, threshold and NMS as DetectDpm (no bbox prediction: the
+// benchmark model has none).
+std::vector<Placement> DetectBaseline(const DpmModel& model, const cv::Mat& image, double threshold,
+                                      double nms) {
+  const FhogPyramid pyr = BuildDpmPyramid(image, model);
+  const int nc = static_cast<int>(model.components.size());
+  const int first = pyr.interval, nl = pyr.num_levels(), jobs = (nl - first) * nc;
+  std::vector<std::vector<Placement>> per(jobs);
+  ParallelFor(0, jobs, [&](int64_t j) {
+    const int comp = static_cast<int>(j) / (nl - first), level = first + static_cast<int>(j) % (nl - first);
+    const LevelScores ls = ScoreComponentLevelReference(model, pyr, level, comp, false);
+    const DpmComponent& c = model.components[comp];
+    for (int ry = 0; ry < ls.score.rows; ++ry)
+      for (int rx = 0; rx < ls.score.cols; ++rx) {
+        if (!(ls.score.at(ry, rx) > threshold)) continue;
+        Placement p;
+        p.component = comp;
+        p.level = level;
+        p.rx = rx;
+        p.ry = ry;
+        p.score = ls.score.at(ry, rx);
+        const size_t pos = static_cast<size_t>(ry) * ls.score.cols + rx;
+        for (size_t i = 0; i < c.parts.size(); ++i) {
+          p.px.push_back(ls.part_x[i][pos]);
+          p.py.push_back(ls.part_y[i][pos]);
+        }
+        p.box = PlacementBox(pyr.levels[level], rx, ry, c.root.rows, c.root.cols, image.size());
+        per[j].push_back(std::move(p));
+      }
+  });
+  std::vector<Placement> all;
+  for (auto& v : per)
+    for (auto& p : v) all.push_back(std::move(p));
+  return NonMaxSuppression(std::move(all), nms);
+}
+
+// range(0) = threads, range(1) = 1 for the current DetectDpm, 0 for the baseline. Counters:
+// the median wall ms per call and the median process-CPU ms per call (all threads; on a loaded
+// machine the CPU figure is the stable one). Only the current path at 2 threads writes
+// dpm_detect_ms (the bench.json figure); the others are named by path and thread count.
 void BM_DpmDetect(benchmark::State& state) {
-  ThreadScope threads(static_cast<int>(state.range(0)));
+  const int threads = static_cast<int>(state.range(0));
+  const bool fast = state.range(1) == 1;
+  ThreadScope scope(threads);
   const DpmModel model = CarLikeModel();
   const cv::Mat& img = TestImage();
   // Threshold: the 300th best placement score, so NMS sees a realistic number of boxes.
@@ -89,21 +143,34 @@ void BM_DpmDetect(benchmark::State& state) {
   for (const auto& p : all) scores.push_back(p.score);
   std::sort(scores.rbegin(), scores.rend());
   const double threshold = scores[std::min<size_t>(300, scores.size() - 1)];
-  std::vector<double> ms;
+  std::vector<double> ms, cpu;
   size_t kept = 0;
   for (auto _ : state) {
+    const double c0 = ProcessCpuMs();
     const auto t0 = std::chrono::steady_clock::now();
-    const auto dets = DetectDpm(model, img, threshold, 0.5);
+    const auto dets = fast ? DetectDpm(model, img, threshold, 0.5) : DetectBaseline(model, img, threshold, 0.5);
     ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+    cpu.push_back(ProcessCpuMs() - c0);
     kept = dets.size();
     benchmark::DoNotOptimize(dets.data());
   }
   std::sort(ms.begin(), ms.end());
-  state.counters["dpm_detect_ms"] = ms[ms.size() / 2];
+  std::sort(cpu.begin(), cpu.end());
+  const std::string tag = std::string(fast ? "" : "_baseline") + (threads == 2 ? "" : "_1t");
+  state.counters["dpm_detect" + tag + "_ms"] = ms[ms.size() / 2];
+  state.counters["dpm_detect" + tag + "_cpu_ms"] = cpu[cpu.size() / 2];
   state.counters["detections"] = static_cast<double>(kept);
   state.counters["placements_total"] = static_cast<double>(all.size());
 }
-BENCHMARK(BM_DpmDetect)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(2.0);
+BENCHMARK(BM_DpmDetect)
+    ->ArgNames({"threads", "fast"})
+    ->Args({1, 0})
+    ->Args({1, 1})
+    ->Args({2, 0})
+    ->Args({2, 1})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime()
+    ->MinTime(2.0);
 
 std::vector<DpmTrainImage> Images(const VocDataset& ds, const std::string& cls, bool positives) {
   std::vector<DpmTrainImage> out;

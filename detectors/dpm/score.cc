@@ -132,6 +132,80 @@ bool HasAvx2() {
 }
 #endif
 
+
+// Batched correlation micro-kernels: F filters of one shape against P adjacent output
+// columns of one output row. Each (column, filter) pair keeps one vector accumulator over the
+// whole filter (all rows), reduced once at the end; the P map loads of a step are shared by
+// the F filters and the F filter loads by the P columns (register tiling as in a GEMM kernel).
+// Requires n = filter.cols * channels to be a multiple of the vector width.
+#if defined(__x86_64__)
+// Horizontal sum of 16 floats: (lo 8 + hi 8), then hsum (GCC 12's _mm512_reduce_add_ps trips
+// -Wuninitialized).
+__attribute__((target("avx512f"))) inline float Reduce512(__m512 v) {
+  const __m256 lo = _mm512_castps512_ps256(v);
+  const __m256 hi = _mm256_castpd_ps(_mm512_extractf64x4_pd(_mm512_castps_pd(v), 1));
+  return hsum(_mm256_add_ps(lo, hi));
+}
+template <int P, int F>
+__attribute__((target("avx512f"))) void TileAvx512(const float* map, size_t stride, int ch,
+                                                   const float* const* f, int rows, int n,
+                                                   float* const* out, int x) {
+  __m512 acc[P][F];
+  for (int p = 0; p < P; ++p)
+    for (int k = 0; k < F; ++k) acc[p][k] = _mm512_setzero_ps();
+  for (int fy = 0; fy < rows; ++fy) {
+    const float* m = map + fy * stride + static_cast<size_t>(x) * ch;
+    const size_t fo = static_cast<size_t>(fy) * n;
+    for (int i = 0; i < n; i += 16) {
+      __m512 w[F];
+      for (int k = 0; k < F; ++k) w[k] = _mm512_loadu_ps(f[k] + fo + i);
+      for (int p = 0; p < P; ++p) {
+        const __m512 a = _mm512_loadu_ps(m + p * ch + i);
+        for (int k = 0; k < F; ++k) acc[p][k] = _mm512_fmadd_ps(a, w[k], acc[p][k]);
+      }
+    }
+  }
+  for (int p = 0; p < P; ++p)
+    for (int k = 0; k < F; ++k) out[k][x + p] = Reduce512(acc[p][k]);
+}
+template <int P, int F>
+__attribute__((target("avx2,fma"))) void TileAvx2(const float* map, size_t stride, int ch,
+                                                  const float* const* f, int rows, int n,
+                                                  float* const* out, int x) {
+  __m256 acc[P][F];
+  for (int p = 0; p < P; ++p)
+    for (int k = 0; k < F; ++k) acc[p][k] = _mm256_setzero_ps();
+  for (int fy = 0; fy < rows; ++fy) {
+    const float* m = map + fy * stride + static_cast<size_t>(x) * ch;
+    const size_t fo = static_cast<size_t>(fy) * n;
+    for (int i = 0; i < n; i += 8) {
+      __m256 w[F];
+      for (int k = 0; k < F; ++k) w[k] = _mm256_loadu_ps(f[k] + fo + i);
+      for (int p = 0; p < P; ++p) {
+        const __m256 a = _mm256_loadu_ps(m + p * ch + i);
+        for (int k = 0; k < F; ++k) acc[p][k] = _mm256_fmadd_ps(a, w[k], acc[p][k]);
+      }
+    }
+  }
+  for (int p = 0; p < P; ++p)
+    for (int k = 0; k < F; ++k) out[k][x + p] = hsum(acc[p][k]);
+}
+
+// One output row y for F filters: tiles of 4 columns, then single columns.
+template <int F>
+void BatchRow(bool avx512, const float* map, size_t stride, int ch, const float* const* f,
+              int rows, int n, float* const* out, int count) {
+  int x = 0;
+  if (avx512) {
+    for (; x + 4 <= count; x += 4) TileAvx512<4, F>(map, stride, ch, f, rows, n, out, x);
+    for (; x < count; ++x) TileAvx512<1, F>(map, stride, ch, f, rows, n, out, x);
+  } else {  // 16 ymm registers: 2 x F accumulators + F filter vectors
+    for (; x + 2 <= count; x += 2) TileAvx2<2, F>(map, stride, ch, f, rows, n, out, x);
+    for (; x < count; ++x) TileAvx2<1, F>(map, stride, ch, f, rows, n, out, x);
+  }
+}
+#endif
+
 void RowDots(const float* row, int ch, const float* f, int n, int count, float* out) {
 #if defined(__x86_64__)
   if (HasAvx512()) return RowDotsAvx512(row, ch, f, n, count, out);
@@ -176,6 +250,99 @@ void Dt1d(const float* f, int n, int stride, double a, double b, float* d, int d
   }
 }
 
+// Dt1d evaluated only at the `count` increasing output positions p0, p0 + step, ...
+// (all inside [0, n)): the same envelope and the same arithmetic, so every value and argmax
+// equals Dt1d's at that position bit for bit.
+void Dt1dAt(const float* f, int n, int stride, double a, double b, int p0, int step, int count,
+            float* d, int dstride, int* arg, std::vector<int>& v, std::vector<double>& z,
+            std::vector<double>& g) {
+  v.resize(n);
+  z.resize(n + 1);
+  g.resize(n);
+  for (int q = 0; q < n; ++q) g[q] = -static_cast<double>(f[q * stride]) + b * q * q + a * q;
+  int k = 0;
+  v[0] = 0;
+  z[0] = -std::numeric_limits<double>::infinity();
+  z[1] = std::numeric_limits<double>::infinity();
+  for (int q = 1; q < n; ++q) {
+    double s = (g[q] - g[v[k]]) / (2.0 * b * (q - v[k]));
+    while (s <= z[k]) {
+      --k;
+      s = (g[q] - g[v[k]]) / (2.0 * b * (q - v[k]));
+    }
+    ++k;
+    v[k] = q;
+    z[k] = s;
+    z[k + 1] = std::numeric_limits<double>::infinity();
+  }
+  k = 0;
+  for (int i = 0; i < count; ++i) {
+    const int p = p0 + i * step;
+    while (z[k + 1] < p) ++k;
+    const int q = v[k];
+    const double dq = q - p;
+    d[static_cast<size_t>(i) * dstride] = static_cast<float>(f[q * stride] - (a * dq + b * dq * dq));
+    arg[i] = q;
+  }
+}
+
+// Valid root positions [lo, hi) along one axis: those whose part anchor 2 r + off lies in
+// [0, n) of the part response, clipped to [0, count).
+void AnchorRange(int off, int n, int count, int* lo, int* hi) {
+  // 2 r + off >= 0  <=>  r >= ceil(-off / 2);  2 r + off <= n - 1  <=>  r <= floor((n - 1 - off) / 2).
+  auto floor_div2 = [](int v) { return v >= 0 ? v / 2 : -((-v + 1) / 2); };
+  *lo = std::max(0, -floor_div2(off));
+  *hi = std::min(count, floor_div2(n - 1 - off) + 1);
+  if (*hi < *lo) *hi = *lo;
+}
+
+// Adds part `part`'s distance-transformed response at every root position's anchor to
+// `score` (-infinity where the anchor falls outside `resp`) and records the argmax, exactly
+// as ScoreComponentLevelReference does with the full DistanceTransform, but evaluating the
+// transform only at the anchors (every other cell of every other row).
+void AddPartAtAnchors(const ScoreMap& resp, const DpmPart& part, int off_x, int off_y,
+                      ScoreMap* score, std::vector<int>* part_x, std::vector<int>* part_y) {
+  const size_t npos = score->v.size();
+  part_x->assign(npos, -1);
+  part_y->assign(npos, -1);
+  if (resp.v.empty()) {
+    std::fill(score->v.begin(), score->v.end(), kNegInf);
+    return;
+  }
+  VA_CHECK(part.def[1] > 0 && part.def[3] > 0, "quadratic deformation weights must be positive");
+  const int ox = off_x + part.anchor_x, oy = off_y + part.anchor_y;
+  int x_lo, x_hi, y_lo, y_hi;
+  AnchorRange(ox, resp.cols, score->cols, &x_lo, &x_hi);
+  AnchorRange(oy, resp.rows, score->rows, &y_lo, &y_hi);
+  const int nx = x_hi - x_lo, ny = y_hi - y_lo;
+  std::vector<float> tmp(static_cast<size_t>(resp.rows) * nx), dt(static_cast<size_t>(ny) * nx);
+  std::vector<int> tx(tmp.size()), col(std::max(ny, 1));
+  std::vector<int> v;
+  std::vector<double> z, g;
+  if (nx > 0 && ny > 0) {
+    for (int y = 0; y < resp.rows; ++y)
+      Dt1dAt(&resp.v[static_cast<size_t>(y) * resp.cols], resp.cols, 1, part.def[0], part.def[1],
+             2 * x_lo + ox, 2, nx, &tmp[static_cast<size_t>(y) * nx], 1, &tx[static_cast<size_t>(y) * nx],
+             v, z, g);
+  }
+  for (int ry = 0; ry < score->rows; ++ry)
+    for (int rx = 0; rx < score->cols; ++rx)
+      if (ry < y_lo || ry >= y_hi || rx < x_lo || rx >= x_hi)
+        score->v[static_cast<size_t>(ry) * score->cols + rx] = kNegInf;
+  if (nx <= 0 || ny <= 0) return;
+  for (int i = 0; i < nx; ++i) {
+    Dt1dAt(&tmp[i], resp.rows, nx, part.def[2], part.def[3], 2 * y_lo + oy, 2, ny, &dt[i], nx,
+           col.data(), v, z, g);
+    const int rx = x_lo + i;
+    for (int j = 0; j < ny; ++j) {
+      const size_t pos = static_cast<size_t>(y_lo + j) * score->cols + rx;
+      score->v[pos] += dt[static_cast<size_t>(j) * nx + i];
+      (*part_y)[pos] = col[j];
+      (*part_x)[pos] = tx[static_cast<size_t>(col[j]) * nx + i];
+    }
+  }
+}
+
 }  // namespace
 
 ScoreMap Correlate(const FhogMap& map, const FhogMap& filter) {
@@ -192,6 +359,50 @@ ScoreMap Correlate(const FhogMap& map, const FhogMap& filter) {
     for (int fy = 0; fy < filter.rows; ++fy)
       RowDots(map.cell(y + fy, 0), ch, filter.cell(fy, 0), n, out.cols, &out.v[static_cast<size_t>(y) * out.cols]);
   return out;
+}
+
+void CorrelateBatch(const FhogMap& map, const std::vector<const FhogMap*>& filters,
+                    std::vector<ScoreMap>* out) {
+  out->assign(filters.size(), ScoreMap());
+  if (filters.empty()) return;
+  const FhogMap& f0 = *filters[0];
+  for (const FhogMap* f : filters)
+    VA_CHECK(f->rows == f0.rows && f->cols == f0.cols && f->channels == f0.channels &&
+                 f->channels == map.channels,
+             "CorrelateBatch: filters of one shape with the map's channels required");
+  if (map.rows < f0.rows || map.cols < f0.cols || f0.empty()) return;
+  const int rows = map.rows - f0.rows + 1, cols = map.cols - f0.cols + 1;
+  for (ScoreMap& o : *out) {
+    o.rows = rows;
+    o.cols = cols;
+    o.v.assign(static_cast<size_t>(rows) * cols, 0.f);
+  }
+  const int ch = map.channels, n = f0.cols * ch;
+#if defined(__x86_64__)
+  const bool avx512 = HasAvx512() && n % 16 == 0;
+  if (avx512 || (HasAvx2() && n % 8 == 0)) {
+    const size_t stride = map.row_stride();
+    const int nf = static_cast<int>(filters.size());
+    for (int k0 = 0; k0 < nf; k0 += 4) {
+      const int m = std::min(4, nf - k0);
+      const float* f[4];
+      float* o[4];
+      for (int k = 0; k < m; ++k) f[k] = filters[k0 + k]->data.data();
+      for (int y = 0; y < rows; ++y) {
+        for (int k = 0; k < m; ++k) o[k] = &(*out)[k0 + k].v[static_cast<size_t>(y) * cols];
+        const float* row = map.cell(y, 0);
+        switch (m) {
+          case 4: BatchRow<4>(avx512, row, stride, ch, f, f0.rows, n, o, cols); break;
+          case 3: BatchRow<3>(avx512, row, stride, ch, f, f0.rows, n, o, cols); break;
+          case 2: BatchRow<2>(avx512, row, stride, ch, f, f0.rows, n, o, cols); break;
+          default: BatchRow<1>(avx512, row, stride, ch, f, f0.rows, n, o, cols); break;
+        }
+      }
+    }
+    return;
+  }
+#endif
+  for (size_t k = 0; k < filters.size(); ++k) (*out)[k] = Correlate(map, *filters[k]);
 }
 
 ScoreMap CorrelateNaive(const FhogMap& map, const FhogMap& filter) {
@@ -254,8 +465,90 @@ FhogPyramid BuildDpmPyramid(const cv::Mat& image, const DpmModel& model) {
   return BuildPyramid(image, o);
 }
 
+std::vector<LevelScores> ScoreLevel(const DpmModel& model, const FhogPyramid& pyr, int level,
+                                    const std::vector<int>& components) {
+  VA_CHECK(level >= pyr.interval && level < pyr.num_levels());
+  const FhogLevel& rl = pyr.levels[level];
+  const FhogLevel& pl = pyr.levels[level - pyr.interval];
+  const size_t nc = components.size();
+  std::vector<LevelScores> out(nc);
+  // Root filters, batched by shape (a component and its mirror share one), on the root level.
+  std::vector<const FhogMap*> roots;
+  for (int comp : components) roots.push_back(&model.components[comp].root);
+  std::vector<ScoreMap> root_resp(nc);
+  std::vector<bool> done(nc, false);
+  for (size_t a = 0; a < nc; ++a) {
+    if (done[a]) continue;
+    std::vector<size_t> group;
+    std::vector<const FhogMap*> fs;
+    for (size_t b = a; b < nc; ++b)
+      if (!done[b] && roots[b]->rows == roots[a]->rows && roots[b]->cols == roots[a]->cols &&
+          roots[b]->channels == roots[a]->channels) {
+        group.push_back(b);
+        fs.push_back(roots[b]);
+        done[b] = true;
+      }
+    std::vector<ScoreMap> resp;
+    CorrelateBatch(rl.map, fs, &resp);
+    for (size_t i = 0; i < group.size(); ++i) root_resp[group[i]] = std::move(resp[i]);
+  }
+  // Part filters of all components, batched by shape, on the part level (twice the resolution).
+  struct PartRef { size_t comp; size_t part; };
+  std::vector<PartRef> parts;
+  for (size_t a = 0; a < nc; ++a)
+    for (size_t i = 0; i < model.components[components[a]].parts.size(); ++i) parts.push_back({a, i});
+  auto filter_of = [&](const PartRef& r) -> const FhogMap& {
+    return model.components[components[r.comp]].parts[r.part].filter;
+  };
+  std::vector<std::vector<ScoreMap>> part_resp(nc);
+  for (size_t a = 0; a < nc; ++a) part_resp[a].resize(model.components[components[a]].parts.size());
+  std::vector<bool> pdone(parts.size(), false);
+  for (size_t a = 0; a < parts.size(); ++a) {
+    if (pdone[a]) continue;
+    const FhogMap& fa = filter_of(parts[a]);
+    std::vector<size_t> group;
+    std::vector<const FhogMap*> fs;
+    for (size_t b = a; b < parts.size(); ++b) {
+      const FhogMap& fb = filter_of(parts[b]);
+      if (!pdone[b] && fb.rows == fa.rows && fb.cols == fa.cols && fb.channels == fa.channels) {
+        group.push_back(b);
+        fs.push_back(&fb);
+        pdone[b] = true;
+      }
+    }
+    std::vector<ScoreMap> resp;
+    CorrelateBatch(pl.map, fs, &resp);
+    for (size_t i = 0; i < group.size(); ++i)
+      part_resp[parts[group[i]].comp][parts[group[i]].part] = std::move(resp[i]);
+  }
+  // Root + bias, then each part's transformed response at its anchor, in part order (the
+  // reference's summation order).
+  const int off_x = PartLevelCell(0, rl.pad_x, pl.pad_x), off_y = PartLevelCell(0, rl.pad_y, pl.pad_y);
+  for (size_t a = 0; a < nc; ++a) {
+    const DpmComponent& c = model.components[components[a]];
+    LevelScores& ls = out[a];
+    ls.level = level;
+    ls.component = components[a];
+    ls.score = std::move(root_resp[a]);
+    if (ls.score.v.empty()) continue;
+    const float bias = static_cast<float>(c.bias * model.bias_feature);
+    for (float& s : ls.score.v) s += bias;
+    ls.part_x.resize(c.parts.size());
+    ls.part_y.resize(c.parts.size());
+    for (size_t i = 0; i < c.parts.size(); ++i)
+      AddPartAtAnchors(part_resp[a][i], c.parts[i], off_x, off_y, &ls.score, &ls.part_x[i],
+                       &ls.part_y[i]);
+  }
+  return out;
+}
+
 LevelScores ScoreComponentLevel(const DpmModel& model, const FhogPyramid& pyr, int level,
                                 int component) {
+  return std::move(ScoreLevel(model, pyr, level, {component})[0]);
+}
+
+LevelScores ScoreComponentLevelReference(const DpmModel& model, const FhogPyramid& pyr,
+                                         int level, int component, bool naive) {
   const DpmComponent& c = model.components[component];
   LevelScores ls;
   ls.level = level;
@@ -263,7 +556,7 @@ LevelScores ScoreComponentLevel(const DpmModel& model, const FhogPyramid& pyr, i
   VA_CHECK(level >= pyr.interval && level < pyr.num_levels());
   const FhogLevel& rl = pyr.levels[level];
   const FhogLevel& pl = pyr.levels[level - pyr.interval];
-  ls.score = Correlate(rl.map, c.root);
+  ls.score = naive ? CorrelateNaive(rl.map, c.root) : Correlate(rl.map, c.root);
   if (ls.score.v.empty()) return ls;
   const float bias = static_cast<float>(c.bias * model.bias_feature);
   for (float& s : ls.score.v) s += bias;
@@ -274,7 +567,7 @@ LevelScores ScoreComponentLevel(const DpmModel& model, const FhogPyramid& pyr, i
     const DpmPart& part = c.parts[i];
     ls.part_x[i].assign(npos, -1);
     ls.part_y[i].assign(npos, -1);
-    ScoreMap resp = Correlate(pl.map, part.filter);
+    ScoreMap resp = naive ? CorrelateNaive(pl.map, part.filter) : Correlate(pl.map, part.filter);
     if (resp.v.empty()) {
       std::fill(ls.score.v.begin(), ls.score.v.end(), kNegInf);
       continue;
@@ -313,34 +606,41 @@ std::vector<Placement> ScorePlacements(const DpmModel& model, const FhogPyramid&
                                        cv::Size image_size, double threshold) {
   const int nc = static_cast<int>(model.components.size());
   const int first = pyr.interval, nl = pyr.num_levels();
-  const int jobs = std::max(0, nl - first) * nc;
-  std::vector<std::vector<Placement>> per(jobs);
-  ParallelFor(0, jobs, [&](int64_t j) {
-    const int comp = static_cast<int>(j) / (nl - first), level = first + static_cast<int>(j) % (nl - first);
-    LevelScores ls = ScoreComponentLevel(model, pyr, level, comp);
-    const DpmComponent& c = model.components[comp];
-    for (int ry = 0; ry < ls.score.rows; ++ry)
-      for (int rx = 0; rx < ls.score.cols; ++rx) {
-        const float s = ls.score.at(ry, rx);
-        if (!(s > threshold)) continue;
-        Placement p;
-        p.component = comp;
-        p.level = level;
-        p.rx = rx;
-        p.ry = ry;
-        p.score = s;
-        const size_t pos = static_cast<size_t>(ry) * ls.score.cols + rx;
-        for (size_t i = 0; i < c.parts.size(); ++i) {
-          p.px.push_back(ls.part_x[i][pos]);
-          p.py.push_back(ls.part_y[i][pos]);
+  const int nlev = std::max(0, nl - first);
+  std::vector<int> comps(nc);
+  std::iota(comps.begin(), comps.end(), 0);
+  // per[level][component]; one job per level scores every component (shared batches).
+  std::vector<std::vector<std::vector<Placement>>> per(nlev, std::vector<std::vector<Placement>>(nc));
+  ParallelFor(0, nlev, [&](int64_t j) {
+    const int level = first + static_cast<int>(j);
+    std::vector<LevelScores> all = ScoreLevel(model, pyr, level, comps);
+    for (int comp = 0; comp < nc; ++comp) {
+      const LevelScores& ls = all[comp];
+      const DpmComponent& c = model.components[comp];
+      for (int ry = 0; ry < ls.score.rows; ++ry)
+        for (int rx = 0; rx < ls.score.cols; ++rx) {
+          const float s = ls.score.at(ry, rx);
+          if (!(s > threshold)) continue;
+          Placement p;
+          p.component = comp;
+          p.level = level;
+          p.rx = rx;
+          p.ry = ry;
+          p.score = s;
+          const size_t pos = static_cast<size_t>(ry) * ls.score.cols + rx;
+          for (size_t i = 0; i < c.parts.size(); ++i) {
+            p.px.push_back(ls.part_x[i][pos]);
+            p.py.push_back(ls.part_y[i][pos]);
+          }
+          p.box = PlacementBox(pyr.levels[level], rx, ry, c.root.rows, c.root.cols, image_size);
+          per[j][comp].push_back(std::move(p));
         }
-        p.box = PlacementBox(pyr.levels[level], rx, ry, c.root.rows, c.root.cols, image_size);
-        per[j].push_back(std::move(p));
-      }
+    }
   });
   std::vector<Placement> all;
-  for (auto& v : per)
-    for (auto& p : v) all.push_back(std::move(p));
+  for (int comp = 0; comp < nc; ++comp)
+    for (int j = 0; j < nlev; ++j)
+      for (auto& p : per[j][comp]) all.push_back(std::move(p));
   return all;
 }
 

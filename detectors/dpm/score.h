@@ -34,6 +34,14 @@ ScoreMap Correlate(const FhogMap& map, const FhogMap& filter);
 // The same, the obvious 5-loop way with double accumulation (the test's reference).
 ScoreMap CorrelateNaive(const FhogMap& map, const FhogMap& filter);
 
+// Correlate for several filters of one shape (rows, cols, channels == map.channels) at once:
+// (*out)[k] equals Correlate(map, *filters[k]) up to float rounding (another summation
+// order: one vector accumulator per output over the whole filter, reduced once). The map
+// cells loaded for one output are shared by up to 4 filters (register tiling), which is what
+// makes the parts of all components of a level cheap. Deterministic (fixed order, no threads).
+void CorrelateBatch(const FhogMap& map, const std::vector<const FhogMap*>& filters,
+                    std::vector<ScoreMap>* out);
+
 // Generalised distance transform (Felzenszwalb & Huttenlocher, "Distance Transforms of
 // Sampled Functions", ToC 2012 / TR 2004; the lower-envelope algorithm, O(n) per line,
 // separable: first along x, then along y), in DPM's "max" form:
@@ -68,6 +76,21 @@ struct LevelScores {
 LevelScores ScoreComponentLevel(const DpmModel& model, const FhogPyramid& pyramid, int level,
                                 int component);
 
+// ScoreComponentLevel for several components of one root level in one pass: root and part
+// filters of equal shape are correlated together (CorrelateBatch) and each part's distance
+// transform is evaluated only at the anchors (every other cell of every other row), with the
+// same envelope arithmetic as DistanceTransform. out[i] is for components[i].
+std::vector<LevelScores> ScoreLevel(const DpmModel& model, const FhogPyramid& pyramid, int level,
+                                    const std::vector<int>& components);
+
+// The straightforward reference for the tests: CorrelateNaive (double accumulation) and the
+// full-map DistanceTransform, then the anchors read out. ScoreComponentLevel must agree with
+// it up to float rounding of the filter responses (and equal argmax except at near-ties).
+// naive = false uses Correlate instead of CorrelateNaive: that is the detector before the
+// batched path (kept so that benchmarks/dpm_bench.cc can time both in one run).
+LevelScores ScoreComponentLevelReference(const DpmModel& model, const FhogPyramid& pyramid,
+                                         int level, int component, bool naive = true);
+
 // One root placement with its parts.
 struct Placement {
   int component = -1, level = -1, rx = 0, ry = 0;
@@ -81,7 +104,7 @@ Box PlacementBox(const FhogLevel& level, int rx, int ry, int rows, int cols, cv:
 
 // Every placement of every component on every root level with score > threshold, with boxes
 // (image_size is the original image's size). Order: component, level, ry, rx (deterministic).
-// Levels are scored in parallel.
+// Levels are scored in parallel (one job per level, all components: ScoreLevel).
 std::vector<Placement> ScorePlacements(const DpmModel& model, const FhogPyramid& pyramid,
                                        cv::Size image_size, double threshold);
 

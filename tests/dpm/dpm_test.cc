@@ -54,6 +54,39 @@ TEST(DpmConvolution, MatchesNaiveReference) {
   EXPECT_TRUE(Correlate(RandomMap(rng, 3, 3), RandomMap(rng, 4, 2)).v.empty());
 }
 
+TEST(DpmConvolution, BatchMatchesNaiveReference) {
+  // Several filters of one shape at once (tiles of 4 filters x 4 columns plus remainders):
+  // every output equals the double-precision reference up to float rounding.
+  Rng rng(17);
+  for (int trial = 0; trial < 16; ++trial) {
+    const int ch = trial % 4 == 3 ? kFhogChannels : kFhogChannels + 1;  // 31: the fallback path
+    const int fr = 1 + static_cast<int>(rng.UniformInt(7)), fc = 1 + static_cast<int>(rng.UniformInt(9));
+    const int mr = fr + static_cast<int>(rng.UniformInt(12)), mc = fc + static_cast<int>(rng.UniformInt(15));
+    const int nf = 1 + static_cast<int>(rng.UniformInt(9));
+    const FhogMap map = RandomMap(rng, mr, mc, ch);
+    std::vector<FhogMap> filters;
+    for (int k = 0; k < nf; ++k) filters.push_back(RandomMap(rng, fr, fc, ch));
+    std::vector<const FhogMap*> ptr;
+    for (const auto& f : filters) ptr.push_back(&f);
+    std::vector<ScoreMap> out;
+    CorrelateBatch(map, ptr, &out);
+    ASSERT_EQ(out.size(), filters.size());
+    for (int k = 0; k < nf; ++k) {
+      const ScoreMap ref = CorrelateNaive(map, filters[k]);
+      ASSERT_EQ(out[k].rows, ref.rows);
+      ASSERT_EQ(out[k].cols, ref.cols);
+      for (size_t i = 0; i < ref.v.size(); ++i)
+        ASSERT_NEAR(out[k].v[i], ref.v[i], 1e-4 * std::sqrt(fr * fc * ch))
+            << "trial " << trial << " filter " << k << " i " << i;
+    }
+  }
+  std::vector<ScoreMap> out;
+  const FhogMap small = RandomMap(rng, 3, 3), big = RandomMap(rng, 4, 2);
+  CorrelateBatch(small, {&big}, &out);
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_TRUE(out[0].v.empty());
+}
+
 TEST(DpmDistanceTransform, MatchesBruteForce) {
   Rng rng(11);
   for (int trial = 0; trial < 30; ++trial) {
@@ -247,6 +280,62 @@ TEST(DpmScoring, FeaturesReproducePlacementScores) {
   EXPECT_GT(mirrored, 0);
 }
 
+// The fast scoring path (CorrelateBatch, distance transforms at the anchors only, all
+// components of a level in one pass) against the straightforward reference (naive
+// double-precision correlation, full-map DistanceTransform) on every root level and
+// component: the same -infinity pattern, scores equal up to float rounding, and the same part
+// placements except at (rare) near-ties of the transform. Returns the finite positions compared.
+size_t ExpectFastScoringMatchesReference(const DpmModel& m, const cv::Mat& img) {
+  const FhogPyramid pyr = BuildDpmPyramid(img, m);
+  size_t finite = 0, arg_diff = 0;
+  std::vector<int> comps(m.components.size());
+  for (size_t k = 0; k < comps.size(); ++k) comps[k] = static_cast<int>(k);
+  for (int l = pyr.interval; l < pyr.num_levels(); ++l) {
+    const std::vector<LevelScores> all = ScoreLevel(m, pyr, l, comps);
+    for (int comp = 0; comp < static_cast<int>(m.components.size()); ++comp) {
+      const LevelScores& fast = all[comp];
+      const LevelScores one = ScoreComponentLevel(m, pyr, l, comp);
+      const LevelScores ref = ScoreComponentLevelReference(m, pyr, l, comp);
+      EXPECT_EQ(one.score.v, fast.score.v) << "one component alone = the same component in a batch";
+      EXPECT_EQ(fast.score.rows, ref.score.rows);
+      EXPECT_EQ(fast.score.cols, ref.score.cols);
+      if (fast.score.v.size() != ref.score.v.size()) continue;
+      for (size_t i = 0; i < ref.score.v.size(); ++i) {
+        const float a = fast.score.v[i], b = ref.score.v[i];
+        if (!std::isfinite(b)) {
+          EXPECT_FALSE(std::isfinite(a)) << "level " << l << " comp " << comp << " pos " << i;
+          continue;
+        }
+        ++finite;
+        EXPECT_NEAR(a, b, 1e-4 * std::max(1.f, std::fabs(b))) << "level " << l << " comp " << comp;
+        for (size_t q = 0; q < ref.part_x.size(); ++q)
+          if (fast.part_x[q][i] != ref.part_x[q][i] || fast.part_y[q][i] != ref.part_y[q][i]) ++arg_diff;
+      }
+    }
+  }
+  const size_t nparts = std::max<size_t>(1, m.num_parts());
+  EXPECT_LE(arg_diff, finite * nparts / 1000) << arg_diff << " part placements differ";
+  std::cerr << "fast vs reference: " << finite << " finite root positions, " << arg_diff
+            << " part placements differ (near-ties)\n";
+  return finite;
+}
+
+TEST(DpmScoring, FastPathMatchesReference) {
+  // Random 2-component (+ mirrors) models with 8 parts (the batches: 32 part filters = 8
+  // groups of 4) and with 3 parts (a remainder group), on a noise image and a photograph.
+  Rng rng(21);
+  const cv::Mat noise = NoiseImage(rng, 150, 110);
+  const DpmModel m8 = RandomModel(13, 8), m3 = RandomModel(14, 3);
+  EXPECT_GT(ExpectFastScoringMatchesReference(m8, noise), 1000u);
+  EXPECT_GT(ExpectFastScoringMatchesReference(m3, noise), 1000u);
+  const char* photo = "/usr/share/doc/opencv-doc/examples/data/fruits.jpg";
+  if (fs::exists(photo)) {
+    cv::Mat img = cv::imread(photo, cv::IMREAD_COLOR), small;
+    cv::resize(img, small, cv::Size(180, 135), 0, 0, cv::INTER_AREA);
+    EXPECT_GT(ExpectFastScoringMatchesReference(m8, small), 1000u);
+  }
+}
+
 TEST(DpmSolver, SeparableProblemAndBounds) {
   Rng rng(4);
   std::vector<SvmExample> ex;
@@ -370,6 +459,8 @@ TEST(DpmEndToEnd, TrainDetectAndEvaluate) {
   EXPECT_NE(ReadFile(dir / "c1.dpm"), ReadFile(dir / "m1.dpm"));
   const DpmModel model = ReadDpmModel(dir / "m2.dpm");
   ASSERT_EQ(model.components.size(), 2u);
+  // The trained model: fast scoring equals the reference on a test image.
+  EXPECT_GT(ExpectFastScoringMatchesReference(model, ReadImage(dir / "voc" / "JPEGImages" / "img40.png")), 100u);
   EXPECT_EQ(model.components[0].parts.size(), 4u);
   for (const auto& c : model.components)
     for (const auto& p : c.parts) {
@@ -432,6 +523,8 @@ TEST(DpmViewbench, MixtureTrainedOnSideViewsDetectsCars) {
   DpmTrainReport rep;
   const DpmModel m = TrainDpm(pos, neg, o, "car", &rep);
   ASSERT_EQ(m.components.size(), 6u);
+  // A model trained on photographs, scored on one: fast path = reference.
+  ExpectFastScoringMatchesReference(m, ReadImage(pos[0].path, true));
   // No component is the zero model, and each fits some of its training positives: its best
   // root placement on a positive image scores above the negatives' margin (-1).
   std::vector<double> best(m.components.size(), -std::numeric_limits<double>::infinity());
