@@ -66,6 +66,21 @@ Eigen::Matrix4d MatrixFrom(const json& a) {
 
 std::string ObjectKey(const std::string& id, int k) { return Str(id, "_", k); }
 
+// Seconds spent per stage, summed over threads (timing.json; never part of the compared output).
+class StageClock {
+ public:
+  using Clock = std::chrono::steady_clock;
+  // Adds the time since `t0` to `stage` and returns now.
+  Clock::time_point Add(std::atomic<double>& stage, Clock::time_point t0) {
+    const auto t1 = Clock::now();
+    const double dt = std::chrono::duration<double>(t1 - t0).count();
+    double cur = stage.load();
+    while (!stage.compare_exchange_weak(cur, cur + dt)) {
+    }
+    return t1;
+  }
+};
+
 // Moves the principal point (lens shift) and the camera back until the object's mask is inside
 // the image with a margin. Uses quarter-resolution geometry renders.
 Camera FitView(const RenderScene& scene, ViewParams view, const Eigen::Vector3d& target, int w, int h,
@@ -96,16 +111,22 @@ Camera FitView(const RenderScene& scene, ViewParams view, const Eigen::Vector3d&
   return cam;
 }
 
-// A crop of a negative image covering w x h, chosen by `rng`.
-cv::Mat NegativeBackground(const std::string& path, int w, int h, Rng& rng) {
-  const cv::Mat img = ReadImage(path);
+}  // namespace
+
+cv::Mat NegativeBackground(const fs::path& path, int w, int h, Rng& rng) {
+  VA_CHECK(w > 0 && h > 0, "NegativeBackground: size ", w, "x", h);
+  const cv::Mat img = ReadImage(path);  // BGR, non-empty
+  // The smallest scale that covers w x h, times up to 1.4 so crops vary in scale too.
   const double s = std::max(static_cast<double>(w) / img.cols, static_cast<double>(h) / img.rows) * rng.Uniform(1.0, 1.4);
+  const cv::Size size(std::max(w, static_cast<int>(img.cols * s + 0.5)), std::max(h, static_cast<int>(img.rows * s + 0.5)));
   cv::Mat big;
-  cv::resize(img, big, cv::Size(std::max(w, static_cast<int>(img.cols * s + 0.5)), std::max(h, static_cast<int>(img.rows * s + 0.5))),
-             0, 0, cv::INTER_AREA);
+  if (size == img.size()) big = img;
+  else cv::resize(img, big, size, 0, 0, s < 1 ? cv::INTER_AREA : cv::INTER_LINEAR);
   const int x = static_cast<int>(rng.UniformInt(big.cols - w + 1)), y = static_cast<int>(rng.UniformInt(big.rows - h + 1));
   return big(cv::Rect(x, y, w, h)).clone();
 }
+
+namespace {
 
 // The photo with the aligned object removed (cv::inpaint of its dilated mask).
 cv::Mat InpaintObject(const cv::Mat& photo, const RenderScene& scene, const Camera& cam, double radius) {
@@ -341,6 +362,27 @@ AugmentSummary RunAugmentation(const Manifest& m, const AugmentRunOptions& o, Al
     }
   }
   const ViewHistogram histogram = BinViews(source_views, m.views);
+  // Backgrounds of composite.mode "paste-negative": every image of sets.negatives, in the
+  // manifest's set order then the set file's order (so a seed picks the same one everywhere).
+  struct Negative {
+    std::string dataset, id;
+    fs::path path;
+  };
+  std::vector<Negative> negatives;
+  if (m.composite.mode == "paste-negative") {
+    std::set<std::string> ensured;
+    for (const auto& ref : m.augment_sets) ensured.insert(ref.dataset);
+    std::set<std::string> listed;
+    for (const auto& ref : m.negative_sets) {
+      const DatasetSpec& d = m.Dataset(ref.dataset);
+      const fs::path root = ensured.insert(d.name).second ? EnsureDataset(m, d) : d.root;
+      const VocDataset ds = LoadVocDataset(root, ref.set);
+      for (const auto& rec : ds.images)
+        if (listed.insert(Str(d.name, "/", rec.id)).second) negatives.push_back({d.name, rec.id, ds.ImagePath(rec)});
+    }
+    if (negatives.empty())
+      throw InputError(Str(m.file.string(), ": composite.mode \"paste-negative\" needs negative images (sets.negatives)"));
+  }
   std::vector<size_t> mine;
   for (size_t i = 0; i < work.size(); ++i)
     if (static_cast<int>(i % o.num_shards) == o.shard) mine.push_back(i);
@@ -350,11 +392,16 @@ AugmentSummary RunAugmentation(const Manifest& m, const AugmentRunOptions& o, Al
   summary.objects = static_cast<int>(mine.size());
   std::mutex mu;
   std::atomic<int> written{0}, reused{0}, aligned{0};
-  std::atomic<double> t_align{0}, t_synth{0};
+  // Per-stage seconds: read (photo + mesh + scene), align, fit (FitView), synthesize,
+  // composite (inpaint / negative / alpha), write (JPEG, XML, provenance).
+  std::atomic<double> t_read{0}, t_align{0}, t_fit{0}, t_synth{0}, t_composite{0}, t_write{0};
+  StageClock clock;
+  const auto t_start = StageClock::Clock::now();
   Progress progress("augment (views)", static_cast<int64_t>(mine.size()) * m.views.count, o.quiet);
   ParallelFor(0, static_cast<int64_t>(mine.size()), [&](int64_t wi) {
     const Work& w = work[mine[wi]];
     const std::string key = ObjectKey(w.record.id, w.object);
+    auto t0 = StageClock::Clock::now();
     try {
       const cv::Mat photo = ReadImage(w.dataset->root / "JPEGImages" / w.record.filename);
       if (photo.cols != w.record.width || photo.rows != w.record.height)
@@ -371,9 +418,9 @@ AugmentSummary RunAugmentation(const Manifest& m, const AugmentRunOptions& o, Al
       if (fs::exists(align_file, ec)) {
         a = AlignmentFromJson(json::parse(ReadFile(align_file)), align_file.string());
       } else {
-        const auto t0 = std::chrono::steady_clock::now();
+        t0 = clock.Add(t_read, t0);
         a = aligner(photo, w.record, w.object, *w.cls);
-        t_align = t_align + std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        t0 = clock.Add(t_align, t0);
         WriteFileAtomic(align_file, AlignmentToJson(a).dump(2) + "\n");
       }
       ++aligned;
@@ -401,8 +448,7 @@ AugmentSummary RunAugmentation(const Manifest& m, const AugmentRunOptions& o, Al
           continue;
         }
         const uint64_t seed = DeriveSeed(m.seed, w.record.id, w.object, v);
-        Rng rng(seed);
-        const auto t0 = std::chrono::steady_clock::now();
+        t0 = clock.Add(t_read, t0);
         SynthesisInput in;
         in.photo = photo;
         in.scene = &scene;
@@ -413,21 +459,30 @@ AugmentSummary RunAugmentation(const Manifest& m, const AugmentRunOptions& o, Al
         in.render.ao_samples = m.render.ao_samples;
         in.render.supersample = m.render.supersample ? 2 : 1;
         in.render.seed = seed;
+        t0 = clock.Add(t_fit, t0);
         const SynthesisResult r = Synthesize(in, m.synthesis);
+        t0 = clock.Add(t_synth, t0);
         cv::Mat image;
         const bool full_frame = m.composite.mode == "resynthesized" && m.synthesis.method == "guided";
+        std::string composite = "resynthesized";
+        json background;  // which negative, and its crop, for paste-negative
         if (full_frame) {
           image = r.image;
-        } else {
-          cv::Mat bg;
-          if (m.composite.mode == "paste-negative") {
-            throw InputError("composite.mode paste-negative needs negative images (sets.negatives); not wired yet");
-          }
-          if (inpainted.empty()) inpainted = InpaintObject(photo, scene, a.camera, m.synthesis.inpaint_radius);
-          bg = inpainted;
+        } else if (m.composite.mode == "paste-negative") {
+          // The negative and its crop draw from their own stream of the view's seed, so they do
+          // not depend on how many numbers synthesis draws.
+          Rng neg_rng(DeriveSeed(seed, "paste-negative"));
+          const Negative& n = negatives[neg_rng.UniformInt(negatives.size())];
+          const cv::Mat bg = NegativeBackground(n.path, photo.cols, photo.rows, neg_rng);
           image = AlphaComposite(r.image, r.mask, bg, m.composite.soft_edge_px);
+          composite = "paste-negative";
+          background = {{"dataset", n.dataset}, {"image", n.id}};
+        } else {
+          if (inpainted.empty()) inpainted = InpaintObject(photo, scene, a.camera, m.synthesis.inpaint_radius);
+          image = AlphaComposite(r.image, r.mask, inpainted, m.composite.soft_edge_px);
+          composite = "paste-inpainted";
         }
-        t_synth = t_synth + std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        t0 = clock.Add(t_composite, t0);
         const cv::Rect rb = cv::boundingRect(r.mask);
         if (rb.area() == 0) throw InputError(Str(sid, ": the object left the novel view entirely"));
         ImageRecord rec;
@@ -447,11 +502,13 @@ AugmentSummary RunAugmentation(const Manifest& m, const AugmentRunOptions& o, Al
         rec.objects.push_back(obj);
         WriteImage(out / "JPEGImages" / rec.filename, image, m.composite.jpeg_quality);
         WriteVocAnnotation(out / "Annotations" / (sid + ".xml"), rec);
-        const json p = {{"id", sid}, {"dataset", w.dataset->name}, {"set", w.set}, {"source_image", w.record.id},
+        json p = {{"id", sid}, {"dataset", w.dataset->name}, {"set", w.set}, {"source_image", w.record.id},
                         {"object", w.object}, {"class", w.cls->name}, {"shape", a.shape}, {"view", ViewJson(tv)},
-                        {"method", m.synthesis.method}, {"composite", full_frame ? "resynthesized" : "paste-inpainted"},
+                        {"method", m.synthesis.method}, {"composite", composite},
                         {"seed", seed}, {"manifest_seed", m.seed}};
+        if (!background.is_null()) p["background"] = background;
         WriteFileAtomic(prov, p.dump(2) + "\n");  // last: marks the item done
+        t0 = clock.Add(t_write, t0);
         ++written;
         progress.Add();
       }
@@ -469,13 +526,19 @@ AugmentSummary RunAugmentation(const Manifest& m, const AugmentRunOptions& o, Al
   summary.aligned = aligned;
   summary.views_written = written;
   summary.views_reused = reused;
-  WriteFileAtomic(out / "timing.json",
-                  json{{"align_s", t_align.load()}, {"synthesize_s", t_synth.load()}, {"views_written", written.load()},
-                       {"shard", o.shard}, {"num_shards", o.num_shards}}
-                          .dump(2) + "\n");
+  json timing = {{"items_wall_s", std::chrono::duration<double>(StageClock::Clock::now() - t_start).count()},
+                 {"read_s", t_read.load()}, {"align_s", t_align.load()}, {"fit_s", t_fit.load()},
+                 {"synthesize_s", t_synth.load()}, {"composite_s", t_composite.load()}, {"write_s", t_write.load()},
+                 {"views_written", written.load()}, {"shard", o.shard}, {"num_shards", o.num_shards}};
+  WriteFileAtomic(out / "timing.json", timing.dump(2) + "\n");
   if (o.strict && summary.skipped > 0)
     throw InputError(Str(summary.skipped, " objects were skipped (--strict); first: ", summary.problems[0]));
-  if (o.finalize) FinalizeAugmentation(m, out);
+  if (o.finalize) {
+    const auto tf = StageClock::Clock::now();
+    FinalizeAugmentation(m, out);
+    timing["finalize_s"] = std::chrono::duration<double>(StageClock::Clock::now() - tf).count();
+    WriteFileAtomic(out / "timing.json", timing.dump(2) + "\n");
+  }
   return summary;
 }
 

@@ -84,6 +84,9 @@ struct AugmentSummary {
 };
 
 // Runs the pipeline for `manifest` with `aligner` (the manifest's alignment.source when null).
+// composite.mode "paste-negative" pastes each view (alpha = its coverage mask feathered by
+// composite.soft_edge_px) over a crop of an image of sets.negatives picked by the view's seed
+// (provenance "background" names it); throws InputError when sets.negatives is empty.
 AugmentSummary RunAugmentation(const Manifest& manifest, const AugmentRunOptions& options,
                                Aligner aligner = nullptr);
 
@@ -94,6 +97,13 @@ void FinalizeAugmentation(const Manifest& manifest, const std::filesystem::path&
 // Joins shard outputs into `out_dir` (copies the items, then FinalizeAugmentation). Every shard
 // must come from the same manifest. Throws InputError naming the folder otherwise.
 void MergeShards(const std::vector<std::filesystem::path>& shard_dirs, const std::filesystem::path& out_dir);
+
+// The background of composite.mode "paste-negative": the negative image at `path` scaled to
+// cover w x h (by the smallest covering scale times a factor uniform in [1, 1.4] from `rng`),
+// then cropped to w x h at an offset drawn from `rng`. Requires w, h > 0. Ensures a CV_8UC3
+// w x h image, the same for the same rng state. Throws InputError naming an unreadable file.
+class Rng;
+cv::Mat NegativeBackground(const std::filesystem::path& path, int w, int h, Rng& rng);
 
 // The synthetic image id of view v of object k of image `id`: "<id>_o<k>_v<vv>".
 std::string SyntheticId(const std::string& id, int object_index, int view_index);

@@ -14,27 +14,13 @@
 #include "core/log.h"
 #include "core/parallel.h"
 #include "datasets_manifest/voc.h"
+#include "tests/pipeline/pipeline_helpers.h"
 
 namespace viewaug {
 namespace {
 
-bool HaveData() {
-  return fs::exists("/usr/share/sweethome3d/furniture/Scopia.sh3f") &&
-         fs::exists("/usr/share/blender/datafiles/studiolights/world/city.exr") &&
-         fs::exists("/usr/share/doc/opencv-doc/examples/data/home.jpg");
-}
-
-// Every file under `dir` (relative path -> bytes), except the run's timing.json.
-std::map<std::string, std::string> Snapshot(const fs::path& dir) {
-  std::map<std::string, std::string> files;
-  for (const auto& e : fs::recursive_directory_iterator(dir)) {
-    if (!e.is_regular_file()) continue;
-    const std::string rel = fs::relative(e.path(), dir).string();
-    if (rel == "timing.json") continue;
-    files[rel] = ReadFile(e.path());
-  }
-  return files;
-}
+using testing_pipeline::HaveData;
+using testing_pipeline::Snapshot;
 
 class AugmentTest : public ::testing::Test {
  protected:
@@ -44,22 +30,7 @@ class AugmentTest : public ::testing::Test {
     root_ = fs::temp_directory_path() / Str("viewaug_augment_", ::getpid());
     fs::remove_all(root_);
     fs::create_directories(root_);
-    const nlohmann::json m = {
-        {"seed", 7},
-        {"datasets", {{{"name", "tiny"}, {"format", "generated"}, {"root", (root_ / "bench").string()},
-                       {"generate", {{"models", {"sh3d:Scopia/van"}},
-                                     {"envmaps", {"/usr/share/blender/datafiles/studiolights/world/city.exr"}},
-                                     {"backgrounds", {"/usr/share/doc/opencv-doc/examples/data/home.jpg"}},
-                                     {"size", {160, 120}}, {"train_side", 3}, {"train_neg", 1},
-                                     {"test_pos", 0}, {"test_neg", 0}}}}}},
-        {"classes", {{{"name", "car"}, {"models", {"sh3d:Scopia/suv"}}}}},
-        {"sets", {{"augment", {"train_side"}}}},
-        {"alignment", {{"source", "annotation"}}},
-        {"synthesis", {{"method", "reflectance-map"}, {"resolution", 160}}},
-        {"render", {{"ao_samples", 4}}},
-        {"views", {{"count", 3}, {"elevation", {20, 60}}}},
-        {"composite", {{"mode", "paste-inpainted"}}},
-        {"output", {{"dir", "out"}, {"formats", {"voc", "coco", "yolo"}}}}};
+    const nlohmann::json m = testing_pipeline::TinyManifest(root_);
     WriteFileAtomic(root_ / "m.json", m.dump(2));
   }
   static void TearDownTestSuite() {
