@@ -137,17 +137,23 @@ DpmModel ParseDpmModel(const std::string& bytes, const std::string& src) {
     m.bias_feature = h.at("bias_feature").get<double>();
     m.min_quadratic = h.at("min_quadratic").get<double>();
     m.threshold = h.at("threshold").get<double>();
-    const size_t expected = h.at("float_count").get<size_t>();
-    if (bytes.size() - offset != expected * sizeof(float))
-      throw InputError(Str(src, ": model has ", bytes.size() - offset, " bytes of filters, header says ",
-                           expected * sizeof(float)));
+    const json& count = h.at("float_count");
+    if (!count.is_number_unsigned() && !(count.is_number_integer() && count.get<int64_t>() >= 0))
+      throw InputError(Str(src, ": float_count ", count.dump(), " is not a non-negative integer"));
+    const size_t expected = count.get<size_t>();
+    // Compare without multiplying: a huge float_count must not wrap around.
+    const size_t have = bytes.size() - offset;
+    if (have % sizeof(float) != 0 || have / sizeof(float) != expected)
+      throw InputError(Str(src, ": model has ", have, " bytes of filters, header says ", expected, " floats"));
     auto read_map = [&](const json& shape) {
       const int r = shape.at(0).get<int>(), c = shape.at(1).get<int>(), ch = shape.at(2).get<int>();
       if (r < 1 || c < 1 || r > 4096 || c > 4096 || (ch != kFhogChannels && ch != kFhogChannels + 1))
         throw InputError(Str(src, ": bad filter shape [", r, ", ", c, ", ", ch, "]"));
+      // Check the size against the bytes left before allocating: a header may claim filters of
+      // up to 4096 x 4096 x 32 floats (2 GiB) that the file does not hold.
+      const size_t n = static_cast<size_t>(r) * static_cast<size_t>(c) * static_cast<size_t>(ch) * sizeof(float);
+      if (n > bytes.size() - offset) throw InputError(Str(src, ": filter data is truncated"));
       FhogMap f(r, c, ch);
-      const size_t n = f.data.size() * sizeof(float);
-      if (offset + n > bytes.size()) throw InputError(Str(src, ": filter data is truncated"));
       std::memcpy(f.data.data(), bytes.data() + offset, n);
       offset += n;
       return f;
@@ -173,7 +179,7 @@ DpmModel ParseDpmModel(const std::string& bytes, const std::string& src) {
     }
     for (size_t k = 0; k < m.components.size(); ++k) {
       const int mo = m.components[k].mirror_of;
-      if (mo >= static_cast<int>(m.components.size()) || mo == static_cast<int>(k))
+      if (mo < -1 || mo >= static_cast<int>(m.components.size()) || mo == static_cast<int>(k))
         throw InputError(Str(src, ": component ", k, " mirrors a missing component ", mo));
     }
   } catch (const InputError&) {
