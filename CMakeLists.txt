@@ -49,3 +49,8 @@ endif()
 if(VIEWAUG_BUILD_BENCHMARKS)
   add_subdirectory(benchmarks)
 endif()
+# libFuzzer targets of the parsers (clang only; scripts/fuzz.sh builds and runs them).
+option(VIEWAUG_BUILD_FUZZ "Build the libFuzzer targets in fuzz/ (needs CXX=clang++)" OFF)
+if(VIEWAUG_BUILD_FUZZ)
+  add_subdirectory(fuzz)
+endif()

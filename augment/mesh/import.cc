@@ -541,7 +541,10 @@ std::vector<CatalogEntry> ParseCatalog(const std::string& catalog, const std::st
   }
   const std::string where = zip_path + ":PluginFurnitureCatalog.properties";
   std::vector<CatalogEntry> out;
-  for (const auto& [index, f] : items) {
+  for (const auto& item : items) {
+    // Not a structured binding: clang 14 (the fuzz build) cannot capture those in a lambda.
+    const int index = item.first;
+    const std::map<std::string, std::string>& f = item.second;
     auto get = [&](const char* name) {
       auto it = f.find(name);
       return it == f.end() ? std::string() : it->second;

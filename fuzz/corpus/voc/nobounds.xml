@@ -1,0 +1,20 @@
+<annotation>
+  <folder>viewbench-cars</folder>
+  <filename>000007.jpg</filename>
+  <size><width>500</width><height>375</height><depth>3</depth></size>
+  <segmented>1</segmented>
+  <object>
+    <name>car</name>
+    <pose>Left</pose>
+    <truncated>0</truncated>
+    <occluded>1</occluded>
+    <difficult>0</difficult>
+    <bndbox><xmin>48.5</xmin><ymin>120</ymin><xmax>930</xmax><ymax>300</ymax></bndbox>
+    <viewpoint><azimuth>92.5</azimuth><elevation>4</elevation><distance>2.6</distance><focal_mm>45</focal_mm><roll>1.5</roll><shift_x>0.01</shift_x><shift_y>-0.02</shift_y></viewpoint>
+    <shape><model>sh3d:Scopia/peugeot-308</model><stretch>1 1.05 0.97</stretch></shape>
+  </object>
+  <object>
+    <name>person</name>
+    <bndbox><xmin>1</xmin><ymin>1</ymin><xmax>20</xmax><ymax>40</ymax></bndbox>
+  </object>
+</annotation>
