@@ -1,0 +1,156 @@
+// alignment.source "align" in the pipeline: the paper's alignment (augment/align) against a
+// tiny shape-view database (one CAD shape, 48 samples, ~60-cell templates, small whitening
+// statistics) built in the test, on the tiny generated benchmark. Checks that the pipeline
+// asks AlignObject the right question (its stored alignment equals a direct AlignObject call on
+// the same photo, box and seed), that the result is a real alignment of the photographed car
+// (mask IoU against the benchmark's SegmentationObject), and that the output is byte-identical
+// for 1 and 2 threads.
+#include <gtest/gtest.h>
+
+#include <nlohmann/json.hpp>
+
+#include "augment/align/align.h"
+#include "augment/align/align_setup.h"
+#include "augment/align/shapeview_db.h"
+#include "augment/pipeline/augment.h"
+#include "core/error.h"
+#include "core/io.h"
+#include "core/log.h"
+#include "core/parallel.h"
+#include "datasets_manifest/voc.h"
+#include "detectors/lda/whitening.h"
+#include "tests/pipeline/pipeline_helpers.h"
+
+namespace viewaug {
+namespace {
+
+using testing_pipeline::Snapshot;
+using testing_pipeline::SnapshotDiff;
+
+bool HaveAlignData() { return testing_pipeline::HaveData() && DefaultLdaPhotos().size() >= 5; }
+
+class AugmentAlignTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    if (!HaveAlignData()) return;
+    SetLogLevel(LogLevel::kWarning);
+    root_ = fs::temp_directory_path() / Str("viewaug_augment_align_", ::getpid());
+    fs::remove_all(root_);
+    fs::create_directories(root_);
+    nlohmann::json m = testing_pipeline::TinyManifest(root_, 3, 1);
+    m["classes"] = {{{"name", "car"}, {"models", {"sh3d:Scopia/suv"}}, {"parts", 4}}};
+    m["alignment"] = {{"source", "align"},
+                      {"database", (root_ / "tiny.db").string()},
+                      {"mask", "grabcut"},
+                      {"samples_per_shape", 48},
+                      {"hog_cells", 60},
+                      {"focal_mm", {35.0, 85.0}},
+                      {"fine_iterations", 60},
+                      {"part_passes", 2},
+                      {"part_iterations", 6},
+                      {"render_size", 100}};
+    m["views"] = {{"count", 2}, {"elevation", {20, 60}}};
+    WriteFileAtomic(root_ / "m.json", m.dump(2));
+    const Manifest man = LoadManifest(root_ / "m.json");
+    // The off-line phase, small (as tests/align does): whitening statistics, then the database.
+    LdaLearnOptions lo;
+    lo.max_offset = 14;
+    lo.scales = {0.5, 0.35};
+    lo.mask_images = 60;
+    lo.mask_size = 320;
+    const LdaWhitener img(LearnImageStats(DefaultLdaPhotos(), lo), man.alignment.lda_regularization);
+    const LdaWhitener msk(LearnMaskStats(lo), man.alignment.lda_regularization);
+    DatabaseBuildOptions bo = AlignBuildOptions(man);
+    bo.render_size = 160;
+    bo.max_side = 14;
+    bo.ao_samples = 2;
+    SaveShapeViewDatabase(AlignDatabasePath(man),
+                          BuildShapeViewDatabase({{"car", "sh3d:Scopia/suv", 4}}, man.alignment, bo, img, msk, man.seed));
+  }
+  static void TearDownTestSuite() {
+    if (!root_.empty()) fs::remove_all(root_);
+  }
+  void SetUp() override {
+    if (!HaveAlignData()) GTEST_SKIP() << "needs sweethome3d-furniture, blender-data, opencv-doc (scripts/setup.sh)";
+  }
+  static Manifest Load(const std::string& out) {
+    Manifest m = LoadManifest(root_ / "m.json");
+    m.output.dir = (root_ / out).string();
+    return m;
+  }
+  static AugmentSummary Run(const std::string& out, int threads) {
+    ThreadScope scope(threads);
+    AugmentRunOptions o;
+    o.quiet = true;
+    return RunAugmentation(Load(out), o);
+  }
+  static fs::path root_;
+};
+fs::path AugmentAlignTest::root_;
+
+TEST_F(AugmentAlignTest, AlignsEveryObjectAndSynthesizesFromThatAlignment) {
+  const AugmentSummary s = Run("one", 1);
+  ASSERT_EQ(s.skipped, 0) << (s.problems.empty() ? "" : s.problems[0]);
+  EXPECT_EQ(s.aligned, 3);
+  EXPECT_EQ(s.views_written, 6);
+  const fs::path out = root_ / "one";
+  const Manifest m = Load("one");
+  const ShapeViewDatabase db = LoadShapeViewDatabase(AlignDatabasePath(m));
+  ShapeLibrary lib(&db);
+  const VocDataset side = LoadVocDataset(root_ / "bench", "train_side");
+  ASSERT_EQ(side.images.size(), 3u);
+  for (const auto& rec : side.images) {
+    SCOPED_TRACE(rec.id);
+    const nlohmann::json j = nlohmann::json::parse(ReadFile(out / "align" / (rec.id + "_0.json")));
+    const ObjectAlignment a = AlignmentFromJson(j, rec.id);
+    EXPECT_EQ(a.details.at("source"), "align");
+    EXPECT_EQ(a.shape, "sh3d:Scopia/suv");
+    EXPECT_EQ(a.parts_k, 4);
+    EXPECT_FALSE(a.transforms.parts.empty()) << "per-part alignment ran";
+    // The reference: AlignObject asked directly about the same photo, box and seed.
+    AlignQuery q;
+    q.photo = ReadImage(side.ImagePath(rec));
+    q.box = rec.objects[0].box;
+    q.image_id = rec.id;
+    q.object_index = 0;
+    q.class_name = "car";
+    const Alignment ref = AlignObject(db, lib, q, m.alignment, m.seed, {}, AlignEnvmap(m));
+    EXPECT_EQ(ref.shape_spec, a.shape);
+    EXPECT_NEAR((ref.camera.R - a.camera.R).norm(), 0.0, 1e-9);
+    EXPECT_NEAR((ref.camera.t - a.camera.t).norm(), 0.0, 1e-9);
+    EXPECT_NEAR(ref.camera.fx, a.camera.fx, 1e-9);
+    // A sanity bound only (another model, a 48-sample database, 160x120 photos; measured
+    // 0.66-0.74 here): alignment quality is tests/align's and align_bench's business.
+    const cv::Mat gt = ReadIndexMask(side.SegmentationPath(rec.id)) == 1;
+    const double iou = MaskIoU(RenderAlignment(*lib.Get(0), a.camera, a.transforms.scale, a.transforms.parts, cv::Mat()).mask, gt);
+    std::printf("%s: aligned mask IoU %.3f\n", rec.id.c_str(), iou);
+    EXPECT_GT(iou, 0.5);
+    // Its views were synthesized from this alignment's shape.
+    for (int v = 0; v < 2; ++v) {
+      const auto p = nlohmann::json::parse(ReadFile(out / "provenance" / (SyntheticId(rec.id, 0, v) + ".json")));
+      EXPECT_EQ(p.at("shape"), a.shape);
+    }
+  }
+}
+
+TEST_F(AugmentAlignTest, SameBytesForOneAndTwoThreads) {
+  Run("t1", 1);
+  Run("t2", 2);
+  EXPECT_EQ(SnapshotDiff(Snapshot(root_ / "t1"), Snapshot(root_ / "t2")), "");
+}
+
+TEST_F(AugmentAlignTest, MissingDatabaseIsAnInputErrorNamingTheFile) {
+  Manifest m = Load("nodb");
+  m.alignment.database = (root_ / "no_such.db").string();
+  AugmentRunOptions o;
+  o.quiet = true;
+  try {
+    RunAugmentation(m, o);
+    FAIL() << "ran without a database";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("no_such.db"), std::string::npos) << e.what();
+  }
+}
+
+}  // namespace
+}  // namespace viewaug
