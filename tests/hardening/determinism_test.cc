@@ -1,0 +1,115 @@
+// Determinism through the CLI (issue 9): `viewaug build-db`, `viewaug train` and `viewaug
+// augment` write identical bytes with --threads 1 and --threads 2 (DESIGN.md: seeds come from
+// DeriveSeed of the item's identity, never from the schedule).
+#include <gtest/gtest.h>
+
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "core/error.h"
+#include "core/io.h"
+#include "core/rng.h"
+#include "datasets_manifest/voc.h"
+#include "tests/hardening/hardening_util.h"
+
+namespace viewaug::hardening {
+namespace {
+
+void ExpectRan(const RunResult& r) {
+  ASSERT_TRUE(r.exited && r.exit_code == 0) << r.Describe();
+}
+
+void ExpectSameFiles(const fs::path& a, const fs::path& b) {
+  const auto fa = Snapshot(a), fb = Snapshot(b);
+  ASSERT_FALSE(fa.empty());
+  EXPECT_EQ(fa.size(), fb.size());
+  for (const auto& [name, bytes] : fa) {
+    ASSERT_TRUE(fb.count(name)) << name << " only in " << a;
+    EXPECT_TRUE(fb.at(name) == bytes) << name << " differs between " << a << " and " << b;
+  }
+}
+
+std::vector<std::string> NaturalPhotos() {
+  std::vector<std::string> out;
+  for (const char* f : {"baboon.jpg", "building.jpg", "fruits.jpg", "lena.jpg"}) {
+    const fs::path p = fs::path("/usr/share/doc/opencv-doc/examples/data") / f;
+    if (fs::exists(p)) out.push_back(p.string());
+  }
+  return out;
+}
+
+TEST(Determinism, BuildDbSameBytesForOneAndTwoThreads) {
+  const auto photos = NaturalPhotos();
+  if (photos.size() < 2) GTEST_SKIP() << "needs opencv-doc's example photos (scripts/setup.sh)";
+  TempDir dir("det_builddb");
+  const nlohmann::json m = {
+      {"seed", 5},
+      {"datasets", {{{"name", "tiny"}, {"root", std::string(VIEWAUG_TEST_DATA) + "/voc_tiny"}}}},
+      {"classes", {{{"name", "car"}, {"models", {std::string(VIEWAUG_TEST_DATA) + "/meshes/cube.obj"}}, {"parts", 2}}}},
+      {"alignment", {{"lda_photos", photos}, {"samples_per_shape", 6}, {"hog_cells", 40}}},
+      {"render", {{"ao_samples", 0}}},
+      {"output", {{"dir", (dir / "out").string()}}}};
+  WriteFileAtomic(dir / "m.json", m.dump(2));
+  for (int t : {1, 2}) {
+    const fs::path o = dir / Str("t", t);
+    fs::create_directories(o);
+    ExpectRan(RunViewaug({"build-db", (dir / "m.json").string(), "--threads", std::to_string(t), "--quiet", "--out",
+                          (o / "shapeview.db").string(), "--lda-stats", (o / "lda_stats.bin").string()}));
+  }
+  ExpectSameFiles(dir / "t1", dir / "t2");
+  EXPECT_GT(fs::file_size(dir / "t1" / "shapeview.db"), 1000u);
+}
+
+// A small VOC set of drawn "cars" on noise, in the spirit of tests/dpm's synthetic benchmark.
+void DrawnCars(const fs::path& root, int n) {
+  std::vector<ImageRecord> recs;
+  std::map<std::string, std::string> images;
+  for (int i = 0; i < 2 * n; ++i) {
+    Rng rng(DeriveSeed(3, std::to_string(i)));
+    const int w = 70 + static_cast<int>(rng.UniformInt(20)), h = w / 2;
+    const int x = 5 + static_cast<int>(rng.UniformInt(140 - w)), y = 5 + static_cast<int>(rng.UniformInt(100 - h));
+    const Box box{x + 1.0, y + 1.0, x + static_cast<double>(w), y + static_cast<double>(h)};
+    ImageRecord r = CarRecord(Str("img", i), 150, 110, box, ".png");
+    cv::Mat img = TestPhoto(150, 110, i < n ? box : Box{1, 1, 1, 1}, i);
+    if (i < n) {
+      cv::circle(img, {x + w / 5, y + h - 6}, 6, cv::Scalar(20, 20, 20), cv::FILLED);
+      cv::circle(img, {x + 4 * w / 5, y + h - 6}, 6, cv::Scalar(20, 20, 20), cv::FILLED);
+    } else {
+      r.objects.clear();
+    }
+    std::vector<uchar> buf;
+    cv::imencode(".png", img, buf);
+    images[r.id] = std::string(buf.begin(), buf.end());
+    recs.push_back(r);
+  }
+  WriteTinyVoc(root, "train", recs, images);
+}
+
+TEST(Determinism, TrainSameBytesForOneAndTwoThreads) {
+  TempDir dir("det_train");
+  DrawnCars(dir / "voc", 6);
+  for (int t : {1, 2}) {
+    const fs::path o = dir / Str("t", t);
+    ExpectRan(RunViewaug({"train", "--voc", (dir / "voc").string(), "--set", "train", "--class", "car", "--components",
+                          "1", "--parts", "2", "--root-iterations", "1", "--iterations", "1", "--mining-rounds", "1",
+                          "--min-root-area", "1000", "--max-root-area", "2000", "--threads", std::to_string(t),
+                          "--quiet", "--out", (o / "car.dpm").string()}));
+  }
+  ExpectSameFiles(dir / "t1", dir / "t2");
+}
+
+TEST(Determinism, AugmentSameBytesForOneAndTwoThreads) {
+  TempDir dir("det_augment");
+  std::vector<ImageRecord> recs;
+  for (int i = 0; i < 3; ++i) recs.push_back(CarRecord(Str("img", i), 96, 72, {15.0 + i, 20, 70, 55}));
+  WriteTinyVoc(dir / "voc", "train", recs);
+  WriteAugmentManifest(dir / "m.json", dir / "voc", "train", dir / "unused", 3, 64);
+  for (int t : {1, 2})
+    ExpectRan(RunViewaug({"augment", (dir / "m.json").string(), "--threads", std::to_string(t), "-q", "--out",
+                          (dir / Str("t", t)).string()}));
+  ExpectSameFiles(dir / "t1", dir / "t2");
+}
+
+}  // namespace
+}  // namespace viewaug::hardening
