@@ -14,10 +14,11 @@
 #                  (each task runs --threads $SLURM_CPUS_PER_TASK)
 #   MERGE_ARGS     extra sbatch options for the merge job
 # OUT must be on a file system every node sees. A "generated" dataset should be generated
-# before (e.g. by `viewaug augment MANIFEST --max-objects 0`), so that the tasks do not all write it.
+# before (e.g. `viewaug augment MANIFEST --out OUT/prepare --max-objects 0`), so that the tasks
+# do not all write it at once.
 set -euo pipefail
 if (($# < 3)); then
-  sed -n '2,19p' "$0" | sed 's/^# \{0,1\}//' >&2
+  awk 'NR > 1 && /^#/ {sub(/^# ?/, ""); print; next} NR > 1 {exit}' "$0" >&2
   exit 2
 fi
 here=$(cd "$(dirname "$0")" && pwd)
