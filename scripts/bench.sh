@@ -21,7 +21,7 @@ for bin in "$build"/benchmarks/*_bench; do
   name=$(basename "$bin")
   echo "[bench] $name" >&2
   r=$reps
-  [[ $name == align_bench ]] && r=1
+  [[ $name == align_bench || $name == augment_bench ]] && r=1
   "$bin" --benchmark_repetitions="$r" --benchmark_report_aggregates_only=true \
          --benchmark_format=json --benchmark_out="$raw/$name.json" --benchmark_out_format=json \
          ${BENCH_FILTER:+--benchmark_filter="$BENCH_FILTER"} >/dev/null
