@@ -1,7 +1,8 @@
 // The whole augmentation pipeline on viewbench-cars train_side (26 images) with 28 views each:
-// datasets_manifest/examples/viewbench-cars.json restricted to train_side, i.e. the paper's
-// alignment (alignment.source "align": grabcut query mask, coarse LDA, fine and per-part
-// annealing), guided synthesis at 512 px, "resynthesized" composite, VOC + COCO + YOLO output.
+// datasets_manifest/examples/viewbench-cars.json restricted to train_side, with its settings:
+// the paper's alignment (alignment.source "align": grabcut query mask, coarse LDA, fine and
+// per-part annealing) and the manifest's synthesis method and composite mode (at the time of
+// writing reflectance-map at 512 px, paste-inpainted), VOC + COCO + YOLO output.
 //
 // Counters:
 //   augment_side_28_s    wall seconds of one RunAugmentation (2 cores unless told otherwise):
@@ -110,9 +111,9 @@ void BM_AugmentSide28(benchmark::State& state) {
     const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     state.SetIterationTime(secs);
     const nlohmann::json t = nlohmann::json::parse(ReadFile(m.OutputDir() / "timing.json"));
-    std::printf("%d objects, %d aligned, %d skipped, %d views in %.1f s (%.2f views/s; %d samples per shape, %d threads)\n",
+    std::printf("%d objects, %d aligned, %d skipped, %d views in %.1f s (%.2f views/s; %s, %s; %d samples per shape, %d threads)\n",
                 s.objects, s.aligned, s.skipped, s.views_written, secs, s.views_written / secs,
-                m.alignment.samples_per_shape, MaxThreads());
+                m.synthesis.method.c_str(), m.composite.mode.c_str(), m.alignment.samples_per_shape, MaxThreads());
     for (const auto& p : s.problems) std::printf("  %s\n", p.c_str());
     std::printf("stage seconds (summed over threads; finalize wall): %s\n", t.dump().c_str());
     state.counters["augment_side_28_s"] = secs;
