@@ -65,6 +65,14 @@ cv::Mat ReadImage(const fs::path& path, bool color) {
     throw InputError(Str(path.string(), ": cannot decode image (", e.err, ")"));
   }
   if (img.empty()) throw InputError(Str(path.string(), ": not a readable image (corrupt, truncated, too large or unknown format)"));
+  // libjpeg decodes a truncated JPEG with only a warning (the missing rows come out grey), so
+  // check the end-of-image marker: it must follow the last start-of-scan (byte stuffing keeps
+  // both markers out of entropy-coded data; embedded thumbnails come before the main scans).
+  if (bytes.size() >= 3 && bytes.compare(0, 3, "\xFF\xD8\xFF") == 0) {
+    const size_t sos = bytes.rfind("\xFF\xDA"), eoi = bytes.rfind("\xFF\xD9");
+    if (eoi == std::string::npos || (sos != std::string::npos && eoi < sos))
+      throw InputError(Str(path.string(), ": truncated JPEG (no end-of-image marker after the last scan)"));
+  }
   if (static_cast<int64_t>(img.cols) * img.rows > kMaxImagePixels)
     throw InputError(Str(path.string(), ": image too large (", img.cols, "x", img.rows, ")"));
   return img;

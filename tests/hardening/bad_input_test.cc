@@ -245,10 +245,10 @@ TEST(BadInput, EmptyImageSet) {
   const std::string set_file = (root / "ImageSets" / "Main" / "train.txt").string();
   ASSERT_TRUE(fs::exists(set_file));
   WriteAugmentManifest(dir / "m.json", root, "train", dir / "out");
-  ExpectCleanFailure(RunViewaug({"augment", (dir / "m.json").string(), "-q"}), set_file, "no images");
+  ExpectCleanFailure(RunViewaug({"augment", (dir / "m.json").string(), "-q"}), set_file, "is empty");
   ExpectCleanFailure(RunViewaug({"train", "--voc", root.string(), "--set", "train", "--class", "car", "--out",
                                  (dir / "m.dpm").string(), "--quiet"}),
-                     set_file, "no images");
+                     set_file, "is empty");
 }
 
 // ---------------------------------------------------------------------------------------------
