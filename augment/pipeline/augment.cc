@@ -1,5 +1,9 @@
 #include "augment/pipeline/augment.h"
 
+#include <signal.h>
+
+#include <cerrno>
+
 #include <algorithm>
 #include <atomic>
 #include <chrono>
@@ -315,6 +319,28 @@ Aligner PaperAligner(const Manifest& m) {
   };
 }
 
+namespace {
+// Removes the temporaries ("NAME.tmp-PID-N", core/io.h WriteFileAtomic and the EXR writer) that
+// a killed run left under `out`. Only those of processes that no longer exist: a live one may be
+// writing them right now.
+void RemoveStaleTemporaries(const fs::path& out) {
+  std::error_code ec;
+  std::vector<fs::path> stale;
+  for (auto it = fs::recursive_directory_iterator(out, ec); !ec && it != fs::recursive_directory_iterator();
+       it.increment(ec)) {
+    const std::string name = it->path().filename().string();
+    const size_t at = name.rfind(".tmp-");
+    if (at == std::string::npos) continue;
+    const size_t dash = name.find('-', at + 5);
+    if (dash == std::string::npos) continue;
+    const std::string pid = name.substr(at + 5, dash - at - 5);
+    if (pid.empty() || pid.find_first_not_of("0123456789") != std::string::npos || pid.size() > 9) continue;
+    if (::kill(static_cast<pid_t>(std::stol(pid)), 0) != 0 && errno == ESRCH) stale.push_back(it->path());
+  }
+  for (const auto& p : stale) fs::remove(p, ec);
+}
+}  // namespace
+
 bool AugmentRunOptions::Check(std::string* why) const {
   if (num_shards < 1 || shard < 0 || shard >= num_shards)
     return *why = Str("shard ", shard, "/", num_shards, " is not K/N with 0 <= K < N"), false;
@@ -326,6 +352,7 @@ AugmentSummary RunAugmentation(const Manifest& m, const AugmentRunOptions& o, Al
   if (!o.Check(&why)) throw InputError(why);
   const fs::path out = m.OutputDir();
   fs::create_directories(out);
+  RemoveStaleTemporaries(out);  // resuming after a kill (DESIGN.md: no partial files left)
   {
     // The effective manifest, with the output folder as "." so that shards of one run (and
     // the merged folder) hold identical copies that load with their own folder as output.
@@ -350,6 +377,10 @@ AugmentSummary RunAugmentation(const Manifest& m, const AugmentRunOptions& o, Al
     const DatasetSpec& d = m.Dataset(ref.dataset);
     const fs::path root = EnsureDataset(m, d);
     VocDataset ds = LoadVocDataset(root, ref.set);
+    // An empty set is a mistake in the manifest (or the dataset), not "nothing to do".
+    if (ds.images.empty())
+      throw InputError(Str((root / "ImageSets" / "Main" / (ref.set + ".txt")).string(), ": image set '", ref.set,
+                           "' of dataset '", d.name, "' is empty: nothing to augment"));
     for (auto& rec : ds.images) {
       for (int k = 0; k < static_cast<int>(rec.objects.size()); ++k) {
         const Object& obj = rec.objects[k];

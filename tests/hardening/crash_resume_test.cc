@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include "core/error.h"
+#include "core/io.h"
 #include "core/rng.h"
 #include "tests/hardening/hardening_util.h"
 
@@ -43,6 +44,12 @@ TEST(CrashResume, KilledAugmentResumesToTheSameBytes) {
         ASSERT_TRUE(r.exited && r.exit_code == 0) << "trial " << trial << ": " << r.Describe();
       }
     }
+    // A kill inside WriteFileAtomic leaves NAME.tmp-PID-N behind; the window is too short for
+    // random kills to hit reliably, so plant such leftovers of a dead process (pid 999999999 is
+    // above any pid_max) as well: the rerun must remove them.
+    fs::create_directories(out / "JPEGImages");
+    WriteFileAtomic(out / "JPEGImages" / "img0_o0_v00.jpg.tmp-999999999-0", "partial");
+    WriteFileAtomic(out / "summary.json.tmp-999999999-1", "{");
     const RunResult r = RunViewaug({"augment", manifest, "-q", "--out", out.string()});
     ASSERT_TRUE(r.exited && r.exit_code == 0) << "trial " << trial << " rerun:" << when << "\n" << r.Describe();
     const auto got = Snapshot(out);

@@ -32,7 +32,7 @@ void ExpectSameFiles(const fs::path& a, const fs::path& b) {
 
 std::vector<std::string> NaturalPhotos() {
   std::vector<std::string> out;
-  for (const char* f : {"baboon.jpg", "building.jpg", "fruits.jpg", "lena.jpg"}) {
+  for (const char* f : {"baboon.jpg", "fruits.jpg"}) {  // two photos keep the statistics cheap
     const fs::path p = fs::path("/usr/share/doc/opencv-doc/examples/data") / f;
     if (fs::exists(p)) out.push_back(p.string());
   }

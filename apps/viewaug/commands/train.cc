@@ -75,7 +75,13 @@ int RunTrain(const Args& args) {
         else if (allow_pos && !im.boxes.empty()) pos.push_back(std::move(im));
       }
     };
-    for (size_t i = 0; i < roots.size(); ++i) add(LoadVocDataset(roots[i], sets[i]), true);
+    for (size_t i = 0; i < roots.size(); ++i) {
+      const VocDataset ds = LoadVocDataset(roots[i], sets[i]);
+      if (ds.images.empty())
+        throw InputError(Str((fs::path(roots[i]) / "ImageSets" / "Main" / (sets[i] + ".txt")).string(),
+                             ": image set '", sets[i], "' is empty"));
+      add(ds, true);
+    }
     for (const auto& s : neg_sets) add(LoadVocDataset(roots[0], s), false);
     size_t boxes = 0;
     for (const auto& p : pos) boxes += p.boxes.size();
