@@ -10,13 +10,19 @@
 # by their pid files at exit. Runs are serialized by a lock (one test cluster at a time).
 set -uo pipefail
 SKIP=77
-skip() { echo "SKIP: $*"; exit $SKIP; }
+own_dir=0  # the scratch folder is ours to delete (not given on the command line)
+skip() {
+  echo "SKIP: $*"
+  if declare -F stop_daemons >/dev/null; then stop_daemons; trap - EXIT; fi
+  ((own_dir)) && rm -rf "$dir"
+  exit $SKIP
+}
 fail() { echo "FAIL: $*"; exit 1; }
 (($# >= 1)) || { echo "usage: $0 VIEWAUG_BINARY [SCRATCH_DIR]"; exit 2; }
 viewaug=$(realpath "$1")
 [[ -x $viewaug ]] || fail "$viewaug is not executable"
 src=$(cd "$(dirname "$0")/../.." && pwd)
-dir=${2:-$(mktemp -d /tmp/viewaug-slurm-XXXXXX)}
+if [[ -n ${2:-} ]]; then dir=$2; else dir=$(mktemp -d /tmp/viewaug-slurm-XXXXXX); own_dir=1; fi
 mkdir -p "$dir"
 dir=$(realpath "$dir")
 echo "[slurm-test] scratch folder $dir"
@@ -175,5 +181,5 @@ files=$(find "$dir/single" -type f ! -name timing.json | wc -l)
 echo "[slurm-test] PASS: 4 Slurm array tasks + merge job = single-process output ($files files, $n_synth synthetic images identical)"
 stop_daemons
 trap - EXIT
-[[ -n ${2:-} ]] || rm -rf "$dir"
+((own_dir)) && rm -rf "$dir"
 exit 0
