@@ -14,6 +14,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cstdio>
 #include <cstdlib>
 #include <ctime>
 #include <string>
@@ -210,6 +211,53 @@ void BM_DpmTrainSide(benchmark::State& state) {
     }
   }
 }
+
+// dpm_train_side_synth_min (issue 6, target <= 20 min on 2 cores): training N=3 (DpmTrainOptions
+// defaults otherwise: 8 parts, 4 latent iterations) on viewbench-cars train_side plus the 728
+// synthesized views, i.e. image set "train_side+synth" of the augmented VOC dataset at
+// $DPM_BENCH_SYNTH_VOC, with viewbench train_neg as negatives. Also reports the model's VOC07
+// AP on test and test_rare. Registered only when DPM_BENCH_SYNTH_VOC is set (it takes minutes).
+void BM_DpmTrainSideSynth(benchmark::State& state, std::string synth_root) {
+  const std::filesystem::path root = std::filesystem::path(VIEWAUG_SHARED_DIR) / "benchmarks/viewbench-cars";
+  for (auto _ : state) {
+    const auto pos = Images(LoadVocDataset(synth_root, "train_side+synth"), "car", true);
+    const auto neg = Images(LoadVocDataset(root, "train_neg"), "car", false);
+    DpmTrainOptions o;
+    o.components = 3;
+    o.quiet = true;
+    const auto t0 = std::chrono::steady_clock::now();
+    const double c0 = ProcessCpuMs();
+    const DpmModel model = TrainDpm(pos, neg, o, "car");
+    state.counters["dpm_train_side_synth_min"] =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() / 60;
+    state.counters["dpm_train_side_synth_cpu_min"] = (ProcessCpuMs() - c0) / 60000;
+    state.counters["positive_images"] = static_cast<double>(pos.size());
+    for (const char* set : {"test", "test_rare"}) {
+      const VocDataset test = LoadVocDataset(root, set);
+      std::vector<eval::Detection> dets;
+      for (const auto& r : test.images)
+        for (const auto& p : DetectDpm(model, ReadImage(test.ImagePath(r)), -1.5, 0.5))
+          dets.push_back({r.id, p.score, p.box});
+      state.counters[std::string("dpm_side_synth_ap_") + set] =
+          eval::EvaluateDetections(eval::GroundTruthForClass(test.images, "car"), dets).ap;
+    }
+  }
+}
+
+[[maybe_unused]] const bool kRegisterSynth = [] {
+  const char* e = std::getenv("DPM_BENCH_SYNTH_VOC");
+  if (e && *e) {
+    benchmark::RegisterBenchmark("BM_DpmTrainSideSynth", BM_DpmTrainSideSynth, std::string(e))
+        ->Iterations(1)
+        ->Unit(benchmark::kSecond)
+        ->UseRealTime();
+  } else {
+    std::fprintf(stderr, "dpm_bench: DPM_BENCH_SYNTH_VOC is not set: skipping BM_DpmTrainSideSynth "
+                         "(dpm_train_side_synth_min; set it to an augmented VOC root with image set "
+                         "train_side+synth)\n");
+  }
+  return true;
+}();
 
 [[maybe_unused]] const bool kRegisterTrain = [] {
   const char* e = std::getenv("VIEWAUG_BENCH_DPM_TRAIN");

@@ -374,9 +374,15 @@ struct Trainer {
       const auto& boxes = pos[i].boxes;
       std::vector<Placement> best(boxes.size());
       for (auto& b : best) b.score = -std::numeric_limits<double>::infinity();
+      // All components of a level in one batched pass (ScoreLevel), then visited component
+      // by component, level by level: the order of the strict "better" test below decides ties.
+      std::vector<int> comps(model.components.size());
+      std::iota(comps.begin(), comps.end(), 0);
+      std::vector<std::vector<LevelScores>> by_level;
+      for (int l = pyr.interval; l < pyr.num_levels(); ++l) by_level.push_back(ScoreLevel(model, pyr, l, comps));
       for (int comp = 0; comp < static_cast<int>(model.components.size()); ++comp)
         for (int l = pyr.interval; l < pyr.num_levels(); ++l) {
-          const LevelScores ls = ScoreComponentLevel(model, pyr, l, comp);
+          const LevelScores& ls = by_level[l - pyr.interval][comp];
           const DpmComponent& c = model.components[comp];
           for (int ry = 0; ry < ls.score.rows; ++ry)
             for (int rx = 0; rx < ls.score.cols; ++rx) {
