@@ -20,6 +20,7 @@
 #include <benchmark/benchmark.h>
 #include <sys/resource.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -107,9 +108,44 @@ struct Stats {
 
 struct Quality {
   std::map<std::string, Stats> psnr_vis, psnr_dis, ssim_vis, ssim_dis;
-  std::map<std::string, std::map<std::string, Stats>> psnr_dis_by_target;
+  // [metric][method][target]; metric 0..3 = psnr_vis, psnr_dis, ssim_vis, ssim_dis.
+  std::map<std::string, std::map<std::string, Stats>> by_target[4];
   std::vector<std::string> targets;
+  int cars = 0;
 };
+
+// The cars to run: all, or those whose name contains one of the comma-separated words of
+// SYNTH_BENCH_CARS (for quick looks; the reported table uses all 13).
+std::vector<std::string> SelectedCars() {
+  const char* sel = std::getenv("SYNTH_BENCH_CARS");
+  if (!sel || !*sel) return kCars;
+  std::vector<std::string> words, out;
+  std::string w;
+  for (const char* p = sel;; ++p) {
+    if (*p == ',' || *p == 0) {
+      if (!w.empty()) words.push_back(w);
+      w.clear();
+      if (!*p) break;
+    } else {
+      w += *p;
+    }
+  }
+  for (const auto& c : kCars)
+    for (const auto& x : words)
+      if (c.find(x) != std::string::npos) {
+        out.push_back(c);
+        break;
+      }
+  return out;
+}
+
+// A labelled tile for the contact sheets.
+cv::Mat Tile(const cv::Mat& img, const std::string& label) {
+  cv::Mat t = img.clone();
+  cv::putText(t, label, cv::Point(4, 14), cv::FONT_HERSHEY_SIMPLEX, 0.4, cv::Scalar(0, 0, 0), 3);
+  cv::putText(t, label, cv::Point(4, 14), cv::FONT_HERSHEY_SIMPLEX, 0.4, cv::Scalar(255, 255, 255), 1);
+  return t;
+}
 
 const Quality& RunQuality() {
   static std::once_flag once;
@@ -124,18 +160,23 @@ const Quality& RunQuality() {
     const char* outdir = std::getenv("SYNTH_BENCH_OUT");
     std::printf("%-40s %-10s %-19s %8s %8s %8s %8s\n", "car", "target", "method", "psnr_vis", "psnr_dis",
                 "ssim_vis", "ssim_dis");
-    for (size_t ci = 0; ci < kCars.size(); ++ci) {
-      RenderScene scene(LoadMesh(kCars[ci]));
+    const std::vector<std::string> cars = SelectedCars();
+    q.cars = static_cast<int>(cars.size());
+    for (size_t ci = 0; ci < cars.size(); ++ci) {
+      const size_t car_index = std::find(kCars.begin(), kCars.end(), cars[ci]) - kCars.begin();
+      RenderScene scene(LoadMesh(cars[ci]));
       SynthesisInput in;
       in.scene = &scene;
       in.source = View(scene, src_az, src_el, S, S);
-      in.photo = PhotoOf(scene, in.source, Backdrop(S, S, 100 + ci));
+      in.photo = PhotoOf(scene, in.source, Backdrop(S, S, 100 + car_index));
       in.render.ao_samples = 8;
-      const std::string car = kCars[ci].substr(kCars[ci].find('/') + 1);
+      const std::string car = cars[ci].substr(cars[ci].find('/') + 1);
       if (outdir) WriteImage(std::filesystem::path(outdir) / (car + "_photo.png"), in.photo);
+      std::vector<cv::Mat> sheet_rows;  // per target: photo, truth, each method, disocclusion mask
       for (size_t ti = 0; ti < targets.size(); ++ti) {
         in.target = View(scene, targets[ti].first, targets[ti].second, S, S);
-        const cv::Mat truth = PhotoOf(scene, in.target, Backdrop(S, S, 100 + ci));
+        const cv::Mat truth = PhotoOf(scene, in.target, Backdrop(S, S, 100 + car_index));
+        std::vector<cv::Mat> row = {Tile(in.photo, "photo"), Tile(truth, "truth " + q.targets[ti])};
         if (outdir) WriteImage(std::filesystem::path(outdir) / (car + "_" + q.targets[ti] + "_truth.png"), truth);
         cv::Mat visible, disoccluded;
         for (const auto& m : kMethods) {
@@ -152,27 +193,48 @@ const Quality& RunQuality() {
           q.psnr_dis[m].Add(pd);
           q.ssim_vis[m].Add(sv);
           q.ssim_dis[m].Add(sd);
-          q.psnr_dis_by_target[m][q.targets[ti]].Add(pd);
-          std::printf("%-40s %-10s %-19s %8.2f %8.2f %8.4f %8.4f\n", kCars[ci].c_str(), q.targets[ti].c_str(),
+          const double vals[4] = {pv, pd, sv, sd};
+          for (int k = 0; k < 4; ++k) q.by_target[k][m][q.targets[ti]].Add(vals[k]);
+          std::printf("%-40s %-10s %-19s %8.2f %8.2f %8.4f %8.4f\n", cars[ci].c_str(), q.targets[ti].c_str(),
                       m.c_str(), pv, pd, sv, sd);
-          if (outdir) WriteImage(std::filesystem::path(outdir) / (car + "_" + q.targets[ti] + "_" + m + ".png"), r.image);
+          if (outdir) {
+            WriteImage(std::filesystem::path(outdir) / (car + "_" + q.targets[ti] + "_" + m + ".png"), r.image);
+            row.push_back(Tile(r.image, Str(m, " ", static_cast<int>(std::lround(pd * 10)) / 10.0)));
+          }
         }
+        if (outdir) {
+          cv::Mat dis;
+          cv::cvtColor(disoccluded, dis, cv::COLOR_GRAY2BGR);
+          row.push_back(Tile(dis, "disoccluded"));
+          cv::Mat r;
+          cv::hconcat(row, r);
+          WriteImage(std::filesystem::path(outdir) / (car + "_" + q.targets[ti] + "_row.png"), r);
+          sheet_rows.push_back(r);
+        }
+      }
+      if (outdir) {
+        cv::Mat sheet;
+        cv::vconcat(sheet_rows, sheet);
+        WriteImage(std::filesystem::path(outdir) / (car + "_sheet.png"), sheet);
       }
       std::fflush(stdout);
     }
-    std::printf("\nMean over %zu cars x %zu targets (disoccluded pixels with a NaN PSNR, i.e. none, skipped)\n",
-                kCars.size(), targets.size());
+    std::printf("\nMean over %d cars x %zu targets (disoccluded pixels with a NaN PSNR, i.e. none, skipped)\n",
+                q.cars, targets.size());
     std::printf("%-19s %8s %8s %8s %8s\n", "method", "psnr_vis", "psnr_dis", "ssim_vis", "ssim_dis");
     for (const auto& m : kMethods)
       std::printf("%-19s %8.2f %8.2f %8.4f %8.4f\n", m.c_str(), q.psnr_vis[m].Mean(), q.psnr_dis[m].Mean(),
                   q.ssim_vis[m].Mean(), q.ssim_dis[m].Mean());
-    std::printf("\nDisoccluded PSNR by target\n%-19s", "method");
-    for (const auto& t : q.targets) std::printf(" %10s", t.c_str());
-    std::printf("\n");
-    for (const auto& m : kMethods) {
-      std::printf("%-19s", m.c_str());
-      for (const auto& t : q.targets) std::printf(" %10.2f", q.psnr_dis_by_target[m][t].Mean());
+    const char* names[4] = {"PSNR visible", "PSNR disoccluded", "SSIM visible", "SSIM disoccluded"};
+    for (int k = 0; k < 4; ++k) {
+      std::printf("\n%s by target\n%-19s", names[k], "method");
+      for (const auto& t : q.targets) std::printf(" %10s", t.c_str());
       std::printf("\n");
+      for (const auto& m : kMethods) {
+        std::printf("%-19s", m.c_str());
+        for (const auto& t : q.targets) std::printf(k < 2 ? " %10.2f" : " %10.4f", q.by_target[k][m][t].Mean());
+        std::printf("\n");
+      }
     }
     std::fflush(stdout);
   });

@@ -9,7 +9,6 @@
 
 #include "augment/render/flow.h"
 #include "augment/synth/internal.h"
-#include "core/color.h"
 #include "core/error.h"
 #include "core/parallel.h"
 
@@ -113,11 +112,13 @@ inline float PowS(float c, int power, float s) {
   return r;
 }
 
+// `scale` multiplies c before the power (1 on the direct path; 1 / max c on the normalised
+// path, see kDirectMaxS).
 void AccumulateScalar(const float* const f[kNumFeatures], size_t begin, size_t end, const float* t,
-                      float wn, float eps, int qk, int power, float s, Accum* acc) {
+                      float wn, float eps, int qk, int power, float s, Accum* acc, float scale = 1.0f) {
   float w = 0, c0 = 0, c1 = 0, c2 = 0;
   for (size_t i = begin; i < end; ++i) {
-    const float cs = PowS(Eval(f, i, t, wn, eps, qk), power, s);
+    const float cs = PowS(scale * Eval(f, i, t, wn, eps, qk), power, s);
     w += cs;
     c0 += cs * f[kC0][i];
     c1 += cs * f[kC1][i];
@@ -180,6 +181,13 @@ __attribute__((target("avx2,fma"))) void AccumulateAvx2(const float* const f[kNu
   if (i < end) AccumulateScalar(f, i, end, t, wn, eps, qk, power, 0.0f, acc);
 }
 
+// Largest c over elements [begin, end) (at least `m`).
+float MaxC(const float* const f[kNumFeatures], size_t begin, size_t end, const float* t, float wn, float eps, int qk,
+           float m) {
+  for (size_t i = begin; i < end; ++i) m = std::max(m, Eval(f, i, t, wn, eps, qk));
+  return m;
+}
+
 bool HaveAvx2() {
   static const bool have = [] {
     __builtin_cpu_init();  // may run before libgcc's own initialiser
@@ -188,14 +196,27 @@ bool HaveAvx2() {
   return have;
 }
 
+// c^s can leave the float range: c <= q / eps = 1e4, so c^s overflows for s > 9.6, and small
+// c (grazing q, large D) underflow for large s, making the whole sum 0 (black) or inf / inf
+// (NaN). Up to this s the sums are taken directly (1e4^8 = 1e32 < FLT_MAX); above it every
+// pixel's weights are normalised by its largest c, (c / c_max)^s in [0, 1], with the best
+// candidate contributing exactly 1 (a max pass first; Eq. 1 is invariant to the scale).
+constexpr double kDirectMaxS = 8.0;
+
 void Accumulate(const Soa& s, size_t begin, size_t end, const float* t, float wn, float eps, int qk, int power,
-                float sexp, Accum* acc) {
+                float sexp, Accum* acc, float scale = 1.0f) {
   const float* f[kNumFeatures];
   for (int k = 0; k < kNumFeatures; ++k) f[k] = s.f(k);
-  if (power > 0 && HaveAvx2())
+  if (power > 0 && scale == 1.0f && HaveAvx2())
     AccumulateAvx2(f, begin, end, t, wn, eps, qk, power, acc);
   else
-    AccumulateScalar(f, begin, end, t, wn, eps, qk, power, sexp, acc);
+    AccumulateScalar(f, begin, end, t, wn, eps, qk, power, sexp, acc, scale);
+}
+
+float MaxC(const Soa& s, size_t begin, size_t end, const float* t, float wn, float eps, int qk, float m) {
+  const float* f[kNumFeatures];
+  for (int k = 0; k < kNumFeatures; ++k) f[k] = s.f(k);
+  return MaxC(f, begin, end, t, wn, eps, qk, m);
 }
 
 // Grid of pixels (stride*i + stride/2, stride*j + stride/2) of a full-resolution Soa.
@@ -213,6 +234,39 @@ Soa Subsample(const Soa& full, int stride) {
       }
   return g;
 }
+
+// The pixels of one class (q plane `qk` > 0: object or background sphere) as a 1 x n Soa, on
+// the grid (stride*i + stride/2, stride*j + stride/2) with the smallest stride (>= 1) that
+// leaves at most `budget` of them. Compacting per class matters: a grid over the whole image
+// spends most samples on the other class (q = 0 for it) and leaves a small object only a
+// few hundred, too few for its thin parts (tyres, lights, trim).
+Soa ClassSamples(const Soa& full, int qk, int64_t budget) {
+  const float* q = full.f(qk);
+  auto count = [&](int stride) {
+    int64_t n = 0;
+    for (int y = stride / 2; y < full.rows; y += stride)
+      for (int x = stride / 2; x < full.cols; x += stride) n += q[static_cast<size_t>(y) * full.cols + x] > 0;
+    return n;
+  };
+  int stride = 1;
+  while (count(stride) > budget) ++stride;
+  std::vector<size_t> idx;
+  for (int y = stride / 2; y < full.rows; y += stride)
+    for (int x = stride / 2; x < full.cols; x += stride) {
+      const size_t i = static_cast<size_t>(y) * full.cols + x;
+      if (q[i] > 0) idx.push_back(i);
+    }
+  Soa g;
+  g.rows = 1;
+  g.cols = static_cast<int>(idx.size());
+  g.data.resize(g.n() * kNumFeatures);
+  for (int k = 0; k < kNumFeatures; ++k)
+    for (size_t j = 0; j < idx.size(); ++j) g.data[k * g.n() + j] = full.f(k)[idx[j]];
+  return g;
+}
+
+// sRGB-encoded values in [0, 1] -> 8-bit, rounded and clamped; channel order kept.
+uint8_t ToByte(double v) { return static_cast<uint8_t>(std::lround(255.0 * std::clamp(v, 0.0, 1.0))); }
 
 }  // namespace
 
@@ -244,14 +298,23 @@ SynthesisResult GuidedReconstruction(const SynthesisInput& input, const GuidedOp
   fo.include_background = true;
   const Flow flow = ComputeFlow(gt, gs, input.source, fo);
   const cv::Mat q = SamplingQuality(gs, input.source);
-  const cv::Mat f1 = BgrToLinearRgb(input.photo);
+  const int W1 = input.source.width, H1 = input.source.height;
+  // Eq. 1 averages the photo's values f1 themselves, i.e. sRGB-encoded (as the paper's GPU
+  // implementation sums the image). Averaging linear radiance instead brightens every mixture
+  // (black and white average to sRGB 188, not 128), which washes out all pixels reconstructed
+  // from many candidates: the disoccluded ones and the surroundings.
+  cv::Mat f1(H1, W1, CV_32FC3);
+  for (int y = 0; y < H1; ++y)
+    for (int x = 0; x < W1; ++x) {
+      const cv::Vec3b b = input.photo.at<cv::Vec3b>(y, x);
+      f1.at<cv::Vec3f>(y, x) = cv::Vec3f(b[2] / 255.0f, b[1] / 255.0f, b[0] / 255.0f);
+    }
 
   const BoundingBox bb = input.scene->WorldBounds();
   const Eigen::Vector3f bmin = bb.min;
   const float inv_extent = 1.0f / std::max(1e-6f, bb.Size().maxCoeff());
   const Weights w{static_cast<float>(options.w_p), static_cast<float>(options.w_n), static_cast<float>(options.w_r),
                   static_cast<float>(options.w_L), static_cast<float>(options.w_l)};
-  const int W1 = input.source.width, H1 = input.source.height;
   const float inv_dim = 1.0f / std::max(W1, H1);
 
   // Full-resolution source features.
@@ -278,23 +341,25 @@ SynthesisResult GuidedReconstruction(const SynthesisInput& input, const GuidedOp
   const int window = std::max(1, static_cast<int>(std::lround(options.window * scale)));
   const int half = window / 2;
   const int wstride = std::max(1, static_cast<int>(std::lround(sampling.window_stride * scale)));
-  const int gstride = std::max(1, (std::max(W1, H1) + sampling.global_samples - 1) / sampling.global_samples);
   const Soa wgrid = Subsample(full, wstride);
-  const Soa ggrid = Subsample(full, gstride);
+  const int64_t budget = static_cast<int64_t>(sampling.global_samples) * sampling.global_samples;
+  const Soa gobject = ClassSamples(full, kQ, budget), gbackground = ClassSamples(full, kQB, budget);
   const int woff = wstride / 2;
 
   const double sd = options.s;
   const int power = (sd == std::floor(sd) && sd >= 1 && sd <= 8) ? static_cast<int>(sd) : 0;
+  const bool normalise = sd > kDirectMaxS;
   const float sexp = static_cast<float>(sd);
   const float eps = 1e-4f;
   const float wn = w.wn;
 
   const int W2 = input.target.width, H2 = input.target.height;
-  cv::Mat out(H2, W2, CV_32FC3, cv::Scalar(0, 0, 0));
+  cv::Mat out(H2, W2, CV_8UC3, cv::Scalar(0, 0, 0));
   ParallelForRange(
       0, H2,
       [&](int64_t lo, int64_t hi) {
         float t[kNumFeatures];
+        std::vector<std::pair<size_t, size_t>> window_rows;
         for (int y = static_cast<int>(lo); y < hi; ++y)
           for (int x = 0; x < W2; ++x) {
             if (!PixelFeatures(gt, x, y, bmin, inv_extent, w, inv_dim, t)) continue;
@@ -309,7 +374,14 @@ SynthesisResult GuidedReconstruction(const SynthesisInput& input, const GuidedOp
             }
             // Object pixels draw on object pixels, background on background (see the header).
             const int qk = gt.mask.at<uint8_t>(y, x) ? kQ : kQB;
-            Accum acc;
+            // The sum domain as ranges of Soa elements (see the header).
+            struct Span {
+              const Soa* soa;
+              size_t begin, end;
+            };
+            Span ranges[3];
+            int nr = 0;
+            window_rows.clear();
             const cv::Vec2f sxy = flow.source_xy.at<cv::Vec2f>(y, x);
             if (flow.visible.at<uint8_t>(y, x)) {
               const int cx = std::clamp(static_cast<int>(sxy[0]), 0, W1 - 1);
@@ -317,8 +389,7 @@ SynthesisResult GuidedReconstruction(const SynthesisInput& input, const GuidedOp
               // Dense 3x3 around the correspondence.
               for (int yy = std::max(0, cy - 1); yy <= std::min(H1 - 1, cy + 1); ++yy) {
                 const size_t b = static_cast<size_t>(yy) * W1;
-                Accumulate(full, b + std::max(0, cx - 1), b + std::min(W1 - 1, cx + 1) + 1, t, wn, eps, qk, power, sexp,
-                           &acc);
+                ranges[nr++] = {&full, b + std::max(0, cx - 1), b + std::min(W1 - 1, cx + 1) + 1};
               }
               // Strided window: grid indices i with i*wstride + woff in [c - half, c + half).
               auto lo_idx = [&](int p) {
@@ -329,26 +400,51 @@ SynthesisResult GuidedReconstruction(const SynthesisInput& input, const GuidedOp
               };
               const int i0 = lo_idx(cx), i1 = hi_idx(cx, wgrid.cols);
               const int j0 = lo_idx(cy), j1 = hi_idx(cy, wgrid.rows);
-              if (i0 <= i1)
+              if (i0 <= i1)  // rows j0..j1 of the window grid, one range each
                 for (int j = j0; j <= j1; ++j) {
                   const size_t b = static_cast<size_t>(j) * wgrid.cols;
-                  Accumulate(wgrid, b + i0, b + i1 + 1, t, wn, eps, qk, power, sexp, &acc);
+                  window_rows.push_back({b + i0, b + i1 + 1});
                 }
             }
+            auto sum = [&](bool global, Accum* acc) {
+              const Soa& g = qk == kQ ? gobject : gbackground;
+              float cscale = 1.0f;
+              if (normalise) {
+                float m = 0.0f;
+                if (global) {
+                  m = MaxC(g, 0, g.n(), t, wn, eps, qk, m);
+                } else {
+                  for (int r = 0; r < nr; ++r) m = MaxC(*ranges[r].soa, ranges[r].begin, ranges[r].end, t, wn, eps, qk, m);
+                  for (const auto& [b, e] : window_rows) m = MaxC(wgrid, b, e, t, wn, eps, qk, m);
+                }
+                if (!(m > 0)) return;
+                cscale = 1.0f / m;
+              }
+              if (global) {
+                Accumulate(g, 0, g.n(), t, wn, eps, qk, power, sexp, acc, cscale);
+              } else {
+                for (int r = 0; r < nr; ++r)
+                  Accumulate(*ranges[r].soa, ranges[r].begin, ranges[r].end, t, wn, eps, qk, power, sexp, acc, cscale);
+                for (const auto& [b, e] : window_rows) Accumulate(wgrid, b, e, t, wn, eps, qk, power, sexp, acc, cscale);
+              }
+            };
+            Accum acc;
+            if (nr > 0) sum(false, &acc);
             if (!(acc.w > 0)) {
               acc = Accum();
-              Accumulate(ggrid, 0, ggrid.n(), t, wn, eps, qk, power, sexp, &acc);
+              sum(true, &acc);
             }
-            if (acc.w > 0)
-              out.at<cv::Vec3f>(y, x) = cv::Vec3f(static_cast<float>(acc.c[0] / acc.w),
-                                                  static_cast<float>(acc.c[1] / acc.w),
-                                                  static_cast<float>(acc.c[2] / acc.w));
+            if (acc.w > 0) {
+              // f1 is RGB; the output BGR.
+              cv::Vec3b& o = out.at<cv::Vec3b>(y, x);
+              for (int c = 0; c < 3; ++c) o[2 - c] = ToByte(acc.c[c] / acc.w);
+            }
           }
       },
       2);
 
   SynthesisResult r;
-  r.image = LinearRgbToBgr(out);
+  r.image = out;
   r.mask = synth_internal::To255(gt.mask);
   r.visible = synth_internal::VisibleObject(gt, flow);
   return r;

@@ -34,10 +34,16 @@
 // photo pixels around x2 + w(x2) densely, plus a window of side `window` (GuidedOptions, at a
 // 512 px image; scaled with the photo's longest side) around x2 + w(x2), sampled on a fixed
 // grid of every `window_stride`-th pixel (rows and columns; pixels at stride*i + stride/2).
-// Where the flow is undefined (disoccluded) or the windowed sum is zero: the whole photo on a
-// grid of about `global_samples` x `global_samples` pixels. The subsampling is what makes the
-// O(window^2) sum affordable on a CPU (benchmarks/synth_bench.cc: synth_guided_512_s); the
+// Where the flow is undefined (disoccluded) or the windowed sum is zero: every photo pixel of
+// the target pixel's class (object or background sphere, q > 0), on the regular grid of the
+// smallest stride that leaves at most global_samples^2 of them. The subsampling is what makes
+// the O(window^2) sum affordable on a CPU (benchmarks/synth_bench.cc: synth_guided_512_s); the
 // weights vary smoothly, so the effect is a slightly smoother reconstruction.
+// Colour: f1 is summed as the photo's sRGB-encoded values (Eq. 1 on the image itself), not as
+// linear radiance: a linear mean of many candidates is too bright (washed out).
+// Range: c <= 1 / eps, so c^s is summed directly for s <= 8 and, above that (where it would
+// overflow or underflow a float), as (c / max c)^s per target pixel (same result, Eq. 1 is
+// invariant to the scale of c).
 #pragma once
 
 #include <string>
@@ -54,7 +60,7 @@ struct GuidedSampling {
   // Stride of the window grid at a 512 px photo (scaled like the window, at least 1).
   // 4 at 512 = 32 x 32 samples of the 128 x 128 window.
   int window_stride = 4;
-  // The whole-image grid has about this many samples per side (disoccluded pixels).
+  // Disoccluded pixels sum over at most global_samples^2 photo pixels of their class.
   int global_samples = 64;
   bool Check(std::string* why) const;
 };

@@ -12,7 +12,8 @@
 //   "projective"         baseline: copy the photo along the flow; disoccluded pixels black.
 //   "projective-inpaint" baseline: the above plus cv::inpaint (Telea) of the disoccluded
 //                        object pixels.
-// Colour: photos are 8-bit sRGB (BGR); all averaging happens in linear RGB (core/color.h).
+// Colour: photos are 8-bit sRGB (BGR). The reflectance maps and the baselines average in linear
+// RGB (core/color.h); guided reconstruction sums sRGB values (guided.h: Eq. 1 on the image).
 #pragma once
 
 #include <string>
