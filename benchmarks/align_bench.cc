@@ -4,13 +4,21 @@
 //   nn (nearest luminance FHOG sample), lda (luminance LDA only), coarse (luminance + mask LDA),
 //   fine (simulated annealing), part (per-part annealing)
 // it prints mean mask IoU vs SegmentationObject, median azimuth error and the share within 30
-// degrees, median elevation error and seconds per object, and emits them as counters
-// align_iou_<stage>, align_az_median_deg_<stage>, align_el_median_deg_<stage>, align_<stage>_s.
+// degrees, median elevation error and seconds per object, and the paper's two other metrics
+// against each annotation's ground-truth alignment (<shape> stretched, <viewpoint> camera; see
+// augment/align/metrics.h): normal-aware IoU and the novel-view similarity. Emitted as counters
+// align_iou_<stage>, align_niou_<stage>, align_novel_view_<stage>, align_az_median_deg_<stage>,
+// align_az_within30_<stage>, align_el_median_deg_<stage>, align_<stage>_s (plus
+// align_iou_query_<stage>: IoU against the query mask the method sees).
 //
-// Environment: ALIGN_BENCH_SAMPLES (shape-view samples per shape, default 128),
+// Environment: ALIGN_BENCH_ROOT (the benchmark folder, default SHARED/benchmarks/viewbench-cars),
+// ALIGN_BENCH_SAMPLES (shape-view samples per shape, default 128),
 // ALIGN_BENCH_CELLS (HOG cells per template, default 150), ALIGN_BENCH_TEST_POS (default 30),
 // ALIGN_BENCH_CACHE (folder for the LDA statistics and the database, default
-// /tmp/viewaug-align-bench; delete it to rebuild), ALIGN_BENCH_MASK (grabcut | box).
+// /tmp/viewaug-align-bench; delete it to rebuild), ALIGN_BENCH_MASK (grabcut | box),
+// ALIGN_BENCH_NORMALIZE (0 | 1), ALIGN_BENCH_MASK_IOU and ALIGN_BENCH_BORDER (weights): the
+// annealing cost (AlignCostOptions; unset = its defaults), ALIGN_BENCH_OUT (folder: per object a PNG with the photo, the query mask and each stage's
+// overlay, and objects.csv with every object's figures per stage).
 // Objects are aligned one after another (each stage's renders use both cores), so the seconds are
 // per object on this machine.
 #include <algorithm>
@@ -22,8 +30,15 @@
 
 #include <benchmark/benchmark.h>
 
+#include <fstream>
+
+#include <opencv2/imgproc.hpp>
+
 #include "augment/align/align.h"
+#include "augment/align/metrics.h"
+#include "augment/mesh/import.h"
 #include "augment/align/shapeview_db.h"
+#include "core/error.h"
 #include "core/io.h"
 #include "datasets_manifest/voc.h"
 #include "detectors/lda/whitening.h"
@@ -52,7 +67,8 @@ double Median(std::vector<double> v) {
 }
 
 void BM_AlignViewbench(benchmark::State& state) {
-  const std::filesystem::path root = std::filesystem::path(VIEWAUG_SHARED_DIR) / "benchmarks/viewbench-cars";
+  const std::filesystem::path root =
+      EnvStr("ALIGN_BENCH_ROOT", (std::filesystem::path(VIEWAUG_SHARED_DIR) / "benchmarks/viewbench-cars").string());
   if (!std::filesystem::exists(root / "Annotations")) {
     state.SkipWithError("viewbench-cars not found");
     return;
@@ -66,6 +82,10 @@ void BM_AlignViewbench(benchmark::State& state) {
   align.samples_per_shape = samples;
   align.hog_cells = cells;
   align.mask = EnvStr("ALIGN_BENCH_MASK", "grabcut");
+  AlignCostOptions cost;
+  cost.normalize = EnvInt("ALIGN_BENCH_NORMALIZE", cost.normalize) != 0;
+  cost.mask_iou_weight = std::atof(EnvStr("ALIGN_BENCH_MASK_IOU", "0").c_str());
+  cost.border_weight = std::atof(EnvStr("ALIGN_BENCH_BORDER", std::to_string(cost.border_weight)).c_str());
   const std::string envmap = "/usr/share/blender/datafiles/studiolights/world/forest.exr";
   const std::string env = std::filesystem::exists(envmap) ? envmap : "";
   for (auto _ : state) {
@@ -112,8 +132,16 @@ void BM_AlignViewbench(benchmark::State& state) {
     for (int i = 0; i < std::min<int>(test_pos, test.images.size()); ++i) queries.push_back({&test, i});
 
     const std::vector<std::string> names = {"nn", "lda", "coarse", "fine", "part"};
-    std::map<std::string, std::vector<double>> iou, az, el, secs;
+    std::map<std::string, std::vector<double>> iou, qiou, niou, nvd, az, el, secs, cpu;
     std::vector<double> mask_iou, mask_s;
+    const std::string out_dir = EnvStr("ALIGN_BENCH_OUT", "");
+    std::ofstream csv;
+    if (!out_dir.empty()) {
+      std::filesystem::create_directories(out_dir);
+      csv.open(std::filesystem::path(out_dir) / "objects.csv");
+      csv << "set,image,stage,iou,iou_query,normal_iou,novel_view,az_err,el_err,score,start_score,seconds\n";
+    }
+    std::map<std::string, std::shared_ptr<const Mesh>> truth_meshes;
     for (const Query& qr : queries) {
       const ImageRecord& rec = qr.ds->images[qr.image];
       AlignQuery q;
@@ -123,34 +151,85 @@ void BM_AlignViewbench(benchmark::State& state) {
       q.class_name = "car";
       AlignStages st;
       st.baselines = true;
-      const Alignment a = AlignObject(db, lib, q, align, 1, st, env);
+      const Alignment a = AlignObject(db, lib, q, align, 1, st, env, cost);
       const cv::Mat gt = ReadIndexMask(qr.ds->SegmentationPath(rec.id)) == 1;
-      mask_iou.push_back(MaskIoU(QueryMask(q.photo, q.box, align.mask), gt));
+      const cv::Mat qmask = QueryMask(q.photo, q.box, align.mask);
+      mask_iou.push_back(MaskIoU(qmask, gt));
       mask_s.push_back(a.mask_seconds);
       const ViewParams& truth = *rec.objects[0].viewpoint;
+      // The ground-truth alignment: the photographed model, stretched, seen from <viewpoint>.
+      const ShapeRef& ref = *rec.objects[0].shape;
+      auto& tm = truth_meshes[ref.model];
+      if (!tm) tm = std::make_shared<const Mesh>(LoadMesh(ref.model));
+      PlacedShape truth_shape;
+      truth_shape.mesh = tm.get();
+      truth_shape.scale = ref.stretch;
+      truth_shape.camera = CameraFromView(truth, ref.stretch.cwiseProduct(tm->Bounds().Center().cast<double>()),
+                                          q.photo.cols, q.photo.rows);
+      std::vector<cv::Mat> tiles = {q.photo.clone()};
+      {
+        cv::Mat m;
+        cv::cvtColor(qmask * 255, m, cv::COLOR_GRAY2BGR);
+        tiles.push_back(m);
+      }
       for (const auto& s : a.stages) {
         const auto mesh = lib.Get(s.shape);
-        iou[s.name].push_back(MaskIoU(RenderAlignment(*mesh, s.camera, s.scale, s.parts, cv::Mat()).mask, gt));
+        const AlignedRender ar = RenderAlignment(*mesh, s.camera, s.scale, s.parts, out_dir.empty() ? cv::Mat() : q.photo);
+        iou[s.name].push_back(MaskIoU(ar.mask, gt));
+        qiou[s.name].push_back(MaskIoU(ar.mask, qmask));
         const Eigen::Vector3d centre = s.scale.cwiseProduct(mesh->Bounds().Center().cast<double>());
         const ViewParams v = ViewFromCamera(s.camera, centre);
         az[s.name].push_back(AzimuthErrorDeg(v.azimuth, truth.azimuth));
         el[s.name].push_back(std::abs(v.elevation - truth.elevation));
         secs[s.name].push_back(s.seconds);
+        cpu[s.name].push_back(s.cpu_seconds);
+        PlacedShape found;
+        found.mesh = mesh.get();
+        found.camera = s.camera;
+        found.scale = s.scale;
+        found.parts = s.parts;
+        const AlignmentScores sc = CompareAlignments(truth_shape, found, q.photo);
+        niou[s.name].push_back(sc.normal_iou);
+        nvd[s.name].push_back(sc.novel_view);
+        if (csv.is_open())
+          csv << qr.ds->set << "," << rec.id << "," << s.name << "," << iou[s.name].back() << ","
+              << qiou[s.name].back() << "," << sc.normal_iou << "," << sc.novel_view << "," << az[s.name].back()
+              << "," << el[s.name].back() << "," << s.score << "," << s.start_score << "," << s.seconds << "\n";
+        if (!out_dir.empty() && s.name != "nn" && s.name != "lda") {
+          cv::Mat o = ar.overlay.clone();
+          cv::putText(o, Str(s.name, " IoU ", cv::format("%.3f", iou[s.name].back())), {8, 24}, cv::FONT_HERSHEY_SIMPLEX, 0.7,
+                      {0, 255, 255}, 2);
+          tiles.push_back(o);
+        }
+      }
+      if (!out_dir.empty()) {
+        for (auto& t : tiles) cv::resize(t, t, cv::Size(q.photo.cols / 2 * 2 * 3 / 4, q.photo.rows / 2 * 2 * 3 / 4));
+        cv::Mat row;
+        cv::hconcat(tiles, row);
+        WriteImage((std::filesystem::path(out_dir) / (qr.ds->set + "_" + rec.id + ".png")).string(), row);
       }
     }
     std::printf("%zu objects (train_side %zu + test_pos %d); query mask (%s) mean IoU %.3f, %.3f s/object\n",
                 queries.size(), side.images.size(), std::min<int>(test_pos, test.images.size()),
                 align.mask.c_str(), Mean(mask_iou), Mean(mask_s));
-    std::printf("%-7s %9s %12s %9s %12s %10s\n", "stage", "mean IoU", "median az", "az<=30", "median el", "s/object");
+    std::printf("cost: %s FHOG terms, pixel mask term weight %g, border weight %g\n",
+                cost.normalize ? "normalised" : "raw", cost.mask_iou_weight, cost.border_weight);
+    std::printf("%-7s %9s %9s %9s %9s %10s %7s %10s %10s %10s\n", "stage", "mean IoU", "IoU(qry)", "n-IoU",
+                "novel-v", "median az", "az<=30", "median el", "s/object", "cpu s/obj");
     for (const auto& n : names) {
       double m = 0, within = 0, s = 0;
       for (double v : iou[n]) m += v;
       for (double v : az[n]) within += v <= 30;
       for (double v : secs[n]) s += v;
       const double k = std::max<size_t>(1, iou[n].size());
-      std::printf("%-7s %9.3f %12.1f %8.0f%% %12.1f %10.3f\n", n.c_str(), m / k, Median(az[n]),
-                  100 * within / k, Median(el[n]), s / k);
+      std::printf("%-7s %9.3f %9.3f %9.3f %9.3f %10.1f %6.0f%% %10.1f %10.3f %10.3f\n", n.c_str(), m / k,
+                  Mean(qiou[n]), Mean(niou[n]), Mean(nvd[n]), Median(az[n]), 100 * within / k, Median(el[n]), s / k,
+                  Mean(cpu[n]));
+      state.counters["align_" + n + "_cpu_s"] = Mean(cpu[n]);
       state.counters["align_iou_" + n] = m / k;
+      state.counters["align_iou_query_" + n] = Mean(qiou[n]);
+      state.counters["align_niou_" + n] = Mean(niou[n]);
+      state.counters["align_novel_view_" + n] = Mean(nvd[n]);
       state.counters["align_az_median_deg_" + n] = Median(az[n]);
       state.counters["align_az_within30_" + n] = within / k;
       state.counters["align_el_median_deg_" + n] = Median(el[n]);

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <ctime>
 #include <fstream>
 
 #include <nlohmann/json.hpp>
@@ -94,24 +95,86 @@ Eigen::Matrix4d PartMatrix(const Eigen::Vector3d& centre, const std::vector<doub
   return m;
 }
 
-// Cost of a render against the query features (Sec. 4.2.2: luminance + mask HOG distance).
+// Cost of a render against the query features (Sec. 4.2.2: luminance + mask HOG distance,
+// equal weights; see align.h and AlignCostOptions).
 struct RenderCost {
-  const RenderScene* scene;
+  const RenderScene* scene = nullptr;
   PixelBox window;
   HogGrid grid;
   int cell = 8;
   FhogMap q_lum, q_mask;
+  double w_lum = 1, w_mask = 1;  // 1 / E per term when normalising, else 1
+  double w_iou = 0;
+  double w_border = 0;
+  cv::Mat q_cover;               // CV_8U 0/1 query mask at the render's resolution (w_iou > 0)
   RenderOptions ro;
+
+  void Init(const cv::Mat& qlum, const cv::Mat& qmask_img, const PixelBox& qbox, const AlignCostOptions& co) {
+    q_lum = BoxFeatures(qlum, qbox, grid, cell);
+    q_mask = BoxFeatures(qmask_img, qbox, grid, cell);
+    auto energy = [](const FhogMap& m) {
+      double e = 0;
+      for (float v : m.data) e += static_cast<double>(v) * v;
+      return m.data.empty() ? 0.0 : e / m.data.size();
+    };
+    if (co.normalize) {
+      w_lum = 1.0 / std::max(energy(q_lum), 1e-6);
+      w_mask = 1.0 / std::max(energy(q_mask), 1e-6);
+    }
+    w_iou = co.mask_iou_weight;
+    w_border = co.border_weight;
+    if (w_iou > 0) q_cover = SampleWindow(qmask_img, window, grid, cell) > 127.0f;
+  }
   double operator()(const Camera& photo_cam) const {
     const int w = (grid.cols + 2) * cell, h = (grid.rows + 2) * cell;
     const GBuffer g = Render(*scene, WindowCamera(photo_cam, window, w, h), ro);
     const FhogMap lum = ComputeFhog(RenderLuminance(g.radiance, g.mask), cell);
     const FhogMap msk = ComputeFhog(MaskImage(g.mask), cell);
-    return MeanSquaredDistance(lum, q_lum) + MeanSquaredDistance(msk, q_mask);
+    double c = w_lum * MeanSquaredDistance(lum, q_lum) + w_mask * MeanSquaredDistance(msk, q_mask);
+    if (w_border > 0) {
+      // Covered share of the window's outer pixel ring: the silhouette reaches beyond the box
+      // grown by one cell, which the window cannot see (and pruning would have rejected).
+      int64_t on = 0;
+      for (int x = 0; x < w; ++x) on += (g.mask.at<uint8_t>(0, x) != 0) + (g.mask.at<uint8_t>(h - 1, x) != 0);
+      for (int y = 1; y + 1 < h; ++y) on += (g.mask.at<uint8_t>(y, 0) != 0) + (g.mask.at<uint8_t>(y, w - 1) != 0);
+      c += w_border * static_cast<double>(on) / (2 * (w + h) - 4);
+    }
+    if (w_iou > 0) {
+      int64_t inter = 0, uni = 0;
+      for (int y = 0; y < h; ++y) {
+        const uint8_t* a = g.mask.ptr<uint8_t>(y);
+        const uint8_t* b = q_cover.ptr<uint8_t>(y);
+        for (int x = 0; x < w; ++x) {
+          const bool ra = a[x] != 0, rb = b[x] != 0;
+          inter += ra && rb;
+          uni += ra || rb;
+        }
+      }
+      c += w_iou * (uni > 0 ? 1.0 - static_cast<double>(inter) / uni : 1.0);
+    }
+    return c;
   }
 };
 
+double ProcessCpuSeconds() {
+  timespec ts;
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+  return ts.tv_sec + 1e-9 * ts.tv_nsec;
+}
+
 }  // namespace
+
+bool AlignCostOptions::Check(std::string* why) const {
+  if (!(mask_iou_weight >= 0) || !std::isfinite(mask_iou_weight)) {
+    if (why) *why = Str("AlignCostOptions.mask_iou_weight: ", mask_iou_weight, " must be >= 0");
+    return false;
+  }
+  if (!(border_weight >= 0) || !std::isfinite(border_weight)) {
+    if (why) *why = Str("AlignCostOptions.border_weight: ", border_weight, " must be >= 0");
+    return false;
+  }
+  return true;
+}
 
 const StageResult* Alignment::Stage(const std::string& name) const {
   for (const auto& s : stages)
@@ -171,8 +234,12 @@ std::shared_ptr<const Mesh> ShapeLibrary::Get(int shape) {
 
 Alignment AlignObject(const ShapeViewDatabase& db, ShapeLibrary& shapes, const AlignQuery& query,
                       const AlignmentOptions& options, uint64_t seed, const AlignStages& stages,
-                      const std::string& envmap) {
+                      const std::string& envmap, const AlignCostOptions& cost_options) {
   VA_CHECK(query.photo.type() == CV_8UC3, "photo must be BGR 8-bit");
+  {
+    std::string why;
+    VA_CHECK(cost_options.Check(&why), why);
+  }
   Alignment out;
   out.image_id = query.image_id;
   out.object_index = query.object_index;
@@ -203,6 +270,7 @@ Alignment AlignObject(const ShapeViewDatabase& db, ShapeLibrary& shapes, const A
 
   // a) coarse: pruning, then calibrated LDA scores.
   t0 = Clock::now();
+  double cpu0 = ProcessCpuSeconds();
   const HogGrid qgrid = ChooseGrid(qbox.w, qbox.h, db.hog_cells, db.max_side);
   std::vector<int> cand;
   for (double p = options.prune_cells; cand.empty() && p <= 64; p = p * 2 + 1) {
@@ -232,7 +300,7 @@ Alignment AlignObject(const ShapeViewDatabase& db, ShapeLibrary& shapes, const A
       if (d < best_d) best_d = d, best_nn = i;
     }
   }
-  const double coarse_seconds = Since(t0);
+  const double coarse_seconds = Since(t0), coarse_cpu = ProcessCpuSeconds() - cpu0;
   auto detection_stage = [&](const std::string& name, int i, double score) {
     StageResult r;
     r.name = name;
@@ -241,6 +309,7 @@ Alignment AlignObject(const ShapeViewDatabase& db, ShapeLibrary& shapes, const A
     r.camera = SampleToPhoto(db.samples[i], qbox, out.width, out.height);
     r.score = score;
     r.seconds = coarse_seconds;
+    r.cpu_seconds = coarse_cpu;
     out.stages.push_back(r);
   };
   if (stages.baselines) {
@@ -252,6 +321,7 @@ Alignment AlignObject(const ShapeViewDatabase& db, ShapeLibrary& shapes, const A
 
   if (stages.fine || stages.part) {
     t0 = Clock::now();
+    cpu0 = ProcessCpuSeconds();
     const auto mesh = shapes.Get(cur.shape);
     RenderScene scene(*mesh);
     RenderCost cost;
@@ -259,8 +329,7 @@ Alignment AlignObject(const ShapeViewDatabase& db, ShapeLibrary& shapes, const A
     cost.window = FeatureWindow(qbox, qgrid);
     cost.grid = qgrid;
     cost.cell = std::max(4, options.render_size / (std::max(qgrid.cols, qgrid.rows) + 2));
-    cost.q_lum = BoxFeatures(qlum, qbox, qgrid, cost.cell);
-    cost.q_mask = BoxFeatures(qmask_img, qbox, qgrid, cost.cell);
+    cost.Init(qlum, qmask_img, qbox, cost_options);
     cost.ro.ao_samples = 0;
     cost.ro.envmap = envmap;
     Rng rng(DeriveSeed(seed, query.image_id, query.object_index));
@@ -289,12 +358,15 @@ Alignment AlignObject(const ShapeViewDatabase& db, ShapeLibrary& shapes, const A
       cur.name = "fine";
       cur.camera = FineCamera(base, res.best, &cur.scale);
       cur.score = res.best_cost;
+      cur.start_score = res.initial_cost;
       cur.seconds = Since(t0);
+      cur.cpu_seconds = ProcessCpuSeconds() - cpu0;
       out.stages.push_back(cur);
     }
 
     if (stages.part && scene.num_parts() > 1) {
       t0 = Clock::now();
+      cpu0 = ProcessCpuSeconds();
       const auto infos = DescribeParts(*mesh);
       const int P = scene.num_parts();
       std::vector<std::vector<double>> px(P, std::vector<double>(9, 0.0));
@@ -303,7 +375,9 @@ Alignment AlignObject(const ShapeViewDatabase& db, ShapeLibrary& shapes, const A
       tr.scale = cur.scale;
       tr.parts = mats;
       scene.SetTransforms(tr);
-      double current = cost(cur.camera);
+      // After fine the start state is fine's best, whose cost is known (renders are deterministic).
+      double current = stages.fine ? cur.score : cost(cur.camera);
+      cur.start_score = current;
       const PartLimits lim;
       const std::vector<double> step = {0.03, 0.03, 0.03, 0.01, 0.01, 0.01, 0.03, 0.03, 0.03};
       std::vector<double> lo(9), hi(9);
@@ -325,7 +399,7 @@ Alignment AlignObject(const ShapeViewDatabase& db, ShapeLibrary& shapes, const A
               scene.SetTransforms(tr);
               return cost(cur.camera);
             },
-            po, &rng);
+            po, &rng, current);  // the pass starts from the current state, whose cost is known
         if (res.best_cost < current) {
           current = res.best_cost;
           px[j] = res.best;
@@ -336,6 +410,7 @@ Alignment AlignObject(const ShapeViewDatabase& db, ShapeLibrary& shapes, const A
       cur.parts = mats;
       cur.score = current;
       cur.seconds = Since(t0);
+      cur.cpu_seconds = ProcessCpuSeconds() - cpu0;
       out.stages.push_back(cur);
     }
   }

@@ -11,9 +11,16 @@
 //     plane, as a fraction of depth, and 1 along the view axis, log depth), FOV (1, log focal,
 //     with a compensating dolly so the object keeps its image size) and non-uniform scale (3,
 //     log scale along the object's x, y, z about the origin, i.e. the car stays on the ground).
-//     Cost = mean squared FHOG difference of luminance + the same for the mask, between a
-//     render of the candidate (render_size, AO off) and the query, over the query's feature
-//     window (the box grown by one cell).
+//     Cost (AlignCostOptions): the paper's "luminance and mask HOG distance ... with equal
+//     weights": D_lum / E_lum + D_mask / E_mask, D = mean squared FHOG difference between a
+//     render of the candidate (render_size, AO off) and the query over the query's feature
+//     window (the box grown by one cell), each divided by the query's mean squared feature value
+//     E so that the two terms weigh the same (raw, the mask term is ~10x smaller: most mask
+//     cells are empty); optionally + w (1 - IoU) of the rendered coverage and the query mask
+//     over the window (an addition to the paper, off by default), + b * (covered share of the
+//     window's outer pixel ring): the user's box as a constraint (an addition, see
+//     AlignCostOptions::border_weight). The result is the lowest-cost
+//     state seen, so never costlier than the coarse start.
 //  c) per part (Sec. 4.2.3): part_passes passes; each picks a random part and anneals its
 //     rotation (3), translation (3) and log scale (3) about the part's centre for
 //     part_iterations iterations, clamped to small perturbations (kPartLimits); the camera
@@ -49,7 +56,10 @@ struct StageResult {
   Eigen::Vector3d scale = Eigen::Vector3d::Ones();  // object stretch (x, y, z)
   std::vector<Eigen::Matrix4d> parts;               // per-part model matrices (empty = identity)
   double score = 0;                   // detection stages: S; annealing stages: final cost
+  double start_score = 0;             // annealing stages: the cost of the stage's start state
   double seconds = 0;                 // wall time of the stage
+  double cpu_seconds = 0;             // process CPU time during the stage (all threads; a per-object
+                                      // figure only when objects are aligned one at a time)
 };
 
 struct Alignment {
@@ -92,6 +102,18 @@ struct AlignQuery {
   std::string class_name;  // restricts the database to this class ("" = all shapes)
 };
 
+// The annealing cost of fine and per-part alignment (see the header comment). Align-local
+// (not a manifest option): the defaults are the paper's method.
+struct AlignCostOptions {
+  bool normalize = true;        // divide each FHOG term by the query's mean squared feature value
+  double mask_iou_weight = 0;   // weight of the pixel mask term 1 - IoU (0 = the paper's cost)
+  // Weight of the box constraint: the covered share of the feature window's outer pixel ring.
+  // Without it the FHOG distance rewards blowing the shape up past the window (a window full of
+  // shape shows no silhouette edge, which costs less than edges in slightly wrong places).
+  double border_weight = 0;
+  bool Check(std::string* why) const;
+};
+
 // Per-part alignment limits (absolute values about the fine alignment).
 struct PartLimits {
   double rotation = 0.08;     // radians per axis
@@ -123,7 +145,7 @@ class ShapeLibrary {
 // InputError when the box is outside the photo or smaller than options.min_box_px.
 Alignment AlignObject(const ShapeViewDatabase& db, ShapeLibrary& shapes, const AlignQuery& query,
                       const AlignmentOptions& options, uint64_t seed, const AlignStages& stages = {},
-                      const std::string& envmap = "");
+                      const std::string& envmap = "", const AlignCostOptions& cost = {});
 
 // Renders the shape with a stage's (or the final) result at photo size.
 struct AlignedRender {

@@ -24,15 +24,16 @@ bool AnnealOptions::Check(std::string* why) const {
 AnnealResult Anneal(const std::vector<double>& x0, const std::vector<double>& step,
                     const std::vector<double>& lo, const std::vector<double>& hi,
                     const std::function<double(const std::vector<double>&)>& cost,
-                    const AnnealOptions& options, Rng* rng) {
+                    const AnnealOptions& options, Rng* rng, double x0_cost) {
   std::string why;
   VA_CHECK(options.Check(&why), why);
   const size_t n = x0.size();
   VA_CHECK(n > 0 && step.size() == n && lo.size() == n && hi.size() == n);
   AnnealResult res;
   std::vector<double> cur = x0;
-  double c = cost(cur);
-  res.evaluations = 1;
+  const bool known = std::isfinite(x0_cost);
+  double c = known ? x0_cost : cost(cur);
+  res.evaluations = known ? 0 : 1;
   res.initial_cost = c;
   res.best = cur;
   res.best_cost = c;

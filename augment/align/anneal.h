@@ -7,6 +7,7 @@
 #pragma once
 
 #include <functional>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -32,11 +33,13 @@ struct AnnealResult {
 };
 
 // Minimises cost over the box [lo, hi] (moves are clamped to it) from x0 (inside the box).
-// step[i] > 0 is the initial standard deviation of component i's moves. Deterministic given
-// the rng state. Requires equal sizes and options.Check().
+// step[i] > 0 is the initial standard deviation of component i's moves. x0_cost, when finite,
+// is cost(x0) already known to the caller (saves one evaluation; evaluations then counts only
+// the calls made). Deterministic given the rng state. Requires equal sizes and options.Check().
 AnnealResult Anneal(const std::vector<double>& x0, const std::vector<double>& step,
                     const std::vector<double>& lo, const std::vector<double>& hi,
                     const std::function<double(const std::vector<double>&)>& cost,
-                    const AnnealOptions& options, Rng* rng);
+                    const AnnealOptions& options, Rng* rng,
+                    double x0_cost = std::numeric_limits<double>::quiet_NaN());
 
 }  // namespace viewaug

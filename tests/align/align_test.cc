@@ -7,12 +7,14 @@
 #include <opencv2/imgproc.hpp>
 
 #include "augment/align/anneal.h"
+#include "augment/align/metrics.h"
 #include "augment/mesh/import.h"
 #include "augment/render/gbuffer.h"
 #include "augment/render/preview.h"
 #include "core/error.h"
 #include "core/io.h"
 #include "core/rng.h"
+#include "tests/render/test_meshes.h"
 
 namespace viewaug {
 namespace {
@@ -50,6 +52,81 @@ TEST(Anneal, RespectsBoundsAndEscapesALocalMinimum) {
   const AnnealResult r = Anneal({0.77}, {0.4}, {-0.9}, {2.0}, cost, o, &rng);
   EXPECT_NEAR(r.best[0], 0.0, 0.05);
   EXPECT_GE(r.best[0], -0.9);
+}
+
+TEST(Anneal, AKnownStartCostSavesOneEvaluationAndChangesNothingElse) {
+  auto cost = [](const std::vector<double>& x) { return (x[0] - 0.3) * (x[0] - 0.3) + (x[1] + 0.2) * (x[1] + 0.2); };
+  AnnealOptions o;
+  o.iterations = 50;
+  Rng a(5), b(5);
+  const AnnealResult r1 = Anneal({0.1, 0.1}, {0.1, 0.1}, {-1, -1}, {1, 1}, cost, o, &a);
+  const AnnealResult r2 = Anneal({0.1, 0.1}, {0.1, 0.1}, {-1, -1}, {1, 1}, cost, o, &b, cost({0.1, 0.1}));
+  EXPECT_EQ(r1.evaluations, 51);
+  EXPECT_EQ(r2.evaluations, 50);
+  EXPECT_EQ(r1.best, r2.best);
+  EXPECT_EQ(r1.best_cost, r2.best_cost);
+  EXPECT_EQ(r1.initial_cost, r2.initial_cost);
+}
+
+// A unit square in the plane y = 0 facing -Y (the viewbench front), seen from azimuth 0.
+struct SquareScene {
+  Mesh mesh;
+  Camera camera;
+  cv::Mat photo;
+  SquareScene() {
+    testing::AddQuad(&mesh, {-0.5f, 0, 0}, {0.5f, 0, 0}, {0.5f, 0, 1}, {-0.5f, 0, 1});
+    mesh.source = "square";
+    camera = CameraFromView({0.0, 0.0, 4.0, 100.0, 0.0, 0.0, 0.0}, {0, 0, 0.5}, 320, 240);
+    // A photo with structure everywhere, so that misplaced texturing changes colours.
+    photo = cv::Mat(240, 320, CV_8UC3);
+    for (int y = 0; y < 240; ++y)
+      for (int x = 0; x < 320; ++x)
+        photo.at<cv::Vec3b>(y, x) = cv::Vec3b(static_cast<uint8_t>(x * 7 % 256), static_cast<uint8_t>(y * 5 % 256),
+                                              static_cast<uint8_t>((x + y) * 3 % 256));
+  }
+  PlacedShape Placed(const Camera& c) const {
+    PlacedShape p;
+    p.mesh = &mesh;
+    p.camera = c;
+    return p;
+  }
+};
+
+TEST(AlignmentMetrics, IdenticalAlignmentsScoreOne) {
+  const SquareScene s;
+  const AlignmentScores r = CompareAlignments(s.Placed(s.camera), s.Placed(s.camera), s.photo);
+  EXPECT_DOUBLE_EQ(r.iou, 1.0);
+  EXPECT_NEAR(r.normal_iou, 1.0, 1e-6);
+  EXPECT_DOUBLE_EQ(r.novel_view, 1.0);
+}
+
+TEST(AlignmentMetrics, ShiftedSquareMatchesTheAnalyticOverlap) {
+  const SquareScene s;
+  // The square spans fx / 4 = 222.2 px; shifting the camera by 0.1 object units along its x moves
+  // the image by fx * 0.1 / 4 = 22.2 px, so IoU = (222.2 - 22.2) / (222.2 + 22.2) = 0.818.
+  Camera shifted = s.camera;
+  shifted.t.x() += 0.1;
+  const double w = s.camera.fx / 4.0, d = s.camera.fx * 0.1 / 4.0;
+  const AlignmentScores r = CompareAlignments(s.Placed(s.camera), s.Placed(shifted), s.photo);
+  EXPECT_NEAR(r.iou, (w - d) / (w + d), 0.01);
+  EXPECT_NEAR(r.normal_iou, r.iou, 1e-6);  // same screen-space normals
+  EXPECT_LT(r.novel_view, 0.95);           // the photo's pattern lands elsewhere
+  EXPECT_GT(r.novel_view, 0.0);
+  // IoU agrees with the silhouettes' IoU computed independently.
+  const cv::Mat ma = RenderAlignment(s.mesh, s.camera, Eigen::Vector3d::Ones(), {}, cv::Mat()).mask;
+  const cv::Mat mb = RenderAlignment(s.mesh, shifted, Eigen::Vector3d::Ones(), {}, cv::Mat()).mask;
+  EXPECT_DOUBLE_EQ(r.iou, MaskIoU(ma, mb));
+}
+
+TEST(AlignmentMetrics, TurnedSquareWeighsOverlapByTheNormalsCosine) {
+  const SquareScene s;
+  // The found alignment sees the square from azimuth 40: its screen-space normal is turned by
+  // 40 degrees against the truth's, so every agreeing pixel counts cos 40.
+  const Camera turned = CameraFromView({40.0, 0.0, 4.0, 100.0, 0.0, 0.0, 0.0}, {0, 0, 0.5}, 320, 240);
+  const AlignmentScores r = CompareAlignments(s.Placed(s.camera), s.Placed(turned), s.photo);
+  EXPECT_GT(r.iou, 0.5);
+  EXPECT_LT(r.iou, 0.9);
+  EXPECT_NEAR(r.normal_iou, std::cos(DegToRad(40.0)) * r.iou, 1e-4);
 }
 
 TEST(Pruning, IndexMatchesBruteForce) {
