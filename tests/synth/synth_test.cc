@@ -1,6 +1,7 @@
 // Tests of novel-view synthesis (augment/synth): a two-material sphere whose unseen back must
 // get the right material colours, the reflectance-map direction parameterisation, LAB histogram
-// matching, masked metrics, determinism across thread counts and identity views.
+// matching, masked metrics, determinism across thread counts and identity views, and the guided
+// fixes (sRGB averaging, per-class disoccluded samples, large-s range).
 #include <cmath>
 #include <filesystem>
 #include <memory>
@@ -155,6 +156,66 @@ void ExpectMaterialColours(const std::string& method) {
 
 TEST(SynthTwoMaterials, GuidedColoursTheUnseenSideByMaterial) { ExpectMaterialColours("guided"); }
 TEST(SynthTwoMaterials, ReflectanceMapColoursTheUnseenSideByMaterial) { ExpectMaterialColours("reflectance-map"); }
+
+// Eq. 1 averages the photo's (sRGB) values: a photo whose object is a fine black / white
+// checkerboard (2 x 2 pixel squares), seen from the back (every pixel disoccluded, its
+// candidates an even mix of both colours), must come out mid grey, 255 / 2 in sRGB, not the
+// linear mean's 188 (washed out).
+TEST(SynthGuided, AveragesThePhotosSrgbValues) {
+  Fixture f = Make(0, 180, 96, 0, false);
+  RenderOptions go;
+  go.shade = false;
+  const GBuffer gs = Render(*f.scene, f.input.source, go);
+  for (int y = 0; y < gs.height(); ++y)
+    for (int x = 0; x < gs.width(); ++x)
+      if (gs.mask.at<uint8_t>(y, x))
+        f.input.photo.at<cv::Vec3b>(y, x) = (x / 2 + y / 2) % 2 ? cv::Vec3b(255, 255, 255) : cv::Vec3b(0, 0, 0);
+  const SynthesisResult r = GuidedReconstruction(f.input, GuidedOptions{});
+  cv::Mat dis;
+  cv::bitwise_and(r.mask, ~r.visible, dis);
+  ASSERT_GT(cv::countNonZero(dis), 1000);
+  const cv::Scalar m = cv::mean(r.image, dis);
+  for (int c = 0; c < 3; ++c) EXPECT_NEAR(m[c], 127.5, 12.0) << c;
+}
+
+// The disoccluded sum's budget goes to the target pixel's own class: with 16 x 16 samples the
+// rear of the sphere must be close to the dense sum over every photo pixel (a whole-image
+// 16 x 16 grid puts only a few dozen of its points on the sphere; measured 47.6 dB).
+TEST(SynthGuided, DisoccludedSumSpendsItsBudgetOnTheObject) {
+  Fixture f = Make(0, 180, 96, 0, true);
+  GuidedSampling few, dense;
+  few.global_samples = 16;
+  dense.global_samples = 4096;
+  const SynthesisResult a = GuidedReconstruction(f.input, GuidedOptions{}, few);
+  const SynthesisResult b = GuidedReconstruction(f.input, GuidedOptions{}, dense);
+  cv::Mat dis;
+  cv::bitwise_and(b.mask, ~b.visible, dis);
+  ASSERT_GT(cv::countNonZero(dis), 1000);
+  EXPECT_GT(MaskedPsnr(a.image, b.image, dis), 50.0);  // measured 53.8 dB
+}
+
+// Large sharpness exponents: c reaches 1 / eps = 1e4, so c^12 overflows a float (inf / inf)
+// and small c^s underflow. The identity view must still reproduce the photo, and the rear
+// view (all disoccluded) must get finite, per-material colours like s = 3 does.
+TEST(SynthGuided, LargeSharpnessDoesNotOverflow) {
+  GuidedOptions o;
+  o.s = 12;
+  Fixture id = Make(30, 30, 64);
+  const SynthesisResult g = GuidedReconstruction(id.input, o);
+  EXPECT_GT(MaskedPsnr(g.image, id.input.photo, g.mask), 40.0);
+  Fixture f = Make(0, 180, 96, 0, false);
+  const SynthesisResult r = GuidedReconstruction(f.input, o);
+  RenderOptions go;
+  go.shade = false;
+  const GBuffer gt = Render(*f.scene, f.input.target, go);
+  for (int mat = 0; mat < 2; ++mat) {
+    int n = 0;
+    const cv::Vec3d got = MeanOver(r.image, gt, r.visible, mat, &n);
+    ASSERT_GT(n, 500);
+    const int hi = mat == 0 ? 2 : 0, lo = mat == 0 ? 0 : 2;  // BGR: red -> 2, blue -> 0
+    EXPECT_GT(got[hi], got[lo] + 40) << "material " << mat << " got " << got;
+  }
+}
 
 TEST(SynthTwoMaterials, ProjectiveLeavesDisocclusionsBlackAndInpaintFillsThem) {
   Fixture f = Make(0, 120);
