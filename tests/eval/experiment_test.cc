@@ -1,0 +1,182 @@
+// `viewaug experiment` end to end on a tiny generated benchmark: results.json / results.md /
+// report.html are consistent with the rows run, a rerun reuses every finished stage and gives
+// the same bytes, and the report opens in headless Chromium with every image and table there.
+// Needs the Debian data packages (sweethome3d-furniture, blender-data, opencv-doc): skipped
+// with a message when they are absent. The browser check needs Debian's chromium (installed by
+// scripts/test.sh); skipped with a message when it is absent.
+#include <sys/wait.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <regex>
+#include <set>
+#include <string>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "core/io.h"
+
+namespace viewaug {
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+const char* kModel = "/usr/share/sweethome3d/furniture/Scopia.sh3f";
+const char* kEnvmap = "/usr/share/blender/datafiles/studiolights/world/city.exr";
+const char* kBackground = "/usr/share/doc/opencv-doc/examples/data/home.jpg";
+
+bool HaveData() { return fs::exists(kModel) && fs::exists(kEnvmap) && fs::exists(kBackground); }
+
+// Runs a shell command, returns its exit status and (optionally) its stdout.
+int Shell(const std::string& cmd, std::string* out = nullptr) {
+  FILE* p = popen(cmd.c_str(), "r");
+  if (!p) return -1;
+  std::string text;
+  char buf[4096];
+  size_t n;
+  while ((n = fread(buf, 1, sizeof buf, p)) > 0) text.append(buf, n);
+  const int st = pclose(p);
+  if (out) *out = text;
+  return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+}
+
+class Experiment : public ::testing::Test {
+ protected:
+  static fs::path dir_;
+  static std::string first_results_;
+  static int status_;
+
+  static void SetUpTestSuite() {
+    if (!HaveData()) return;
+    dir_ = fs::temp_directory_path() / ("viewaug_experiment_test_" + std::to_string(getpid()));
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+    const json m = {
+        {"seed", 3},
+        {"datasets",
+         {{{"name", "tiny"},
+           {"format", "generated"},
+           {"root", (dir_ / "bench").string()},
+           {"generate",
+            {{"models", {"sh3d:Scopia/van"}},
+             {"envmaps", {kEnvmap}},
+             {"backgrounds", {kBackground}},
+             {"size", {240, 180}},
+             {"train_side", 3},
+             {"train_neg", 3},
+             {"test_pos", 4},
+             {"test_neg", 2}}}}}},
+        {"classes", {{{"name", "car"}, {"models", {"sh3d:Scopia/suv"}}}}},
+        {"sets", {{"augment", {"train_side"}}, {"negatives", {"train_neg"}}}},
+        {"alignment", {{"source", "annotation"}}},
+        {"synthesis", {{"method", "reflectance-map"}, {"resolution", 240}}},
+        {"render", {{"ao_samples", 4}}},
+        {"views", {{"count", 2}, {"elevation", {20, 60}}}},
+        {"composite", {{"mode", "paste-inpainted"}}},
+        {"output", {{"dir", "augment"}}},
+        {"detector", {{"components", 1}, {"parts", 0}, {"latent_iterations", 1}, {"mining_rounds", 1}}},
+        {"evaluation", {{"metrics", {"voc07"}}, {"test_sets", {"test", "test_rare"}}}},
+        {"experiment",
+         {{"components", {1}},
+          {"rows", {{{"name", "Side"}, {"train", {"train_side"}}},
+                    {{"name", "Side+synth"}, {"train", {"train_side"}}, {"synth", true}}}}}}};
+    WriteFileAtomic(dir_ / "m.json", m.dump(2));
+    status_ = Shell(Experiment::Command());
+    if (status_ == 0) first_results_ = ReadFile(dir_ / "out" / "results.json");
+  }
+  static void TearDownTestSuite() {
+    if (!dir_.empty() && !std::getenv("VIEWAUG_KEEP_TEST_OUTPUT")) fs::remove_all(dir_);
+  }
+  static std::string Command() {
+    return std::string(VIEWAUG_BINARY) + " experiment " + (dir_ / "m.json").string() + " --out " +
+           (dir_ / "out").string() + " --quiet 2>&1";
+  }
+  void SetUp() override {
+    if (!HaveData()) GTEST_SKIP() << "needs sweethome3d-furniture, blender-data and opencv-doc";
+    ASSERT_EQ(status_, 0) << "viewaug experiment failed: " << Command();
+  }
+};
+fs::path Experiment::dir_;
+std::string Experiment::first_results_;
+int Experiment::status_ = -1;
+
+TEST_F(Experiment, ResultsHoldEveryRowTestAndCount) {
+  const json r = json::parse(first_results_);
+  ASSERT_TRUE(r.contains("rows"));
+  std::set<std::string> seen;
+  for (const auto& row : r["rows"]) {
+    const std::string train = row["train"];
+    seen.insert(train + "/" + row["test"].get<std::string>());
+    EXPECT_EQ(row["components"], 1);
+    EXPECT_EQ(row["metric"], "voc07");
+    EXPECT_EQ(row["real"], 3) << train;
+    // Side has no synthetic views; Side+synth has 2 views of each of the 3 side cars.
+    EXPECT_EQ(row["synth"], train == "Side" ? 0 : 6) << train;
+    if (!row["ap"].is_null()) {
+      EXPECT_GE(row["ap"].get<double>(), 0.0);
+      EXPECT_LE(row["ap"].get<double>(), 1.0);
+    }
+  }
+  EXPECT_EQ(seen, (std::set<std::string>{"Side/test", "Side/test_rare", "Side+synth/test", "Side+synth/test_rare"}));
+  const std::string md = ReadFile(dir_ / "out" / "results.md");
+  EXPECT_NE(md.find("| Side+synth | 3/6 |"), std::string::npos) << md;
+  EXPECT_NE(md.find("| Side | 3/0 |"), std::string::npos) << md;
+}
+
+TEST_F(Experiment, ReportImagesExist) {
+  const std::string html = ReadFile(dir_ / "out" / "report.html");
+  const std::regex img("<img src=\"([^\"]+)\"");
+  int count = 0;
+  for (auto it = std::sregex_iterator(html.begin(), html.end(), img); it != std::sregex_iterator(); ++it) {
+    ++count;
+    EXPECT_TRUE(fs::exists(dir_ / "out" / (*it)[1].str())) << (*it)[1].str();
+  }
+  // PR curves for 2 test sets, 2 viewpoint histograms, the gallery.
+  EXPECT_GE(count, 5);
+}
+
+TEST_F(Experiment, RerunReusesStagesAndGivesTheSameResults) {
+  const fs::path model = dir_ / "out" / "models" / "Side_synth_N1.dpm";
+  ASSERT_TRUE(fs::exists(model));
+  const auto before = fs::last_write_time(model);
+  std::string log;
+  ASSERT_EQ(Shell(Command(), &log), 0) << log;
+  EXPECT_EQ(fs::last_write_time(model), before);
+  EXPECT_EQ(ReadFile(dir_ / "out" / "results.json"), first_results_);
+}
+
+// Headless Chromium loads a page that frames report.html and writes what it found into its own
+// DOM: how many images decoded (naturalWidth > 0) of how many, and how many result tables.
+TEST_F(Experiment, ReportOpensInChromium) {
+  const char* chromium = "/usr/bin/chromium";
+  if (!fs::exists(chromium)) GTEST_SKIP() << "Debian chromium is not installed (scripts/test.sh installs it)";
+  const fs::path check = dir_ / "out" / "check_report.html";
+  WriteFileAtomic(check, R"(<!doctype html><html><body><div id="r">pending</div>
+<iframe id="f" src="report.html" width="1200" height="800"></iframe>
+<script>
+document.getElementById('f').addEventListener('load', function () {
+  var d = this.contentDocument, imgs = d.images, good = 0;
+  for (var i = 0; i < imgs.length; ++i) if (imgs[i].complete && imgs[i].naturalWidth > 0) ++good;
+  document.getElementById('r').textContent = 'IMAGES ' + good + '/' + imgs.length +
+      ' TABLES ' + d.querySelectorAll('table.results').length + ' TITLE ' + d.title;
+});
+</script></body></html>)");
+  std::string dom;
+  const std::string cmd = std::string(chromium) +
+                          " --headless --no-sandbox --disable-gpu --allow-file-access-from-files"
+                          " --virtual-time-budget=15000 --dump-dom file://" +
+                          check.string() + " 2>/dev/null";
+  ASSERT_EQ(Shell(cmd, &dom), 0) << cmd;
+  std::smatch mt;
+  ASSERT_TRUE(std::regex_search(dom, mt, std::regex("IMAGES (\\d+)/(\\d+) TABLES (\\d+)"))) << dom.substr(0, 2000);
+  EXPECT_GE(std::stoi(mt[2]), 5);
+  EXPECT_EQ(mt[1], mt[2]) << "images that did not load";
+  EXPECT_GE(std::stoi(mt[3]), 2);  // one table per test set and metric
+}
+
+}  // namespace
+}  // namespace viewaug
