@@ -17,10 +17,12 @@
 // ALIGN_BENCH_CACHE (folder for the LDA statistics and the database, default
 // /tmp/viewaug-align-bench; delete it to rebuild), ALIGN_BENCH_MASK (grabcut | box),
 // ALIGN_BENCH_NORMALIZE (0 | 1), ALIGN_BENCH_MASK_IOU and ALIGN_BENCH_BORDER (weights): the
-// annealing cost (AlignCostOptions; unset = its defaults), ALIGN_BENCH_OUT (folder: per object a PNG with the photo, the query mask and each stage's
-// overlay, and objects.csv with every object's figures per stage).
+// annealing cost (AlignCostOptions; unset = its defaults), ALIGN_BENCH_OUT (folder: per object
+// a PNG with the photo, the query mask and each stage's overlay, and objects.csv with every
+// object's figures per stage).
 // Objects are aligned one after another (each stage's renders use both cores), so the seconds are
-// per object on this machine.
+// per object on this machine; align_<stage>_cpu_s is the process CPU time of the stage (all
+// threads), which a loaded machine inflates less than the wall time.
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
@@ -84,7 +86,7 @@ void BM_AlignViewbench(benchmark::State& state) {
   align.mask = EnvStr("ALIGN_BENCH_MASK", "grabcut");
   AlignCostOptions cost;
   cost.normalize = EnvInt("ALIGN_BENCH_NORMALIZE", cost.normalize) != 0;
-  cost.mask_iou_weight = std::atof(EnvStr("ALIGN_BENCH_MASK_IOU", "0").c_str());
+  cost.mask_iou_weight = std::atof(EnvStr("ALIGN_BENCH_MASK_IOU", std::to_string(cost.mask_iou_weight)).c_str());
   cost.border_weight = std::atof(EnvStr("ALIGN_BENCH_BORDER", std::to_string(cost.border_weight)).c_str());
   const std::string envmap = "/usr/share/blender/datafiles/studiolights/world/forest.exr";
   const std::string env = std::filesystem::exists(envmap) ? envmap : "";

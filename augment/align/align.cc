@@ -133,7 +133,7 @@ struct RenderCost {
     double c = w_lum * MeanSquaredDistance(lum, q_lum) + w_mask * MeanSquaredDistance(msk, q_mask);
     if (w_border > 0) {
       // Covered share of the window's outer pixel ring: the silhouette reaches beyond the box
-      // grown by one cell, which the window cannot see (and pruning would have rejected).
+      // grown by one cell, which the window cannot see (coarse pruning rejects such samples too).
       int64_t on = 0;
       for (int x = 0; x < w; ++x) on += (g.mask.at<uint8_t>(0, x) != 0) + (g.mask.at<uint8_t>(h - 1, x) != 0);
       for (int y = 1; y + 1 < h; ++y) on += (g.mask.at<uint8_t>(y, 0) != 0) + (g.mask.at<uint8_t>(y, w - 1) != 0);

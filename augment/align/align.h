@@ -11,16 +11,17 @@
 //     plane, as a fraction of depth, and 1 along the view axis, log depth), FOV (1, log focal,
 //     with a compensating dolly so the object keeps its image size) and non-uniform scale (3,
 //     log scale along the object's x, y, z about the origin, i.e. the car stays on the ground).
-//     Cost (AlignCostOptions): the paper's "luminance and mask HOG distance ... with equal
-//     weights": D_lum / E_lum + D_mask / E_mask, D = mean squared FHOG difference between a
-//     render of the candidate (render_size, AO off) and the query over the query's feature
-//     window (the box grown by one cell), each divided by the query's mean squared feature value
-//     E so that the two terms weigh the same (raw, the mask term is ~10x smaller: most mask
-//     cells are empty); optionally + w (1 - IoU) of the rendered coverage and the query mask
-//     over the window (an addition to the paper, off by default), + b * (covered share of the
-//     window's outer pixel ring): the user's box as a constraint (an addition, see
-//     AlignCostOptions::border_weight). The result is the lowest-cost
-//     state seen, so never costlier than the coarse start.
+//     Cost (AlignCostOptions), between a render of the candidate (render_size, AO off) and
+//     the query over the query's feature window (the box grown by one cell):
+//       w_l D_lum + w_m D_mask  [+ b * ring]  [+ u * (1 - IoU)]
+//     D = mean squared FHOG difference; the paper's "luminance and mask HOG distance ... with
+//     equal weights" read as w = 1 / (the query's mean squared feature value) per term, so that
+//     neither term dominates by its scale (most mask cells are empty); ring = covered share of
+//     the window's outer pixel ring (the user's box as a constraint: without it the FHOG
+//     distance is lowest for a shape blown up past the window, whose silhouette edges it
+//     cannot see); IoU = of the rendered coverage and the query mask over the window (a
+//     pixel-level mask term, an addition to the paper). The result is the lowest-cost state
+//     seen, so never costlier than the coarse start.
 //  c) per part (Sec. 4.2.3): part_passes passes; each picks a random part and anneals its
 //     rotation (3), translation (3) and log scale (3) about the part's centre for
 //     part_iterations iterations, clamped to small perturbations (kPartLimits); the camera
@@ -103,14 +104,13 @@ struct AlignQuery {
 };
 
 // The annealing cost of fine and per-part alignment (see the header comment). Align-local
-// (not a manifest option): the defaults are the paper's method.
+// (not a manifest option). normalize = false, both weights 0 is the cost of the previous
+// version (raw FHOG distances), which let fine alignment lose IoU against coarse on
+// viewbench-cars (benchmarks/align_bench.cc measures each setting).
 struct AlignCostOptions {
   bool normalize = true;        // divide each FHOG term by the query's mean squared feature value
-  double mask_iou_weight = 0;   // weight of the pixel mask term 1 - IoU (0 = the paper's cost)
-  // Weight of the box constraint: the covered share of the feature window's outer pixel ring.
-  // Without it the FHOG distance rewards blowing the shape up past the window (a window full of
-  // shape shows no silhouette edge, which costs less than edges in slightly wrong places).
-  double border_weight = 0;
+  double border_weight = 1.0;   // weight b of the box constraint (0 = off)
+  double mask_iou_weight = 1.0; // weight u of the pixel mask term 1 - IoU (0 = the paper's cost)
   bool Check(std::string* why) const;
 };
 

@@ -269,7 +269,9 @@ TEST(AlignObject, RecoversAKnownPoseOverAPhoto) {
   EXPECT_GE(iou_part, 0.9);
   EXPECT_GE(iou_fine, iou_coarse - 0.02);
   // Annealing never ends worse than it started.
+  EXPECT_LE(a.Stage("fine")->score, a.Stage("fine")->start_score);
   EXPECT_LE(a.Stage("part")->score, a.Stage("fine")->score);
+  EXPECT_DOUBLE_EQ(a.Stage("part")->start_score, a.Stage("fine")->score);
 
   // JSON round trip.
   const Alignment b = AlignmentResultFromJson(AlignmentResultToJson(a), "test");
