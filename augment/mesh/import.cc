@@ -403,6 +403,55 @@ Mesh ConvertScene(const aiScene* scene, const std::string& spec, const Source& s
   return mesh;
 }
 
+// assimp's OFF loader trusts the header's vertex and face counts: a file with fewer lines than
+// it promises leaves faces without indices and trips an ai_assert that aborts the process
+// (found by sh3f_fuzz). Checks the counts and each face's indices first; throws InputError
+// naming `where`.
+void CheckOffCounts(const std::string& text, const std::string& where) {
+  std::vector<std::vector<std::string>> lines;
+  std::istringstream in(text);
+  std::string line;
+  while (std::getline(in, line)) {
+    const size_t hash = line.find('#');
+    if (hash != std::string::npos) line.resize(hash);
+    std::istringstream ls(line);
+    std::vector<std::string> toks;
+    for (std::string t; ls >> t;) toks.push_back(t);
+    if (!toks.empty()) lines.push_back(std::move(toks));
+  }
+  if (lines.empty()) return;  // assimp reports an empty file
+  // assimp also reads a file without the "OFF" keyword (found by off_fuzz): counts come first.
+  const bool keyword = lines[0][0].size() >= 3 && lines[0][0].compare(lines[0][0].size() - 3, 3, "OFF") == 0;
+  std::vector<std::string> counts(lines[0].begin() + (keyword ? 1 : 0), lines[0].end());
+  size_t first = 1;
+  if (counts.empty() && lines.size() > 1) counts = lines[first++];
+  auto to_int = [&](const std::string& t, const char* what) {
+    try {
+      size_t used = 0;
+      const long v = std::stol(t, &used);
+      if (used == t.size() && v >= 0 && v <= 100'000'000) return static_cast<size_t>(v);
+    } catch (const std::exception&) {
+    }
+    throw InputError(Str(where, ": OFF ", what, " '", t, "' is not a count"));
+  };
+  if (counts.size() < 2) throw InputError(Str(where, ": OFF header lacks the vertex and face counts"));
+  const size_t nv = to_int(counts[0], "vertex count"), nf = to_int(counts[1], "face count");
+  if (lines.size() < first + nv + nf)
+    throw InputError(Str(where, ": OFF header promises ", nv, " vertices and ", nf, " faces, the file holds ",
+                         lines.size() - first, " lines"));
+  for (size_t f = 0; f < nf; ++f) {
+    const auto& t = lines[first + nv + f];
+    const size_t k = to_int(t[0], "face size");
+    // assimp's OFF loader crashes (SEGV) on faces of no vertex (found by off_fuzz); points and
+    // lines would be dropped anyway.
+    if (k < 3) throw InputError(Str(where, ": OFF face ", f, " has ", k, " vertices (a face needs at least 3)"));
+    if (t.size() < k + 1) throw InputError(Str(where, ": OFF face ", f, " lists ", t.size() - 1, " of its ", k, " vertices"));
+    for (size_t i = 1; i <= k; ++i)
+      if (to_int(t[i], "vertex index") >= nv)
+        throw InputError(Str(where, ": OFF face ", f, " refers to vertex ", t[i], " of ", nv));
+  }
+}
+
 Mesh ImportWithAssimp(const std::string& spec, const std::string& model_path, const Source& source,
                       Assimp::IOSystem* io, const LoadOptions& options) {
   Assimp::Importer importer;
@@ -416,6 +465,18 @@ Mesh ImportWithAssimp(const std::string& spec, const std::string& model_path, co
   const unsigned flags = aiProcess_Triangulate | aiProcess_JoinIdenticalVertices | aiProcess_GenSmoothNormals |
                          aiProcess_SortByPType | aiProcess_FindDegenerates | aiProcess_PreTransformVertices |
                          aiProcess_FindInvalidData;
+  // assimp's text loaders stop at a NUL byte but keep the element counts of the header, which
+  // leaves faces without indices; its (enabled) ai_assert in TriangulateProcess then aborts the
+  // process (found by off_fuzz). A text OBJ/OFF never holds NUL: reject it here.
+  std::string ext = fs::path(model_path).extension().string();
+  for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  if (ext == ".obj" || ext == ".off") {
+    const auto bytes = source.Read(model_path);
+    if (bytes && bytes->find('\0') != std::string::npos)
+      throw InputError(Str(spec, ": ", source.Describe(model_path), " holds a NUL byte at offset ", bytes->find('\0'),
+                           " (not a text ", ext.substr(1), " file)"));
+    if (bytes && ext == ".off") CheckOffCounts(*bytes, spec + ": " + source.Describe(model_path));
+  }
   const auto t0 = std::chrono::steady_clock::now();
   const aiScene* scene = importer.ReadFile(model_path, flags);
   const auto t1 = std::chrono::steady_clock::now();

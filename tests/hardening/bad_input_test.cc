@@ -9,6 +9,7 @@
 
 #include <algorithm>
 #include <cctype>
+#include <cstring>
 
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -278,6 +279,23 @@ TEST(BadInput, MeshWithoutFaces) {
   const fs::path lines = dir / "lines.obj";
   WriteFileAtomic(lines, "v 0 0 0\nv 1 0 0\nv 0 1 0\nl 1 2\nl 2 3\n");
   ExpectCleanFailure(RunViewaug({"inspect-mesh", lines.string()}), lines.string(), "");
+}
+
+// Found by the fuzzers: assimp trusts an OFF header's counts and a short file (or a NUL byte,
+// where its text loaders stop) tripped an ai_assert that aborted viewaug (SIGABRT).
+TEST(BadInput, OffShorterThanItsHeaderOrWithNul) {
+  TempDir dir("off_short");
+  const fs::path off = dir / "short.off";
+  WriteFileAtomic(off, "OFF\n5 4 6\n0 0 0\n1 0 0\n0 1 0\n0 0 1\n3 0 1 2\n3 0 1 3\n3 0 2 3\n3 1 2 3\n");
+  ExpectCleanFailure(RunViewaug({"inspect-mesh", off.string()}), off.string(), "promises 5 vertices and 4 faces");
+  const fs::path nul = dir / "nul.off";
+  WriteFileAtomic(nul, std::string("OFF\n4 4 6\n0 0 0\n1 0 0\n0 1 0\n0 0 1\n3 0 1 2\n3 0 1 3\n3 0 2 3\0\0\n", 60));
+  ExpectCleanFailure(RunViewaug({"inspect-mesh", nul.string()}), nul.string(), "NUL byte");
+  const fs::path cat = dir / "Short.sh3f";
+  WriteFileAtomic(cat, StoredZip({{"PluginFurnitureCatalog.properties", "id#1=x\nmodel#1=/a/a.off\n"},
+                                  {"a/a.off", ReadFile(off)}}));
+  ExpectCleanFailure(RunViewaug({"inspect-mesh", "sh3d:Short/a", "--sh3d-dir", dir.path().string()}), "a/a.off",
+                     "promises 5 vertices");
 }
 
 TEST(BadInput, ZipThatIsNotACatalog) {
