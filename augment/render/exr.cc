@@ -2,7 +2,10 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
+#include <cstring>
+#include <fstream>
 #include <functional>
 #include <filesystem>
 #include <limits>
@@ -117,8 +120,39 @@ void WriteGBufferExr(const std::string& path, const GBuffer& g) {
 }
 
 namespace {
+// OpenEXR allocates each header attribute at the size the file declares before reading it, so a
+// few bytes can demand gigabytes (found by exr_fuzz: 1.6 GB for a 600-byte file, minutes under
+// ASan). Checks every attribute size of the first header against the file size first.
+void CheckExrAttributeSizes(const std::string& path) {
+  std::error_code ec;
+  const uintmax_t file_size = fs::file_size(path, ec);
+  if (ec) return;  // OpenEXR reports it
+  std::ifstream in(path, std::ios::binary);
+  std::string head(static_cast<size_t>(std::min<uintmax_t>(file_size, 1 << 20)), '\0');
+  in.read(head.data(), static_cast<std::streamsize>(head.size()));
+  if (head.size() < 8 || head.compare(0, 4, "\x76\x2f\x31\x01") != 0) return;  // not EXR: OpenEXR says so
+  size_t pos = 8;
+  auto cstr = [&](std::string* out) {
+    const size_t end = head.find('\0', pos);
+    if (end == std::string::npos) return false;
+    *out = head.substr(pos, end - pos);
+    pos = end + 1;
+    return true;
+  };
+  std::string name, type;
+  while (cstr(&name) && !name.empty() && cstr(&type) && pos + 4 <= head.size()) {
+    int32_t size = 0;
+    std::memcpy(&size, head.data() + pos, 4);  // little-endian, as the format
+    pos += 4;
+    if (size < 0 || pos + static_cast<uint64_t>(size) > file_size)
+      throw InputError(Str(path, ": EXR header attribute '", name, "' claims ", size, " bytes, the file holds ", file_size));
+    pos += static_cast<size_t>(size);
+  }
+}
+
 std::map<std::string, cv::Mat> ReadExr(const std::string& path, Imf::Header* header_out) {
   if (!fs::exists(path)) throw InputError(Str(path, ": cannot read EXR (no such file)"));
+  CheckExrAttributeSizes(path);
   try {
     Imf::InputFile file(path.c_str());
     const Imath::Box2i dw = file.header().dataWindow();

@@ -65,5 +65,31 @@ TEST(FuzzRegression, ManifestNumberOverflowIsAnInputProblem) {
   EXPECT_NE(problems[0].find("number overflow"), std::string::npos) << problems[0];
 }
 
+TEST(FuzzRegression, ExrAttributeLargerThanTheFileIsRejectedBeforeAllocating) {
+  const fs::path p = fs::path(VIEWAUG_SOURCE_DIR) / "tests/hardening/crashers/exr/huge_attribute.exr";
+  try {
+    (void)ReadExrChannels(p.string());
+    FAIL() << "accepted " << p;
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("claims"), std::string::npos) << e.what();
+    EXPECT_EQ(std::string(e.what()).rfind(p.string(), 0), 0u) << e.what();
+  }
+}
+
+TEST(FuzzRegression, OffShorterThanItsHeaderIsAnInputError) {
+  const fs::path p = fs::path(VIEWAUG_SOURCE_DIR) / "tests/hardening/crashers/sh3f/corrupt_entry_crc.sh3f";
+  const std::string dir = (ScratchDir() / "off_short").string();
+  std::filesystem::create_directories(dir);
+  std::filesystem::copy_file(p, dir + "/Short.sh3f", std::filesystem::copy_options::overwrite_existing);
+  LoadOptions o;
+  o.sh3d_dir = dir;
+  try {
+    (void)LoadMesh("sh3d:Short/a", o);
+    FAIL() << "loaded " << p;
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("promises 5 vertices"), std::string::npos) << e.what();
+  }
+}
+
 }  // namespace
 }  // namespace viewaug::fuzz
