@@ -1,20 +1,50 @@
 #!/usr/bin/env bash
 # Installs what is missing, builds, and runs every test through ctest.
-# Usage: scripts/test.sh [--sanitize] [ctest args...]
-#   --sanitize   build in build-asan with -fsanitize=address,undefined and run the suite there
+# Usage: scripts/test.sh [--sanitize | --sanitize-ci] [ctest args...]
+#   --sanitize     build in build-asan with -fsanitize=address,undefined and run the whole suite
+#                  there (for local use: slow, see below)
+#   --sanitize-ci  the same build, but run only the test binaries of the parsers and the bad-input
+#                  suite (SANITIZE_CI_TESTS), which is what CI (.ci/run) can afford on 2 cores
+# Environment: BUILD_DIR overrides the build folder; SANITIZE_BUILD_TYPE (default RelWithDebInfo:
+# -O3 -g, several times faster than Debug under ASan, with the same reports; set Debug for exact
+# line numbers in inlined code).
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
-sanitize=0
-if [[ ${1:-} == --sanitize ]]; then sanitize=1; shift; fi
+mode=plain
+if [[ ${1:-} == --sanitize ]]; then mode=sanitize; shift; fi
+if [[ ${1:-} == --sanitize-ci ]]; then mode=sanitize-ci; shift; fi
 "$root/scripts/setup.sh"
-if ((sanitize)); then
-  build=$root/build-asan
-  BUILD_TYPE=Debug "$root/scripts/build.sh" "$build" -DVIEWAUG_SANITIZE=ON -DVIEWAUG_BUILD_BENCHMARKS=OFF
-  export ASAN_OPTIONS=detect_leaks=1:abort_on_error=0
-  export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
-else
-  build=$root/build
+if [[ $mode == plain ]]; then
+  build=${BUILD_DIR:-$root/build}
   "$root/scripts/build.sh" "$build"
+  cd "$build"
+  exec ctest --output-on-failure -j"$(nproc)" "$@"
 fi
+
+build=${BUILD_DIR:-$root/build-asan}
+BUILD_TYPE=${SANITIZE_BUILD_TYPE:-RelWithDebInfo} "$root/scripts/build.sh" "$build" \
+  -DVIEWAUG_SANITIZE=ON -DVIEWAUG_BUILD_BENCHMARKS=OFF
+# Leaks are errors; third-party libraries' one-time allocations are listed in lsan.supp.
+export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=1:abort_on_error=0:detect_stack_use_after_return=0}
+export LSAN_OPTIONS=${LSAN_OPTIONS:-suppressions=$root/scripts/lsan.supp:print_suppressions=0}
+export UBSAN_OPTIONS=${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}
 cd "$build"
-ctest --output-on-failure -j"$(nproc)" "$@"
+if [[ $mode == sanitize ]]; then
+  exec ctest --output-on-failure -j"$(nproc)" "$@"
+fi
+# CI subset: the parsers (core, manifest, datasets, mesh, eval, dpm model I/O) and the CLI
+# hardening suite. Each binary is a GoogleTest program; extra arguments go to every binary
+# (e.g. --gtest_filter=...).
+# build-db's determinism test renders and learns whitening statistics: minutes under ASan, and
+# the renderer is covered by the plain run, so CI leaves it out here.
+tests=(${SANITIZE_CI_TESTS:-core_test manifest_test datasets_test mesh_test eval_test hardening_test})
+declare -A filter=([hardening_test]=-Determinism.BuildDb*)
+status=0
+for t in "${tests[@]}"; do
+  start=$(date +%s)
+  args=(--gtest_brief=1)
+  [[ -n ${filter[$t]:-} ]] && args+=(--gtest_filter="${filter[$t]}")
+  if "$build/tests/$t" "${args[@]}" "$@"; then r=ok; else r=FAILED; status=1; fi
+  echo "[sanitize-ci] $t: $r ($(($(date +%s) - start)) s)"
+done
+exit $status
