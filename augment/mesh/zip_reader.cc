@@ -78,6 +78,12 @@ std::optional<std::string> ZipReader::Read(const std::string& name) const {
   zip_stat_init(&st);
   if (zip_stat_index(zip_, index, 0, &st) != 0 || !(st.valid & ZIP_STAT_SIZE))
     throw InputError(Str(path_, ": cannot read entry '", *resolved, "' (", zip_strerror(zip_), ")"));
+  // The sizes come from the archive: a few bytes can declare a 4 GB entry (found by sh3f_fuzz,
+  // an out-of-memory). Deflate expands at most ~1032:1, and no catalog entry comes near 1 GiB.
+  const bool comp_known = (st.valid & ZIP_STAT_COMP_SIZE) != 0;
+  if (st.size > (zip_uint64_t{1} << 30) || (comp_known && st.size > st.comp_size * 1032 + 1024))
+    throw InputError(Str(path_, ": entry '", *resolved, "' declares ", st.size, " bytes",
+                         comp_known ? Str(" from ", st.comp_size, " compressed") : std::string(), " (corrupt or hostile zip)"));
   zip_file_t* f = zip_fopen_index(zip_, index, 0);
   if (!f) throw InputError(Str(path_, ": cannot open entry '", *resolved, "' (", zip_strerror(zip_), ")"));
   std::string data(static_cast<size_t>(st.size), '\0');

@@ -298,6 +298,17 @@ TEST(BadInput, OffShorterThanItsHeaderOrWithNul) {
                      "promises 5 vertices");
 }
 
+// Found by sh3f_fuzz: a 900-byte catalog whose properties entry declares 4 GB (ZipReader::Read
+// allocated the declared size: out of memory).
+TEST(BadInput, ZipEntryDeclaringGigabytes) {
+  TempDir dir("zip_huge");
+  const fs::path cat = dir / "Huge.sh3f";
+  fs::copy_file(fs::path(VIEWAUG_SOURCE_DIR) / "tests/hardening/crashers/sh3f/declared_4gb_entry.sh3f", cat);
+  const RunResult r = RunViewaug({"inspect-mesh", "--list", cat.string()});
+  ExpectCleanFailure(r, cat.string(), "declares 4227858690 bytes");
+  EXPECT_LT(r.maxrss_kb, 512L * 1024) << r.Describe();
+}
+
 TEST(BadInput, ZipThatIsNotACatalog) {
   TempDir dir("zip");
   // A valid zip without PluginFurnitureCatalog.properties.
