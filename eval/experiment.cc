@@ -21,6 +21,7 @@
 #include "detectors/dpm/train.h"
 #include "eval/ap.h"
 #include "eval/comp3.h"
+#include "eval/pilot.h"
 #include "eval/pr_plot.h"
 
 namespace viewaug {
@@ -170,7 +171,20 @@ std::vector<ExperimentResultRow> RunExperiment(const Manifest& m, const fs::path
   std::vector<ExperimentResultRow> results;
   std::map<std::string, std::vector<eval::PrCurve>> curves;  // per test set (voc07)
   DetectorOptions det = m.detector;
-  for (const auto& row : m.experiment.rows) {
+  // experiment.pilot: the rows of Table 1 (eval/pilot.h), trained on the pilot sets (all synthetic).
+  std::vector<ExperimentRow> train_rows = m.experiment.rows;
+  std::map<std::string, PilotSet> pilot_sets;
+  if (m.experiment.pilot) {
+    PilotOptions po;
+    po.quiet = o.quiet;
+    for (auto& p : BuildPilotSets(m, out, augmented, po)) {
+      for (const auto& r : train_rows)
+        if (r.name == p.name) throw InputError(Str(m.file.string(), ": experiment row \"", p.name, "\" is a pilot row's name"));
+      train_rows.push_back({p.name, {}, false, {}});
+      pilot_sets[p.name] = p;
+    }
+  }
+  for (const auto& row : train_rows) {
     // Positives: the real images of the row's sets plus, for "+synth" rows, the synthesized views of its sources.
     std::vector<DpmTrainImage> positives;
     int real = 0, synth = 0;
@@ -181,6 +195,17 @@ std::vector<ExperimentResultRow> RunExperiment(const Manifest& m, const fs::path
       if (im.boxes.empty()) continue;
       (ri.synthetic ? synth : real)++;
       positives.push_back(std::move(im));
+    }
+    if (auto it = pilot_sets.find(row.name); it != pilot_sets.end()) {
+      const VocDataset ds = LoadVocDataset(it->second.root, it->second.set);
+      for (const auto& r : ds.images) {
+        DpmTrainImage im{r.id, ds.ImagePath(r), {}};
+        for (const auto& ob : r.objects)
+          if (ob.name == cls && !ob.difficult) im.boxes.push_back(ob.box);
+        if (im.boxes.empty()) continue;
+        ++synth;
+        positives.push_back(std::move(im));
+      }
     }
     for (int n : m.experiment.components) {
       const std::string tag = Str(Slug(row.name), "_N", n);
@@ -242,7 +267,8 @@ std::vector<ExperimentResultRow> RunExperiment(const Manifest& m, const fs::path
     rows.push_back({{"train", r.train}, {"components", r.components}, {"test", r.test}, {"metric", r.metric},
                     {"ap", std::isfinite(r.ap) ? json(r.ap) : json(nullptr)}, {"real", r.real}, {"synth", r.synth}});
   WriteFileAtomic(out / "results.json", json{{"rows", rows}}.dump(2) + "\n");
-  const std::string md = ResultsMarkdown(results);
+  std::string md = ResultsMarkdown(results);
+  if (m.experiment.pilot) md += PilotMarkdown(results, m.experiment.rows[0].name);
   WriteFileAtomic(out / "results.md", md);
 
   // report.html: tables, PR curves per test set, training viewpoint histograms, gallery.

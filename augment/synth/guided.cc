@@ -50,6 +50,7 @@ enum Feature {
   kQ,                         // sampling quality q on object pixels (0 on the background)
   kQB,                        // sampling quality q on background pixels (0 on the object)
   kC0, kC1, kC2,              // f1, linear RGB (source only)
+  kU0, kU1, kU2,              // unweighted normalised position (SynthesisInput::disocclude_object)
   kNumFeatures
 };
 
@@ -74,7 +75,8 @@ bool PixelFeatures(const GBuffer& g, int x, int y, const Eigen::Vector3f& bmin, 
   const cv::Vec3f kd = g.kd.at<cv::Vec3f>(y, x), ks = g.ks.at<cv::Vec3f>(y, x);
   const cv::Vec3f L = g.radiance.at<cv::Vec3f>(y, x);
   for (int c = 0; c < 3; ++c) {
-    out[kP0 + c] = w.wp * (p[c] - bmin[c]) * inv_extent;
+    out[kU0 + c] = (p[c] - bmin[c]) * inv_extent;
+    out[kP0 + c] = w.wp * out[kU0 + c];
     out[kN0 + c] = n[c];
     out[kL0 + c] = w.wL * L[c];
   }
@@ -203,14 +205,19 @@ bool HaveAvx2() {
 // candidate contributing exactly 1 (a max pass first; Eq. 1 is invariant to the scale).
 constexpr double kDirectMaxS = 8.0;
 
-void Accumulate(const Soa& s, size_t begin, size_t end, const float* t, float wn, float eps, int qk, int power,
-                float sexp, Accum* acc, float scale = 1.0f) {
-  const float* f[kNumFeatures];
-  for (int k = 0; k < kNumFeatures; ++k) f[k] = s.f(k);
+void Accumulate(const float* const f[kNumFeatures], size_t begin, size_t end, const float* t, float wn, float eps,
+                int qk, int power, float sexp, Accum* acc, float scale = 1.0f) {
   if (power > 0 && scale == 1.0f && HaveAvx2())
     AccumulateAvx2(f, begin, end, t, wn, eps, qk, power, acc);
   else
     AccumulateScalar(f, begin, end, t, wn, eps, qk, power, sexp, acc, scale);
+}
+
+void Accumulate(const Soa& s, size_t begin, size_t end, const float* t, float wn, float eps, int qk, int power,
+                float sexp, Accum* acc, float scale = 1.0f) {
+  const float* f[kNumFeatures];
+  for (int k = 0; k < kNumFeatures; ++k) f[k] = s.f(k);
+  Accumulate(f, begin, end, t, wn, eps, qk, power, sexp, acc, scale);
 }
 
 float MaxC(const Soa& s, size_t begin, size_t end, const float* t, float wn, float eps, int qk, float m) {
@@ -352,6 +359,10 @@ SynthesisResult GuidedReconstruction(const SynthesisInput& input, const GuidedOp
   const float sexp = static_cast<float>(sd);
   const float eps = 1e-4f;
   const float wn = w.wn;
+  // SynthesisInput::disocclude_object: object pixels take the disoccluded path, without the
+  // candidates within disocclude_object of their own surface point (synth.h).
+  const bool self_disocclude = input.disocclude_object >= 0;
+  const float self_r2 = static_cast<float>(input.disocclude_object * input.disocclude_object);
 
   const int W2 = input.target.width, H2 = input.target.height;
   cv::Mat out(H2, W2, CV_8UC3, cv::Scalar(0, 0, 0));
@@ -360,6 +371,7 @@ SynthesisResult GuidedReconstruction(const SynthesisInput& input, const GuidedOp
       [&](int64_t lo, int64_t hi) {
         float t[kNumFeatures];
         std::vector<std::pair<size_t, size_t>> window_rows;
+        std::vector<float> self_q;  // q of the object samples with the own neighbourhood set to 0
         for (int y = static_cast<int>(lo); y < hi; ++y)
           for (int x = 0; x < W2; ++x) {
             if (!PixelFeatures(gt, x, y, bmin, inv_extent, w, inv_dim, t)) continue;
@@ -374,6 +386,7 @@ SynthesisResult GuidedReconstruction(const SynthesisInput& input, const GuidedOp
             }
             // Object pixels draw on object pixels, background on background (see the header).
             const int qk = gt.mask.at<uint8_t>(y, x) ? kQ : kQB;
+            const bool self = self_disocclude && qk == kQ;
             // The sum domain as ranges of Soa elements (see the header).
             struct Span {
               const Soa* soa;
@@ -383,7 +396,7 @@ SynthesisResult GuidedReconstruction(const SynthesisInput& input, const GuidedOp
             int nr = 0;
             window_rows.clear();
             const cv::Vec2f sxy = flow.source_xy.at<cv::Vec2f>(y, x);
-            if (flow.visible.at<uint8_t>(y, x)) {
+            if (flow.visible.at<uint8_t>(y, x) && !self) {
               const int cx = std::clamp(static_cast<int>(sxy[0]), 0, W1 - 1);
               const int cy = std::clamp(static_cast<int>(sxy[1]), 0, H1 - 1);
               // Dense 3x3 around the correspondence.
@@ -408,11 +421,22 @@ SynthesisResult GuidedReconstruction(const SynthesisInput& input, const GuidedOp
             }
             auto sum = [&](bool global, Accum* acc) {
               const Soa& g = qk == kQ ? gobject : gbackground;
+              const float* gf[kNumFeatures];
+              for (int k = 0; k < kNumFeatures; ++k) gf[k] = g.f(k);
+              if (self) {
+                // q = 0 for the candidates near the target's own surface point.
+                self_q.resize(g.n());
+                for (size_t i = 0; i < g.n(); ++i) {
+                  const float d0 = gf[kU0][i] - t[kU0], d1 = gf[kU1][i] - t[kU1], d2 = gf[kU2][i] - t[kU2];
+                  self_q[i] = d0 * d0 + d1 * d1 + d2 * d2 > self_r2 ? gf[kQ][i] : 0.0f;
+                }
+                gf[kQ] = self_q.data();
+              }
               float cscale = 1.0f;
               if (normalise) {
                 float m = 0.0f;
                 if (global) {
-                  m = MaxC(g, 0, g.n(), t, wn, eps, qk, m);
+                  m = MaxC(gf, 0, g.n(), t, wn, eps, qk, m);
                 } else {
                   for (int r = 0; r < nr; ++r) m = MaxC(*ranges[r].soa, ranges[r].begin, ranges[r].end, t, wn, eps, qk, m);
                   for (const auto& [b, e] : window_rows) m = MaxC(wgrid, b, e, t, wn, eps, qk, m);
@@ -421,7 +445,7 @@ SynthesisResult GuidedReconstruction(const SynthesisInput& input, const GuidedOp
                 cscale = 1.0f / m;
               }
               if (global) {
-                Accumulate(g, 0, g.n(), t, wn, eps, qk, power, sexp, acc, cscale);
+                Accumulate(gf, 0, g.n(), t, wn, eps, qk, power, sexp, acc, cscale);
               } else {
                 for (int r = 0; r < nr; ++r)
                   Accumulate(*ranges[r].soa, ranges[r].begin, ranges[r].end, t, wn, eps, qk, power, sexp, acc, cscale);
@@ -446,7 +470,8 @@ SynthesisResult GuidedReconstruction(const SynthesisInput& input, const GuidedOp
   SynthesisResult r;
   r.image = out;
   r.mask = synth_internal::To255(gt.mask);
-  r.visible = synth_internal::VisibleObject(gt, flow);
+  r.visible = self_disocclude ? cv::Mat::zeros(gt.height(), gt.width(), CV_8U)
+                              : synth_internal::VisibleObject(gt, flow);
   return r;
 }
 

@@ -39,6 +39,8 @@
 // smallest stride that leaves at most global_samples^2 of them. The subsampling is what makes
 // the O(window^2) sum affordable on a CPU (benchmarks/synth_bench.cc: synth_guided_512_s); the
 // weights vary smoothly, so the effect is a slightly smoother reconstruction.
+// SynthesisInput::disocclude_object >= 0 (the pilot study of Table 1): object pixels skip the
+// window and sum over the object's class samples without those near their own surface point.
 // Colour: f1 is summed as the photo's sRGB-encoded values (Eq. 1 on the image itself), not as
 // linear radiance: a linear mean of many candidates is too bright (washed out).
 // Range: c <= 1 / eps, so c^s is summed directly for s <= 8 and, above that (where it would

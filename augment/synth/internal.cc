@@ -1,5 +1,7 @@
 #include "augment/synth/internal.h"
 
+#include <cmath>
+
 #include "core/error.h"
 
 namespace viewaug {
@@ -15,6 +17,7 @@ bool SynthesisInput::Check(std::string* why) const {
     return fail(Str("photo: its size ", photo.cols, "x", photo.rows, " differs from the source camera's ",
                     source.width, "x", source.height));
   if (target.width <= 0 || target.height <= 0) return fail("target: camera has no pixels");
+  if (!std::isfinite(disocclude_object)) return fail("disocclude_object: not a finite number");
   RenderOptions r = render;
   r.photo = false;
   std::string w;

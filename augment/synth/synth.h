@@ -39,6 +39,21 @@ struct SynthesisInput {
   // ambient occlusion of the reflectance-map method). background_sphere and photo are set by
   // the methods themselves.
   RenderOptions render;
+  // The pilot study of the paper's Table 1 ("Resynthesized", Sec. 6.1: the side views
+  // "resynthesized ... by treating the visible part of the car as a disocclusion"); usually with
+  // target == source. When >= 0, every object pixel of the target is reconstructed as if it
+  // were disoccluded and no photo pixel near its own surface point may contribute:
+  //  - guided: the flow is treated as undefined on the whole object (the sum runs over the
+  //    object's class samples, as for a disoccluded pixel), and every photo candidate whose
+  //    model surface point lies within this distance of the target pixel's surface point (in
+  //    the unit cube of Dp: the model's world bounds scaled so the longest side is 1) has
+  //    q = 0. 0 removes the exact correspondence only; 0.1 a disc of a tenth of the model.
+  //    `visible` is 0 on the whole object.
+  //  - reflectance-map: holds by construction (colours are looked up by normal and material,
+  //    never by location), so the value has no effect.
+  //  - projective, projective-inpaint: InputError (they can only copy along the flow).
+  // < 0 (default): off, the methods as described above.
+  double disocclude_object = -1.0;
   // Empty if usable, else the reason ("photo: ..."); checked by every method (LogicError).
   bool Check(std::string* why) const;
 };

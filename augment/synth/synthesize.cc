@@ -37,6 +37,10 @@ SynthesisResult Synthesize(const SynthesisInput& input, const SynthesisOptions& 
     r = GuidedReconstruction(in, options.guided);
   } else if (options.method == "reflectance-map") {
     r = ReflectanceMapSynthesis(in, options.reflectance_map);
+  } else if (input.disocclude_object >= 0 && options.method.rfind("projective", 0) == 0) {
+    // Projective texturing can only copy along the flow: nothing to do with the object disoccluded.
+    throw InputError(Str("synthesis method '", options.method, "': cannot reconstruct an object treated as disoccluded "
+                         "(disocclude_object; use guided or reflectance-map)"));
   } else if (options.method == "projective") {
     r = ProjectiveTexturing(in);
   } else if (options.method == "projective-inpaint") {
