@@ -13,14 +13,16 @@ root=$(cd "$(dirname "$0")/.." && pwd)
 mode=plain
 if [[ ${1:-} == --sanitize ]]; then mode=sanitize; shift; fi
 if [[ ${1:-} == --sanitize-ci ]]; then mode=sanitize-ci; shift; fi
-"$root/scripts/setup.sh"
 if [[ $mode == plain ]]; then
+  # The experiment test opens report.html in headless Chromium.
+  "$root/scripts/setup.sh" chromium
   build=${BUILD_DIR:-$root/build}
   "$root/scripts/build.sh" "$build"
   cd "$build"
   exec ctest --output-on-failure -j"$(nproc)" "$@"
 fi
 
+"$root/scripts/setup.sh"
 build=${BUILD_DIR:-$root/build-asan}
 BUILD_TYPE=${SANITIZE_BUILD_TYPE:-RelWithDebInfo} "$root/scripts/build.sh" "$build" \
   -DVIEWAUG_SANITIZE=ON -DVIEWAUG_BUILD_BENCHMARKS=OFF
