@@ -376,12 +376,36 @@ struct Trainer {
       for (auto& b : best) b.score = -std::numeric_limits<double>::infinity();
       // All components of a level in one batched pass (ScoreLevel), then visited component
       // by component, level by level: the order of the strict "better" test below decides ties.
-      std::vector<int> comps(model.components.size());
-      std::iota(comps.begin(), comps.end(), 0);
-      std::vector<std::vector<LevelScores>> by_level;
-      for (int l = pyr.interval; l < pyr.num_levels(); ++l) by_level.push_back(ScoreLevel(model, pyr, l, comps));
-      for (int comp = 0; comp < static_cast<int>(model.components.size()); ++comp)
+      // Exact pruning: a root placement's box is at most cols x rows cells of cell_size / scale
+      // pixels (clipping only shrinks it), so its overlap with a box of area B is at most
+      // A_root / B. Levels where A_root < overlap * B for every box cannot hold a valid placement
+      // and are not scored (the fine levels, most of the work, for large objects).
+      double min_area = std::numeric_limits<double>::infinity();
+      for (const auto& b : boxes) min_area = std::min(min_area, (b.xmax - b.xmin + 1) * (b.ymax - b.ymin + 1));
+      const int nc = static_cast<int>(model.components.size());
+      std::vector<std::vector<LevelScores>> by_level;  // [level - interval][comp]; empty = not scored
+      std::vector<std::vector<char>> scored;
+      for (int l = pyr.interval; l < pyr.num_levels(); ++l) {
+        const FhogLevel& lev = pyr.levels[l];
+        std::vector<int> comps;
+        std::vector<char> use(nc, 0);
+        for (int comp = 0; comp < nc; ++comp) {
+          const DpmComponent& c = model.components[comp];
+          const double px = lev.cell_size / lev.scale;
+          const double area = (c.root.cols * px) * (c.root.rows * px);
+          if (area >= 0.999 * opt.positive_overlap * min_area) comps.push_back(comp), use[comp] = 1;
+        }
+        std::vector<LevelScores> all(nc);
+        if (!comps.empty()) {
+          std::vector<LevelScores> got = ScoreLevel(model, pyr, l, comps);
+          for (size_t k = 0; k < comps.size(); ++k) all[comps[k]] = std::move(got[k]);
+        }
+        by_level.push_back(std::move(all));
+        scored.push_back(std::move(use));
+      }
+      for (int comp = 0; comp < nc; ++comp)
         for (int l = pyr.interval; l < pyr.num_levels(); ++l) {
+          if (!scored[l - pyr.interval][comp]) continue;
           const LevelScores& ls = by_level[l - pyr.interval][comp];
           const DpmComponent& c = model.components[comp];
           for (int ry = 0; ry < ls.score.rows; ++ry)
