@@ -33,7 +33,10 @@ import json, os, sys, glob
 raw, out = sys.argv[1], sys.argv[2]
 figures = {}
 for f in sorted(glob.glob(os.path.join(raw, "*.json"))):
-    data = json.load(open(f))
+    text = open(f).read()
+    if not text.strip():  # no benchmark of this program matched BENCH_FILTER
+        continue
+    data = json.loads(text)
     for b in data.get("benchmarks", []):
         if b.get("aggregate_name") not in (None, "median"):
             continue
