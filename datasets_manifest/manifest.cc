@@ -756,6 +756,9 @@ std::vector<std::string> ValidateManifest(const fs::path& path, Manifest* out,
       }
     }
     if (top.Get("evaluation")) CheckSets(ctx, m, "/evaluation/test_sets", m.evaluation.test_sets);
+    // Said at validation rather than when augment reaches its first view.
+    if (m.composite.mode == "paste-negative" && m.negative_sets.empty() && !m.datasets.empty())
+      ctx.Error("/composite/mode", "paste-negative needs negative images: list their sets in /sets/negatives");
   }
   if (out) *out = std::move(m);
   return problems;
