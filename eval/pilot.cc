@@ -48,8 +48,7 @@ struct Replaced {
   std::unique_ptr<RenderScene> scene;
 };
 
-// augment.cc's InpaintObject (private there) for the union of several objects: the photo with
-// the objects' model masks, dilated by max(3, 2% of the image's longest side), inpainted (Telea).
+// The photo with the union of the objects' model masks inpainted (augment's InpaintMask).
 cv::Mat InpaintObjects(const cv::Mat& photo, const std::vector<Replaced>& objs, double radius) {
   RenderOptions geo;
   geo.shade = false;
@@ -59,29 +58,7 @@ cv::Mat InpaintObjects(const cv::Mat& photo, const std::vector<Replaced>& objs, 
     const cv::Mat m = Render(*o.scene, o.a.camera, geo).mask * 255;
     cv::bitwise_or(mask, m, mask);
   }
-  const int d = std::max(3, static_cast<int>(0.02 * std::max(photo.cols, photo.rows)));
-  cv::dilate(mask, mask, cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * d + 1, 2 * d + 1)));
-  cv::Mat out;
-  cv::inpaint(photo, mask, out, std::max(1.0, radius), cv::INPAINT_TELEA);
-  return out;
-}
-
-// augment.cc's AlphaComposite (private there): fg over bg with alpha = mask255 / 255 blurred by
-// soft_edge_px (Gaussian sigma), rounded with saturate_cast.
-cv::Mat AlphaComposite(const cv::Mat& fg, const cv::Mat& mask255, const cv::Mat& bg, double soft_edge_px) {
-  cv::Mat alpha;
-  mask255.convertTo(alpha, CV_32F, 1.0 / 255);
-  if (soft_edge_px > 0) cv::GaussianBlur(alpha, alpha, cv::Size(0, 0), soft_edge_px);
-  cv::Mat out(fg.size(), CV_8UC3);
-  for (int y = 0; y < fg.rows; ++y) {
-    const auto* f = fg.ptr<cv::Vec3b>(y);
-    const auto* b = bg.ptr<cv::Vec3b>(y);
-    const float* a = alpha.ptr<float>(y);
-    auto* o = out.ptr<cv::Vec3b>(y);
-    for (int x = 0; x < fg.cols; ++x)
-      for (int c = 0; c < 3; ++c) o[x][c] = cv::saturate_cast<uchar>(a[x] * f[x][c] + (1 - a[x]) * b[x][c]);
-  }
-  return out;
+  return InpaintMask(photo, mask, radius);
 }
 
 double Luminance(const cv::Vec3f& rgb) { return 0.2126 * rgb[0] + 0.7152 * rgb[1] + 0.0722 * rgb[2]; }

@@ -130,19 +130,11 @@ cv::Mat NegativeBackground(const fs::path& path, int w, int h, Rng& rng) {
   return big(cv::Rect(x, y, w, h)).clone();
 }
 
-namespace {
-
-// The photo with the aligned object removed (cv::inpaint of its dilated mask).
-cv::Mat InpaintObject(const cv::Mat& photo, const RenderScene& scene, const Camera& cam, double radius) {
-  RenderOptions geo;
-  geo.shade = false;
-  geo.ao_samples = 0;
-  const GBuffer g = Render(scene, cam, geo);
-  cv::Mat mask = g.mask * 255;
+cv::Mat InpaintMask(const cv::Mat& photo, cv::Mat mask255, double radius) {
   const int d = std::max(3, static_cast<int>(0.02 * std::max(photo.cols, photo.rows)));
-  cv::dilate(mask, mask, cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * d + 1, 2 * d + 1)));
+  cv::dilate(mask255, mask255, cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * d + 1, 2 * d + 1)));
   cv::Mat out;
-  cv::inpaint(photo, mask, out, std::max(1.0, radius), cv::INPAINT_TELEA);
+  cv::inpaint(photo, mask255, out, std::max(1.0, radius), cv::INPAINT_TELEA);
   return out;
 }
 
@@ -160,6 +152,17 @@ cv::Mat AlphaComposite(const cv::Mat& fg, const cv::Mat& mask255, const cv::Mat&
       for (int c = 0; c < 3; ++c) o[x][c] = cv::saturate_cast<uchar>(a[x] * f[x][c] + (1 - a[x]) * b[x][c]);
   }
   return out;
+}
+
+namespace {
+
+// The photo with the aligned object removed (cv::inpaint of its dilated mask).
+cv::Mat InpaintObject(const cv::Mat& photo, const RenderScene& scene, const Camera& cam, double radius) {
+  RenderOptions geo;
+  geo.shade = false;
+  geo.ao_samples = 0;
+  const GBuffer g = Render(scene, cam, geo);
+  return InpaintMask(photo, g.mask * 255, radius);
 }
 
 struct Work {

@@ -98,6 +98,13 @@ void FinalizeAugmentation(const Manifest& manifest, const std::filesystem::path&
 // must come from the same manifest. Throws InputError naming the folder otherwise.
 void MergeShards(const std::vector<std::filesystem::path>& shard_dirs, const std::filesystem::path& out_dir);
 
+// The photo with the pixels of mask255 (0/255, photo-sized) removed: the mask dilated by
+// max(3, 2% of the image's longest side) and filled by cv::inpaint (Telea) with `radius`.
+cv::Mat InpaintMask(const cv::Mat& photo, cv::Mat mask255, double radius);
+// fg over bg (both 8-bit BGR, same size) with alpha = mask255 / 255, blurred by soft_edge_px
+// (Gaussian sigma; 0 = hard edge), rounded with saturate_cast.
+cv::Mat AlphaComposite(const cv::Mat& fg, const cv::Mat& mask255, const cv::Mat& bg, double soft_edge_px);
+
 // The background of composite.mode "paste-negative": the negative image at `path` scaled to
 // cover w x h (by the smallest covering scale times a factor uniform in [1, 1.4] from `rng`),
 // then cropped to w x h at an offset drawn from `rng`. Requires w, h > 0. Ensures a CV_8UC3
