@@ -473,6 +473,7 @@ AugmentSummary RunAugmentation(const Manifest& m, const AugmentRunOptions& o, Al
       Rng view_rng(DeriveSeed(m.seed, w.record.id, w.object, -1));
       const auto views = SampleViews(m.views, a.view, histogram, view_rng);
       cv::Mat inpainted;  // the photo without the object, made on first use
+      SynthesisCache synth_cache;  // source render, linear photo, reflectance maps: once per object
       for (int v = 0; v < static_cast<int>(views.size()); ++v) {
         const std::string sid = SyntheticId(w.record.id, w.object, v);
         const fs::path prov = out / "provenance" / (sid + ".json");
@@ -487,6 +488,7 @@ AugmentSummary RunAugmentation(const Manifest& m, const AugmentRunOptions& o, Al
         in.photo = photo;
         in.scene = &scene;
         in.source = a.camera;
+        in.cache = &synth_cache;
         in.target = FitView(scene, views[v], a.target, photo.cols, photo.rows, m.composite.allow_border_cut);
         in.render.envmap = m.render.envmap;
         in.render.envmap_rotation_deg = m.render.envmap_rotation;

@@ -6,6 +6,9 @@
 
 namespace viewaug {
 
+SynthesisCache::SynthesisCache() : impl_(new Impl) {}
+SynthesisCache::~SynthesisCache() = default;
+
 bool SynthesisInput::Check(std::string* why) const {
   auto fail = [&](const std::string& m) {
     if (why) *why = m;
@@ -41,6 +44,45 @@ GBuffer RenderGuide(const SynthesisInput& input, const Camera& cam, bool backgro
   o.shade = shade;
   o.ao_samples = ao_samples;
   return Render(*input.scene, cam, o);
+}
+
+namespace {
+bool SameCamera(const Camera& a, const Camera& b) {
+  return a.width == b.width && a.height == b.height && a.fx == b.fx && a.fy == b.fy && a.cx == b.cx &&
+         a.cy == b.cy && a.R == b.R && a.t == b.t;
+}
+bool SameTransforms(const SceneTransforms& a, const SceneTransforms& b) {
+  if (!(a.model == b.model) || !(a.scale == b.scale) || a.parts.size() != b.parts.size()) return false;
+  for (size_t i = 0; i < a.parts.size(); ++i)
+    if (!(a.parts[i] == b.parts[i])) return false;
+  return true;
+}
+}  // namespace
+
+bool CacheHoldsSource(const SynthesisCache::Impl& c, const SynthesisInput& in) {
+  return c.source_valid && c.scene == in.scene && c.photo.data == in.photo.data &&
+         c.photo.size() == in.photo.size() && c.photo.step == in.photo.step && c.photo.type() == in.photo.type() &&
+         SameCamera(c.source, in.source) && SameTransforms(c.transforms, in.scene->transforms());
+}
+
+GBuffer SourceGeometry(const SynthesisInput& input) {
+  if (input.cache) {
+    SynthesisCache::Impl& c = input.cache->impl();
+    if (CacheHoldsSource(c, input)) return c.source_geometry;  // shallow: callers only read it
+    SynthesisCache::Impl fresh;  // a new source: drop everything but Synthesize's photo
+    fresh.photo_in = c.photo_in;
+    fresh.photo_small = c.photo_small;
+    fresh.photo_scale = c.photo_scale;
+    c = std::move(fresh);
+    c.source_geometry = RenderGuide(input, input.source, false, false, 0);
+    c.photo = input.photo;
+    c.source = input.source;
+    c.scene = input.scene;
+    c.transforms = input.scene->transforms();
+    c.source_valid = true;
+    return c.source_geometry;
+  }
+  return RenderGuide(input, input.source, false, false, 0);
 }
 
 cv::Mat To255(const cv::Mat& m) {

@@ -3,11 +3,45 @@
 
 #include <opencv2/core.hpp>
 
+#include <memory>
+
 #include "augment/render/flow.h"
 #include "augment/render/gbuffer.h"
+#include "augment/synth/reflectance_map.h"
 #include "augment/synth/synth.h"
 
+namespace viewaug {
+
+// What a SynthesisCache holds (synth.h), each part with the key it was made for.
+struct SynthesisCache::Impl {
+  // Synthesize's working-size photo: made from `photo_in` (shallow, keeps the buffer alive)
+  // shrunk by `photo_scale` < 1.
+  cv::Mat photo_in, photo_small;
+  double photo_scale = 1.0;
+  // The source: working photo (shallow), camera, scene and its transforms.
+  bool source_valid = false;
+  cv::Mat photo;
+  Camera source;
+  const RenderScene* scene = nullptr;
+  SceneTransforms transforms;
+  GBuffer source_geometry;  // RenderGuide(input, source, false, false, 0)
+  // reflectance-map: its options, the linear photo and the maps (valid with the source).
+  bool rm_valid = false;
+  ReflectanceMapOptions rm_options;
+  cv::Mat photo_linear;
+  std::shared_ptr<const ReflectanceMaps> maps;
+};
+
+}  // namespace viewaug
+
 namespace viewaug::synth_internal {
+
+// Whether `cache` holds the source work for input (photo buffer, source camera, scene, transforms).
+bool CacheHoldsSource(const SynthesisCache::Impl& cache, const SynthesisInput& input);
+// The source geometry G-buffer RenderGuide(input, input.source, false, false, 0), taken from
+// input.cache when it holds it, else rendered (and stored there when input.cache is set, which
+// then drops its method entries). Geometry planes do not depend on envmap, AO or seed.
+GBuffer SourceGeometry(const SynthesisInput& input);
 
 // Renders the model for camera `cam` with input.render, forcing photo = false and the given
 // background sphere / shading switches.

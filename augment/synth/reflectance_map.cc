@@ -218,14 +218,33 @@ SynthesisResult ReflectanceMapSynthesis(const SynthesisInput& input, const Refle
   synth_internal::RequireValid(input);
   std::string why;
   VA_CHECK(options.Check(&why), why);
-  const GBuffer gs = synth_internal::RenderGuide(input, input.source, false, false, 0);
+  const GBuffer gs = synth_internal::SourceGeometry(input);  // cached per source when input.cache
   const GBuffer gt = synth_internal::RenderGuide(input, input.target, false, false, 0);
-  const cv::Mat f1 = BgrToLinearRgb(input.photo);
-  const int nm = static_cast<int>(input.scene->mesh().materials.size());
-  const ReflectanceMaps maps = BuildReflectanceMaps(f1, gs, nm, options);
+  cv::Mat f1;
+  std::shared_ptr<const ReflectanceMaps> maps;
+  SynthesisCache::Impl* cache = input.cache ? &input.cache->impl() : nullptr;
+  const auto same_options = [&](const ReflectanceMapOptions& o) {
+    return o.alpha == options.alpha && o.directions == options.directions &&
+           o.histogram_matching == options.histogram_matching && o.unobserved_weight == options.unobserved_weight;
+  };
+  if (cache && cache->rm_valid && same_options(cache->rm_options)) {
+    // SourceGeometry above left the cache holding this source (or cleared rm_valid).
+    f1 = cache->photo_linear;
+    maps = cache->maps;
+  } else {
+    f1 = BgrToLinearRgb(input.photo);
+    const int nm = static_cast<int>(input.scene->mesh().materials.size());
+    maps = std::make_shared<const ReflectanceMaps>(BuildReflectanceMaps(f1, gs, nm, options));
+    if (cache) {
+      cache->rm_valid = true;
+      cache->rm_options = options;
+      cache->photo_linear = f1;
+      cache->maps = maps;
+    }
+  }
   const cv::Mat ao = AmbientOcclusion(*input.scene, gt, input.render.ao_samples, input.render.ao_distance,
                                       input.render.seed);
-  cv::Mat f2 = ShadeWithReflectanceMaps(maps, gt, ao);
+  cv::Mat f2 = ShadeWithReflectanceMaps(*maps, gt, ao);
   const cv::Mat mask = synth_internal::To255(gt.mask);
   if (options.histogram_matching) f2 = MatchHistogramsLab(f2, mask, f1, synth_internal::To255(gs.mask));
   SynthesisResult r;

@@ -16,6 +16,7 @@
 // RGB (core/color.h); guided reconstruction sums sRGB values (guided.h: Eq. 1 on the image).
 #pragma once
 
+#include <memory>
 #include <string>
 
 #include <opencv2/core.hpp>
@@ -30,6 +31,28 @@ namespace viewaug {
 // What every method needs. The scene's current transforms (RenderScene::SetTransforms: model
 // matrix, scale and the per-part matrices M_j of Sec. 4.2.3) are the alignment of the model to
 // the photo; the novel view keeps them (only the camera changes).
+// Work that depends only on the source (photo, source camera, scene and its transforms), kept
+// between calls so that many novel views of one aligned object pay for it once: the working-size
+// photo, the source geometry G-buffer and, for "reflectance-map", the linear photo and the
+// reflectance maps. A method fills it on first use and reuses it while the photo (same pixel
+// buffer, which the cache keeps alive: do not modify it in place), the source camera, the scene
+// pointer and its transforms, the working resolution and the method's options are unchanged;
+// otherwise it recomputes (so a stale cache can only cost time, never change a result: the output
+// is byte-identical with and without one). Not thread-safe: one cache per thread of work (e.g.
+// per object).
+class SynthesisCache {
+ public:
+  SynthesisCache();
+  ~SynthesisCache();
+  SynthesisCache(const SynthesisCache&) = delete;
+  SynthesisCache& operator=(const SynthesisCache&) = delete;
+  struct Impl;  // augment/synth/internal.h
+  Impl& impl() { return *impl_; }
+
+ private:
+  std::unique_ptr<Impl> impl_;
+};
+
 struct SynthesisInput {
   cv::Mat photo;                       // f1: CV_8UC3 BGR (sRGB), the size of `source`
   const RenderScene* scene = nullptr;  // the aligned model
@@ -54,6 +77,8 @@ struct SynthesisInput {
   //  - projective, projective-inpaint: InputError (they can only copy along the flow).
   // < 0 (default): off, the methods as described above.
   double disocclude_object = -1.0;
+  // Optional reuse of source-only work between calls (see SynthesisCache); null = none.
+  SynthesisCache* cache = nullptr;
   // Empty if usable, else the reason ("photo: ..."); checked by every method (LogicError).
   bool Check(std::string* why) const;
 };

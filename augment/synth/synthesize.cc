@@ -3,6 +3,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "augment/synth/guided.h"
+#include "augment/synth/internal.h"
 #include "augment/synth/projective.h"
 #include "augment/synth/reflectance_map.h"
 #include "augment/synth/synth.h"
@@ -29,7 +30,19 @@ SynthesisResult Synthesize(const SynthesisInput& input, const SynthesisOptions& 
   const double ss = Shrink(input.source, options.resolution), st = Shrink(input.target, options.resolution);
   if (ss < 1.0) {
     in.source = input.source.Scaled(ss);
-    cv::resize(input.photo, in.photo, cv::Size(in.source.width, in.source.height), 0, 0, cv::INTER_AREA);
+    SynthesisCache::Impl* c = input.cache ? &input.cache->impl() : nullptr;
+    if (c && c->photo_in.data == input.photo.data && c->photo_in.size() == input.photo.size() &&
+        c->photo_in.step == input.photo.step && c->photo_in.type() == input.photo.type() && c->photo_scale == ss &&
+        c->photo_small.cols == in.source.width && c->photo_small.rows == in.source.height) {
+      in.photo = c->photo_small;  // the same buffer every call, so the source cache stays valid
+    } else {
+      cv::resize(input.photo, in.photo, cv::Size(in.source.width, in.source.height), 0, 0, cv::INTER_AREA);
+      if (c) {
+        c->photo_in = input.photo;
+        c->photo_small = in.photo;
+        c->photo_scale = ss;
+      }
+    }
   }
   if (st < 1.0) in.target = input.target.Scaled(st);
   SynthesisResult r;

@@ -395,6 +395,48 @@ TEST(SynthDeterminism, OneAndTwoThreadsGiveIdenticalBytes) {
   }
 }
 
+// SynthesisCache (synth.h) reuses the source work between views: every result must be
+// byte-identical to an uncached call, also when the source changes under the cache (another
+// photo, camera, transforms or options: recomputed, never stale) and when the photo is shrunk.
+TEST(SynthCache, CachedViewsAreByteIdenticalAndNeverStale) {
+  Fixture f = Make(20, 60, 80, 10);
+  auto expect_same = [](const SynthesisResult& a, const SynthesisResult& b, const std::string& what) {
+    EXPECT_EQ(cv::norm(a.image, b.image, cv::NORM_INF), 0.0) << what;
+    EXPECT_EQ(cv::norm(a.mask, b.mask, cv::NORM_INF), 0.0) << what;
+    EXPECT_EQ(cv::norm(a.visible, b.visible, cv::NORM_INF), 0.0) << what;
+  };
+  for (const int resolution : {512, 48}) {  // 48 < 80: Synthesize works on a shrunk photo
+    SynthesisOptions opt;
+    opt.method = "reflectance-map";
+    opt.resolution = resolution;
+    SynthesisCache cache;
+    SynthesisInput cached = f.input;
+    cached.cache = &cache;
+    for (double az : {60.0, 140.0, 250.0}) {
+      SynthesisInput plain = f.input;
+      plain.target = View(az, 15, 80);
+      cached.target = plain.target;
+      cached.render.seed = plain.render.seed = static_cast<uint64_t>(az);
+      expect_same(Synthesize(plain, opt), Synthesize(cached, opt), Str("view ", az, " res ", resolution));
+    }
+    // The source changes: another photo (other source camera), then other transforms, then
+    // other options. Each must match a fresh uncached result.
+    SynthesisInput plain = f.input;
+    cached.target = plain.target;
+    cached.render.seed = plain.render.seed;
+    plain.source = cached.source = View(90, 20, 80);
+    plain.photo = cached.photo = Photo(*f.scene, plain.source);
+    expect_same(Synthesize(plain, opt), Synthesize(cached, opt), "new source");
+    SceneTransforms tr;
+    tr.scale = Eigen::Vector3d(1.2, 0.9, 1.0);
+    f.scene->SetTransforms(tr);
+    expect_same(Synthesize(plain, opt), Synthesize(cached, opt), "new transforms");
+    opt.reflectance_map.alpha = 9.0;
+    expect_same(Synthesize(plain, opt), Synthesize(cached, opt), "new options");
+    f.scene->SetTransforms(SceneTransforms{});
+  }
+}
+
 TEST(SynthInput, BadInputIsReported) {
   Fixture f = Make(0, 60, 48);
   SynthesisOptions opt;
