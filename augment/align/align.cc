@@ -331,6 +331,7 @@ Alignment AlignObject(const ShapeViewDatabase& db, ShapeLibrary& shapes, const A
     cost.cell = std::max(4, options.render_size / (std::max(qgrid.cols, qgrid.rows) + 2));
     cost.Init(qlum, qmask_img, qbox, cost_options);
     cost.ro.ao_samples = 0;
+    cost.ro.geometry = false;  // the cost reads radiance and mask only
     cost.ro.envmap = envmap;
     Rng rng(DeriveSeed(seed, query.image_id, query.object_index));
     const Eigen::Vector3d o0 = mesh->Bounds().Center().cast<double>();

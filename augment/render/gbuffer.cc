@@ -215,9 +215,14 @@ bool RenderOptions::Check(std::string* why) const {
   return true;
 }
 
-void GBuffer::Allocate(const Camera& cam) {
+void GBuffer::Allocate(const Camera& cam, bool geometry) {
   camera = cam;
   const int h = cam.height, w = cam.width;
+  radiance = cv::Mat::zeros(h, w, CV_32FC3);
+  alpha = cv::Mat::zeros(h, w, CV_32F);
+  shadow = cv::Mat::zeros(h, w, CV_32F);
+  mask = cv::Mat::zeros(h, w, CV_8U);
+  if (!geometry) return;
   const float nan = std::numeric_limits<float>::quiet_NaN();
   position.create(h, w, CV_32FC3);
   position.setTo(cv::Scalar(nan, nan, nan));
@@ -226,13 +231,9 @@ void GBuffer::Allocate(const Camera& cam) {
   kd = cv::Mat::zeros(h, w, CV_32FC3);
   ks = cv::Mat::zeros(h, w, CV_32FC3);
   ns = cv::Mat::zeros(h, w, CV_32F);
-  radiance = cv::Mat::zeros(h, w, CV_32FC3);
-  alpha = cv::Mat::zeros(h, w, CV_32F);
-  shadow = cv::Mat::zeros(h, w, CV_32F);
   material = cv::Mat(h, w, CV_32S, cv::Scalar(-1));
   part = cv::Mat(h, w, CV_32S, cv::Scalar(-1));
   triangle = cv::Mat(h, w, CV_32S, cv::Scalar(-1));
-  mask = cv::Mat::zeros(h, w, CV_8U);
   depth = cv::Mat(h, w, CV_32F, cv::Scalar(kInf));
 }
 
@@ -242,7 +243,8 @@ GBuffer Render(const RenderScene& scene, const Camera& camera, const RenderOptio
   VA_CHECK(options.Check(&why), why);
   VA_CHECK(camera.width > 0 && camera.height > 0, "empty camera");
   GBuffer g;
-  g.Allocate(camera);
+  const bool geometry = options.geometry;
+  g.Allocate(camera, geometry);
 
   Context c;
   c.scene = &scene;
@@ -295,13 +297,20 @@ GBuffer Render(const RenderScene& scene, const Camera& camera, const RenderOptio
         for (int k = 0; k < np; ++k) {
           const int x = px[k], y = py[k];
           const uint64_t pixel = static_cast<uint64_t>(y) * w + x;
-          Rng rng(Mix64(options.seed ^ Mix64(pixel + 0x632be59bd9b4e019ull)));
+          // Only AO draws from it: without AO rays the seeding is skipped (same values).
+          Rng rng(ao_per_sample > 0 ? Mix64(options.seed ^ Mix64(pixel + 0x632be59bd9b4e019ull)) : 0);
           const V3& d = dirs[k];
           // Geometry of the pixel centre ray.
           const SurfaceHit& hit = hits[k];
           V3 p, n;
           bool defined = false;
-          if (found[k]) {
+          if (!geometry) {
+            if (found[k]) g.mask.at<uint8_t>(y, x) = 1;
+            defined = found[k] || (options.background_sphere && [&] {
+                        float tb;
+                        return HitBackground(c, c.eye, d, &tb);
+                      }());
+          } else if (found[k]) {
             const Surface s = SurfaceOf(c, hit);
             p = hit.position;
             n = hit.shading_normal;
@@ -324,7 +333,7 @@ GBuffer Render(const RenderScene& scene, const Camera& camera, const RenderOptio
               defined = true;
             }
           }
-          if (defined) {
+          if (defined && geometry) {
             g.position.at<cv::Vec3f>(y, x) = cv::Vec3f(p.x(), p.y(), p.z());
             g.normal.at<cv::Vec3f>(y, x) = cv::Vec3f(n.x(), n.y(), n.z());
             const V3 nv = rot * n;

@@ -60,6 +60,11 @@ struct RenderOptions {
   bool photo = false;
   // Seed of the per-pixel random numbers (AO directions); pixel i uses Rng(Mix64(seed, i)).
   uint64_t seed = 0;
+  // Whether to fill the geometry planes (position, normal, normal_view, kd, ks, ns, material,
+  // part, triangle, depth). false leaves them empty (unallocated cv::Mat) and computes only
+  // radiance, alpha, shadow and mask, with the same values as a full render: for callers that
+  // read nothing else (alignment's annealing renders, which make thousands per object).
+  bool geometry = true;
 
   bool Check(std::string* why) const;
 };
@@ -89,8 +94,9 @@ struct GBuffer {
 
   int width() const { return camera.width; }
   int height() const { return camera.height; }
-  // Allocates every plane for `cam`, filled with the "nothing hit" values above.
-  void Allocate(const Camera& cam);
+  // Allocates every plane for `cam` (only radiance, alpha, shadow and mask when !geometry),
+  // filled with the "nothing hit" values above.
+  void Allocate(const Camera& cam, bool geometry = true);
 };
 
 // Renders `scene` (with its current transforms) seen by `camera`. Camera rays are traced as

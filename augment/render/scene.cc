@@ -85,6 +85,7 @@ struct RenderScene::Impl {
   std::vector<RTCScene> part_scenes;
   std::vector<RTCGeometry> instances;          // one per part, attached to `top` with id = part
   std::vector<std::vector<int>> part_triangles;  // local primID -> mesh triangle
+  std::vector<std::vector<int>> part_vertices;   // distinct vertices of each part, ascending
   std::vector<float> vertices;                 // xyz per vertex + 1 float padding (Embree reads 16 B)
   SceneTransforms transforms;
   std::vector<Eigen::Matrix4f> xfm;     // object -> world per part
@@ -98,19 +99,16 @@ struct RenderScene::Impl {
 };
 
 namespace {
+// Bounds of each part's vertices (part_vertices: the distinct vertices of its triangles, made
+// once by the constructor) under its transform.
 BoundingBox ComputeWorldBounds(const Mesh& mesh, int num_parts,
-                               const std::vector<std::vector<int>>& part_triangles,
+                               const std::vector<std::vector<int>>& part_vertices,
                                const std::vector<Eigen::Matrix4f>& xfm) {
   BoundingBox b;
   b.min.setConstant(std::numeric_limits<float>::infinity());
   b.max.setConstant(-std::numeric_limits<float>::infinity());
-  std::vector<char> used(mesh.positions.size());
   for (int p = 0; p < num_parts; ++p) {
-    std::fill(used.begin(), used.end(), 0);
-    for (int tri : part_triangles[p])
-      for (int k = 0; k < 3; ++k) used[mesh.triangles[tri][k]] = 1;
-    for (size_t i = 0; i < used.size(); ++i) {
-      if (!used[i]) continue;
+    for (int i : part_vertices[p]) {
       const Eigen::Vector3f w = (xfm[p] * mesh.positions[i].homogeneous()).head<3>();
       b.min = b.min.cwiseMin(w);
       b.max = b.max.cwiseMax(w);
@@ -141,6 +139,17 @@ RenderScene::RenderScene(Mesh mesh, const SceneOptions& options) : impl_(new Imp
   for (int i = 0; i < nt; ++i) m.part_triangles[me.part_ids.empty() ? 0 : me.part_ids[i]].push_back(i);
 
   const size_t nv = me.positions.size();
+  {
+    std::vector<char> used(nv);
+    m.part_vertices.assign(m.num_parts, {});
+    for (int p = 0; p < m.num_parts; ++p) {
+      std::fill(used.begin(), used.end(), 0);
+      for (int tri : m.part_triangles[p])
+        for (int k = 0; k < 3; ++k) used[me.triangles[tri][k]] = 1;
+      for (size_t i = 0; i < nv; ++i)
+        if (used[i]) m.part_vertices[p].push_back(static_cast<int>(i));
+    }
+  }
   m.vertices.resize(3 * nv + 1);
   for (size_t i = 0; i < nv; ++i)
     for (int k = 0; k < 3; ++k) m.vertices[3 * i + k] = me.positions[i][k];
@@ -208,7 +217,7 @@ void RenderScene::SetTransforms(const SceneTransforms& t) {
   }
   rtcCommitScene(m.top);
   ThrowIfEmbreeError("committing the instance transforms");
-  m.world_bounds = ComputeWorldBounds(m.mesh, m.num_parts, m.part_triangles, m.xfm);
+  m.world_bounds = ComputeWorldBounds(m.mesh, m.num_parts, m.part_vertices, m.xfm);
 }
 
 BoundingBox RenderScene::WorldBounds() const { return impl_->world_bounds; }

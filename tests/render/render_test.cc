@@ -492,6 +492,51 @@ TEST(RenderDeterminism, OneAndTwoThreadsAreIdentical) {
   }
 }
 
+// RenderOptions::geometry = false (alignment's annealing renders) leaves the geometry planes
+// empty and must give the same radiance, alpha, shadow and mask bytes as a full render, in every
+// mode (AO or not, supersampled, background sphere, photo mode, geometry only), and the world
+// bounds (precomputed per-part vertex lists) must follow the transforms exactly.
+TEST(RenderDeterminism, NoGeometryPlanesGiveTheSameShading) {
+  RenderScene scene(TestScene());
+  const Camera cam = CameraFromView({35, 25, 3, 45, 5, 0, 0}, Eigen::Vector3d(0, 0, 0.2), 64, 48);
+  const EnvironmentLight env = TestSky();
+  auto same = [](const cv::Mat& x, const cv::Mat& y) {
+    return x.type() == y.type() && x.size() == y.size() && x.isContinuous() && y.isContinuous() &&
+           std::memcmp(x.data, y.data, x.total() * x.elemSize()) == 0;
+  };
+  for (const int mode : {0, 1, 2, 3, 4}) {
+    RenderOptions o = Shaded(mode == 1 ? 8 : 0);
+    o.supersample = mode == 2 ? 2 : 1;
+    o.background_sphere = mode == 3;
+    o.photo = mode == 2;
+    o.shade = mode != 4;
+    o.seed = 11;
+    const GBuffer full = Render(scene, cam, o, env);
+    o.geometry = false;
+    const GBuffer lean = Render(scene, cam, o, env);
+    EXPECT_TRUE(same(full.radiance, lean.radiance)) << "mode " << mode;
+    EXPECT_TRUE(same(full.alpha, lean.alpha)) << "mode " << mode;
+    EXPECT_TRUE(same(full.shadow, lean.shadow)) << "mode " << mode;
+    EXPECT_TRUE(same(full.mask, lean.mask)) << "mode " << mode;
+    EXPECT_GT(cv::countNonZero(lean.mask), 100) << "mode " << mode;
+    EXPECT_TRUE(lean.position.empty() && lean.normal.empty() && lean.depth.empty() && lean.triangle.empty());
+  }
+  // World bounds vs a brute-force transform of every vertex.
+  SceneTransforms t;
+  t.scale = Eigen::Vector3d(1.3, 0.7, 1.1);
+  t.model.topRightCorner<3, 1>() = Eigen::Vector3d(0.1, -0.2, 0.05);
+  scene.SetTransforms(t);
+  const Eigen::Matrix4f x = (t.model * Eigen::Vector3d(t.scale).homogeneous().asDiagonal().toDenseMatrix()).cast<float>();
+  V3 lo = V3::Constant(1e30f), hi = V3::Constant(-1e30f);
+  for (const auto& p : scene.mesh().positions) {
+    const V3 w = (x * p.homogeneous()).head<3>();
+    lo = lo.cwiseMin(w);
+    hi = hi.cwiseMax(w);
+  }
+  EXPECT_EQ(scene.WorldBounds().min, lo);
+  EXPECT_EQ(scene.WorldBounds().max, hi);
+}
+
 TEST(RenderDeterminism, ConcurrentRendersOfOneSceneMatchSerial) {
   RenderScene scene(TestScene());
   const EnvironmentLight env = TestSky();
