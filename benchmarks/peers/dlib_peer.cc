@@ -20,8 +20,14 @@
 // decoded (ours with --threads threads, dlib single-threaded: evaluate_detectors has no
 // threading), medians over the images.
 //
+//  - ours with the star-cascade (detectors/dpm/cascade.h, rows viewaug_dpm_cascade_iK): the
+//    same model, BuildCascade (5 PCA dims) calibrated on the train_side positives (the PAA
+//    offsets, --cascade-slack subtracted), detection pyramid of K levels per octave
+//    (--cascade-intervals, default 10 = the model's and 5), threshold -1.5, NMS 0.5. The
+//    calibration time is printed, not counted per image.
 // Usage: dlib_peer [--root VIEWBENCH] [--out results.json] [--threads 2] [--models DIR]
-//                  [--methods dlib,dpm] [--components 1,3] [--dlib-c 10]
+//                  [--methods dlib,dpm,cascade] [--components 1,3] [--dlib-c 10]
+//                  [--cascade-intervals 10,5] [--cascade-slack 0]
 // The default root is VIEWAUG_SHARED_DIR/benchmarks/viewbench-cars; when it is absent the
 // program says so and exits 0 (nothing measured). --models DIR keeps trained models (ours as
 // .dpm, dlib's as dlib serialisations) and reuses them when present.
@@ -46,6 +52,7 @@
 #include "core/io.h"
 #include "core/parallel.h"
 #include "datasets_manifest/voc.h"
+#include "detectors/dpm/cascade.h"
 #include "detectors/dpm/model.h"
 #include "detectors/dpm/score.h"
 #include "detectors/dpm/train.h"
@@ -212,7 +219,8 @@ int main(int argc, char** argv) {
   fs::path root = fs::path(VIEWAUG_SHARED_DIR) / "benchmarks" / "viewbench-cars";
   fs::path out = "dlib_peer.json", models;
   int threads = 2;
-  std::string methods = "dlib,dpm", counts = "1,3";
+  std::string methods = "dlib,dpm,cascade", counts = "1,3", cascade_intervals = "10,5";
+  double cascade_slack = 0;
   // C = 1 (dlib's example value) underfits here: AP 0.20 on its own training images (train_side)
   // with our AP code; C = 10 fits them (AP 1.0), test AP 0.0027 -> 0.20. Chosen by the fit.
   double dlib_c = 10;
@@ -225,6 +233,8 @@ int main(int argc, char** argv) {
     else if (a == "--methods") methods = argv[i + 1];
     else if (a == "--dlib-c") dlib_c = std::stod(argv[i + 1]);
     else if (a == "--components") counts = argv[i + 1];
+    else if (a == "--cascade-intervals") cascade_intervals = argv[i + 1];
+    else if (a == "--cascade-slack") cascade_slack = std::stod(argv[i + 1]);
     else {
       std::cerr << "unknown option " << a << "\n";
       return 2;
@@ -272,14 +282,19 @@ int main(int argc, char** argv) {
     results.push_back(r);
   };
 
-  std::vector<int> ns;
-  for (size_t at = 0; at < counts.size();) {
-    const size_t comma = std::min(counts.find(',', at), counts.size());
-    ns.push_back(std::stoi(counts.substr(at, comma - at)));
-    at = comma + 1;
-  }
+  auto int_list = [](const std::string& text) {
+    std::vector<int> v;
+    for (size_t at = 0; at < text.size();) {
+      const size_t comma = std::min(text.find(',', at), text.size());
+      v.push_back(std::stoi(text.substr(at, comma - at)));
+      at = comma + 1;
+    }
+    return v;
+  };
+  const std::vector<int> ns = int_list(counts), intervals = int_list(cascade_intervals);
   const bool run_dlib = methods.find("dlib") != std::string::npos;
   const bool run_dpm = methods.find("dpm") != std::string::npos;
+  const bool run_cascade = methods.find("cascade") != std::string::npos;
   for (int n : ns) {
     // dlib
     if (run_dlib) {
@@ -341,6 +356,54 @@ int main(int argc, char** argv) {
         for (const auto& p : DetectDpm(m, side_imgs[i], -1.5, 0.5)) train_dets.push_back({side.images[i].id, p.score, p.box});
       r.ap_train = eval::EvaluateDetections(gt_side, train_dets).ap;
       finish(r, per, wall, cpu);
+    }
+    // ours, star-cascade
+    if (run_cascade) {
+      const fs::path cache = models.empty() ? fs::path() : models / ("dpm_n" + std::to_string(n) + ".dpm");
+      double train_s = NAN;
+      const DpmModel m = TrainOurs(pos, neg, n, cache, &train_s);
+      for (int interval : intervals) {
+        RunResult r;
+        r.method = "viewaug_dpm_cascade_i" + std::to_string(interval);
+        r.n = n;
+        DetectOptions o;
+        o.threshold = -1.5;
+        o.nms_overlap = 0.5;
+        o.interval = interval;
+        CascadeOptions co;
+        co.slack = cascade_slack;
+        const double c0 = NowMs();
+        DpmCascade cas = BuildCascade(m, co);
+        const int used = CalibrateCascade(m, pos, o, co, &cas);
+        std::cerr << r.method << " N=" << n << ": calibrated on " << used << " positives in "
+                  << (NowMs() - c0) / 1000 << " s, offsets";
+        for (double v : cas.offsets) std::cerr << " " << v;
+        double upper = 0;
+        int nup = 0;
+        for (const auto& cc : cas.components)
+          for (double u : cc.part_upper) upper += u, ++nup;
+        std::cerr << "; mean part upper bound " << upper / std::max(1, nup) << "\n";
+        CascadeStats stats;
+        o.cascade = &cas;
+        std::vector<std::vector<eval::Detection>> per(imgs.size());
+        std::vector<double> wall, cpu;
+        for (size_t i = 0; i < imgs.size(); ++i) {
+          const double w0 = NowMs(), c1 = CpuMs();
+          const auto ps = DetectDpm(m, imgs[i], o, &stats);
+          wall.push_back(NowMs() - w0);
+          cpu.push_back(CpuMs() - c1);
+          for (const auto& p : ps) per[i].push_back({test.images[i].id, p.score, p.box});
+        }
+        std::vector<eval::Detection> train_dets;
+        for (size_t i = 0; i < side_imgs.size(); ++i)
+          for (const auto& p : DetectDpm(m, side_imgs[i], o)) train_dets.push_back({side.images[i].id, p.score, p.box});
+        r.ap_train = eval::EvaluateDetections(gt_side, train_dets).ap;
+        std::cerr << r.method << " N=" << n << ": hypotheses stopped at stage 0.." << stats.stopped_at.size() - 1
+                  << " (last = completed):";
+        for (int64_t v : stats.stopped_at) std::cerr << " " << v;
+        std::cerr << "; exact part terms outside the window " << stats.exact_part_fallbacks << "\n";
+        finish(r, per, wall, cpu);
+      }
     }
   }
 

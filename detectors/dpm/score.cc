@@ -1,6 +1,7 @@
 #include "detectors/dpm/score.h"
 
 #include <algorithm>
+#include <cstdint>
 #include <cmath>
 #include <limits>
 #include <numeric>
@@ -405,6 +406,30 @@ void CorrelateBatch(const FhogMap& map, const std::vector<const FhogMap*>& filte
   for (size_t k = 0; k < filters.size(); ++k) (*out)[k] = Correlate(map, *filters[k]);
 }
 
+float ScoreFilterAt(const FhogMap& map, const FhogMap& filter, int r, int c) {
+  VA_CHECK(map.channels == filter.channels && r >= 0 && c >= 0 && r + filter.rows <= map.rows &&
+           c + filter.cols <= map.cols && !filter.empty());
+  const int ch = map.channels, n = filter.cols * ch;
+  float v = 0.f;
+#if defined(__x86_64__)
+  // CorrelateBatch's kernels with one column and one filter (the per-column arithmetic of its
+  // wider tiles is the same: one accumulator over all filter rows, reduced once).
+  const bool avx512 = HasAvx512() && n % 16 == 0;
+  if (avx512 || (HasAvx2() && n % 8 == 0)) {
+    const float* f[1] = {filter.data.data()};
+    float* o[1] = {&v};
+    if (avx512)
+      TileAvx512<1, 1>(map.cell(r, c), map.row_stride(), ch, f, filter.rows, n, o, 0);
+    else
+      TileAvx2<1, 1>(map.cell(r, c), map.row_stride(), ch, f, filter.rows, n, o, 0);
+    return v;
+  }
+#endif
+  // CorrelateBatch falls back to Correlate: rows added in order to 0.
+  for (int fy = 0; fy < filter.rows; ++fy) RowDots(map.cell(r + fy, c), ch, filter.cell(fy, 0), n, 1, &v);
+  return v;
+}
+
 ScoreMap CorrelateNaive(const FhogMap& map, const FhogMap& filter) {
   VA_CHECK(map.channels == filter.channels);
   ScoreMap out;
@@ -645,21 +670,35 @@ std::vector<Placement> ScorePlacements(const DpmModel& model, const FhogPyramid&
 }
 
 std::vector<Placement> NonMaxSuppression(std::vector<Placement> ps, double overlap) {
-  std::stable_sort(ps.begin(), ps.end(),
-                   [](const Placement& a, const Placement& b) { return a.score > b.score; });
-  std::vector<char> dead(ps.size(), 0);
+  // Sorts indices (stable: the same order as stable-sorting the placements) and scans the
+  // boxes as flat arrays, so that no Placement (with its part vectors) is moved but the kept
+  // ones. The comparisons are the ones of the plain loop on Box (same doubles, same order).
+  const size_t n = ps.size();
+  std::vector<uint32_t> order(n);
+  std::iota(order.begin(), order.end(), 0u);
+  std::stable_sort(order.begin(), order.end(),
+                   [&](uint32_t a, uint32_t b) { return ps[a].score > ps[b].score; });
+  std::vector<double> x1(n), y1(n), x2(n), y2(n), area(n);
+  for (size_t i = 0; i < n; ++i) {
+    const Box& b = ps[order[i]].box;
+    x1[i] = b.xmin;
+    y1[i] = b.ymin;
+    x2[i] = b.xmax;
+    y2[i] = b.ymax;
+    area[i] = b.Area();
+  }
+  std::vector<char> dead(n, 0);
   std::vector<Placement> kept;
-  for (size_t i = 0; i < ps.size(); ++i) {
+  for (size_t i = 0; i < n; ++i) {
     if (dead[i]) continue;
-    const Box& a = ps[i].box;
-    for (size_t j = i + 1; j < ps.size(); ++j) {
-      if (dead[j]) continue;
-      const Box& b = ps[j].box;
-      const double iw = std::min(a.xmax, b.xmax) - std::max(a.xmin, b.xmin) + 1;
-      const double ih = std::min(a.ymax, b.ymax) - std::max(a.ymin, b.ymin) + 1;
-      if (iw > 0 && ih > 0 && iw * ih / b.Area() > overlap) dead[j] = 1;
+    const double ax1 = x1[i], ay1 = y1[i], ax2 = x2[i], ay2 = y2[i];
+    for (size_t j = i + 1; j < n; ++j) {
+      const double iw = std::min(ax2, x2[j]) - std::max(ax1, x1[j]) + 1;
+      const double ih = std::min(ay2, y2[j]) - std::max(ay1, y1[j]) + 1;
+      // A dead box stays dead (the plain loop skips it; setting it again changes nothing).
+      if (iw > 0 && ih > 0 && iw * ih / area[j] > overlap) dead[j] = 1;
     }
-    kept.push_back(std::move(ps[i]));
+    kept.push_back(std::move(ps[order[i]]));
   }
   return kept;
 }
@@ -691,16 +730,22 @@ Box PredictBox(const DpmModel& model, const FhogPyramid& pyr, const Placement& p
 }
 }  // namespace
 
-std::vector<Placement> DetectDpm(const DpmModel& model, const cv::Mat& image, double threshold,
-                                 double nms_overlap) {
-  const FhogPyramid pyr = BuildDpmPyramid(image, model);
-  std::vector<Placement> ps = ScorePlacements(model, pyr, image.size(), threshold);
+std::vector<Placement> FinishDetections(const DpmModel& model, const FhogPyramid& pyr,
+                                        std::vector<Placement> ps, cv::Size image_size,
+                                        double nms_overlap) {
   for (Placement& p : ps) {
     const DpmComponent& c = model.components[p.component];
     if (!c.bbox_coef.empty() && c.bbox_coef.size() == 4 * (1 + 2 * c.parts.size()))
-      p.box = PredictBox(model, pyr, p, image.size());
+      p.box = PredictBox(model, pyr, p, image_size);
   }
   return NonMaxSuppression(std::move(ps), nms_overlap);
+}
+
+std::vector<Placement> DetectDpm(const DpmModel& model, const cv::Mat& image, double threshold,
+                                 double nms_overlap) {
+  const FhogPyramid pyr = BuildDpmPyramid(image, model);
+  return FinishDetections(model, pyr, ScorePlacements(model, pyr, image.size(), threshold),
+                          image.size(), nms_overlap);
 }
 
 size_t BlockSize(const DpmComponent& c) {

@@ -42,6 +42,12 @@ ScoreMap CorrelateNaive(const FhogMap& map, const FhogMap& filter);
 void CorrelateBatch(const FhogMap& map, const std::vector<const FhogMap*>& filters,
                     std::vector<ScoreMap>* out);
 
+// CorrelateBatch's output (r, c) for `filter` alone, computed with the same arithmetic (so the
+// value is bit-identical to ScoreLevel's filter responses): the response at one position,
+// for scoring a few positions without correlating the whole map (the cascade). Requires
+// equal channel counts and the filter inside the map at (r, c).
+float ScoreFilterAt(const FhogMap& map, const FhogMap& filter, int r, int c);
+
 // Generalised distance transform (Felzenszwalb & Huttenlocher, "Distance Transforms of
 // Sampled Functions", ToC 2012 / TR 2004; the lower-envelope algorithm, O(n) per line,
 // separable: first along x, then along y), in DPM's "max" form:
@@ -114,6 +120,12 @@ std::vector<Placement> ScorePlacements(const DpmModel& model, const FhogPyramid&
 // Ensures: the kept placements in score order; the highest-scoring box is kept; no kept box
 // covers more than `overlap` of a lower-scoring kept box. Idempotent.
 std::vector<Placement> NonMaxSuppression(std::vector<Placement> placements, double overlap);
+
+// Bbox prediction (components with bbox_coef) of placements scored on `pyramid`, then NMS:
+// the last steps of DetectDpm, shared with the fast paths (cascade.h).
+std::vector<Placement> FinishDetections(const DpmModel& model, const FhogPyramid& pyramid,
+                                        std::vector<Placement> placements, cv::Size image_size,
+                                        double nms_overlap);
 
 // Detects with `model`: ScorePlacements, NMS, optional bbox prediction (components with
 // bbox_coef), boxes clipped to the image.

@@ -1,4 +1,9 @@
 // viewaug detect --model MODEL --voc ROOT --set NAME --out DETS [--threshold T] [--nms O]
+//                [--interval K] [--cascade --cascade-voc ROOT --cascade-set NAME
+//                 [--cascade-slack S] [--cascade-dims D]]
+// --interval and --cascade are the fast paths of detectors/dpm/cascade.h (a coarser pyramid;
+// the star-cascade, calibrated on the positives of the class in --cascade-set); without them
+// the detections are the exact detector's.
 // Runs a DPM (detectors/dpm/score.h) on every image of a VOC set and writes the detections as
 // a comp3 file (image_id score x1 y1 x2 y2, 1-based), in set order, each image's detections
 // by descending score. NMS is voc-release5's (overlap = intersection / candidate area).
@@ -11,6 +16,7 @@
 #include "core/parallel.h"
 #include "core/progress.h"
 #include "datasets_manifest/voc.h"
+#include "detectors/dpm/cascade.h"
 #include "detectors/dpm/model.h"
 #include "detectors/dpm/score.h"
 #include "eval/comp3.h"
@@ -23,6 +29,10 @@ int RunDetect(const Args& args) {
   std::string model_path, root, set, out;
   std::optional<double> threshold;
   double nms = 0.5;
+  int interval = 0;
+  bool cascade = false;
+  std::string cascade_voc, cascade_set;
+  CascadeOptions cascade_options;
   CommonOptions common;
   app.add_option("--model", model_path, "Model written by viewaug train")->required();
   app.add_option("--voc", root, "VOC root")->required();
@@ -30,6 +40,12 @@ int RunDetect(const Args& args) {
   app.add_option("--out", out, "Detections file (comp3)")->required();
   app.add_option("--threshold", threshold, "Score threshold (default: the model's, -1 ... see model)");
   app.add_option("--nms", nms, "NMS overlap (intersection / area of the suppressed box)")->capture_default_str();
+  app.add_option("--interval", interval, "Detection pyramid levels per octave (0 = the model's)")->capture_default_str();
+  app.add_flag("--cascade", cascade, "Star-cascade scoring (PCA filters first; needs --cascade-set)");
+  app.add_option("--cascade-voc", cascade_voc, "VOC root of the cascade's calibration positives (default: --voc)");
+  app.add_option("--cascade-set", cascade_set, "Image set whose positives calibrate the cascade thresholds");
+  app.add_option("--cascade-slack", cascade_options.slack, "Subtracted from the cascade's stage offsets")->capture_default_str();
+  app.add_option("--cascade-dims", cascade_options.pca_dims, "PCA dimensions of the cascade")->capture_default_str();
   AddCommonOptions(app, &common);
   return RunApp(app, args, [&]() -> int {
     ApplyCommonOptions(common);
@@ -37,12 +53,34 @@ int RunDetect(const Args& args) {
     const DpmModel model = ReadDpmModel(model_path);
     const VocDataset voc = LoadVocDataset(root, set);
     const double t = threshold ? *threshold : model.threshold;
+    DetectOptions dopt;
+    dopt.threshold = t;
+    dopt.nms_overlap = nms;
+    dopt.interval = interval;
+    DpmCascade cas;
+    if (cascade) {
+      if (cascade_set.empty()) throw InputError("detect: --cascade needs --cascade-set (its positives calibrate the thresholds)");
+      const VocDataset cv = LoadVocDataset(cascade_voc.empty() ? root : cascade_voc, cascade_set);
+      std::vector<DpmTrainImage> pos;
+      for (const ImageRecord& r : cv.images) {
+        DpmTrainImage im{r.id, cv.ImagePath(r), {}};
+        for (const Object& o : r.objects)
+          if (o.name == model.class_name && !o.difficult) im.boxes.push_back(o.box);
+        if (!im.boxes.empty()) pos.push_back(std::move(im));
+      }
+      cas = BuildCascade(model, cascade_options);
+      const int used = CalibrateCascade(model, pos, dopt, cascade_options, &cas);
+      LogInfo("detect: cascade calibrated on ", used, " positives of ", cascade_set);
+      dopt.cascade = &cas;
+    }
+    std::string why;
+    if (!dopt.Check(&why)) throw InputError(Str("detect: ", why));
     std::vector<std::vector<eval::Detection>> per(voc.images.size());
     Progress progress("detect", static_cast<int64_t>(voc.images.size()), common.quiet);
     ParallelFor(0, static_cast<int64_t>(voc.images.size()), [&](int64_t i) {
       const ImageRecord& r = voc.images[i];
       const cv::Mat img = ReadImage(voc.ImagePath(r), true);
-      for (const Placement& p : DetectDpm(model, img, t, nms))
+      for (const Placement& p : DetectDpm(model, img, dopt))
         per[i].push_back({r.id, p.score, p.box});
       progress.Add();
     });

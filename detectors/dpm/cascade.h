@@ -1,0 +1,121 @@
+// Fast detection paths for a DPM (options of DetectDpm):
+//  - a coarser detection pyramid (DetectOptions::interval, e.g. 5 levels per octave for a
+//    model trained with 10: the filters do not depend on the interval, only the scales
+//    sampled do; parts stay one octave finer);
+//  - the star-cascade of Felzenszwalb, Girshick & McAllester, "Cascade Object Detection with
+//    Deformable Part Models" (CVPR 2010), Sec. 3-5: FHOG cells projected on the top `dims`
+//    principal components, a hypothesis (component, level, root position) is scored by cheap
+//    PCA filters first (root, then each part maximised over a small displacement window),
+//    then the PCA scores are replaced one by one by the full scores (root, then each part);
+//    after every one of these 2 (n + 1) stages it is pruned when its partial score falls
+//    below threshold + offset[stage]. The offsets are the paper's PAA ("probably
+//    approximately admissible") thresholds, stated relative to the detection threshold: for
+//    the training positives' latent placements, min over positives of (partial score after
+//    the stage - final score), minus `slack` (CalibrateCascade).
+// Where the cascade evaluates the full model, the score is the exact model score: each
+// part's full contribution max_q (part(q) - def(q - anchor)) is found by branch and bound over
+// all q (no window): the PCA score plus a Cauchy-Schwarz bound on the residual,
+//   <w_c, x_c> <= <P w_c, P x_c> + |w_c - P'P w_c| |x_c - P'P x_c|   (P: the basis),
+// bounds part(q) from above, and q far from the anchor are excluded by a global bound on
+// part(q) from the FHOG value ranges. So a detection the cascade keeps has the score (and,
+// but at near-ties, the part placements) of the exact path; what the cascade can lose is
+// hypotheses pruned by the PCA stages or by offsets that the positives do not bound.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "detectors/dpm/model.h"
+#include "detectors/dpm/score.h"
+#include "detectors/dpm/train.h"
+#include "detectors/features/fhog.h"
+
+namespace viewaug {
+
+// PCA filters and stage offsets of one model (BuildCascade, then CalibrateCascade).
+struct DpmCascade {
+  int dims = 0;                // principal components kept (0: not built)
+  int channels = 0;            // feature channels of the model (32)
+  std::vector<float> basis;    // dims x channels, row-major, orthonormal rows (descending eigenvalue)
+  int window = 4;              // PCA part stages maximise over |dx|, |dy| <= window part cells
+  struct Component {
+    // dims + 1 channels: the projected filter cells P w_c, then |w_c - P'P w_c| (root: 0).
+    FhogMap root;
+    std::vector<FhogMap> parts;
+    std::vector<double> part_upper;  // upper bound of the full part score at any position
+  };
+  std::vector<Component> components;  // as model.components
+  // Size 2 (parts + 1): stage 0 = PCA root + bias, k = 1..parts: + PCA part k, parts + 1:
+  // full root instead of PCA root, parts + 1 + k: full part k instead of PCA part k (the last
+  // one is the model score, offset 0). Empty: no pruning (every hypothesis is scored fully).
+  std::vector<double> offsets;
+  int calibration_positives = 0;      // positives the offsets came from
+
+  bool empty() const { return dims == 0; }
+};
+
+struct CascadeOptions {
+  int pca_dims = 5;       // the paper's 5 principal components
+  int window = 4;         // displacement window of the PCA part stages (part cells)
+  double slack = 0.0;     // subtracted from every calibrated offset but the last (more recall)
+  bool Check(std::string* why) const;
+};
+
+// Options of DetectDpm. The defaults are the exact detector (model.interval, no cascade).
+struct DetectOptions {
+  double threshold = -1.0;        // keep placements with score > threshold
+  double nms_overlap = 0.5;       // NonMaxSuppression overlap
+  int interval = 0;               // pyramid levels per octave; 0 = the model's (training) interval
+  const DpmCascade* cascade = nullptr;  // non-null (built for this model): star-cascade scoring
+  bool Check(std::string* why) const;
+};
+
+// The PCA basis from the model's filters (the uncentred second moment of every root and part
+// filter cell of every component, cv::eigen, top `dims` eigenvectors; the paper's Sec. 4 uses
+// the features' principal components, which the filters' dominant directions approximate),
+// the projected filters, residual norms and part upper bounds. Offsets are left empty.
+// Requires options.Check(), a model with 32-channel filters.
+DpmCascade BuildCascade(const DpmModel& model, const CascadeOptions& options);
+
+// The PAA offsets from positives (CVPR 2010 Sec. 5): each positive box's highest-scoring exact
+// placement (any component) on the pyramid of DetectOptions::interval whose root box overlaps
+// it by >= min_overlap (VOC IoU) is scored stage by stage by the cascade without pruning;
+// offset[k] = min over those positives of (partial_k - score) - options.slack (0 for the last
+// stage). Boxes without such a placement are skipped. Returns the number of positives used
+// (also stored in calibration_positives). Throws InputError when no positive is usable.
+int CalibrateCascade(const DpmModel& model, const std::vector<DpmTrainImage>& positives,
+                     const DetectOptions& detect, const CascadeOptions& options,
+                     DpmCascade* cascade, double min_overlap = 0.7);
+
+// Counters of one ScorePlacementsCascade call (for benchmarks and reports).
+struct CascadeStats {
+  // stopped_at[k]: hypotheses pruned at stage k; the last entry (index 2 (parts + 1)): those
+  // that completed every stage (then kept iff score > threshold). Stage parts + 1 + k is
+  // counted as pruned when the hypothesis failed after part k's exact term.
+  std::vector<int64_t> stopped_at;
+  int64_t exact_part_fallbacks = 0;  // exact part terms not certified inside the PCA window
+};
+
+// ScorePlacements with the cascade: the placements (same order: component, level, ry, rx)
+// whose cascade-evaluated score is > threshold. Levels in parallel, deterministic.
+std::vector<Placement> ScorePlacementsCascade(const DpmModel& model, const DpmCascade& cascade,
+                                              const FhogPyramid& pyramid, cv::Size image_size,
+                                              double threshold, CascadeStats* stats = nullptr);
+
+// The pyramid DetectDpm uses for `options` (model padding, options.interval or the model's).
+FhogPyramid BuildDetectPyramid(const cv::Mat& image, const DpmModel& model, const DetectOptions& options);
+
+// DetectDpm with options: the exact path when interval is 0 (or the model's) and cascade is
+// null (then identical to DetectDpm(model, image, threshold, nms_overlap)).
+// stats (optional, cascade only) accumulates the cascade's counters.
+std::vector<Placement> DetectDpm(const DpmModel& model, const cv::Mat& image, const DetectOptions& options,
+                                 CascadeStats* stats = nullptr);
+
+// Upper bounds of the FHOG channel values (fhog.cc: every normalised value is min(h, n) 0.1 / n
+// <= 0.1; orientation channels sum 4 of them, texture channels 0.4714 x 18 of them; the
+// truncation channel is 0 or 1), with a small margin for rounding. Used for part_upper.
+float FhogChannelUpperBound(int channel);
+
+}  // namespace viewaug

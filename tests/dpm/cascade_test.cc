@@ -1,0 +1,252 @@
+// Tests of the fast detection paths (detectors/dpm/cascade.h): the single-position filter
+// score against CorrelateBatch, the FHOG value bounds, the cascade without pruning against the
+// exact detector (the branch and bound of the full part scores is exact), and on viewbench-cars
+// a model with parts, calibrated on its training positives: the cascade's placements are exact
+// placements with the exact scores, and most of the exact top detections are kept.
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <iostream>
+#include <map>
+#include <tuple>
+
+#include <gtest/gtest.h>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "core/io.h"
+#include "core/rng.h"
+#include "datasets_manifest/voc.h"
+#include "detectors/dpm/cascade.h"
+#include "detectors/dpm/model.h"
+#include "detectors/dpm/score.h"
+#include "detectors/dpm/train.h"
+
+namespace viewaug {
+namespace {
+
+namespace fs = std::filesystem;
+
+cv::Mat Photo(int w, int h) {
+  const char* photo = "/usr/share/doc/opencv-doc/examples/data/fruits.jpg";
+  cv::Mat img;
+  if (fs::exists(photo)) img = cv::imread(photo, cv::IMREAD_COLOR);
+  if (img.empty()) {
+    img.create(h, w, CV_8UC3);
+    cv::RNG rng(3);
+    rng.fill(img, cv::RNG::UNIFORM, 0, 256);
+    cv::GaussianBlur(img, img, cv::Size(0, 0), 1.5);
+  }
+  cv::resize(img, img, cv::Size(w, h), 0, 0, cv::INTER_AREA);
+  return img;
+}
+
+// Random 2-component (+ mirrors) model with 32-channel filters of FHOG-like scale.
+DpmModel RandomModel(uint64_t seed, int parts) {
+  Rng rng(seed);
+  DpmModel m;
+  m.class_name = "car";
+  m.pad_x = 4;
+  m.pad_y = 3;
+  for (int k = 0; k < 2; ++k) {
+    DpmComponent c;
+    c.root = FhogMap(4 + k, 6 - k, kFhogChannels + 1);
+    for (float& v : c.root.data) v = static_cast<float>(rng.Uniform(-0.05, 0.05));
+    c.bias = rng.Uniform(-1, 1);
+    for (int p = 0; p < parts; ++p) {
+      DpmPart part;
+      part.filter = FhogMap(4, 4, kFhogChannels + 1);
+      for (float& v : part.filter.data) v = static_cast<float>(rng.Uniform(-0.05, 0.05));
+      part.anchor_x = static_cast<int>(rng.UniformInt(2 * c.root.cols - 3));
+      part.anchor_y = static_cast<int>(rng.UniformInt(2 * c.root.rows - 3));
+      part.def = {rng.Uniform(-0.1, 0.1), rng.Uniform(0.01, 0.3), rng.Uniform(-0.1, 0.1), rng.Uniform(0.01, 0.3)};
+      c.parts.push_back(part);
+    }
+    m.components.push_back(c);
+    DpmComponent mirror = c;
+    mirror.mirror_of = 2 * k;
+    m.components.push_back(mirror);
+  }
+  SyncMirrors(&m);
+  return m;
+}
+
+using Key = std::tuple<int, int, int, int>;  // component, level, ry, rx
+Key KeyOf(const Placement& p) { return {p.component, p.level, p.ry, p.rx}; }
+
+TEST(DpmCascade, ScoreFilterAtEqualsBatchedCorrelation) {
+  Rng rng(3);
+  FhogMap map(17, 23, kFhogChannels + 1);
+  for (float& v : map.data) v = static_cast<float>(rng.Uniform(0, 0.4));
+  for (int shape = 0; shape < 3; ++shape) {
+    FhogMap f(3 + shape, 6 - shape, kFhogChannels + 1);
+    for (float& v : f.data) v = static_cast<float>(rng.Uniform(-1, 1));
+    std::vector<ScoreMap> out;
+    CorrelateBatch(map, {&f}, &out);
+    ASSERT_EQ(out.size(), 1u);
+    for (int r = 0; r < out[0].rows; ++r)
+      for (int c = 0; c < out[0].cols; ++c)
+        ASSERT_EQ(ScoreFilterAt(map, f, r, c), out[0].at(r, c)) << "shape " << shape << " at " << r << "," << c;
+  }
+}
+
+TEST(DpmCascade, FhogValuesWithinTheBounds) {
+  // part_upper relies on these bounds: every value of a real pyramid is below them.
+  const DpmModel m = RandomModel(1, 1);
+  const FhogPyramid pyr = BuildDpmPyramid(Photo(200, 150), m);
+  std::vector<float> mx(kFhogChannels + 1, 0.f);
+  for (const FhogLevel& l : pyr.levels)
+    for (size_t i = 0; i < l.map.data.size(); ++i) {
+      const int k = static_cast<int>(i % l.map.channels);
+      mx[k] = std::max(mx[k], l.map.data[i]);
+    }
+  for (int k = 0; k <= kFhogChannels; ++k) EXPECT_LE(mx[k], FhogChannelUpperBound(k)) << "channel " << k;
+  // The orientation bound is attained up to ~10% on a photograph (not a vacuous bound).
+  EXPECT_GT(*std::max_element(mx.begin(), mx.begin() + 18), 0.3f);
+}
+
+TEST(DpmCascade, WithoutPruningEqualsTheExactDetector) {
+  // Empty offsets: every hypothesis reaches the full model, whose part terms are found by
+  // branch and bound over all positions: the same placements as ScorePlacements, the same
+  // scores (bit for bit but at near-ties of the part maximisers) and part positions.
+  const cv::Mat img = Photo(160, 120);
+  for (int parts : {0, 3, 8}) {
+    const DpmModel m = RandomModel(20 + parts, parts);
+    CascadeOptions co;
+    const DpmCascade cas = BuildCascade(m, co);
+    ASSERT_TRUE(cas.offsets.empty());
+    DetectOptions d;
+    const FhogPyramid pyr = BuildDetectPyramid(img, m, d);
+    const auto exact = ScorePlacements(m, pyr, img.size(), -1e9);
+    const auto fast = ScorePlacementsCascade(m, cas, pyr, img.size(), -1e9);
+    ASSERT_EQ(exact.size(), fast.size()) << parts << " parts";
+    ASSERT_GT(exact.size(), 500u);
+    size_t bitwise = 0, parts_same = 0;
+    for (size_t i = 0; i < exact.size(); ++i) {
+      ASSERT_EQ(KeyOf(exact[i]), KeyOf(fast[i]));
+      ASSERT_NEAR(exact[i].score, fast[i].score, 1e-5 * std::max(1.0, std::fabs(exact[i].score)));
+      bitwise += exact[i].score == fast[i].score;
+      parts_same += exact[i].px == fast[i].px && exact[i].py == fast[i].py;
+    }
+    std::cerr << parts << " parts: " << exact.size() << " placements, " << bitwise
+              << " scores bit-identical, " << parts_same << " with identical part positions\n";
+    EXPECT_GE(bitwise, exact.size() * 99 / 100);
+    EXPECT_GE(parts_same, exact.size() * 99 / 100);
+  }
+}
+
+TEST(DpmCascade, OptionsAreChecked) {
+  CascadeOptions co;
+  EXPECT_TRUE(co.Check(nullptr));
+  co.pca_dims = 0;
+  EXPECT_FALSE(co.Check(nullptr));
+  DetectOptions d;
+  EXPECT_TRUE(d.Check(nullptr));
+  d.interval = -1;
+  EXPECT_FALSE(d.Check(nullptr));
+  DpmCascade empty;
+  d.interval = 0;
+  d.cascade = &empty;
+  std::string why;
+  EXPECT_FALSE(d.Check(&why));
+  EXPECT_NE(why.find("not built"), std::string::npos);
+}
+
+fs::path ViewbenchRoot() { return fs::path(VIEWAUG_SHARED_DIR) / "benchmarks" / "viewbench-cars"; }
+
+std::vector<DpmTrainImage> Images(const VocDataset& ds, size_t limit, bool positives) {
+  std::vector<DpmTrainImage> out;
+  for (const ImageRecord& r : ds.images) {
+    if (out.size() >= limit) break;
+    DpmTrainImage im{r.id, ds.ImagePath(r), {}};
+    bool any = false;
+    for (const Object& o : r.objects)
+      if (o.name == "car") {
+        any = true;
+        if (!o.difficult) im.boxes.push_back(o.box);
+      }
+    if (positives ? !im.boxes.empty() : !any) out.push_back(std::move(im));
+  }
+  return out;
+}
+
+TEST(DpmCascadeViewbench, KeepsTopDetectionsWithExactScores) {
+  const fs::path root = ViewbenchRoot();
+  if (!fs::exists(root / "ImageSets" / "Main" / "train_side.txt"))
+    GTEST_SKIP() << "viewbench-cars not installed at " << root << " (needs /work/shared)";
+  // A real model with parts, trained briefly (1 latent iteration) on train_side.
+  const auto pos = Images(LoadVocDataset(root, "train_side"), 1000, true);
+  const auto neg = Images(LoadVocDataset(root, "train_neg"), 40, false);
+  DpmTrainOptions o;
+  o.components = 1;
+  o.parts = 8;
+  o.latent_iterations = 1;
+  o.mining_rounds = 1;
+  o.quiet = true;
+  const DpmModel m = TrainDpm(pos, neg, o, "car");
+  ASSERT_EQ(m.num_parts(), 8);
+  DetectOptions d;
+  d.threshold = -1.5;
+  CascadeOptions co;
+  DpmCascade cas = BuildCascade(m, co);
+  const int used = CalibrateCascade(m, pos, d, co, &cas);
+  EXPECT_GE(used, 20);
+  ASSERT_EQ(cas.offsets.size(), 18u);
+  EXPECT_EQ(cas.offsets.back(), 0.0);
+  // Test images with and without cars.
+  const VocDataset test = LoadVocDataset(root, "test");
+  size_t exact_total = 0, fast_total = 0, top_total = 0, top_kept = 0, nms_top = 0, nms_top_kept = 0;
+  for (size_t i = 0; i < test.images.size(); i += 15) {
+    const cv::Mat img = ReadImage(test.ImagePath(test.images[i]), true);
+    const FhogPyramid pyr = BuildDetectPyramid(img, m, d);
+    const auto exact = ScorePlacements(m, pyr, img.size(), d.threshold);
+    const auto fast = ScorePlacementsCascade(m, cas, pyr, img.size(), d.threshold);
+    std::map<Key, double> ex;
+    for (const auto& p : exact) ex[KeyOf(p)] = p.score;
+    // Every cascade placement is an exact placement with its exact score.
+    for (const auto& p : fast) {
+      const auto it = ex.find(KeyOf(p));
+      ASSERT_NE(it, ex.end()) << "cascade placement with score " << p.score << " is not an exact placement";
+      ASSERT_NEAR(p.score, it->second, 1e-5 * std::max(1.0, std::fabs(it->second)));
+    }
+    exact_total += exact.size();
+    fast_total += fast.size();
+    // The 10 best exact placements of the image: kept?
+    std::vector<double> scores;
+    for (const auto& p : exact) scores.push_back(p.score);
+    std::sort(scores.rbegin(), scores.rend());
+    const double top = scores.size() >= 10 ? scores[9] : -1e9;
+    std::map<Key, bool> kept;
+    for (const auto& p : fast) kept[KeyOf(p)] = true;
+    for (const auto& p : exact)
+      if (p.score >= top) {
+        ++top_total;
+        top_kept += kept.count(KeyOf(p));
+      }
+    // After NMS: the first 5 detections of the exact detector are among the cascade's.
+    const auto dets = DetectDpm(m, img, d.threshold, 0.5);
+    DetectOptions dc = d;
+    dc.cascade = &cas;
+    const auto fdets = DetectDpm(m, img, dc);
+    for (size_t k = 0; k < std::min<size_t>(5, dets.size()); ++k) {
+      ++nms_top;
+      for (const auto& f : fdets)
+        if (f.component == dets[k].component && f.level == dets[k].level && f.rx == dets[k].rx &&
+            f.ry == dets[k].ry) {
+          ++nms_top_kept;
+          EXPECT_NEAR(f.score, dets[k].score, 1e-5 * std::max(1.0, std::fabs(dets[k].score)));
+          break;
+        }
+    }
+  }
+  std::cerr << "cascade on " << test.images.size() / 15 + 1 << " test images: " << fast_total << " of "
+            << exact_total << " placements above -1.5 kept; top-10 placements kept " << top_kept << "/"
+            << top_total << "; top-5 detections after NMS kept " << nms_top_kept << "/" << nms_top << "\n";
+  EXPECT_GT(top_total, 100u);
+  EXPECT_GE(top_kept, top_total * 9 / 10);
+  EXPECT_GE(nms_top_kept, nms_top * 9 / 10);
+  EXPECT_LT(fast_total, exact_total) << "the cascade pruned nothing";
+}
+
+}  // namespace
+}  // namespace viewaug
