@@ -16,7 +16,8 @@
 // ALIGN_BENCH_CELLS (HOG cells per template, default 150), ALIGN_BENCH_TEST_POS (default 30),
 // ALIGN_BENCH_CACHE (folder for the LDA statistics and the database, default
 // /tmp/viewaug-align-bench; delete it to rebuild), ALIGN_BENCH_MASK (grabcut | box),
-// ALIGN_BENCH_NORMALIZE (0 | 1), ALIGN_BENCH_MASK_IOU and ALIGN_BENCH_BORDER (weights): the
+// ALIGN_BENCH_RENDER_SIZE (AlignmentOptions::render_size, the annealing renders' longest side;
+// unset = its default), ALIGN_BENCH_NORMALIZE (0 | 1), ALIGN_BENCH_MASK_IOU and ALIGN_BENCH_BORDER (weights): the
 // annealing cost (AlignCostOptions; unset = its defaults), ALIGN_BENCH_OUT (folder: per object
 // a PNG with the photo, the query mask and each stage's overlay, and objects.csv with every
 // object's figures per stage).
@@ -84,6 +85,7 @@ void BM_AlignViewbench(benchmark::State& state) {
   align.samples_per_shape = samples;
   align.hog_cells = cells;
   align.mask = EnvStr("ALIGN_BENCH_MASK", "grabcut");
+  align.render_size = EnvInt("ALIGN_BENCH_RENDER_SIZE", align.render_size);
   AlignCostOptions cost;
   cost.normalize = EnvInt("ALIGN_BENCH_NORMALIZE", cost.normalize) != 0;
   cost.mask_iou_weight = std::atof(EnvStr("ALIGN_BENCH_MASK_IOU", std::to_string(cost.mask_iou_weight)).c_str());
@@ -214,8 +216,8 @@ void BM_AlignViewbench(benchmark::State& state) {
     std::printf("%zu objects (train_side %zu + test_pos %d); query mask (%s) mean IoU %.3f, %.3f s/object\n",
                 queries.size(), side.images.size(), std::min<int>(test_pos, test.images.size()),
                 align.mask.c_str(), Mean(mask_iou), Mean(mask_s));
-    std::printf("cost: %s FHOG terms, pixel mask term weight %g, border weight %g\n",
-                cost.normalize ? "normalised" : "raw", cost.mask_iou_weight, cost.border_weight);
+    std::printf("cost: %s FHOG terms, pixel mask term weight %g, border weight %g; render_size %d\n",
+                cost.normalize ? "normalised" : "raw", cost.mask_iou_weight, cost.border_weight, align.render_size);
     std::printf("%-7s %9s %9s %9s %9s %10s %7s %10s %10s %10s\n", "stage", "mean IoU", "IoU(qry)", "n-IoU",
                 "novel-v", "median az", "az<=30", "median el", "s/object", "cpu s/obj");
     for (const auto& n : names) {

@@ -20,7 +20,8 @@
 // scripts/bench.sh's align_bench; the example manifest asks for 256), AUGMENT_BENCH_CACHE
 // (default /tmp/viewaug-augment-bench; the database and statistics of ALIGN_BENCH_CACHE /
 // /tmp/viewaug-align-bench are reused when built with the same settings), AUGMENT_BENCH_VIEWS
-// (default 28), AUGMENT_BENCH_THREADS (default 0 = all cores).
+// (default 28), AUGMENT_BENCH_THREADS (default 0 = all cores), AUGMENT_BENCH_RENDER_SIZE
+// (alignment.render_size; unset = the manifest's).
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
@@ -93,6 +94,7 @@ void BM_AugmentSide28(benchmark::State& state) {
   j["sets"]["augment"] = {"train_side"};
   j["output"]["dir"] = (work / "out").string();
   j["alignment"]["samples_per_shape"] = EnvInt("AUGMENT_BENCH_SAMPLES", 64);
+  if (std::getenv("AUGMENT_BENCH_RENDER_SIZE")) j["alignment"]["render_size"] = EnvInt("AUGMENT_BENCH_RENDER_SIZE", 160);
   j["views"]["count"] = EnvInt("AUGMENT_BENCH_VIEWS", 28);
   WriteFileAtomic(work / "m.json", j.dump(2));
   {

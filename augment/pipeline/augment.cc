@@ -94,6 +94,7 @@ Camera FitView(const RenderScene& scene, ViewParams view, const Eigen::Vector3d&
   RenderOptions geo;
   geo.shade = false;
   geo.ao_samples = 0;
+  geo.geometry = false;  // only the mask is read
   const double s = std::min(1.0, 160.0 / std::max(w, h));
   for (int iter = 0; iter < 6; ++iter) {
     const GBuffer g = Render(scene, cam.Scaled(s), geo);
@@ -161,6 +162,7 @@ cv::Mat InpaintObject(const cv::Mat& photo, const RenderScene& scene, const Came
   RenderOptions geo;
   geo.shade = false;
   geo.ao_samples = 0;
+  geo.geometry = false;  // only the mask is read
   const GBuffer g = Render(scene, cam, geo);
   return InpaintMask(photo, g.mask * 255, radius);
 }
