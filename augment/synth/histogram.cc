@@ -52,30 +52,47 @@ std::vector<double> Cdf(const std::vector<double>& h) {
 
 }  // namespace
 
+namespace {
+// The masked pixels of img, clamped to [0, 1], as an N x 1 image.
+cv::Mat Gather(const cv::Mat& img, const cv::Mat& m) {
+  cv::Mat g(cv::countNonZero(m), 1, CV_32FC3);
+  int k = 0;
+  for (int y = 0; y < img.rows; ++y)
+    for (int x = 0; x < img.cols; ++x)
+      if (m.at<uint8_t>(y, x)) {
+        const cv::Vec3f v = img.at<cv::Vec3f>(y, x);
+        g.at<cv::Vec3f>(k++) = cv::Vec3f(std::clamp(v[0], 0.f, 1.f), std::clamp(v[1], 0.f, 1.f),
+                                        std::clamp(v[2], 0.f, 1.f));
+      }
+  return g;
+}
+}  // namespace
+
+cv::Mat ReferenceLab(const cv::Mat& reference, const cv::Mat& reference_mask) {
+  VA_CHECK(reference.type() == CV_32FC3, "expected CV_32FC3 images");
+  VA_CHECK(reference_mask.size() == reference.size(), "mask sizes differ");
+  if (cv::countNonZero(reference_mask) == 0) return cv::Mat();
+  cv::Mat lab;
+  cv::cvtColor(Gather(reference, reference_mask), lab, cv::COLOR_LRGB2Lab);
+  return lab;
+}
+
 cv::Mat MatchHistogramsLab(const cv::Mat& image, const cv::Mat& mask, const cv::Mat& reference,
                            const cv::Mat& reference_mask, const HistogramMatchOptions& options) {
+  return MatchHistogramsLabTo(image, mask, ReferenceLab(reference, reference_mask), options);
+}
+
+cv::Mat MatchHistogramsLabTo(const cv::Mat& image, const cv::Mat& mask, const cv::Mat& ref_lab,
+                             const HistogramMatchOptions& options) {
   std::string why;
   VA_CHECK(options.Check(&why), why);
-  VA_CHECK(image.type() == CV_32FC3 && reference.type() == CV_32FC3, "expected CV_32FC3 images");
-  VA_CHECK(mask.size() == image.size() && reference_mask.size() == reference.size(), "mask sizes differ");
+  VA_CHECK(image.type() == CV_32FC3, "expected CV_32FC3 images");
+  VA_CHECK(mask.size() == image.size(), "mask sizes differ");
+  VA_CHECK(ref_lab.empty() || ref_lab.type() == CV_32FC3, "reference Lab must be CV_32FC3");
   cv::Mat out = image.clone();
-  if (cv::countNonZero(mask) == 0 || cv::countNonZero(reference_mask) == 0) return out;
-  // Work on the masked pixels only, gathered into N x 1 images.
-  auto gather = [](const cv::Mat& img, const cv::Mat& m) {
-    cv::Mat g(cv::countNonZero(m), 1, CV_32FC3);
-    int k = 0;
-    for (int y = 0; y < img.rows; ++y)
-      for (int x = 0; x < img.cols; ++x)
-        if (m.at<uint8_t>(y, x)) {
-          const cv::Vec3f v = img.at<cv::Vec3f>(y, x);
-          g.at<cv::Vec3f>(k++) = cv::Vec3f(std::clamp(v[0], 0.f, 1.f), std::clamp(v[1], 0.f, 1.f),
-                                          std::clamp(v[2], 0.f, 1.f));
-        }
-    return g;
-  };
-  cv::Mat lab, ref_lab;
-  cv::cvtColor(gather(image, mask), lab, cv::COLOR_LRGB2Lab);
-  cv::cvtColor(gather(reference, reference_mask), ref_lab, cv::COLOR_LRGB2Lab);
+  if (cv::countNonZero(mask) == 0 || ref_lab.empty()) return out;
+  cv::Mat lab;
+  cv::cvtColor(Gather(image, mask), lab, cv::COLOR_LRGB2Lab);
   const int n = options.bins;
   for (int c = 0; c < 3; ++c) {
     double lo = 1e30, hi = -1e30;

@@ -22,4 +22,12 @@ struct HistogramMatchOptions {
 cv::Mat MatchHistogramsLab(const cv::Mat& image, const cv::Mat& mask, const cv::Mat& reference,
                            const cv::Mat& reference_mask, const HistogramMatchOptions& options = {});
 
+// The two halves of the above, so that a reference used for many images is converted once:
+// the reference's masked pixels (clamped to [0, 1]) in Lab, N x 1 CV_32FC3 (empty when the mask
+// is), and the matching against it. MatchHistogramsLab(i, m, r, rm, o) is exactly
+// MatchHistogramsLabTo(i, m, ReferenceLab(r, rm), o).
+cv::Mat ReferenceLab(const cv::Mat& reference, const cv::Mat& reference_mask);
+cv::Mat MatchHistogramsLabTo(const cv::Mat& image, const cv::Mat& mask, const cv::Mat& reference_lab,
+                             const HistogramMatchOptions& options = {});
+
 }  // namespace viewaug

@@ -29,6 +29,7 @@ struct SynthesisCache::Impl {
   bool rm_valid = false;
   ReflectanceMapOptions rm_options;
   cv::Mat photo_linear;
+  cv::Mat reference_lab;  // ReferenceLab(photo_linear, source mask) when histogram matching
   std::shared_ptr<const ReflectanceMaps> maps;
 };
 

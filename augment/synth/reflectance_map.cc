@@ -220,7 +220,7 @@ SynthesisResult ReflectanceMapSynthesis(const SynthesisInput& input, const Refle
   VA_CHECK(options.Check(&why), why);
   const GBuffer gs = synth_internal::SourceGeometry(input);  // cached per source when input.cache
   const GBuffer gt = synth_internal::RenderGuide(input, input.target, false, false, 0);
-  cv::Mat f1;
+  cv::Mat f1, ref_lab;  // ref_lab: the photo's object pixels in Lab (histogram matching)
   std::shared_ptr<const ReflectanceMaps> maps;
   SynthesisCache::Impl* cache = input.cache ? &input.cache->impl() : nullptr;
   const auto same_options = [&](const ReflectanceMapOptions& o) {
@@ -231,22 +231,25 @@ SynthesisResult ReflectanceMapSynthesis(const SynthesisInput& input, const Refle
     // SourceGeometry above left the cache holding this source (or cleared rm_valid).
     f1 = cache->photo_linear;
     maps = cache->maps;
+    ref_lab = cache->reference_lab;
   } else {
     f1 = BgrToLinearRgb(input.photo);
     const int nm = static_cast<int>(input.scene->mesh().materials.size());
     maps = std::make_shared<const ReflectanceMaps>(BuildReflectanceMaps(f1, gs, nm, options));
+    if (options.histogram_matching) ref_lab = ReferenceLab(f1, synth_internal::To255(gs.mask));
     if (cache) {
       cache->rm_valid = true;
       cache->rm_options = options;
       cache->photo_linear = f1;
       cache->maps = maps;
+      cache->reference_lab = ref_lab;
     }
   }
   const cv::Mat ao = AmbientOcclusion(*input.scene, gt, input.render.ao_samples, input.render.ao_distance,
                                       input.render.seed);
   cv::Mat f2 = ShadeWithReflectanceMaps(*maps, gt, ao);
   const cv::Mat mask = synth_internal::To255(gt.mask);
-  if (options.histogram_matching) f2 = MatchHistogramsLab(f2, mask, f1, synth_internal::To255(gs.mask));
+  if (options.histogram_matching) f2 = MatchHistogramsLabTo(f2, mask, ref_lab);  // = MatchHistogramsLab vs f1
   SynthesisResult r;
   r.image = LinearRgbToBgr(f2);
   cv::Mat bg;
