@@ -7,12 +7,20 @@
 // 1-thread variants (*_1t_*). Filter weights are random (speed does not depend on them;
 // the threshold is set so that a few hundred placements reach NMS, as with a real model).
 //
+// BM_DpmDetectCascade: the same image, model and threshold through the star-cascade
+// (detectors/dpm/cascade.h) at the model's interval and at interval 5, in the same run as
+// BM_DpmDetect: dpm_detect_cascade_ms / dpm_detect_cascade_i5_ms (+ _cpu_ms), and how many of
+// the exact detector's detections it keeps (cascade_kept_fraction: same root placement, same
+// score). The random model has no training positives: the PAA offsets are calibrated on the
+// root boxes of the exact detector's 10 best detections on this image, as stand-ins.
+//
 // BM_DpmTrainSide (only when VIEWAUG_BENCH_DPM_TRAIN=1 in the environment: it takes minutes)
 // trains on viewbench-cars train_side + train_neg and reports train_s and the VOC07 AP on
 // test and test_rare.
 #include <benchmark/benchmark.h>
 
 #include <algorithm>
+#include <cmath>
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
@@ -28,6 +36,7 @@
 #include "core/parallel.h"
 #include "core/rng.h"
 #include "datasets_manifest/voc.h"
+#include "detectors/dpm/cascade.h"
 #include "detectors/dpm/model.h"
 #include "detectors/dpm/score.h"
 #include "detectors/dpm/train.h"
@@ -169,6 +178,65 @@ BENCHMARK(BM_DpmDetect)
     ->Args({1, 1})
     ->Args({2, 0})
     ->Args({2, 1})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime()
+    ->MinTime(2.0);
+
+// range(0) = detection interval (0 = the model's).
+void BM_DpmDetectCascade(benchmark::State& state) {
+  const int interval = static_cast<int>(state.range(0));
+  ThreadScope scope(2);
+  const DpmModel model = CarLikeModel();
+  const cv::Mat& img = TestImage();
+  std::vector<Placement> all = ScorePlacements(model, BuildDpmPyramid(img, model), img.size(), -1e9);
+  std::vector<double> scores;
+  for (const auto& p : all) scores.push_back(p.score);
+  std::sort(scores.rbegin(), scores.rend());
+  const double threshold = scores[std::min<size_t>(300, scores.size() - 1)];
+  const std::vector<Placement> exact = DetectDpm(model, img, threshold, 0.5);
+  // Stand-in positives: the 10 best exact detections' root boxes on this image.
+  const std::filesystem::path tmp = std::filesystem::temp_directory_path() / "viewaug_dpm_bench_cascade.png";
+  WriteImage(tmp, img);
+  DpmTrainImage pos{"bench", tmp, {}};
+  for (size_t i = 0; i < std::min<size_t>(10, exact.size()); ++i) pos.boxes.push_back(exact[i].box);
+  DetectOptions o;
+  o.threshold = threshold;
+  o.interval = interval;
+  CascadeOptions co;
+  DpmCascade cas = BuildCascade(model, co);
+  CalibrateCascade(model, {pos}, o, co, &cas);
+  o.cascade = &cas;
+  std::vector<double> ms, cpu;
+  std::vector<Placement> dets;
+  for (auto _ : state) {
+    const double c0 = ProcessCpuMs();
+    const auto t0 = std::chrono::steady_clock::now();
+    dets = DetectDpm(model, img, o);
+    ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+    cpu.push_back(ProcessCpuMs() - c0);
+    benchmark::DoNotOptimize(dets.data());
+  }
+  size_t kept = 0;
+  for (const auto& e : exact)
+    for (const auto& d : dets)
+      if (d.component == e.component && d.level == e.level && d.rx == e.rx && d.ry == e.ry &&
+          std::fabs(d.score - e.score) <= 1e-5 * std::max(1.0, std::fabs(e.score))) {
+        ++kept;
+        break;
+      }
+  std::sort(ms.begin(), ms.end());
+  std::sort(cpu.begin(), cpu.end());
+  const std::string tag = interval == 0 ? "" : "_i" + std::to_string(interval);
+  state.counters["dpm_detect_cascade" + tag + "_ms"] = ms[ms.size() / 2];
+  state.counters["dpm_detect_cascade" + tag + "_cpu_ms"] = cpu[cpu.size() / 2];
+  state.counters["detections"] = static_cast<double>(dets.size());
+  if (interval == 0)
+    state.counters["cascade_kept_fraction"] = exact.empty() ? 1.0 : static_cast<double>(kept) / exact.size();
+}
+BENCHMARK(BM_DpmDetectCascade)
+    ->ArgNames({"interval"})
+    ->Arg(0)
+    ->Arg(5)
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime()
     ->MinTime(2.0);

@@ -23,7 +23,8 @@
 //  - ours with the star-cascade (detectors/dpm/cascade.h, rows viewaug_dpm_cascade_iK): the
 //    same model, BuildCascade (5 PCA dims) calibrated on the train_side positives (the PAA
 //    offsets, --cascade-slack subtracted), detection pyramid of K levels per octave
-//    (--cascade-intervals, default 10 = the model's and 5), threshold -1.5, NMS 0.5. The
+//    (--cascade-intervals, default 10 = the model's and 5), threshold --cascade-threshold
+//    (default -1.5, the exact rows' threshold), NMS 0.5. The
 //    calibration time is printed, not counted per image.
 // Usage: dlib_peer [--root VIEWBENCH] [--out results.json] [--threads 2] [--models DIR]
 //                  [--methods dlib,dpm,cascade] [--components 1,3] [--dlib-c 10]
@@ -221,6 +222,8 @@ int main(int argc, char** argv) {
   int threads = 2;
   std::string methods = "dlib,dpm,cascade", counts = "1,3", cascade_intervals = "10,5";
   double cascade_slack = 0;
+  int limit_test = 0;
+  double cascade_threshold = -1.5;  // debugging: only the first N test images (AP not comparable)
   // C = 1 (dlib's example value) underfits here: AP 0.20 on its own training images (train_side)
   // with our AP code; C = 10 fits them (AP 1.0), test AP 0.0027 -> 0.20. Chosen by the fit.
   double dlib_c = 10;
@@ -235,6 +238,8 @@ int main(int argc, char** argv) {
     else if (a == "--components") counts = argv[i + 1];
     else if (a == "--cascade-intervals") cascade_intervals = argv[i + 1];
     else if (a == "--cascade-slack") cascade_slack = std::stod(argv[i + 1]);
+    else if (a == "--limit-test") limit_test = std::stoi(argv[i + 1]);
+    else if (a == "--cascade-threshold") cascade_threshold = std::stod(argv[i + 1]);
     else {
       std::cerr << "unknown option " << a << "\n";
       return 2;
@@ -249,7 +254,9 @@ int main(int argc, char** argv) {
   ThreadScope scope(threads);
   const auto pos = TrainImages(LoadVocDataset(root, "train_side"), true);
   const auto neg = TrainImages(LoadVocDataset(root, "train_neg"), false);
-  const VocDataset test = LoadVocDataset(root, "test"), rare = LoadVocDataset(root, "test_rare");
+  VocDataset test = LoadVocDataset(root, "test");
+  const VocDataset rare = LoadVocDataset(root, "test_rare");
+  if (limit_test > 0 && static_cast<size_t>(limit_test) < test.images.size()) test.images.resize(limit_test);
   const VocDataset side = LoadVocDataset(root, "train_side");
   const auto gt_side = eval::GroundTruthForClass(side.images, "car");
   std::vector<cv::Mat> side_imgs(side.images.size());
@@ -355,6 +362,20 @@ int main(int argc, char** argv) {
       for (size_t i = 0; i < side_imgs.size(); ++i)
         for (const auto& p : DetectDpm(m, side_imgs[i], -1.5, 0.5)) train_dets.push_back({side.images[i].id, p.score, p.box});
       r.ap_train = eval::EvaluateDetections(gt_side, train_dets).ap;
+      // AP at higher thresholds: NMS commutes with a score cut (a box only suppresses lower
+      // ones), so these are the detections the exact detector gives at that threshold.
+      for (double t : {-1.0, -0.5, 0.0, 0.5}) {
+        std::vector<eval::Detection> all, sub;
+        for (const auto& v : per)
+          for (const auto& d : v)
+            if (d.score > t) {
+              all.push_back(d);
+              if (in_rare.count(d.image_id)) sub.push_back(d);
+            }
+        std::cerr << "viewaug_dpm N=" << n << " at threshold " << t << ": AP test "
+                  << eval::EvaluateDetections(gt_test, all).ap << ", test_rare "
+                  << eval::EvaluateDetections(gt_rare, sub).ap << ", " << all.size() << " detections\n";
+      }
       finish(r, per, wall, cpu);
     }
     // ours, star-cascade
@@ -367,7 +388,7 @@ int main(int argc, char** argv) {
         r.method = "viewaug_dpm_cascade_i" + std::to_string(interval);
         r.n = n;
         DetectOptions o;
-        o.threshold = -1.5;
+        o.threshold = cascade_threshold;
         o.nms_overlap = 0.5;
         o.interval = interval;
         CascadeOptions co;

@@ -28,10 +28,14 @@ void AnchorRange(int off, int n, int count, int* lo, int* hi) {
   if (*hi < *lo) *hi = *lo;
 }
 
-// A map's cells projected on the basis: dims values P x, then |x - P'P x|.
+// Channels of a projected cell: dims + 1 rounded up to a multiple of 8, so that the batched
+// AVX kernels of CorrelateBatch apply (6-column filters: 48 floats a row).
+int ProjectedChannels(int dims) { return (dims + 1 + 7) / 8 * 8; }
+
+// A map's cells projected on the basis: dims values P x, then |x - P'P x|, then zeros.
 FhogMap Project(const FhogMap& map, const DpmCascade& cas) {
   const int d = cas.dims, ch = cas.channels;
-  FhogMap out(map.rows, map.cols, d + 1);
+  FhogMap out(map.rows, map.cols, ProjectedChannels(d));
   std::vector<float> p(d);
   for (int r = 0; r < map.rows; ++r)
     for (int c = 0; c < map.cols; ++c) {
@@ -114,9 +118,12 @@ class ComponentLevel {
     }
     if (x_hi_ <= x_lo_ || y_hi_ <= y_lo_) return;
     valid_ = true;
-    root_pca_ = Correlate(proj_root_, cc_.root);
+    std::vector<ScoreMap> r;
+    CorrelateBatch(proj_root_, {&cc_.root}, &r);
+    root_pca_ = std::move(r[0]);
     bias_ = static_cast<float>(c_.bias * m_.bias_feature);
     pca_contrib_.resize(c_.parts.size());
+    pca_dt_.resize(c_.parts.size());
   }
 
   bool valid() const { return valid_; }
@@ -141,18 +148,8 @@ class ComponentLevel {
     const float root_p = root_pca_.at(ry, rx);
     double partial = static_cast<double>(root_p) + bias_;
     if (!pass(0, partial)) return false;
-    const int w = cas_.window;
     for (size_t i = 0; i < np; ++i) {
-      const DpmPart& part = c_.parts[i];
-      const int ax = 2 * rx + off_x_ + part.anchor_x, ay = 2 * ry + off_y_ + part.anchor_y;
-      double best = -kInf;
-      const int y0 = std::max(0, ay - w), y1 = std::min(part_rows_[i] - 1, ay + w);
-      const int x0 = std::max(0, ax - w), x1 = std::min(part_cols_[i] - 1, ax + w);
-      for (int qy = y0; qy <= y1; ++qy)
-        for (int qx = x0; qx <= x1; ++qx) {
-          const double v = Pca(i, qx, qy) - DefCost(part.def, qx - ax, qy - ay);
-          best = std::max(best, v);
-        }
+      const double best = PcaDt(i).at(ry, rx);
       pca_contrib_[i] = best;
       partial += best;
       if (!pass(1 + i, partial)) return false;
@@ -179,6 +176,25 @@ class ComponentLevel {
   }
 
  private:
+  // The PCA part term of every root position of the level (dense PCA response, then the
+  // distance transform at the anchors, as ScoreLevel does with the full response).
+  const ScoreMap& PcaDt(size_t i) {
+    if (pca_resp_.empty()) {  // all parts of the component at once (shared map loads)
+      std::vector<const FhogMap*> fs;
+      for (const FhogMap& f : cc_.parts_approx) fs.push_back(&f);
+      CorrelateBatch(proj_part_, fs, &pca_resp_);
+    }
+    if (pca_dt_[i].v.empty()) {
+      const ScoreMap& resp = pca_resp_[i];
+      ScoreMap& out = pca_dt_[i];
+      out.rows = root_pca_.rows;
+      out.cols = root_pca_.cols;
+      out.v.assign(static_cast<size_t>(out.rows) * out.cols, 0.f);
+      std::vector<int> ax, ay;
+      AddPartAtAnchors(resp, c_.parts[i], off_x_, off_y_, &out, &ax, &ay);
+    }
+    return pca_dt_[i];
+  }
   PartCache& Cache(size_t i) {
     if (caches_[i].flags.empty()) caches_[i].Init(part_rows_[i], part_cols_[i]);
     return caches_[i];
@@ -189,7 +205,7 @@ class ComponentLevel {
     const size_t at = static_cast<size_t>(qy) * pc.cols + qx;
     if (!(pc.flags[at] & 1)) {
       const FhogMap& f = cc_.parts[i];
-      const int d1 = f.channels, d = d1 - 1;
+      const int d1 = f.channels, d = cas_.dims;
       float sp = 0, sr = 0;
       for (int fy = 0; fy < f.rows; ++fy) {
         const float* m = proj_part_.cell(qy + fy, qx);
@@ -229,7 +245,9 @@ class ComponentLevel {
     const int w = cas_.window;
     const int x0 = std::max(0, ax - w), x1 = std::min(part_cols_[i] - 1, ax + w);
     const int y0 = std::max(0, ay - w), y1 = std::min(part_rows_[i] - 1, ay + w);
-    float best = Search(i, ax, ay, x0, x1, y0, y1, kInf, bqx, bqy);
+    // Where def(q) > part_upper - part(anchor) nothing beats the anchor.
+    const float at_anchor = DefContrib(Full(i, ax, ay), def, 0, 0);
+    float best = Search(i, ax, ay, x0, x1, y0, y1, cc_.part_upper[i] - at_anchor, bqx, bqy);
     const double R = cc_.part_upper[i] - best;
     if (!(R >= MinCostOutside(def, w))) return best;
     ++fallbacks_;
@@ -285,7 +303,10 @@ class ComponentLevel {
     *bqy = ay;
     if (ax >= x0 && ax <= x1 && ay >= y0 && ay <= y1) best = DefContrib(Full(i, ax, ay), def, 0, 0);
     cand_.clear();
-    for (int qy = y0; qy <= y1; ++qy)
+    const double min_x = -def[0] * def[0] / (4 * def[1]);  // min over dx of the x terms
+    for (int qy = y0; qy <= y1; ++qy) {
+      const double cy = def[2] * (qy - ay) + def[3] * double(qy - ay) * (qy - ay);
+      if (cy + min_x > max_cost) continue;
       for (int qx = x0; qx <= x1; ++qx) {
         if (qx == ax && qy == ay) continue;
         const double cost = DefCost(def, qx - ax, qy - ay);
@@ -295,6 +316,7 @@ class ComponentLevel {
         const double u = ub - cost;
         if (u > best) cand_.push_back({u, qy * part_cols_[i] + qx});
       }
+    }
     std::sort(cand_.begin(), cand_.end(), [](const Cand& a, const Cand& b) {
       return a.ub != b.ub ? a.ub > b.ub : a.pos < b.pos;
     });
@@ -335,6 +357,7 @@ class ComponentLevel {
   ScoreMap root_pca_;
   std::vector<PartCache> caches_;
   std::vector<double> pca_contrib_;
+  std::vector<ScoreMap> pca_dt_, pca_resp_;
   std::vector<Cand> cand_;
 };
 
@@ -423,6 +446,7 @@ DpmCascade BuildCascade(const DpmModel& model, const CascadeOptions& o) {
     cc.root = project(c.root, false);
     for (const DpmPart& p : c.parts) {
       cc.parts.push_back(project(p.filter, true));
+      cc.parts_approx.push_back(project(p.filter, false));
       double u = 0;
       for (int r = 0; r < p.filter.rows; ++r)
         for (int col = 0; col < p.filter.cols; ++col)

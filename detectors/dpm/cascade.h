@@ -5,7 +5,8 @@
 //  - the star-cascade of Felzenszwalb, Girshick & McAllester, "Cascade Object Detection with
 //    Deformable Part Models" (CVPR 2010), Sec. 3-5: FHOG cells projected on the top `dims`
 //    principal components, a hypothesis (component, level, root position) is scored by cheap
-//    PCA filters first (root, then each part maximised over a small displacement window),
+//    PCA filters first (root, then each part: the distance transform of its PCA response,
+//    computed densely for a level the first time a hypothesis needs it),
 //    then the PCA scores are replaced one by one by the full scores (root, then each part);
 //    after every one of these 2 (n + 1) stages it is pruned when its partial score falls
 //    below threshold + offset[stage]. The offsets are the paper's PAA ("probably
@@ -39,11 +40,13 @@ struct DpmCascade {
   int dims = 0;                // principal components kept (0: not built)
   int channels = 0;            // feature channels of the model (32)
   std::vector<float> basis;    // dims x channels, row-major, orthonormal rows (descending eigenvalue)
-  int window = 4;              // PCA part stages maximise over |dx|, |dy| <= window part cells
+  int window = 2;              // exact part terms are searched in |dx|, |dy| <= window first
   struct Component {
-    // dims + 1 channels: the projected filter cells P w_c, then |w_c - P'P w_c| (root: 0).
+    // dims + 1 channels rounded up to 8: the projected filter cells P w_c, then
+    // |w_c - P'P w_c| (root: 0), then zeros.
     FhogMap root;
     std::vector<FhogMap> parts;
+    std::vector<FhogMap> parts_approx;  // the same with the residual channel 0 (PCA score only)
     std::vector<double> part_upper;  // upper bound of the full part score at any position
   };
   std::vector<Component> components;  // as model.components
@@ -58,7 +61,7 @@ struct DpmCascade {
 
 struct CascadeOptions {
   int pca_dims = 5;       // the paper's 5 principal components
-  int window = 4;         // displacement window of the PCA part stages (part cells)
+  int window = 2;         // first search window of the exact part terms (part cells)
   double slack = 0.0;     // subtracted from every calibrated offset but the last (more recall)
   bool Check(std::string* why) const;
 };

@@ -297,6 +297,8 @@ void AnchorRange(int off, int n, int count, int* lo, int* hi) {
   if (*hi < *lo) *hi = *lo;
 }
 
+}  // namespace
+
 // Adds part `part`'s distance-transformed response at every root position's anchor to
 // `score` (-infinity where the anchor falls outside `resp`) and records the argmax, exactly
 // as ScoreComponentLevelReference does with the full DistanceTransform, but evaluating the
@@ -344,7 +346,7 @@ void AddPartAtAnchors(const ScoreMap& resp, const DpmPart& part, int off_x, int 
   }
 }
 
-}  // namespace
+
 
 ScoreMap Correlate(const FhogMap& map, const FhogMap& filter) {
   VA_CHECK(map.channels == filter.channels, "map has ", map.channels, " channels, filter ",

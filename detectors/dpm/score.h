@@ -58,6 +58,13 @@ float ScoreFilterAt(const FhogMap& map, const FhogMap& filter, int r, int c);
 ScoreMap DistanceTransform(const ScoreMap& in, const std::array<double, 4>& def,
                            std::vector<int>* arg_x, std::vector<int>* arg_y);
 
+// Adds part `part`'s distance-transformed response `resp` (a part-level response map) at
+// every root position's anchor (2 rx + off_x + anchor_x, likewise y; off = PartLevelCell(0,
+// ...)) to `score` (-infinity where the anchor falls outside `resp`), and records the argmax
+// in part_x/part_y: ScoreLevel's per-part step (the transform evaluated at the anchors only).
+void AddPartAtAnchors(const ScoreMap& resp, const DpmPart& part, int off_x, int off_y,
+                      ScoreMap* score, std::vector<int>* part_x, std::vector<int>* part_y);
+
 // The part-level padded cell that covers the same image point as root-level padded cell
 // `root_cell` (see FhogLevel::CellX): 2 root_cell - 2 root_pad + part_pad + 1.
 inline int PartLevelCell(int root_cell, int root_pad, int part_pad) {
