@@ -40,7 +40,7 @@ struct DpmCascade {
   int dims = 0;                // principal components kept (0: not built)
   int channels = 0;            // feature channels of the model (32)
   std::vector<float> basis;    // dims x channels, row-major, orthonormal rows (descending eigenvalue)
-  int window = 2;              // exact part terms are searched in |dx|, |dy| <= window first
+  int window = 4;              // exact part terms are searched in |dx|, |dy| <= window first
   struct Component {
     // dims + 1 channels rounded up to 8: the projected filter cells P w_c, then
     // |w_c - P'P w_c| (root: 0), then zeros.
@@ -61,7 +61,7 @@ struct DpmCascade {
 
 struct CascadeOptions {
   int pca_dims = 5;       // the paper's 5 principal components
-  int window = 2;         // first search window of the exact part terms (part cells)
+  int window = 4;         // first search window of the exact part terms (part cells)
   double slack = 0.0;     // subtracted from every calibrated offset but the last (more recall)
   bool Check(std::string* why) const;
 };

@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <iostream>
 #include <map>
+#include <numeric>
 #include <tuple>
 
 #include <gtest/gtest.h>
@@ -185,8 +186,21 @@ TEST(DpmCascadeViewbench, KeepsTopDetectionsWithExactScores) {
   o.quiet = true;
   const DpmModel m = TrainDpm(pos, neg, o, "car");
   ASSERT_EQ(m.num_parts(), 8);
+  const VocDataset test = LoadVocDataset(root, "test");
+  // The threshold: the 2000th best exact placement score on the first test image (of ~10^5
+  // hypotheses; a -1.5 cut keeps ~20000 per image of this briefly trained model, and a
+  // cascade cannot prune what is above the threshold).
   DetectOptions d;
-  d.threshold = -1.5;
+  {
+    const cv::Mat img = ReadImage(test.ImagePath(test.images[0]), true);
+    const auto all = ScorePlacements(m, BuildDetectPyramid(img, m, d), img.size(), -1e9);
+    std::vector<double> s;
+    for (const auto& p : all) s.push_back(p.score);
+    std::sort(s.rbegin(), s.rend());
+    ASSERT_GT(s.size(), 2000u);
+    d.threshold = s[2000];
+    std::cerr << "threshold " << d.threshold << "\n";
+  }
   CascadeOptions co;
   DpmCascade cas = BuildCascade(m, co);
   const int used = CalibrateCascade(m, pos, d, co, &cas);
@@ -194,13 +208,16 @@ TEST(DpmCascadeViewbench, KeepsTopDetectionsWithExactScores) {
   ASSERT_EQ(cas.offsets.size(), 18u);
   EXPECT_EQ(cas.offsets.back(), 0.0);
   // Test images with and without cars.
-  const VocDataset test = LoadVocDataset(root, "test");
   size_t exact_total = 0, fast_total = 0, top_total = 0, top_kept = 0, nms_top = 0, nms_top_kept = 0;
+  int64_t pruned = 0, hypotheses = 0;
+  CascadeStats stats;
   for (size_t i = 0; i < test.images.size(); i += 15) {
     const cv::Mat img = ReadImage(test.ImagePath(test.images[i]), true);
     const FhogPyramid pyr = BuildDetectPyramid(img, m, d);
     const auto exact = ScorePlacements(m, pyr, img.size(), d.threshold);
-    const auto fast = ScorePlacementsCascade(m, cas, pyr, img.size(), d.threshold);
+    const auto fast = ScorePlacementsCascade(m, cas, pyr, img.size(), d.threshold, &stats);
+    for (size_t k = 0; k + 1 < stats.stopped_at.size(); ++k) pruned += stats.stopped_at[k];
+    hypotheses += std::accumulate(stats.stopped_at.begin(), stats.stopped_at.end(), int64_t{0});
     std::map<Key, double> ex;
     for (const auto& p : exact) ex[KeyOf(p)] = p.score;
     // Every cascade placement is an exact placement with its exact score.
@@ -240,12 +257,15 @@ TEST(DpmCascadeViewbench, KeepsTopDetectionsWithExactScores) {
     }
   }
   std::cerr << "cascade on " << test.images.size() / 15 + 1 << " test images: " << fast_total << " of "
-            << exact_total << " placements above -1.5 kept; top-10 placements kept " << top_kept << "/"
+            << exact_total << " placements above the threshold kept; top-10 placements kept " << top_kept << "/"
             << top_total << "; top-5 detections after NMS kept " << nms_top_kept << "/" << nms_top << "\n";
   EXPECT_GT(top_total, 100u);
   EXPECT_GE(top_kept, top_total * 9 / 10);
   EXPECT_GE(nms_top_kept, nms_top * 9 / 10);
-  EXPECT_LT(fast_total, exact_total) << "the cascade pruned nothing";
+  // Most hypotheses are below the threshold: the cascade stops most of them before the last
+  // stage (the exact detector scores every one fully).
+  std::cerr << pruned << " of " << hypotheses << " hypotheses pruned before the last stage\n";
+  EXPECT_GT(pruned, hypotheses / 2);
 }
 
 }  // namespace
