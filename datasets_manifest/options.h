@@ -68,7 +68,8 @@ struct AlignmentOptions : Checkable<AlignmentOptions> {
   int fine_params_per_move = 3;    // parameters changed per move (of 10)
   int part_passes = 20;            // per-part passes
   int part_iterations = 20;        // iterations per pass
-  int render_size = 160;           // longest side (px) of on-the-fly renders during annealing
+  int render_size = 120;           // longest side (px) of on-the-fly renders during annealing (above the
+                                   // ~100 px a 150-cell FHOG template reads; 160 gave the same IoU, 1.6x slower)
   int min_box_px = 24;             // objects with a smaller box side are skipped
   std::vector<OptionError> Errors() const;
 };

@@ -1,5 +1,6 @@
 #include "eval/experiment.h"
 
+#include <algorithm>
 #include <cmath>
 #include <map>
 #include <set>
@@ -84,6 +85,60 @@ std::vector<RowImage> CollectRowImages(const Manifest& m, const fs::path& augmen
       if (synthetic.count(r.id) && seen.insert(r.id).second) out.push_back({ds.ImagePath(r), r, true});
   }
   return out;
+}
+
+// report.html's gallery: for the first `sources` source images of `row`'s synth sources that
+// have synthesized views, the source photo followed by up to `views_per_source` of its views
+// (grouped through each view's provenance/<id>.json "source_image"), one source per sheet row.
+// Returns an empty Mat when the row has no synthesized views.
+cv::Mat SourceViewGallery(const Manifest& m, const fs::path& augmented, const ExperimentRow& row, int sources = 6,
+                          int views_per_source = 5) {
+  std::vector<ImageRecord> records;
+  std::vector<fs::path> paths;
+  std::set<std::string> synthetic;
+  for (const auto& r : LoadVocDataset(augmented, m.output.synth_set).images) synthetic.insert(r.id);
+  // (source record, its path, its views with their paths), in source-set order.
+  struct Group {
+    ImageRecord source;
+    fs::path path;
+    std::vector<std::pair<ImageRecord, fs::path>> views;
+  };
+  std::vector<Group> groups;
+  for (const auto& t : row.SynthSources()) {
+    const SetRef ref = m.ParseSetRef(t);
+    const VocDataset src = LoadVocDataset(m.Dataset(ref.dataset).root, ref.set);
+    const VocDataset aug = LoadVocDataset(augmented, ref.set + "+" + m.output.synth_set);
+    std::map<std::string, std::vector<std::pair<ImageRecord, fs::path>>> views;  // source image id -> views
+    for (const auto& r : aug.images) {
+      if (!synthetic.count(r.id)) continue;
+      const fs::path prov = augmented / "provenance" / (r.id + ".json");
+      if (!fs::exists(prov)) continue;
+      const json p = json::parse(ReadFile(prov));
+      if (p.value("dataset", ref.dataset) != ref.dataset) continue;
+      views[p.value("source_image", std::string())].emplace_back(r, aug.ImagePath(r));
+    }
+    for (const auto& r : src.images)
+      if (auto it = views.find(r.id); it != views.end()) groups.push_back({r, src.ImagePath(r), it->second});
+  }
+  // Sheet rows must be full: show as many views per source as the best-covered source has (at
+  // most views_per_source), and only sources with that many.
+  size_t k = 0;
+  for (const auto& g : groups) k = std::max(k, std::min<size_t>(g.views.size(), views_per_source));
+  int shown = 0;
+  for (const auto& g : groups) {
+    if (k == 0 || shown >= sources || g.views.size() < k) continue;
+    records.push_back(g.source);
+    paths.push_back(g.path);
+    for (size_t i = 0; i < k; ++i) {
+      records.push_back(g.views[i].first);
+      paths.push_back(g.views[i].second);
+    }
+    ++shown;
+  }
+  if (records.empty()) return {};
+  ContactSheetOptions o;
+  o.columns = static_cast<int>(k) + 1;
+  return MakeContactSheet(records, paths, o);
 }
 
 }  // namespace
@@ -328,9 +383,18 @@ std::vector<ExperimentResultRow> RunExperiment(const Manifest& m, const fs::path
     html += Str("<figure><img src=\"", png, "\" alt=\"viewpoints of ", row.name, "\"><figcaption>", row.name,
                 "</figcaption></figure>");
   }
-  if (!augmented.empty() && fs::exists(augmented / "contact_sheet.png")) {
-    fs::copy_file(augmented / "contact_sheet.png", out / "gallery.png", fs::copy_options::overwrite_existing);
-    html += "<h2>Synthesized views</h2><img src=\"gallery.png\" alt=\"synthesized views\">";
+  if (!augmented.empty()) {
+    for (const auto& row : m.experiment.rows) {
+      if (!row.synth) continue;
+      const cv::Mat gallery = SourceViewGallery(m, augmented, row);
+      if (gallery.empty()) break;
+      WriteImage(out / "gallery.png", gallery);
+      html += Str("<h2>Source photos and their synthesized views (", row.name,
+                  ")</h2><p>Each row: a training photo of ", row.name,
+                  "'s synth sources (first column) and synthesized views made from it; labels are azimuth/elevation.</p>"
+                  "<img src=\"gallery.png\" alt=\"source photos beside their synthesized views\">");
+      break;
+    }
   }
   html += "</body></html>\n";
   WriteFileAtomic(out / "report.html", html);

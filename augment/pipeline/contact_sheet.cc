@@ -12,11 +12,20 @@ namespace viewaug {
 
 cv::Mat MakeContactSheet(const std::vector<ImageRecord>& records, const std::filesystem::path& images_dir,
                          const ContactSheetOptions& o) {
+  std::vector<std::filesystem::path> paths;
+  for (const auto& r : records) paths.push_back(images_dir / r.filename);
+  return MakeContactSheet(records, paths, o);
+}
+
+cv::Mat MakeContactSheet(const std::vector<ImageRecord>& records, const std::vector<std::filesystem::path>& paths,
+                         const ContactSheetOptions& o) {
   VA_CHECK(o.columns > 0 && o.thumb_width > 0);
+  VA_CHECK(records.size() == paths.size());
   std::vector<cv::Mat> thumbs;
   int cell_h = 1;
-  for (const auto& r : records) {
-    cv::Mat img = ReadImage(images_dir / r.filename);
+  for (size_t i = 0; i < records.size(); ++i) {
+    const ImageRecord& r = records[i];
+    cv::Mat img = ReadImage(paths[i]);
     const double s = static_cast<double>(o.thumb_width) / img.cols;
     cv::Mat t;
     cv::resize(img, t, cv::Size(o.thumb_width, std::max(1, static_cast<int>(std::lround(img.rows * s)))), 0, 0,

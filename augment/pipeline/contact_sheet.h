@@ -18,9 +18,14 @@ struct ContactSheetOptions {
   bool draw_labels = true;  // image id and, when present, the object's azimuth / elevation
 };
 
-// Tiles the images of `records` (read from images_dir/filename) into one BGR image.
+// Tiles the images of `records` (read from images_dir/filename) into one BGR image, row-major.
 // Requires: every record's image exists (ReadImage's errors otherwise).
 cv::Mat MakeContactSheet(const std::vector<ImageRecord>& records, const std::filesystem::path& images_dir,
+                         const ContactSheetOptions& options = {});
+
+// The same with each record's image at its own path (records and paths of equal length), for
+// sheets mixing datasets (e.g. a source photo beside its synthesized views).
+cv::Mat MakeContactSheet(const std::vector<ImageRecord>& records, const std::vector<std::filesystem::path>& paths,
                          const ContactSheetOptions& options = {});
 
 }  // namespace viewaug

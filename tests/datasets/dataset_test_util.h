@@ -1,39 +1,20 @@
 // Shared helpers for the dataset tests: exact record comparison and temporary folders.
 #pragma once
 
-#include <unistd.h>
-
-#include <atomic>
 #include <filesystem>
 #include <string>
 
 #include <gtest/gtest.h>
 
 #include "datasets_manifest/dataset.h"
+#include "tests/testing/testutil.h"
 
 namespace viewaug::test {
 
 namespace fs = std::filesystem;
 
 // A fresh folder under the system temp dir, removed when the object dies.
-class TempDir {
- public:
-  TempDir() {
-    static std::atomic<int> counter{0};
-    path_ = fs::temp_directory_path() /
-            ("viewaug_datasets_test_" + std::to_string(::getpid()) + "_" + std::to_string(counter++));
-    fs::remove_all(path_);
-    fs::create_directories(path_);
-  }
-  ~TempDir() {
-    std::error_code ec;
-    fs::remove_all(path_, ec);
-  }
-  const fs::path& path() const { return path_; }
-
- private:
-  fs::path path_;
-};
+using testutil::TempDir;
 
 // Exact (bitwise for doubles) comparison of two records, field by field, with a readable
 // failure message.

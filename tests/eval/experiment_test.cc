@@ -4,8 +4,6 @@
 // Needs the Debian data packages (sweethome3d-furniture, blender-data, opencv-doc): skipped
 // with a message when they are absent. The browser check needs Debian's chromium (installed by
 // scripts/test.sh); skipped with a message when it is absent.
-#include <sys/wait.h>
-
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -16,8 +14,13 @@
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
+#include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "core/io.h"
+#include "datasets_manifest/voc.h"
+#include "tests/eval/eval_helpers.h"
+#include "tests/testing/testutil.h"
 
 namespace viewaug {
 namespace {
@@ -25,24 +28,8 @@ namespace {
 namespace fs = std::filesystem;
 using nlohmann::json;
 
-const char* kModel = "/usr/share/sweethome3d/furniture/Scopia.sh3f";
-const char* kEnvmap = "/usr/share/blender/datafiles/studiolights/world/city.exr";
-const char* kBackground = "/usr/share/doc/opencv-doc/examples/data/home.jpg";
-
-bool HaveData() { return fs::exists(kModel) && fs::exists(kEnvmap) && fs::exists(kBackground); }
-
-// Runs a shell command, returns its exit status and (optionally) its stdout.
-int Shell(const std::string& cmd, std::string* out = nullptr) {
-  FILE* p = popen(cmd.c_str(), "r");
-  if (!p) return -1;
-  std::string text;
-  char buf[4096];
-  size_t n;
-  while ((n = fread(buf, 1, sizeof buf, p)) > 0) text.append(buf, n);
-  const int st = pclose(p);
-  if (out) *out = text;
-  return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-}
+using testutil::HaveSceneData;
+using testutil::Shell;
 
 class Experiment : public ::testing::Test {
  protected:
@@ -51,39 +38,11 @@ class Experiment : public ::testing::Test {
   static int status_;
 
   static void SetUpTestSuite() {
-    if (!HaveData()) return;
+    if (!HaveSceneData()) return;
     dir_ = fs::temp_directory_path() / ("viewaug_experiment_test_" + std::to_string(getpid()));
     fs::remove_all(dir_);
     fs::create_directories(dir_);
-    const json m = {
-        {"seed", 3},
-        {"datasets",
-         {{{"name", "tiny"},
-           {"format", "generated"},
-           {"root", (dir_ / "bench").string()},
-           {"generate",
-            {{"models", {"sh3d:Scopia/van"}},
-             {"envmaps", {kEnvmap}},
-             {"backgrounds", {kBackground}},
-             {"size", {240, 180}},
-             {"train_side", 3},
-             {"train_neg", 3},
-             {"test_pos", 4},
-             {"test_neg", 2}}}}}},
-        {"classes", {{{"name", "car"}, {"models", {"sh3d:Scopia/suv"}}}}},
-        {"sets", {{"augment", {"train_side"}}, {"negatives", {"train_neg"}}}},
-        {"alignment", {{"source", "annotation"}}},
-        {"synthesis", {{"method", "reflectance-map"}, {"resolution", 240}}},
-        {"render", {{"ao_samples", 4}}},
-        {"views", {{"count", 2}, {"elevation", {20, 60}}}},
-        {"composite", {{"mode", "paste-inpainted"}}},
-        {"output", {{"dir", "augment"}}},
-        {"detector", {{"components", 1}, {"parts", 0}, {"latent_iterations", 1}, {"mining_rounds", 1}}},
-        {"evaluation", {{"metrics", {"voc07"}}, {"test_sets", {"test", "test_rare"}}}},
-        {"experiment",
-         {{"components", {1}},
-          {"rows", {{{"name", "Side"}, {"train", {"train_side"}}},
-                    {{"name", "Side+synth"}, {"train", {"train_side"}}, {"synth", true}}}}}}};
+    const json m = testing_eval::TinyExperimentManifest(dir_, /*seed=*/3, /*views=*/2, /*pilot=*/false);
     WriteFileAtomic(dir_ / "m.json", m.dump(2));
     status_ = Shell(Experiment::Command());
     if (status_ == 0) first_results_ = ReadFile(dir_ / "out" / "results.json");
@@ -91,12 +50,9 @@ class Experiment : public ::testing::Test {
   static void TearDownTestSuite() {
     if (!dir_.empty() && !std::getenv("VIEWAUG_KEEP_TEST_OUTPUT")) fs::remove_all(dir_);
   }
-  static std::string Command() {
-    return std::string(VIEWAUG_BINARY) + " experiment " + (dir_ / "m.json").string() + " --out " +
-           (dir_ / "out").string() + " --quiet 2>&1";
-  }
+  static std::string Command() { return testing_eval::ExperimentCommand(dir_); }
   void SetUp() override {
-    if (!HaveData()) GTEST_SKIP() << "needs sweethome3d-furniture, blender-data and opencv-doc";
+    if (!HaveSceneData()) GTEST_SKIP() << "needs sweethome3d-furniture, blender-data and opencv-doc";
     ASSERT_EQ(status_, 0) << "viewaug experiment failed: " << Command();
   }
 };
@@ -137,6 +93,25 @@ TEST_F(Experiment, ReportImagesExist) {
   }
   // PR curves for 2 test sets, 2 viewpoint histograms, the gallery.
   EXPECT_GE(count, 5);
+}
+
+// The gallery has one sheet row per source photo (3 side images): the photo, then its 2 views
+// (thumbnails 200 px wide, 240x180 images -> 150 px tall, 2 px gaps).
+TEST_F(Experiment, GalleryShowsSourcePhotosBesideTheirViews) {
+  const cv::Mat g = ReadImage(dir_ / "out" / "gallery.png");
+  EXPECT_EQ(g.cols, 3 * 202);
+  EXPECT_EQ(g.rows, 3 * 152);
+  // The first column is the photo itself: its thumbnail equals a resize of the source image.
+  const VocDataset side = LoadVocDataset(dir_ / "bench", "train_side");
+  ASSERT_FALSE(side.images.empty());
+  const cv::Mat photo = ReadImage(side.ImagePath(side.images[0]));
+  cv::Mat thumb;
+  cv::resize(photo, thumb, cv::Size(200, 150), 0, 0, cv::INTER_AREA);
+  const cv::Rect inside(20, 20, 160, 110);  // away from the drawn box and labels
+  const double d_photo = cv::norm(g(inside), thumb(inside), cv::NORM_L1) / inside.area();
+  const double d_view = cv::norm(g(inside + cv::Point(202, 0)), thumb(inside), cv::NORM_L1) / inside.area();
+  EXPECT_LT(d_photo, 15.0);
+  EXPECT_GT(d_view, d_photo);
 }
 
 TEST_F(Experiment, RerunReusesStagesAndGivesTheSameResults) {

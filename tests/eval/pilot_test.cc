@@ -35,6 +35,8 @@
 #include "datasets_manifest/manifest.h"
 #include "datasets_manifest/voc.h"
 #include "eval/pilot.h"
+#include "tests/eval/eval_helpers.h"
+#include "tests/testing/testutil.h"
 
 namespace viewaug {
 namespace {
@@ -42,31 +44,11 @@ namespace {
 namespace fs = std::filesystem;
 using nlohmann::json;
 
-const char* kModel = "/usr/share/sweethome3d/furniture/Scopia.sh3f";
-const char* kEnvmap = "/usr/share/blender/datafiles/studiolights/world/city.exr";
-const char* kBackground = "/usr/share/doc/opencv-doc/examples/data/home.jpg";
-
-bool HaveData() { return fs::exists(kModel) && fs::exists(kEnvmap) && fs::exists(kBackground); }
-
-int Shell(const std::string& cmd, std::string* out = nullptr) {
-  FILE* p = popen(cmd.c_str(), "r");
-  if (!p) return -1;
-  std::string text;
-  char buf[4096];
-  size_t n;
-  while ((n = fread(buf, 1, sizeof buf, p)) > 0) text.append(buf, n);
-  const int st = pclose(p);
-  if (out) *out = text;
-  return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-}
+using testutil::HaveSceneData;
+using testutil::Shell;
 
 // Every regular file under `root` (relative path -> bytes).
-std::map<std::string, std::string> Tree(const fs::path& root) {
-  std::map<std::string, std::string> t;
-  for (const auto& e : fs::recursive_directory_iterator(root))
-    if (e.is_regular_file()) t[fs::relative(e.path(), root).string()] = ReadFile(e.path());
-  return t;
-}
+std::map<std::string, std::string> Tree(const fs::path& root) { return testutil::Snapshot(root); }
 
 class Pilot : public ::testing::Test {
  protected:
@@ -75,52 +57,20 @@ class Pilot : public ::testing::Test {
   static std::string log_;
 
   static void SetUpTestSuite() {
-    if (!HaveData()) return;
+    if (!HaveSceneData()) return;
     dir_ = fs::temp_directory_path() / ("viewaug_pilot_test_" + std::to_string(getpid()));
     fs::remove_all(dir_);
     fs::create_directories(dir_);
-    const json m = {
-        {"seed", 5},
-        {"datasets",
-         {{{"name", "tiny"},
-           {"format", "generated"},
-           {"root", (dir_ / "bench").string()},
-           {"generate",
-            {{"models", {"sh3d:Scopia/van"}},
-             {"envmaps", {kEnvmap}},
-             {"backgrounds", {kBackground}},
-             {"size", {240, 180}},
-             {"train_side", 3},
-             {"train_neg", 3},
-             {"test_pos", 4},
-             {"test_neg", 2}}}}}},
-        {"classes", {{{"name", "car"}, {"models", {"sh3d:Scopia/suv"}}}}},
-        {"sets", {{"augment", {"train_side"}}, {"negatives", {"train_neg"}}}},
-        {"alignment", {{"source", "annotation"}}},
-        {"synthesis", {{"method", "reflectance-map"}, {"resolution", 240}}},
-        {"render", {{"ao_samples", 4}}},
-        {"views", {{"count", 1}, {"elevation", {20, 60}}}},
-        {"composite", {{"mode", "paste-inpainted"}}},
-        {"output", {{"dir", "augment"}}},
-        {"detector", {{"components", 1}, {"parts", 0}, {"latent_iterations", 1}, {"mining_rounds", 1}}},
-        {"evaluation", {{"metrics", {"voc07"}}, {"test_sets", {"test", "test_rare"}}}},
-        {"experiment",
-         {{"components", {1}},
-          {"pilot", true},
-          {"rows", {{{"name", "Side"}, {"train", {"train_side"}}},
-                    {{"name", "Side+synth"}, {"train", {"train_side"}}, {"synth", true}}}}}}};
+    const json m = testing_eval::TinyExperimentManifest(dir_, /*seed=*/5, /*views=*/1, /*pilot=*/true);
     WriteFileAtomic(dir_ / "m.json", m.dump(2));
     status_ = Shell(Command(), &log_);
   }
   static void TearDownTestSuite() {
     if (!dir_.empty() && !std::getenv("VIEWAUG_KEEP_TEST_OUTPUT")) fs::remove_all(dir_);
   }
-  static std::string Command() {
-    return std::string(VIEWAUG_BINARY) + " experiment " + (dir_ / "m.json").string() + " --out " +
-           (dir_ / "out").string() + " --quiet 2>&1";
-  }
+  static std::string Command() { return testing_eval::ExperimentCommand(dir_); }
   void SetUp() override {
-    if (!HaveData()) GTEST_SKIP() << "needs sweethome3d-furniture, blender-data and opencv-doc";
+    if (!HaveSceneData()) GTEST_SKIP() << "needs sweethome3d-furniture, blender-data and opencv-doc";
     ASSERT_EQ(status_, 0) << "viewaug experiment failed: " << Command() << "\n" << log_;
   }
   static fs::path Out() { return dir_ / "out"; }

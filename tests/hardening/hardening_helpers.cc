@@ -121,24 +121,6 @@ RunResult RunViewaug(const std::vector<std::string>& args, const RunOptions& o) 
   return r;
 }
 
-TempDir::TempDir(const std::string& tag) {
-  static int counter = 0;
-  path_ = fs::temp_directory_path() / Str("viewaug_hard_", tag, "_", ::getpid(), "_", counter++);
-  fs::remove_all(path_);
-  fs::create_directories(path_);
-}
-
-TempDir::~TempDir() {
-  std::error_code ec;
-  // Undo read-only modes a test may have set, so that removal works for non-root users.
-  for (auto it = fs::recursive_directory_iterator(path_, ec); !ec && it != fs::recursive_directory_iterator();
-       it.increment(ec)) {
-    if (it->is_directory(ec)) fs::permissions(it->path(), fs::perms::owner_all, fs::perm_options::add, ec);
-  }
-  fs::permissions(path_, fs::perms::owner_all, fs::perm_options::add, ec);
-  fs::remove_all(path_, ec);
-}
-
 cv::Mat TestPhoto(int width, int height, const Box& box, uint64_t seed) {
   Rng rng(seed);
   cv::Mat img(height, width, CV_8UC3);
@@ -209,15 +191,7 @@ void WriteAugmentManifest(const fs::path& path, const fs::path& root, const std:
 }
 
 std::map<std::string, std::string> Snapshot(const fs::path& dir, const std::vector<std::string>& exclude) {
-  std::map<std::string, std::string> files;
-  for (const auto& e : fs::recursive_directory_iterator(dir)) {
-    if (!e.is_regular_file()) continue;
-    const std::string rel = fs::relative(e.path(), dir).string();
-    bool skip = false;
-    for (const auto& x : exclude) skip |= rel == x;
-    if (!skip) files[rel] = ReadFile(e.path());
-  }
-  return files;
+  return testutil::Snapshot(dir, exclude);
 }
 
 std::vector<std::string> TemporaryFiles(const fs::path& dir) {

@@ -13,6 +13,7 @@
 #include <opencv2/core.hpp>
 
 #include "datasets_manifest/dataset.h"
+#include "tests/testing/testutil.h"
 
 namespace viewaug::hardening {
 
@@ -44,18 +45,7 @@ RunResult RunViewaug(const std::vector<std::string>& args, const RunOptions& opt
 std::string LastLine(const std::string& text);
 
 // A fresh folder under the system temp dir, removed (recursively) when destroyed.
-class TempDir {
- public:
-  explicit TempDir(const std::string& tag);
-  ~TempDir();
-  TempDir(const TempDir&) = delete;
-  TempDir& operator=(const TempDir&) = delete;
-  const fs::path& path() const { return path_; }
-  fs::path operator/(const std::string& rel) const { return path_ / rel; }
-
- private:
-  fs::path path_;
-};
+using testutil::TempDir;
 
 // A deterministic noise image with a red block where `box` (1-based VOC box) is.
 cv::Mat TestPhoto(int width, int height, const Box& box, uint64_t seed);

@@ -8,34 +8,14 @@
 #include <string>
 
 #include "augment/mesh/mesh.h"
+#include "tests/testing/testutil.h"
 
 namespace viewaug::testing_mesh {
 
 namespace fs = std::filesystem;
 
 // A fresh folder under the system temp dir, removed when the object dies.
-class TempDir {
- public:
-  explicit TempDir(const std::string& tag) {
-    path_ = fs::temp_directory_path() / ("viewaug_mesh_" + tag + "_" + std::to_string(::getpid()));
-    fs::remove_all(path_);
-    fs::create_directories(path_);
-  }
-  ~TempDir() {
-    std::error_code ec;
-    fs::remove_all(path_, ec);
-  }
-  const fs::path& path() const { return path_; }
-  std::string Write(const std::string& name, const std::string& text) const {
-    const fs::path p = path_ / name;
-    fs::create_directories(p.parent_path());
-    std::ofstream(p, std::ios::binary) << text;
-    return p.string();
-  }
-
- private:
-  fs::path path_;
-};
+using testutil::TempDir;
 
 // An axis-aligned box [lo, hi] as 12 triangles (counterclockwise seen from outside) with its
 // own 8 vertices (or 24 when split_faces: one copy per face, as OBJ importers produce).

@@ -7,18 +7,12 @@
 
 #include "apps/viewaug/commands/commands.h"
 #include "augment/render/exr.h"
+#include "tests/testing/testutil.h"
 
 namespace viewaug {
 namespace {
 
 namespace fs = std::filesystem;
-
-fs::path TempDir(const std::string& name) {
-  const fs::path d = fs::temp_directory_path() / ("viewaug_render_cli_" + name);
-  fs::remove_all(d);
-  fs::create_directories(d);
-  return d;
-}
 
 // A 2 x 1 x 1 box (OBJ, Y up, front +Z as Sweet Home 3D).
 fs::path WriteBoxObj(const fs::path& dir) {
@@ -30,7 +24,8 @@ fs::path WriteBoxObj(const fs::path& dir) {
 }
 
 TEST(RenderCli, WritesExrAndPreviews) {
-  const fs::path dir = TempDir("ok");
+  const testutil::TempDir tmp("render_cli_ok");
+  const fs::path& dir = tmp.path();
   const fs::path obj = WriteBoxObj(dir);
   const fs::path out = dir / "out";
   const int rc = cli::RunRender({"--model", obj.string(), "--azimuth", "30", "--elevation", "20",
@@ -53,7 +48,8 @@ TEST(RenderCli, WritesExrAndPreviews) {
 }
 
 TEST(RenderCli, BadInputFailsWithAMessage) {
-  const fs::path dir = TempDir("bad");
+  const testutil::TempDir tmp("render_cli_bad");
+  const fs::path& dir = tmp.path();
   const fs::path obj = WriteBoxObj(dir);
   testing::internal::CaptureStderr();
   EXPECT_EQ(cli::RunRender({"--model", obj.string(), "--azimuth", "0", "--elevation", "0", "--distance",

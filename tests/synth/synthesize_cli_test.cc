@@ -10,18 +10,12 @@
 #include "augment/render/gbuffer.h"
 #include "augment/render/preview.h"
 #include "core/camera.h"
+#include "tests/testing/testutil.h"
 
 namespace viewaug {
 namespace {
 
 namespace fs = std::filesystem;
-
-fs::path TempDir(const std::string& name) {
-  const fs::path d = fs::temp_directory_path() / ("viewaug_synth_cli_" + name);
-  fs::remove_all(d);
-  fs::create_directories(d);
-  return d;
-}
 
 // A 2 x 1 x 1 box (OBJ, Y up, front +Z): the x < 0 faces red, the others blue.
 fs::path WriteBox(const fs::path& dir) {
@@ -37,7 +31,8 @@ fs::path WriteBox(const fs::path& dir) {
 }
 
 TEST(SynthesizeCli, WritesViewAndMaskForEveryMethod) {
-  const fs::path dir = TempDir("ok");
+  const testutil::TempDir tmp("synth_cli_ok");
+  const fs::path& dir = tmp.path();
   const fs::path obj = WriteBox(dir);
   // The photo: a render of the model from the source view.
   RenderScene scene(LoadMesh(obj.string()));
@@ -66,7 +61,8 @@ TEST(SynthesizeCli, WritesViewAndMaskForEveryMethod) {
 }
 
 TEST(SynthesizeCli, BadInputFailsWithAMessage) {
-  const fs::path dir = TempDir("bad");
+  const testutil::TempDir tmp("synth_cli_bad");
+  const fs::path& dir = tmp.path();
   const fs::path obj = WriteBox(dir);
   testing::internal::CaptureStderr();
   EXPECT_EQ(cli::RunSynthesize({"--image", (dir / "missing.png").string(), "--model", obj.string(), "--source-view",
