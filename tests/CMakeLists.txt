@@ -6,9 +6,9 @@ set(VIEWAUG_TEST_DATA ${CMAKE_CURRENT_SOURCE_DIR}/data)
 get_filename_component(VIEWAUG_SHARED_DIR ${CMAKE_SOURCE_DIR}/../shared ABSOLUTE)
 
 # Support code every test binary links (tests/testing/testutil.h): temporary folders, shell
-# commands, output snapshots.
+# commands, output snapshots, an analytic test mesh.
 add_library(viewaug_testing STATIC testing/testutil.cc)
-target_link_libraries(viewaug_testing PUBLIC viewaug_core)
+target_link_libraries(viewaug_testing PUBLIC viewaug_augment viewaug_core)
 
 file(GLOB VIEWAUG_TEST_DIRS LIST_DIRECTORIES true ${CMAKE_CURRENT_SOURCE_DIR}/*)
 foreach(dir ${VIEWAUG_TEST_DIRS})

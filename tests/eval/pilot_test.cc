@@ -46,9 +46,7 @@ using nlohmann::json;
 
 using testutil::HaveSceneData;
 using testutil::Shell;
-
-// Every regular file under `root` (relative path -> bytes).
-std::map<std::string, std::string> Tree(const fs::path& root) { return testutil::Snapshot(root); }
+using testutil::Snapshot;
 
 class Pilot : public ::testing::Test {
  protected:
@@ -180,12 +178,12 @@ TEST_F(Pilot, ImagesExistAndBoxesAreTightToTheRenderedMask) {
 }
 
 TEST_F(Pilot, RerunAndFreshBuildAreByteIdentical) {
-  const auto first = Tree(Out() / "pilot");
+  const auto first = Snapshot(Out() / "pilot");
   const std::string results = ReadFile(Out() / "results.json");
   const std::string md = ReadFile(Out() / "results.md");
   std::string log;
   ASSERT_EQ(Shell(Command(), &log), 0) << log;
-  EXPECT_EQ(Tree(Out() / "pilot"), first);
+  EXPECT_EQ(Snapshot(Out() / "pilot"), first);
   EXPECT_EQ(ReadFile(Out() / "results.json"), results);
   EXPECT_EQ(ReadFile(Out() / "results.md"), md);
   // From scratch, one thread, into another folder, from the same augment alignments.
@@ -202,7 +200,7 @@ TEST_F(Pilot, RerunAndFreshBuildAreByteIdentical) {
     EXPECT_EQ(sets[0].images, 3);
     EXPECT_EQ(sets[1].images, 3);
   }
-  const auto second = Tree(fresh / "pilot");
+  const auto second = Snapshot(fresh / "pilot");
   ASSERT_EQ(second.size(), first.size());
   for (const auto& [path, bytes] : first) {
     auto it = second.find(path);
@@ -215,25 +213,8 @@ TEST_F(Pilot, RerunAndFreshBuildAreByteIdentical) {
 
 // UV sphere of radius 0.5 standing on z = 0, one grey material.
 Mesh Sphere() {
-  Mesh m;
+  Mesh m = testutil::UvSphere();
   m.source = "sphere";
-  const int lat = 48, lon = 96;
-  const Eigen::Vector3f c(0, 0, 0.5f);
-  for (int i = 0; i <= lat; ++i) {
-    const double th = kPi * i / lat;
-    for (int j = 0; j < lon; ++j) {
-      const double ph = 2 * kPi * j / lon;
-      const Eigen::Vector3f n(std::sin(th) * std::cos(ph), std::sin(th) * std::sin(ph), std::cos(th));
-      m.positions.push_back(c + 0.5f * n);
-      m.normals.push_back(n);
-    }
-  }
-  auto id = [&](int i, int j) { return i * lon + (j % lon); };
-  for (int i = 0; i < lat; ++i)
-    for (int j = 0; j < lon; ++j) {
-      if (i > 0) m.triangles.emplace_back(id(i, j), id(i + 1, j), id(i, j + 1));
-      if (i < lat - 1) m.triangles.emplace_back(id(i, j + 1), id(i + 1, j), id(i + 1, j + 1));
-    }
   m.material_ids.assign(m.triangles.size(), 0);
   m.materials.resize(1);
   m.materials[0].name = "grey";

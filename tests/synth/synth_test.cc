@@ -23,6 +23,7 @@
 #include "core/io.h"
 #include "core/parallel.h"
 #include "core/rng.h"
+#include "tests/testing/testutil.h"
 
 namespace viewaug {
 namespace {
@@ -32,25 +33,8 @@ const char* kEnv = "/usr/share/blender/datafiles/studiolights/world/forest.exr";
 // UV sphere of radius 0.5 standing on z = 0; triangles with centroid x < 0 are material 0
 // (red), the others material 1 (blue).
 Mesh TwoMaterialSphere() {
-  Mesh m;
+  Mesh m = testutil::UvSphere();
   m.source = "two-material-sphere";
-  const int lat = 48, lon = 96;
-  const Eigen::Vector3f c(0, 0, 0.5f);
-  for (int i = 0; i <= lat; ++i) {
-    const double th = kPi * i / lat;
-    for (int j = 0; j < lon; ++j) {
-      const double ph = 2 * kPi * j / lon;
-      const Eigen::Vector3f n(std::sin(th) * std::cos(ph), std::sin(th) * std::sin(ph), std::cos(th));
-      m.positions.push_back(c + 0.5f * n);
-      m.normals.push_back(n);
-    }
-  }
-  auto id = [&](int i, int j) { return i * lon + (j % lon); };
-  for (int i = 0; i < lat; ++i)
-    for (int j = 0; j < lon; ++j) {
-      if (i > 0) m.triangles.emplace_back(id(i, j), id(i + 1, j), id(i, j + 1));
-      if (i < lat - 1) m.triangles.emplace_back(id(i, j + 1), id(i + 1, j), id(i + 1, j + 1));
-    }
   for (const auto& t : m.triangles) {
     const float cx = (m.positions[t[0]].x() + m.positions[t[1]].x() + m.positions[t[2]].x()) / 3;
     m.material_ids.push_back(cx < 0 ? 0 : 1);

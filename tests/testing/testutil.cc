@@ -4,9 +4,11 @@
 #include <unistd.h>
 
 #include <atomic>
+#include <cmath>
 #include <cstdio>
 #include <fstream>
 
+#include "core/camera.h"
 #include "core/io.h"
 
 namespace viewaug::testutil {
@@ -78,5 +80,27 @@ std::string SnapshotDiff(const std::map<std::string, std::string>& a, const std:
 }
 
 bool HaveSceneData() { return fs::exists(kScopiaCatalog) && fs::exists(kCityEnvmap) && fs::exists(kHomeJpg); }
+
+Mesh UvSphere() {
+  Mesh m;
+  const int lat = 48, lon = 96;
+  const Eigen::Vector3f c(0, 0, 0.5f);
+  for (int i = 0; i <= lat; ++i) {
+    const double th = kPi * i / lat;
+    for (int j = 0; j < lon; ++j) {
+      const double ph = 2 * kPi * j / lon;
+      const Eigen::Vector3f n(std::sin(th) * std::cos(ph), std::sin(th) * std::sin(ph), std::cos(th));
+      m.positions.push_back(c + 0.5f * n);
+      m.normals.push_back(n);
+    }
+  }
+  auto id = [&](int i, int j) { return i * lon + (j % lon); };
+  for (int i = 0; i < lat; ++i)
+    for (int j = 0; j < lon; ++j) {
+      if (i > 0) m.triangles.emplace_back(id(i, j), id(i + 1, j), id(i, j + 1));
+      if (i < lat - 1) m.triangles.emplace_back(id(i, j + 1), id(i + 1, j), id(i + 1, j + 1));
+    }
+  return m;
+}
 
 }  // namespace viewaug::testutil

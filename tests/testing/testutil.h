@@ -1,12 +1,14 @@
 // Test support shared by every test folder (linked into each <folder>_test binary as
 // viewaug_testing): temporary folders, running a shell command, byte snapshots of an output
-// tree, and the Debian data files the generated benchmarks use.
+// tree, the Debian data files the generated benchmarks use, and an analytic test mesh.
 #pragma once
 
 #include <filesystem>
 #include <map>
 #include <string>
 #include <vector>
+
+#include "augment/mesh/mesh.h"
 
 namespace viewaug::testutil {
 
@@ -48,5 +50,9 @@ inline constexpr const char* kHomeJpg = "/usr/share/doc/opencv-doc/examples/data
 
 // True when the three files above exist.
 bool HaveSceneData();
+
+// A UV sphere of radius 0.5 standing on z = 0 (48 latitude x 96 longitude steps, outward unit
+// normals), with positions, normals and triangles only: callers set materials and material_ids.
+Mesh UvSphere();
 
 }  // namespace viewaug::testutil
