@@ -21,14 +21,16 @@
 // threading), medians over the images.
 //
 //  - ours with the star-cascade (detectors/dpm/cascade.h, rows viewaug_dpm_cascade_iK): the
-//    same model, BuildCascade (5 PCA dims) calibrated on the train_side positives (the PAA
-//    offsets, --cascade-slack subtracted), detection pyramid of K levels per octave
+//    same model, BuildCascade (5 PCA dims) calibrated on the train_side positives (stage
+//    thresholds --cascade-thresholds, default relative = threshold-relative offsets, row
+//    suffix none; paa = the paper's PAA thresholds, suffix _paa; --cascade-slack subtracted),
+//    detection pyramid of K levels per octave
 //    (--cascade-intervals, default 10 = the model's and 5), threshold --cascade-threshold
 //    (default -1.5, the exact rows' threshold), NMS 0.5. The
 //    calibration time is printed, not counted per image.
 // Usage: dlib_peer [--root VIEWBENCH] [--out results.json] [--threads 2] [--models DIR]
 //                  [--methods dlib,dpm,cascade] [--components 1,3] [--dlib-c 10]
-//                  [--cascade-intervals 10,5] [--cascade-slack 0]
+//                  [--cascade-intervals 10,5] [--cascade-slack 0] [--cascade-thresholds relative,paa]
 // The default root is VIEWAUG_SHARED_DIR/benchmarks/viewbench-cars; when it is absent the
 // program says so and exits 0 (nothing measured). --models DIR keeps trained models (ours as
 // .dpm, dlib's as dlib serialisations) and reuses them when present.
@@ -222,6 +224,7 @@ int main(int argc, char** argv) {
   int threads = 2;
   std::string methods = "dlib,dpm,cascade", counts = "1,3", cascade_intervals = "10,5";
   double cascade_slack = 0;
+  std::string cascade_modes = "relative";
   int limit_test = 0;
   double cascade_threshold = -1.5;  // debugging: only the first N test images (AP not comparable)
   // C = 1 (dlib's example value) underfits here: AP 0.20 on its own training images (train_side)
@@ -238,6 +241,7 @@ int main(int argc, char** argv) {
     else if (a == "--components") counts = argv[i + 1];
     else if (a == "--cascade-intervals") cascade_intervals = argv[i + 1];
     else if (a == "--cascade-slack") cascade_slack = std::stod(argv[i + 1]);
+    else if (a == "--cascade-thresholds") cascade_modes = argv[i + 1];
     else if (a == "--limit-test") limit_test = std::stoi(argv[i + 1]);
     else if (a == "--cascade-threshold") cascade_threshold = std::stod(argv[i + 1]);
     else {
@@ -299,6 +303,12 @@ int main(int argc, char** argv) {
     return v;
   };
   const std::vector<int> ns = int_list(counts), intervals = int_list(cascade_intervals);
+  std::vector<std::string> modes;
+  for (size_t at = 0; at < cascade_modes.size();) {
+    const size_t comma = std::min(cascade_modes.find(',', at), cascade_modes.size());
+    modes.push_back(cascade_modes.substr(at, comma - at));
+    at = comma + 1;
+  }
   const bool run_dlib = methods.find("dlib") != std::string::npos;
   const bool run_dpm = methods.find("dpm") != std::string::npos;
   const bool run_cascade = methods.find("cascade") != std::string::npos;
@@ -383,9 +393,10 @@ int main(int argc, char** argv) {
       const fs::path cache = models.empty() ? fs::path() : models / ("dpm_n" + std::to_string(n) + ".dpm");
       double train_s = NAN;
       const DpmModel m = TrainOurs(pos, neg, n, cache, &train_s);
-      for (int interval : intervals) {
+      for (int interval : intervals)
+      for (const std::string& mode : modes) {
         RunResult r;
-        r.method = "viewaug_dpm_cascade_i" + std::to_string(interval);
+        r.method = "viewaug_dpm_cascade_i" + std::to_string(interval) + (mode == "relative" ? "" : "_" + mode);
         r.n = n;
         DetectOptions o;
         o.threshold = cascade_threshold;
@@ -393,6 +404,11 @@ int main(int argc, char** argv) {
         o.interval = interval;
         CascadeOptions co;
         co.slack = cascade_slack;
+        if (mode != "paa" && mode != "relative") {
+          std::cerr << "--cascade-thresholds: unknown mode '" << mode << "' (paa, relative)\n";
+          return 2;
+        }
+        co.thresholds = mode == "paa" ? CascadeThresholds::kPaa : CascadeThresholds::kRelative;
         const double c0 = NowMs();
         DpmCascade cas = BuildCascade(m, co);
         const int used = CalibrateCascade(m, pos, o, co, &cas);

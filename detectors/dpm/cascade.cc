@@ -6,6 +6,7 @@
 #include <limits>
 #include <memory>
 #include <numeric>
+#include <type_traits>
 
 #include <opencv2/core.hpp>
 
@@ -33,29 +34,47 @@ void AnchorRange(int off, int n, int count, int* lo, int* hi) {
 int ProjectedChannels(int dims) { return (dims + 1 + 7) / 8 * 8; }
 
 // A map's cells projected on the basis: dims values P x, then |x - P'P x|, then zeros.
+// The residual norm comes from |x|^2 - |P x|^2 (orthonormal basis rows), plus a margin for the
+// float cancellation (1e-5 |x|^2, above the ~4e-6 |x|^2 rounding of the two sums), so it never
+// falls below the true norm: it only enters upper bounds (Cauchy-Schwarz), never scores.
 FhogMap Project(const FhogMap& map, const DpmCascade& cas) {
-  const int d = cas.dims, ch = cas.channels;
-  FhogMap out(map.rows, map.cols, ProjectedChannels(d));
-  std::vector<float> p(d);
-  for (int r = 0; r < map.rows; ++r)
-    for (int c = 0; c < map.cols; ++c) {
-      const float* x = map.cell(r, c);
-      float* o = out.cell(r, c);
-      for (int k = 0; k < d; ++k) {
-        const float* b = &cas.basis[static_cast<size_t>(k) * ch];
-        float s = 0;
-        for (int j = 0; j < ch; ++j) s += b[j] * x[j];
-        p[k] = s;
-        o[k] = s;
-      }
-      float res = 0;
+  const int d = cas.dims, ch = cas.channels, och = ProjectedChannels(d);
+  FhogMap out(map.rows, map.cols, och);
+  // Basis transposed to ch rows of och floats (zeros past d): the projection of a cell is then
+  // ch multiply-adds of one och-wide row, which the compiler vectorises.
+  std::vector<float> bt(static_cast<size_t>(ch) * och, 0.f);
+  for (int k = 0; k < d; ++k)
+    for (int j = 0; j < ch; ++j) bt[static_cast<size_t>(j) * och + k] = cas.basis[static_cast<size_t>(k) * ch + j];
+  const size_t cells = static_cast<size_t>(map.rows) * map.cols;
+  const float* __restrict in = map.data.data();
+  float* __restrict o = out.data.data();
+  const float* __restrict b = bt.data();
+  // kW: the accumulator width, och when it is 8 (dims <= 7, the usual case: a fixed-width
+  // inner loop), else 40 = ProjectedChannels(32), the largest.
+  auto run = [&](auto width) {
+    constexpr int kW = decltype(width)::value;
+    for (size_t i = 0; i < cells; ++i, in += map.channels, o += och) {
+      float acc[kW] = {};
+      float xx = 0;
       for (int j = 0; j < ch; ++j) {
-        float v = x[j];
-        for (int k = 0; k < d; ++k) v -= p[k] * cas.basis[static_cast<size_t>(k) * ch + j];
-        res += v * v;
+        const float x = in[j];
+        xx += x * x;
+        const float* bj = b + static_cast<size_t>(j) * och;
+        for (int k = 0; k < kW; ++k)
+          if (kW == 8 || k < och) acc[k] += x * bj[k];
       }
-      o[d] = std::sqrt(res);
+      float pp = 0;
+      for (int k = 0; k < d; ++k) {
+        o[k] = acc[k];
+        pp += acc[k] * acc[k];
+      }
+      o[d] = std::sqrt(std::max(0.f, xx - pp) + 1e-5f * xx);
     }
+  };
+  if (och == 8)
+    run(std::integral_constant<int, 8>());
+  else
+    run(std::integral_constant<int, 40>());
   return out;
 }
 
@@ -140,10 +159,11 @@ class ComponentLevel {
            float* score, std::vector<int>* px, std::vector<int>* py) {
     const size_t np = c_.parts.size();
     const bool use = prune && !cas_.offsets.empty();
+    const double base = std::isnan(cas_.threshold_base) ? threshold : cas_.threshold_base;
     auto pass = [&](size_t stage, double partial) {
       if (partials) partials->push_back(partial);
       stage_ = static_cast<int>(stage);
-      return !use || partial >= threshold + cas_.offsets[stage];
+      return !use || partial >= base + cas_.offsets[stage];
     };
     const float root_p = root_pca_.at(ry, rx);
     double partial = static_cast<double>(root_p) + bias_;
@@ -532,7 +552,9 @@ int CalibrateCascade(const DpmModel& model, const std::vector<DpmTrainImage>& po
   for (const DpmComponent& c : model.components)
     VA_CHECK(c.parts.size() == static_cast<size_t>(model.num_parts()),
              "the cascade's stage offsets need the same number of parts in every component");
-  // Per image: per positive box, the stage partials minus the score (empty: no placement).
+  const bool paa = options.thresholds == CascadeThresholds::kPaa;
+  // Per image: per positive box, the stage partials minus the score (kRelative) or minus the
+  // detection threshold (kPaa); empty: no usable placement.
   std::vector<std::vector<std::vector<double>>> per(positives.size());
   ParallelFor(0, static_cast<int64_t>(positives.size()), [&](int64_t i) {
     const DpmTrainImage& im = positives[i];
@@ -552,7 +574,12 @@ int CalibrateCascade(const DpmModel& model, const std::vector<DpmTrainImage>& po
       float s = 0;
       VA_CHECK(cl.valid() && cl.Run(best->rx, best->ry, 0, false, &partials, &s, &px, &py));
       VA_CHECK(partials.size() == nstages);
-      for (double& v : partials) v -= s;
+      if (paa) {
+        if (!(s > detect.threshold)) continue;  // the paper's PAA: positives above T only
+        for (double& v : partials) v -= detect.threshold;
+      } else {
+        for (double& v : partials) v -= s;
+      }
       per[i].push_back(std::move(partials));
     }
   });
@@ -565,10 +592,12 @@ int CalibrateCascade(const DpmModel& model, const std::vector<DpmTrainImage>& po
     }
   if (used == 0)
     throw InputError(Str("CalibrateCascade: no positive box has a placement overlapping it by >= ",
-                         min_overlap, " (", positives.size(), " images)"));
+                         min_overlap, paa ? Str(" and scoring above the threshold ", detect.threshold) : "",
+                         " (", positives.size(), " images)"));
   for (size_t k = 0; k + 1 < nstages; ++k) off[k] -= options.slack;
   off[nstages - 1] = 0;
   cas->offsets = off;
+  cas->threshold_base = paa ? detect.threshold : std::numeric_limits<double>::quiet_NaN();
   cas->calibration_positives = used;
   return used;
 }

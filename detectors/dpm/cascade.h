@@ -9,10 +9,18 @@
 //    computed densely for a level the first time a hypothesis needs it),
 //    then the PCA scores are replaced one by one by the full scores (root, then each part);
 //    after every one of these 2 (n + 1) stages it is pruned when its partial score falls
-//    below threshold + offset[stage]. The offsets are the paper's PAA ("probably
-//    approximately admissible") thresholds, stated relative to the detection threshold: for
-//    the training positives' latent placements, min over positives of (partial score after
-//    the stage - final score), minus `slack` (CalibrateCascade).
+//    below that stage's threshold (CalibrateCascade), one of:
+//     - kPaa: the paper's Sec. 5 PAA ("probably approximately admissible")
+//       thresholds t_k = min over the training positives that score above the detection
+//       threshold T of their partial score after stage k (minus `slack`): absolute, so a
+//       hypothesis is dropped as soon as it falls below every positive;
+//     - kRelative (default): T + min over positives of (partial after stage k - final
+//       score), minus `slack`: a positive that scores s keeps every hypothesis that scores
+//       s - T lower at each stage too. Far more lenient, slower.
+//    Why not the paper's by default: PAA assumes the training positives score on test images
+//    as they do in training. A model trained on few positives (26 side views) fits them with
+//    margins that test cars do not reach, and their PAA thresholds prune every test hypothesis
+//    (tests/dpm/cascade_test.cc measures this: all of them on the test images it uses).
 // Where the cascade evaluates the full model, the score is the exact model score: each
 // part's full contribution max_q (part(q) - def(q - anchor)) is found by branch and bound over
 // all q (no window): the PCA score plus a Cauchy-Schwarz bound on the residual,
@@ -23,6 +31,7 @@
 // hypotheses pruned by the PCA stages or by offsets that the positives do not bound.
 #pragma once
 
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -53,16 +62,26 @@ struct DpmCascade {
   // Size 2 (parts + 1): stage 0 = PCA root + bias, k = 1..parts: + PCA part k, parts + 1:
   // full root instead of PCA root, parts + 1 + k: full part k instead of PCA part k (the last
   // one is the model score, offset 0). Empty: no pruning (every hypothesis is scored fully).
+  // Stage k prunes below base + offsets[k], base = threshold_base, or the detection
+  // threshold when threshold_base is NaN (kRelative).
   std::vector<double> offsets;
+  double threshold_base = std::numeric_limits<double>::quiet_NaN();
   int calibration_positives = 0;      // positives the offsets came from
 
   bool empty() const { return dims == 0; }
 };
 
+// How CalibrateCascade turns the positives' partial scores into stage thresholds.
+enum class CascadeThresholds {
+  kRelative,  // T + min (partial_k - score) over positives (lenient; the default)
+  kPaa,       // the paper's: t_k = min partial_k over positives scoring above T (absolute)
+};
+
 struct CascadeOptions {
   int pca_dims = 5;       // the paper's 5 principal components
   int window = 4;         // first search window of the exact part terms (part cells)
-  double slack = 0.0;     // subtracted from every calibrated offset but the last (more recall)
+  double slack = 0.0;     // subtracted from every calibrated threshold but the last (more recall)
+  CascadeThresholds thresholds = CascadeThresholds::kRelative;
   bool Check(std::string* why) const;
 };
 
@@ -82,12 +101,18 @@ struct DetectOptions {
 // Requires options.Check(), a model with 32-channel filters.
 DpmCascade BuildCascade(const DpmModel& model, const CascadeOptions& options);
 
-// The PAA offsets from positives (CVPR 2010 Sec. 5): each positive box's highest-scoring exact
-// placement (any component) on the pyramid of DetectOptions::interval whose root box overlaps
-// it by >= min_overlap (VOC IoU) is scored stage by stage by the cascade without pruning;
-// offset[k] = min over those positives of (partial_k - score) - options.slack (0 for the last
-// stage). Boxes without such a placement are skipped. Returns the number of positives used
-// (also stored in calibration_positives). Throws InputError when no positive is usable.
+// The stage thresholds from positives (CVPR 2010 Sec. 5): each positive box's highest-scoring
+// exact placement (any component) on the pyramid of DetectOptions::interval whose root box
+// overlaps it by >= min_overlap (VOC IoU) is scored stage by stage by the cascade without
+// pruning. With T = detect.threshold:
+//  - kPaa: over the positives whose score is > T, threshold_base = T and
+//    offset[k] = min partial_k - T - options.slack, i.e. t_k = min partial_k - slack: fixed
+//    thresholds, valid for detection at any threshold >= T (the last stage is T itself);
+//  - kRelative: over all those positives, offset[k] = min (partial_k - score) - slack and
+//    threshold_base NaN (stages follow the detection threshold).
+// offset of the last stage is 0. Boxes without such a placement are skipped. Returns the
+// number of positives used (also stored in calibration_positives). Throws InputError when no
+// positive is usable.
 int CalibrateCascade(const DpmModel& model, const std::vector<DpmTrainImage>& positives,
                      const DetectOptions& detect, const CascadeOptions& options,
                      DpmCascade* cascade, double min_overlap = 0.7);

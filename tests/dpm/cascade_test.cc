@@ -202,9 +202,11 @@ TEST(DpmCascadeViewbench, KeepsTopDetectionsWithExactScores) {
     std::cerr << "threshold " << d.threshold << "\n";
   }
   CascadeOptions co;
+  ASSERT_EQ(co.thresholds, CascadeThresholds::kRelative);  // the default
   DpmCascade cas = BuildCascade(m, co);
   const int used = CalibrateCascade(m, pos, d, co, &cas);
   EXPECT_GE(used, 20);
+  EXPECT_TRUE(std::isnan(cas.threshold_base));
   ASSERT_EQ(cas.offsets.size(), 18u);
   EXPECT_EQ(cas.offsets.back(), 0.0);
   // Test images with and without cars.
@@ -266,6 +268,58 @@ TEST(DpmCascadeViewbench, KeepsTopDetectionsWithExactScores) {
   // stage (the exact detector scores every one fully).
   std::cerr << pruned << " of " << hypotheses << " hypotheses pruned before the last stage\n";
   EXPECT_GT(pruned, hypotheses / 2);
+
+  // The paper's PAA thresholds (absolute: the positives' minimum partial scores). By
+  // construction every calibration positive that scores above the threshold passes every
+  // stage: its placement is among the cascade's, with its exact score. On test images they
+  // prune at least as much as the relative offsets (which keep every hypothesis within a
+  // positive's margin), and the last stage is the detection threshold.
+  CascadeOptions paa;
+  paa.thresholds = CascadeThresholds::kPaa;
+  DpmCascade pc = BuildCascade(m, paa);
+  const int paa_used = CalibrateCascade(m, pos, d, paa, &pc);
+  EXPECT_EQ(pc.threshold_base, d.threshold);
+  EXPECT_GE(paa_used, 1);
+  EXPECT_LE(paa_used, used);
+  for (size_t k = 0; k < pc.offsets.size(); ++k)
+    EXPECT_GE(d.threshold + pc.offsets[k], d.threshold + cas.offsets[k] - 1e-9) << "stage " << k;
+  int checked = 0;
+  for (const DpmTrainImage& im : pos) {
+    const cv::Mat img = ReadImage(im.path, true);
+    const FhogPyramid pyr = BuildDetectPyramid(img, m, d);
+    const auto exact = ScorePlacements(m, pyr, img.size(), d.threshold);
+    const auto fast = ScorePlacementsCascade(m, pc, pyr, img.size(), d.threshold);
+    std::map<Key, double> got;
+    for (const auto& p : fast) got[KeyOf(p)] = p.score;
+    for (const Box& b : im.boxes) {
+      const Placement* best = nullptr;
+      for (const Placement& p : exact)
+        if ((!best || p.score > best->score) && BoxOverlap(p.box, b) >= 0.7) best = &p;
+      if (!best) continue;  // not a calibration positive (below the threshold or no overlap)
+      ++checked;
+      const auto it = got.find(KeyOf(*best));
+      ASSERT_NE(it, got.end()) << im.id << ": a calibration positive (score " << best->score
+                               << ") was pruned by its own PAA thresholds";
+      EXPECT_NEAR(it->second, best->score, 1e-5 * std::max(1.0, std::fabs(best->score)));
+    }
+  }
+  EXPECT_EQ(checked, paa_used);
+  int64_t paa_pruned = 0, paa_hyp = 0, rel_pruned = 0, rel_hyp = 0;
+  for (size_t i = 0; i < test.images.size(); i += 30) {
+    const cv::Mat img = ReadImage(test.ImagePath(test.images[i]), true);
+    const FhogPyramid pyr = BuildDetectPyramid(img, m, d);
+    CascadeStats sp, sr;
+    ScorePlacementsCascade(m, pc, pyr, img.size(), d.threshold, &sp);
+    ScorePlacementsCascade(m, cas, pyr, img.size(), d.threshold, &sr);
+    for (size_t k = 0; k + 1 < sp.stopped_at.size(); ++k) paa_pruned += sp.stopped_at[k];
+    for (size_t k = 0; k + 1 < sr.stopped_at.size(); ++k) rel_pruned += sr.stopped_at[k];
+    paa_hyp += std::accumulate(sp.stopped_at.begin(), sp.stopped_at.end(), int64_t{0});
+    rel_hyp += std::accumulate(sr.stopped_at.begin(), sr.stopped_at.end(), int64_t{0});
+  }
+  std::cerr << "PAA: " << paa_used << " calibration positives, " << paa_pruned << " of " << paa_hyp
+            << " hypotheses pruned (relative: " << rel_pruned << " of " << rel_hyp << ")\n";
+  EXPECT_EQ(paa_hyp, rel_hyp);
+  EXPECT_GE(paa_pruned, rel_pruned);
 }
 
 }  // namespace

@@ -1,6 +1,6 @@
 // viewaug detect --model MODEL --voc ROOT --set NAME --out DETS [--threshold T] [--nms O]
 //                [--interval K] [--cascade --cascade-voc ROOT --cascade-set NAME
-//                 [--cascade-slack S] [--cascade-dims D]]
+//                 [--cascade-slack S] [--cascade-dims D] [--cascade-thresholds paa|relative]]
 // --interval and --cascade are the fast paths of detectors/dpm/cascade.h (a coarser pyramid;
 // the star-cascade, calibrated on the positives of the class in --cascade-set); without them
 // the detections are the exact detector's.
@@ -46,6 +46,13 @@ int RunDetect(const Args& args) {
   app.add_option("--cascade-set", cascade_set, "Image set whose positives calibrate the cascade thresholds");
   app.add_option("--cascade-slack", cascade_options.slack, "Subtracted from the cascade's stage offsets")->capture_default_str();
   app.add_option("--cascade-dims", cascade_options.pca_dims, "PCA dimensions of the cascade")->capture_default_str();
+  std::string cascade_thresholds = "relative";
+  app.add_option("--cascade-thresholds", cascade_thresholds,
+                 "Stage thresholds: relative (threshold + min over positives of partial - score) or "
+                 "paa (the paper's: min partial score of the positives above --threshold; prunes "
+                 "far more, but drops test objects when the model fits few positives tightly)")
+      ->check(CLI::IsMember({"paa", "relative"}))
+      ->capture_default_str();
   AddCommonOptions(app, &common);
   return RunApp(app, args, [&]() -> int {
     ApplyCommonOptions(common);
@@ -68,6 +75,8 @@ int RunDetect(const Args& args) {
           if (o.name == model.class_name && !o.difficult) im.boxes.push_back(o.box);
         if (!im.boxes.empty()) pos.push_back(std::move(im));
       }
+      cascade_options.thresholds =
+          cascade_thresholds == "paa" ? CascadeThresholds::kPaa : CascadeThresholds::kRelative;
       cas = BuildCascade(model, cascade_options);
       const int used = CalibrateCascade(model, pos, dopt, cascade_options, &cas);
       LogInfo("detect: cascade calibrated on ", used, " positives of ", cascade_set);
