@@ -23,14 +23,15 @@
 //  - ours with the star-cascade (detectors/dpm/cascade.h, rows viewaug_dpm_cascade_iK): the
 //    same model, BuildCascade (5 PCA dims) calibrated on the train_side positives (stage
 //    thresholds --cascade-thresholds, default relative = threshold-relative offsets, row
-//    suffix none; paa = the paper's PAA thresholds, suffix _paa; --cascade-slack subtracted),
+//    suffix none; paa = the paper's PAA thresholds, suffix _paa; none = no cascade, the exact
+//    detector on the K-level pyramid, rows viewaug_dpm_iK; --cascade-slack subtracted),
 //    detection pyramid of K levels per octave
 //    (--cascade-intervals, default 10 = the model's and 5), threshold --cascade-threshold
 //    (default -1.5, the exact rows' threshold), NMS 0.5. The
 //    calibration time is printed, not counted per image.
 // Usage: dlib_peer [--root VIEWBENCH] [--out results.json] [--threads 2] [--models DIR]
 //                  [--methods dlib,dpm,cascade] [--components 1,3] [--dlib-c 10]
-//                  [--cascade-intervals 10,5] [--cascade-slack 0] [--cascade-thresholds relative,paa]
+//                  [--cascade-intervals 10,5] [--cascade-slack 0] [--cascade-thresholds relative,paa,none]
 // The default root is VIEWAUG_SHARED_DIR/benchmarks/viewbench-cars; when it is absent the
 // program says so and exits 0 (nothing measured). --models DIR keeps trained models (ours as
 // .dpm, dlib's as dlib serialisations) and reuses them when present.
@@ -396,7 +397,9 @@ int main(int argc, char** argv) {
       for (int interval : intervals)
       for (const std::string& mode : modes) {
         RunResult r;
-        r.method = "viewaug_dpm_cascade_i" + std::to_string(interval) + (mode == "relative" ? "" : "_" + mode);
+        // mode "none": the exact detector on the K-level pyramid (no cascade), for comparison.
+        r.method = mode == "none" ? "viewaug_dpm_i" + std::to_string(interval)
+                                  : "viewaug_dpm_cascade_i" + std::to_string(interval) + (mode == "relative" ? "" : "_" + mode);
         r.n = n;
         DetectOptions o;
         o.threshold = cascade_threshold;
@@ -404,24 +407,26 @@ int main(int argc, char** argv) {
         o.interval = interval;
         CascadeOptions co;
         co.slack = cascade_slack;
-        if (mode != "paa" && mode != "relative") {
-          std::cerr << "--cascade-thresholds: unknown mode '" << mode << "' (paa, relative)\n";
+        if (mode != "paa" && mode != "relative" && mode != "none") {
+          std::cerr << "--cascade-thresholds: unknown mode '" << mode << "' (relative, paa, none)\n";
           return 2;
         }
         co.thresholds = mode == "paa" ? CascadeThresholds::kPaa : CascadeThresholds::kRelative;
         const double c0 = NowMs();
         DpmCascade cas = BuildCascade(m, co);
-        const int used = CalibrateCascade(m, pos, o, co, &cas);
-        std::cerr << r.method << " N=" << n << ": calibrated on " << used << " positives in "
-                  << (NowMs() - c0) / 1000 << " s, offsets";
-        for (double v : cas.offsets) std::cerr << " " << v;
-        double upper = 0;
-        int nup = 0;
-        for (const auto& cc : cas.components)
-          for (double u : cc.part_upper) upper += u, ++nup;
-        std::cerr << "; mean part upper bound " << upper / std::max(1, nup) << "\n";
+        if (mode != "none") {
+          const int used = CalibrateCascade(m, pos, o, co, &cas);
+          std::cerr << r.method << " N=" << n << ": calibrated on " << used << " positives in "
+                    << (NowMs() - c0) / 1000 << " s, offsets";
+          for (double v : cas.offsets) std::cerr << " " << v;
+          double upper = 0;
+          int nup = 0;
+          for (const auto& cc : cas.components)
+            for (double u : cc.part_upper) upper += u, ++nup;
+          std::cerr << "; mean part upper bound " << upper / std::max(1, nup) << "\n";
+          o.cascade = &cas;
+        }
         CascadeStats stats;
-        o.cascade = &cas;
         std::vector<std::vector<eval::Detection>> per(imgs.size());
         std::vector<double> wall, cpu;
         for (size_t i = 0; i < imgs.size(); ++i) {
@@ -435,10 +440,13 @@ int main(int argc, char** argv) {
         for (size_t i = 0; i < side_imgs.size(); ++i)
           for (const auto& p : DetectDpm(m, side_imgs[i], o)) train_dets.push_back({side.images[i].id, p.score, p.box});
         r.ap_train = eval::EvaluateDetections(gt_side, train_dets).ap;
-        std::cerr << r.method << " N=" << n << ": hypotheses stopped at stage 0.." << stats.stopped_at.size() - 1
-                  << " (last = completed):";
-        for (int64_t v : stats.stopped_at) std::cerr << " " << v;
-        std::cerr << "; exact part terms outside the window " << stats.exact_part_fallbacks << "\n";
+        if (!stats.stopped_at.empty()) {
+          std::cerr << r.method << " N=" << n << ": hypotheses stopped at stage 0.." << stats.stopped_at.size() - 1
+                    << " (last = completed):";
+          for (int64_t v : stats.stopped_at) std::cerr << " " << v;
+          std::cerr << "; exact part terms outside the window " << stats.exact_part_fallbacks
+                    << "; (component, level) pairs scored densely " << stats.dense_levels << "\n";
+        }
         finish(r, per, wall, cpu);
       }
     }

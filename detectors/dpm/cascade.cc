@@ -20,6 +20,7 @@ namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
+
 // Valid root positions [lo, hi) along one axis: those whose part anchor 2 r + off lies in
 // [0, n), clipped to [0, count) (score.cc's AnchorRange).
 void AnchorRange(int off, int n, int count, int* lo, int* hi) {
@@ -151,22 +152,26 @@ class ComponentLevel {
   int y_lo() const { return y_lo_; }
   int y_hi() const { return y_hi_; }
 
-  // Runs the stages at root position (rx, ry) (inside the valid range). prune: returns false
-  // as soon as a partial score is below threshold + offset. partials (optional) gets every
-  // stage's partial score (the last = the score). On true, *score is the model score (float,
-  // ScoreLevel's summation order) and px/py the part positions (part-level cells).
-  bool Run(int rx, int ry, double threshold, bool prune, std::vector<double>* partials,
-           float* score, std::vector<int>* px, std::vector<int>* py) {
-    const size_t np = c_.parts.size();
-    const bool use = prune && !cas_.offsets.empty();
+  // Records stage `stage` (stage_, partials) and whether `partial` passes its threshold
+  // (always when !prune or there are no offsets).
+  bool Pass(size_t stage, double partial, double threshold, bool prune, std::vector<double>* partials) {
+    if (partials) partials->push_back(partial);
+    stage_ = static_cast<int>(stage);
+    if (!prune || cas_.offsets.empty()) return true;
     const double base = std::isnan(cas_.threshold_base) ? threshold : cas_.threshold_base;
-    auto pass = [&](size_t stage, double partial) {
-      if (partials) partials->push_back(partial);
-      stage_ = static_cast<int>(stage);
-      return !use || partial >= base + cas_.offsets[stage];
-    };
-    const float root_p = root_pca_.at(ry, rx);
-    double partial = static_cast<double>(root_p) + bias_;
+    return partial >= base + cas_.offsets[stage];
+  }
+
+  // The PCA stages 0..parts at root position (rx, ry) (inside the valid range): PCA root +
+  // bias, then each PCA part term. prune: returns false as soon as a partial score is below
+  // its stage threshold. partials (optional) gets every stage's partial score; *partial the
+  // last one. stage_ = the last stage reached.
+  bool PcaStages(int rx, int ry, double threshold, bool prune, std::vector<double>* partials,
+                 double* partial_out) {
+    const size_t np = c_.parts.size();
+    auto pass = [&](size_t stage, double partial) { return Pass(stage, partial, threshold, prune, partials); };
+    root_p_ = root_pca_.at(ry, rx);
+    double partial = static_cast<double>(root_p_) + bias_;
     if (!pass(0, partial)) return false;
     for (size_t i = 0; i < np; ++i) {
       const double best = PcaDt(i).at(ry, rx);
@@ -174,6 +179,20 @@ class ComponentLevel {
       partial += best;
       if (!pass(1 + i, partial)) return false;
     }
+    *partial_out = partial;
+    return true;
+  }
+
+  // Runs every stage at root position (rx, ry): PcaStages, then the full root, then each
+  // exact part term. prune and partials as PcaStages. On true, *score is the model score
+  // (float, ScoreLevel's summation order) and px/py the part positions (part-level cells).
+  bool Run(int rx, int ry, double threshold, bool prune, std::vector<double>* partials,
+           float* score, std::vector<int>* px, std::vector<int>* py) {
+    const size_t np = c_.parts.size();
+    auto pass = [&](size_t stage, double partial) { return Pass(stage, partial, threshold, prune, partials); };
+    double partial = 0;
+    if (!PcaStages(rx, ry, threshold, prune, partials, &partial)) return false;
+    const float root_p = root_p_;
     const float root_f = ScoreFilterAt(rl_.map, c_.root, ry, rx);
     partial += static_cast<double>(root_f) - root_p;
     if (np > 0 && !pass(np + 1, partial)) return false;
@@ -377,6 +396,7 @@ class ComponentLevel {
   ScoreMap root_pca_;
   std::vector<PartCache> caches_;
   std::vector<double> pca_contrib_;
+  float root_p_ = 0;  // the PCA root score of the last PcaStages call
   std::vector<ScoreMap> pca_dt_, pca_resp_;
   std::vector<Cand> cand_;
 };
@@ -408,6 +428,7 @@ bool CascadeOptions::Check(std::string* why) const {
     return fail(Str("cascade pca_dims ", pca_dims, " must be in [1, 32]"));
   if (window < 0 || window > 32) return fail(Str("cascade window ", window, " must be in [0, 32]"));
   if (!std::isfinite(slack) || slack < 0) return fail(Str("cascade slack ", slack, " must be >= 0"));
+  if (dense_share < 0) return fail(Str("cascade dense_share ", dense_share, " must be >= 0 (0 = never dense)"));
   return true;
 }
 
@@ -428,6 +449,7 @@ DpmCascade BuildCascade(const DpmModel& model, const CascadeOptions& o) {
   if (!o.Check(&why)) throw InputError(why);
   VA_CHECK(!model.components.empty());
   DpmCascade cas;
+  cas.dense_share = o.dense_share;
   const int ch = model.components[0].root.channels;
   VA_CHECK(o.pca_dims <= ch);
   cas.dims = o.pca_dims;
@@ -500,7 +522,7 @@ std::vector<Placement> ScorePlacementsCascade(const DpmModel& model, const DpmCa
   std::vector<std::vector<std::vector<Placement>>> per(nlev, std::vector<std::vector<Placement>>(nc));
   const size_t nstages = 2 * (static_cast<size_t>(model.num_parts()) + 1);
   std::vector<std::vector<int64_t>> reached(nlev, std::vector<int64_t>(nstages + 1, 0));
-  std::vector<int64_t> fallbacks(nlev, 0);
+  std::vector<int64_t> fallbacks(nlev, 0), dense(nlev, 0);
   ParallelFor(0, nlev, [&](int64_t j) {
     const int level = first + static_cast<int>(j);
     std::vector<int> px, py;
@@ -508,24 +530,59 @@ std::vector<Placement> ScorePlacementsCascade(const DpmModel& model, const DpmCa
       ComponentLevel cl(model, cas, pyr, proj, level, comp);
       if (!cl.valid()) continue;
       const DpmComponent& c = model.components[comp];
+      auto emit = [&](int rx, int ry, float s) {
+        Placement p;
+        p.component = comp;
+        p.level = level;
+        p.rx = rx;
+        p.ry = ry;
+        p.score = s;
+        p.px = px;
+        p.py = py;
+        p.box = PlacementBox(pyr.levels[level], rx, ry, c.root.rows, c.root.cols, image_size);
+        per[j][comp].push_back(std::move(p));
+      };
+      // Pass 1: the cheap PCA stages everywhere.
+      std::vector<std::pair<int, int>> survivors;
       for (int ry = cl.y_lo(); ry < cl.y_hi(); ++ry)
         for (int rx = cl.x_lo(); rx < cl.x_hi(); ++rx) {
+          double partial;
+          if (cl.PcaStages(rx, ry, threshold, true, nullptr, &partial))
+            survivors.emplace_back(rx, ry);
+          else if (stats)
+            ++reached[j][cl.stage_];
+        }
+      const int64_t positions = static_cast<int64_t>(cl.y_hi() - cl.y_lo()) * (cl.x_hi() - cl.x_lo());
+      if (cas.dense_share > 0 && static_cast<int64_t>(survivors.size()) * cas.dense_share > positions) {
+        // Pass 2, crowded level: the exact scores of the whole level (the exact detector's
+        // ScoreLevel) cost less than a branch and bound per survivor. Every survivor gets its
+        // exact score (no pruning on the partial exact sums) and is kept iff it is > threshold.
+        const LevelScores ls = ScoreComponentLevel(model, pyr, level, comp);
+        for (const auto& [rx, ry] : survivors) {
+          if (stats) ++reached[j][nstages];
+          const size_t pos = static_cast<size_t>(ry) * ls.score.cols + rx;
+          const float s = ls.score.v[pos];
+          if (!(s > threshold)) continue;
+          px.resize(c.parts.size());
+          py.resize(c.parts.size());
+          for (size_t i = 0; i < c.parts.size(); ++i) {
+            px[i] = ls.part_x[i][pos];
+            py[i] = ls.part_y[i][pos];
+          }
+          emit(rx, ry, s);
+        }
+        ++dense[j];
+      } else {
+        // Pass 2, sparse survivors: the full root and the exact part terms one by one (branch
+        // and bound), pruned after each.
+        for (const auto& [rx, ry] : survivors) {
           float s;
           const bool ok = cl.Run(rx, ry, threshold, true, nullptr, &s, &px, &py);
           if (stats && cl.stage_ < static_cast<int>(reached[j].size())) ++reached[j][cl.stage_ + (ok ? 1 : 0)];
-          if (!ok) continue;
-          if (!(s > threshold)) continue;
-          Placement p;
-          p.component = comp;
-          p.level = level;
-          p.rx = rx;
-          p.ry = ry;
-          p.score = s;
-          p.px = px;
-          p.py = py;
-          p.box = PlacementBox(pyr.levels[level], rx, ry, c.root.rows, c.root.cols, image_size);
-          per[j][comp].push_back(std::move(p));
+          if (!ok || !(s > threshold)) continue;
+          emit(rx, ry, s);
         }
+      }
       fallbacks[j] += cl.fallbacks_;
     }
   });
@@ -535,6 +592,7 @@ std::vector<Placement> ScorePlacementsCascade(const DpmModel& model, const DpmCa
     for (int j = 0; j < nlev; ++j) {
       for (size_t k = 0; k <= nstages; ++k) stats->stopped_at[k] += reached[j][k];
       stats->exact_part_fallbacks += fallbacks[j];
+      stats->dense_levels += dense[j];
     }
   }
   std::vector<Placement> all;
@@ -617,6 +675,7 @@ std::vector<Placement> DetectDpm(const DpmModel& model, const cv::Mat& image, co
       stats->stopped_at.resize(std::max(stats->stopped_at.size(), one.stopped_at.size()), 0);
       for (size_t k = 0; k < one.stopped_at.size(); ++k) stats->stopped_at[k] += one.stopped_at[k];
       stats->exact_part_fallbacks += one.exact_part_fallbacks;
+      stats->dense_levels += one.dense_levels;
     }
   } else {
     ps = ScorePlacements(model, pyr, image.size(), o.threshold);

@@ -21,7 +21,12 @@
 //    as they do in training. A model trained on few positives (26 side views) fits them with
 //    margins that test cars do not reach, and their PAA thresholds prune every test hypothesis
 //    (tests/dpm/cascade_test.cc measures this: all of them on the test images it uses).
-// Where the cascade evaluates the full model, the score is the exact model score: each
+// The stages run in two passes per (component, level): the PCA stages at every root
+// position, then the rest for the survivors. When the survivors are more than 1/16 of the
+// positions (CascadeOptions::dense_share), the level is scored densely as the exact detector does (ScoreComponentLevel)
+// and every survivor above the threshold is kept with its exact score (the exact stages do
+// not prune there); otherwise, where the cascade evaluates the full model, the score is the
+// exact model score too: each
 // part's full contribution max_q (part(q) - def(q - anchor)) is found by branch and bound over
 // all q (no window): the PCA score plus a Cauchy-Schwarz bound on the residual,
 //   <w_c, x_c> <= <P w_c, P x_c> + |w_c - P'P w_c| |x_c - P'P x_c|   (P: the basis),
@@ -50,6 +55,7 @@ struct DpmCascade {
   int channels = 0;            // feature channels of the model (32)
   std::vector<float> basis;    // dims x channels, row-major, orthonormal rows (descending eigenvalue)
   int window = 4;              // exact part terms are searched in |dx|, |dy| <= window first
+  int dense_share = 16;        // CascadeOptions::dense_share
   struct Component {
     // dims + 1 channels rounded up to 8: the projected filter cells P w_c, then
     // |w_c - P'P w_c| (root: 0), then zeros.
@@ -81,6 +87,12 @@ struct CascadeOptions {
   int pca_dims = 5;       // the paper's 5 principal components
   int window = 4;         // first search window of the exact part terms (part cells)
   double slack = 0.0;     // subtracted from every calibrated threshold but the last (more recall)
+  // A (component, level) whose PCA-stage survivors exceed 1 / dense_share of its root
+  // positions is finished by the exact detector's dense scoring: per position that costs
+  // 8 parts x 4 part cells x one 6x6x32 filter, less than a branch-and-bound part search
+  // (~81 PCA and a few full filter evaluations per part) once survivors are that many.
+  // 0: never (every survivor by branch and bound).
+  int dense_share = 16;
   CascadeThresholds thresholds = CascadeThresholds::kRelative;
   bool Check(std::string* why) const;
 };
@@ -124,6 +136,7 @@ struct CascadeStats {
   // counted as pruned when the hypothesis failed after part k's exact term.
   std::vector<int64_t> stopped_at;
   int64_t exact_part_fallbacks = 0;  // exact part terms not certified inside the PCA window
+  int64_t dense_levels = 0;          // (component, level) pairs finished by dense exact scoring
 };
 
 // ScorePlacements with the cascade: the placements (same order: component, level, ry, rx)

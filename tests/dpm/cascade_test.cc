@@ -110,10 +110,14 @@ TEST(DpmCascade, WithoutPruningEqualsTheExactDetector) {
   // Empty offsets: every hypothesis reaches the full model, whose part terms are found by
   // branch and bound over all positions: the same placements as ScorePlacements, the same
   // scores (bit for bit but at near-ties of the part maximisers) and part positions.
+  // Both second passes: dense exact scoring (every hypothesis survives the PCA stages here)
+  // and the branch-and-bound part search (dense_share 0).
   const cv::Mat img = Photo(160, 120);
+  for (int dense_share : {16, 0})
   for (int parts : {0, 3, 8}) {
     const DpmModel m = RandomModel(20 + parts, parts);
     CascadeOptions co;
+    co.dense_share = dense_share;
     const DpmCascade cas = BuildCascade(m, co);
     ASSERT_TRUE(cas.offsets.empty());
     DetectOptions d;
@@ -129,7 +133,7 @@ TEST(DpmCascade, WithoutPruningEqualsTheExactDetector) {
       bitwise += exact[i].score == fast[i].score;
       parts_same += exact[i].px == fast[i].px && exact[i].py == fast[i].py;
     }
-    std::cerr << parts << " parts: " << exact.size() << " placements, " << bitwise
+    std::cerr << "dense_share " << dense_share << ", " << parts << " parts: " << exact.size() << " placements, " << bitwise
               << " scores bit-identical, " << parts_same << " with identical part positions\n";
     EXPECT_GE(bitwise, exact.size() * 99 / 100);
     EXPECT_GE(parts_same, exact.size() * 99 / 100);
@@ -264,10 +268,34 @@ TEST(DpmCascadeViewbench, KeepsTopDetectionsWithExactScores) {
   EXPECT_GT(top_total, 100u);
   EXPECT_GE(top_kept, top_total * 9 / 10);
   EXPECT_GE(nms_top_kept, nms_top * 9 / 10);
-  // Most hypotheses are below the threshold: the cascade stops most of them before the last
-  // stage (the exact detector scores every one fully).
-  std::cerr << pruned << " of " << hypotheses << " hypotheses pruned before the last stage\n";
-  EXPECT_GT(pruned, hypotheses / 2);
+  // The PCA stages prune some hypotheses; the levels where most survive are finished densely.
+  std::cerr << pruned << " of " << hypotheses << " hypotheses pruned before the last stage, "
+            << stats.dense_levels << " (component, level) pairs scored densely\n";
+  EXPECT_GT(pruned, 0);
+  EXPECT_GT(stats.dense_levels, 0);
+
+  // The two second passes agree: branch and bound (dense_share 0) prunes on the exact partial
+  // sums too, so its placements are a subset of the dense pass's, with the same scores.
+  DpmCascade bb = cas;
+  bb.dense_share = 0;
+  size_t bb_total = 0, dense_total = 0;
+  for (size_t i = 0; i < test.images.size(); i += 60) {
+    const cv::Mat img = ReadImage(test.ImagePath(test.images[i]), true);
+    const FhogPyramid pyr = BuildDetectPyramid(img, m, d);
+    const auto with_bb = ScorePlacementsCascade(m, bb, pyr, img.size(), d.threshold);
+    const auto dense = ScorePlacementsCascade(m, cas, pyr, img.size(), d.threshold);
+    std::map<Key, double> got;
+    for (const auto& p : dense) got[KeyOf(p)] = p.score;
+    for (const auto& p : with_bb) {
+      const auto it = got.find(KeyOf(p));
+      ASSERT_NE(it, got.end()) << "a branch-and-bound placement (score " << p.score << ") is not in the dense pass";
+      EXPECT_NEAR(p.score, it->second, 1e-5 * std::max(1.0, std::fabs(p.score)));
+    }
+    bb_total += with_bb.size();
+    dense_total += dense.size();
+  }
+  std::cerr << "second pass: branch and bound " << bb_total << " placements, dense " << dense_total << "\n";
+  EXPECT_GT(bb_total, dense_total / 2);
 
   // The paper's PAA thresholds (absolute: the positives' minimum partial scores). By
   // construction every calibration positive that scores above the threshold passes every
