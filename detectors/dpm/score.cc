@@ -675,6 +675,8 @@ std::vector<Placement> NonMaxSuppression(std::vector<Placement> ps, double overl
   // Sorts indices (stable: the same order as stable-sorting the placements) and scans the
   // boxes as flat arrays, so that no Placement (with its part vectors) is moved but the kept
   // ones. The comparisons are the ones of the plain loop on Box (same doubles, same order).
+  // After each kept box the suppressed ones are dropped from the arrays, so later scans only
+  // visit boxes still alive (the plain loop skips dead ones; the kept set is the same).
   const size_t n = ps.size();
   std::vector<uint32_t> order(n);
   std::iota(order.begin(), order.end(), 0u);
@@ -689,17 +691,25 @@ std::vector<Placement> NonMaxSuppression(std::vector<Placement> ps, double overl
     y2[i] = b.ymax;
     area[i] = b.Area();
   }
-  std::vector<char> dead(n, 0);
   std::vector<Placement> kept;
-  for (size_t i = 0; i < n; ++i) {
-    if (dead[i]) continue;
+  size_t alive = n;  // entries [0, alive) of the arrays, in score order, are not suppressed
+  for (size_t i = 0; i < alive; ++i) {
     const double ax1 = x1[i], ay1 = y1[i], ax2 = x2[i], ay2 = y2[i];
-    for (size_t j = i + 1; j < n; ++j) {
+    size_t w = i + 1;
+    for (size_t j = i + 1; j < alive; ++j) {
       const double iw = std::min(ax2, x2[j]) - std::max(ax1, x1[j]) + 1;
       const double ih = std::min(ay2, y2[j]) - std::max(ay1, y1[j]) + 1;
-      // A dead box stays dead (the plain loop skips it; setting it again changes nothing).
-      if (iw > 0 && ih > 0 && iw * ih / area[j] > overlap) dead[j] = 1;
+      const bool dead = iw > 0 && ih > 0 && iw * ih / area[j] > overlap;
+      // Branch-free compaction: always write, advance the write index only for survivors.
+      x1[w] = x1[j];
+      y1[w] = y1[j];
+      x2[w] = x2[j];
+      y2[w] = y2[j];
+      area[w] = area[j];
+      order[w] = order[j];
+      w += !dead;
     }
+    alive = w;
     kept.push_back(std::move(ps[order[i]]));
   }
   return kept;

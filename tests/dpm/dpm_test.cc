@@ -161,6 +161,47 @@ TEST(DpmNms, PropertiesOnRandomBoxes) {
   }
 }
 
+// voc-release5 nms.m written plainly: stable sort by score, keep the first alive box, kill every
+// later box it covers by more than `overlap` of that box's area.
+std::vector<Placement> NmsReference(std::vector<Placement> ps, double overlap) {
+  std::stable_sort(ps.begin(), ps.end(), [](const Placement& a, const Placement& b) { return a.score > b.score; });
+  std::vector<bool> dead(ps.size(), false);
+  std::vector<Placement> kept;
+  for (size_t i = 0; i < ps.size(); ++i) {
+    if (dead[i]) continue;
+    kept.push_back(ps[i]);
+    for (size_t j = i + 1; j < ps.size(); ++j)
+      if (!dead[j] && CoverOfSecond(ps[i].box, ps[j].box) > overlap) dead[j] = true;
+  }
+  return kept;
+}
+
+TEST(DpmNms, EqualsThePlainLoop) {
+  // Clustered boxes (most are suppressed, as on real score maps) with tied scores, and a few
+  // overlap thresholds: the same boxes in the same order.
+  Rng rng(11);
+  for (int trial = 0; trial < 30; ++trial) {
+    std::vector<Placement> ps;
+    const int clusters = 1 + static_cast<int>(rng.UniformInt(8));
+    const int n = 50 + static_cast<int>(rng.UniformInt(2000));
+    for (int i = 0; i < n; ++i) {
+      const double cx = 40 + 60 * static_cast<double>(i % clusters);
+      ps.push_back(BoxPlacement(std::round(cx + rng.Uniform(-25, 25)), std::round(rng.Uniform(1, 60)),
+                                std::round(rng.Uniform(10, 70)), std::round(rng.Uniform(10, 70)),
+                                std::round(rng.Uniform(-2, 2) * 8) / 8));
+      ps.back().rx = i;  // identifies the placement
+    }
+    for (double t : {0.3, 0.5, 0.8}) {
+      const auto fast = NonMaxSuppression(ps, t), ref = NmsReference(ps, t);
+      ASSERT_EQ(fast.size(), ref.size()) << "trial " << trial << " overlap " << t;
+      for (size_t i = 0; i < ref.size(); ++i) {
+        EXPECT_EQ(fast[i].rx, ref[i].rx);
+        EXPECT_EQ(fast[i].score, ref[i].score);
+      }
+    }
+  }
+}
+
 TEST(DpmNms, UsesCandidateArea) {
   // A small box inside a big one is suppressed (intersection / small area = 1) even though
   // their IoU is small; the reverse order keeps both.
