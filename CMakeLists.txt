@@ -24,7 +24,10 @@ add_compile_options(-Wall -Wextra -Wno-unused-parameter)
 set(VIEWAUG_MARCH "x86-64-v3" CACHE STRING "Value of -march (e.g. x86-64-v2, native)")
 add_compile_options($<$<NOT:$<CONFIG:Debug>>:-O3> -march=${VIEWAUG_MARCH})
 if(VIEWAUG_SANITIZE)
-  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer)
+  # -O1 -g1 (after the -O3 above and the build type's -g, so they win): ASan's recommended
+  # optimisation level, and line tables only, which is all its reports use; both cut the
+  # compile and link time of the sanitized build, which is what CI waits for.
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -O1 -g1)
   add_link_options(-fsanitize=address,undefined)
 endif()
 

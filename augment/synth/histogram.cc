@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <mutex>
 #include <string>
 #include <vector>
 
@@ -66,9 +67,23 @@ cv::Mat Gather(const cv::Mat& img, const cv::Mat& m) {
       }
   return g;
 }
+// OpenCV 4.6 fills its Lab conversion tables lazily on the first cvtColor to or from Lab,
+// without a lock: threads converting at the same time for the first time each allocate them
+// (the losers' copies leak; LeakSanitizer and valgrind report ~4.7 MB from a 2-thread augment)
+// and may read tables another thread is still writing. Converting one pixel each way once,
+// under std::call_once, initialises them before any concurrent use.
+void InitLabTables() {
+  static std::once_flag once;
+  std::call_once(once, [] {
+    cv::Mat px(1, 1, CV_32FC3, cv::Scalar(0.5, 0.5, 0.5)), lab, back;
+    cv::cvtColor(px, lab, cv::COLOR_LRGB2Lab);
+    cv::cvtColor(lab, back, cv::COLOR_Lab2LRGB);
+  });
+}
 }  // namespace
 
 cv::Mat ReferenceLab(const cv::Mat& reference, const cv::Mat& reference_mask) {
+  InitLabTables();
   VA_CHECK(reference.type() == CV_32FC3, "expected CV_32FC3 images");
   VA_CHECK(reference_mask.size() == reference.size(), "mask sizes differ");
   if (cv::countNonZero(reference_mask) == 0) return cv::Mat();
@@ -84,6 +99,7 @@ cv::Mat MatchHistogramsLab(const cv::Mat& image, const cv::Mat& mask, const cv::
 
 cv::Mat MatchHistogramsLabTo(const cv::Mat& image, const cv::Mat& mask, const cv::Mat& ref_lab,
                              const HistogramMatchOptions& options) {
+  InitLabTables();
   std::string why;
   VA_CHECK(options.Check(&why), why);
   VA_CHECK(image.type() == CV_32FC3, "expected CV_32FC3 images");
