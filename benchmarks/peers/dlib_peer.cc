@@ -294,22 +294,22 @@ int main(int argc, char** argv) {
     results.push_back(r);
   };
 
-  auto int_list = [](const std::string& text) {
-    std::vector<int> v;
+  auto split = [](const std::string& text) {
+    std::vector<std::string> v;
     for (size_t at = 0; at < text.size();) {
       const size_t comma = std::min(text.find(',', at), text.size());
-      v.push_back(std::stoi(text.substr(at, comma - at)));
+      v.push_back(text.substr(at, comma - at));
       at = comma + 1;
     }
     return v;
   };
+  auto int_list = [&](const std::string& text) {
+    std::vector<int> v;
+    for (const std::string& s : split(text)) v.push_back(std::stoi(s));
+    return v;
+  };
   const std::vector<int> ns = int_list(counts), intervals = int_list(cascade_intervals);
-  std::vector<std::string> modes;
-  for (size_t at = 0; at < cascade_modes.size();) {
-    const size_t comma = std::min(cascade_modes.find(',', at), cascade_modes.size());
-    modes.push_back(cascade_modes.substr(at, comma - at));
-    at = comma + 1;
-  }
+  const std::vector<std::string> modes = split(cascade_modes);
   const bool run_dlib = methods.find("dlib") != std::string::npos;
   const bool run_dpm = methods.find("dpm") != std::string::npos;
   const bool run_cascade = methods.find("cascade") != std::string::npos;
@@ -412,9 +412,10 @@ int main(int argc, char** argv) {
           return 2;
         }
         co.thresholds = mode == "paa" ? CascadeThresholds::kPaa : CascadeThresholds::kRelative;
-        const double c0 = NowMs();
-        DpmCascade cas = BuildCascade(m, co);
+        DpmCascade cas;
         if (mode != "none") {
+          const double c0 = NowMs();
+          cas = BuildCascade(m, co);
           const int used = CalibrateCascade(m, pos, o, co, &cas);
           std::cerr << r.method << " N=" << n << ": calibrated on " << used << " positives in "
                     << (NowMs() - c0) / 1000 << " s, offsets";

@@ -192,9 +192,8 @@ class ComponentLevel {
     auto pass = [&](size_t stage, double partial) { return Pass(stage, partial, threshold, prune, partials); };
     double partial = 0;
     if (!PcaStages(rx, ry, threshold, prune, partials, &partial)) return false;
-    const float root_p = root_p_;
     const float root_f = ScoreFilterAt(rl_.map, c_.root, ry, rx);
-    partial += static_cast<double>(root_f) - root_p;
+    partial += static_cast<double>(root_f) - root_p_;
     if (np > 0 && !pass(np + 1, partial)) return false;
     float s = root_f;
     s += bias_;
@@ -529,19 +528,6 @@ std::vector<Placement> ScorePlacementsCascade(const DpmModel& model, const DpmCa
     for (int comp = 0; comp < nc; ++comp) {
       ComponentLevel cl(model, cas, pyr, proj, level, comp);
       if (!cl.valid()) continue;
-      const DpmComponent& c = model.components[comp];
-      auto emit = [&](int rx, int ry, float s) {
-        Placement p;
-        p.component = comp;
-        p.level = level;
-        p.rx = rx;
-        p.ry = ry;
-        p.score = s;
-        p.px = px;
-        p.py = py;
-        p.box = PlacementBox(pyr.levels[level], rx, ry, c.root.rows, c.root.cols, image_size);
-        per[j][comp].push_back(std::move(p));
-      };
       // Pass 1: the cheap PCA stages everywhere.
       std::vector<std::pair<int, int>> survivors;
       for (int ry = cl.y_lo(); ry < cl.y_hi(); ++ry)
@@ -560,16 +546,7 @@ std::vector<Placement> ScorePlacementsCascade(const DpmModel& model, const DpmCa
         const LevelScores ls = ScoreComponentLevel(model, pyr, level, comp);
         for (const auto& [rx, ry] : survivors) {
           if (stats) ++reached[j][nstages];
-          const size_t pos = static_cast<size_t>(ry) * ls.score.cols + rx;
-          const float s = ls.score.v[pos];
-          if (!(s > threshold)) continue;
-          px.resize(c.parts.size());
-          py.resize(c.parts.size());
-          for (size_t i = 0; i < c.parts.size(); ++i) {
-            px[i] = ls.part_x[i][pos];
-            py[i] = ls.part_y[i][pos];
-          }
-          emit(rx, ry, s);
+          if (ls.score.at(ry, rx) > threshold) per[j][comp].push_back(PlacementAt(model, pyr, ls, rx, ry, image_size));
         }
         ++dense[j];
       } else {
@@ -580,7 +557,17 @@ std::vector<Placement> ScorePlacementsCascade(const DpmModel& model, const DpmCa
           const bool ok = cl.Run(rx, ry, threshold, true, nullptr, &s, &px, &py);
           if (stats && cl.stage_ < static_cast<int>(reached[j].size())) ++reached[j][cl.stage_ + (ok ? 1 : 0)];
           if (!ok || !(s > threshold)) continue;
-          emit(rx, ry, s);
+          const DpmComponent& c = model.components[comp];
+          Placement p;
+          p.component = comp;
+          p.level = level;
+          p.rx = rx;
+          p.ry = ry;
+          p.score = s;
+          p.px = px;
+          p.py = py;
+          p.box = PlacementBox(pyr.levels[level], rx, ry, c.root.rows, c.root.cols, image_size);
+          per[j][comp].push_back(std::move(p));
         }
       }
       fallbacks[j] += cl.fallbacks_;

@@ -629,6 +629,24 @@ Box PlacementBox(const FhogLevel& l, int rx, int ry, int rows, int cols, cv::Siz
   return b;
 }
 
+Placement PlacementAt(const DpmModel& model, const FhogPyramid& pyr, const LevelScores& ls, int rx,
+                      int ry, cv::Size image) {
+  const DpmComponent& c = model.components[ls.component];
+  Placement p;
+  p.component = ls.component;
+  p.level = ls.level;
+  p.rx = rx;
+  p.ry = ry;
+  p.score = ls.score.at(ry, rx);
+  const size_t pos = static_cast<size_t>(ry) * ls.score.cols + rx;
+  for (size_t i = 0; i < c.parts.size(); ++i) {
+    p.px.push_back(ls.part_x[i][pos]);
+    p.py.push_back(ls.part_y[i][pos]);
+  }
+  p.box = PlacementBox(pyr.levels[ls.level], rx, ry, c.root.rows, c.root.cols, image);
+  return p;
+}
+
 std::vector<Placement> ScorePlacements(const DpmModel& model, const FhogPyramid& pyr,
                                        cv::Size image_size, double threshold) {
   const int nc = static_cast<int>(model.components.size());
@@ -643,24 +661,10 @@ std::vector<Placement> ScorePlacements(const DpmModel& model, const FhogPyramid&
     std::vector<LevelScores> all = ScoreLevel(model, pyr, level, comps);
     for (int comp = 0; comp < nc; ++comp) {
       const LevelScores& ls = all[comp];
-      const DpmComponent& c = model.components[comp];
       for (int ry = 0; ry < ls.score.rows; ++ry)
         for (int rx = 0; rx < ls.score.cols; ++rx) {
-          const float s = ls.score.at(ry, rx);
-          if (!(s > threshold)) continue;
-          Placement p;
-          p.component = comp;
-          p.level = level;
-          p.rx = rx;
-          p.ry = ry;
-          p.score = s;
-          const size_t pos = static_cast<size_t>(ry) * ls.score.cols + rx;
-          for (size_t i = 0; i < c.parts.size(); ++i) {
-            p.px.push_back(ls.part_x[i][pos]);
-            p.py.push_back(ls.part_y[i][pos]);
-          }
-          p.box = PlacementBox(pyr.levels[level], rx, ry, c.root.rows, c.root.cols, image_size);
-          per[j][comp].push_back(std::move(p));
+          if (!(ls.score.at(ry, rx) > threshold)) continue;
+          per[j][comp].push_back(PlacementAt(model, pyr, ls, rx, ry, image_size));
         }
     }
   });

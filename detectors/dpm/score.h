@@ -115,6 +115,11 @@ struct Placement {
 // The root box of a placement in image pixels, 1-based inclusive, clipped to the image.
 Box PlacementBox(const FhogLevel& level, int rx, int ry, int rows, int cols, cv::Size image);
 
+// The placement of ls.component at root position (rx, ry) of level ls.level, as scored by
+// ScoreLevel: its score, part positions and box (PlacementBox; image = the original size).
+Placement PlacementAt(const DpmModel& model, const FhogPyramid& pyramid, const LevelScores& ls, int rx,
+                      int ry, cv::Size image);
+
 // Every placement of every component on every root level with score > threshold, with boxes
 // (image_size is the original image's size). Order: component, level, ry, rx (deterministic).
 // Levels are scored in parallel (one job per level, all components: ScoreLevel).

@@ -415,20 +415,7 @@ struct Trainer {
               const Box rb = PlacementBox(pyr.levels[l], rx, ry, c.root.rows, c.root.cols, img.size());
               for (size_t j = 0; j < boxes.size(); ++j) {
                 if (!(s > best[j].score) || BoxOverlap(rb, boxes[j]) < opt.positive_overlap) continue;
-                Placement& p = best[j];
-                p.component = comp;
-                p.level = l;
-                p.rx = rx;
-                p.ry = ry;
-                p.score = s;
-                p.box = rb;
-                const size_t pos_i = static_cast<size_t>(ry) * ls.score.cols + rx;
-                p.px.clear();
-                p.py.clear();
-                for (size_t q = 0; q < c.parts.size(); ++q) {
-                  p.px.push_back(ls.part_x[q][pos_i]);
-                  p.py.push_back(ls.part_y[q][pos_i]);
-                }
+                best[j] = PlacementAt(model, pyr, ls, rx, ry, img.size());
               }
             }
         }
