@@ -159,6 +159,13 @@ std::map<std::string, cv::Mat> ReadExr(const std::string& path, Imf::Header* hea
     const int w = dw.max.x - dw.min.x + 1, h = dw.max.y - dw.min.y + 1;
     if (w <= 0 || h <= 0 || static_cast<int64_t>(w) * h > 100'000'000)
       throw InputError(Str(path, ": EXR data window ", w, "x", h, " is empty or too large"));
+    // Every channel is read as a full float plane: bound the total so that a small file whose
+    // header claims a large window and many channels cannot take more than 512 MiB.
+    int64_t channels = 0;
+    for (auto it = file.header().channels().begin(); it != file.header().channels().end(); ++it) ++channels;
+    if (static_cast<int64_t>(w) * h * channels > (int64_t{1} << 27))
+      throw InputError(Str(path, ": EXR data window ", w, "x", h, " with ", channels,
+                           " channels is too large (more than 2^27 samples)"));
     std::map<std::string, cv::Mat> planes;
     Imf::FrameBuffer fb;
     for (auto it = file.header().channels().begin(); it != file.header().channels().end(); ++it) {

@@ -4,6 +4,7 @@
 #include <filesystem>
 #include <fstream>
 #include <limits>
+#include <map>
 #include <thread>
 
 #include <gtest/gtest.h>
@@ -588,6 +589,34 @@ TEST(RenderExr, ErrorsNameTheFile) {
   const std::string path = (std::filesystem::temp_directory_path() / "viewaug_not_an.exr").string();
   { std::ofstream(path) << "not an exr"; }
   EXPECT_THROW(ReadExrChannels(path), InputError);
+  std::filesystem::remove(path);
+}
+
+// A small file whose header claims a window that, over all its channels, would take more than
+// 2^27 float samples is refused before any plane is allocated (fuzzing found such headers).
+TEST(RenderExr, RefusesAWindowTooLargeForItsChannels) {
+  const std::string path = (std::filesystem::temp_directory_path() / "viewaug_big_window.exr").string();
+  std::map<std::string, cv::Mat> planes;
+  for (const char* n : {"A", "B", "C"}) planes[n] = cv::Mat(2, 2, CV_32F, cv::Scalar(1));
+  WriteExrChannels(path, planes);
+  std::string bytes;
+  {
+    std::ifstream in(path, std::ios::binary);
+    bytes.assign(std::istreambuf_iterator<char>(in), {});
+  }
+  const std::string key("dataWindow\0box2i\0", 17);
+  const size_t at = bytes.find(key);
+  ASSERT_NE(at, std::string::npos);
+  const int32_t window[4] = {0, 0, 8191, 8191};  // 8192^2 x 3 channels > 2^27, < 10^8 pixels
+  std::memcpy(&bytes[at + key.size() + 4], window, sizeof(window));
+  bytes.append(8 * 8192, '\0');  // room for the longer line-offset table the header now implies
+  { std::ofstream(path, std::ios::binary) << bytes; }
+  try {
+    (void)ReadExrChannels(path);
+    FAIL() << "accepted a 8192x8192 window";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("3 channels is too large"), std::string::npos) << e.what();
+  }
   std::filesystem::remove(path);
 }
 
