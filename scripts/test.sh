@@ -37,15 +37,11 @@ fi
 # CI subset: the parsers (core, manifest, datasets, mesh, eval, dpm model I/O) and the CLI
 # hardening suite. Each binary is a GoogleTest program; extra arguments go to every binary
 # (e.g. --gtest_filter=...).
-# build-db's determinism test renders and learns whitening statistics: minutes under ASan, and
-# the renderer is covered by the plain run, so CI leaves it out here.
 tests=(${SANITIZE_CI_TESTS:-core_test manifest_test datasets_test mesh_test eval_test hardening_test})
-declare -A filter=([hardening_test]=-Determinism.BuildDb*)
 status=0
 for t in "${tests[@]}"; do
   start=$(date +%s)
   args=(--gtest_brief=1)
-  [[ -n ${filter[$t]:-} ]] && args+=(--gtest_filter="${filter[$t]}")
   if "$build/tests/$t" "${args[@]}" "$@"; then r=ok; else r=FAILED; status=1; fi
   echo "[sanitize-ci] $t: $r ($(($(date +%s) - start)) s)"
 done

@@ -11,6 +11,7 @@
 #include "core/io.h"
 #include "core/rng.h"
 #include "datasets_manifest/voc.h"
+#include "detectors/lda/whitening.h"
 #include "tests/hardening/hardening_util.h"
 
 namespace viewaug::hardening {
@@ -30,24 +31,32 @@ void ExpectSameFiles(const fs::path& a, const fs::path& b) {
   }
 }
 
-std::vector<std::string> NaturalPhotos() {
-  std::vector<std::string> out;
-  for (const char* f : {"baboon.jpg", "fruits.jpg"}) {  // two photos keep the statistics cheap
-    const fs::path p = fs::path("/usr/share/doc/opencv-doc/examples/data") / f;
-    if (fs::exists(p)) out.push_back(p.string());
-  }
-  return out;
+// Whitening statistics with max_offset 30 (build-db's template cap) from one photo and four
+// masks at one scale, learned in-process. build-db's own default learning (17 photos, 150
+// masks, 4 scales) takes 13 s at -O2 and over 300 s under ASan at -O1; that it is the same for
+// 1 and 2 threads is tested in tests/lda (Whitening.LearningIsTheSameForOneAndTwoThreads).
+void WriteSmallLdaStats(const fs::path& path, const std::string& photo) {
+  LdaLearnOptions o;
+  o.scales = {1.0};
+  o.mask_images = 4;
+  o.mask_size = 256;
+  LdaStats stats;
+  stats.image = LearnImageStats({photo}, o);
+  stats.mask = LearnMaskStats(o);
+  SaveLdaStats(path.string(), stats);
 }
 
 TEST(Determinism, BuildDbSameBytesForOneAndTwoThreads) {
-  const auto photos = NaturalPhotos();
-  if (photos.size() < 2) GTEST_SKIP() << "needs opencv-doc's example photos (scripts/setup.sh)";
+  const fs::path photo = "/usr/share/doc/opencv-doc/examples/data/baboon.jpg";
+  if (!fs::exists(photo)) GTEST_SKIP() << "needs opencv-doc's example photos (scripts/setup.sh)";
   TempDir dir("det_builddb");
+  const fs::path stats = dir / "lda_stats.bin";
+  WriteSmallLdaStats(stats, photo.string());
   const nlohmann::json m = {
       {"seed", 5},
       {"datasets", {{{"name", "tiny"}, {"root", std::string(VIEWAUG_TEST_DATA) + "/voc_tiny"}}}},
       {"classes", {{{"name", "car"}, {"models", {std::string(VIEWAUG_TEST_DATA) + "/meshes/cube.obj"}}, {"parts", 2}}}},
-      {"alignment", {{"lda_photos", photos}, {"samples_per_shape", 6}, {"hog_cells", 40}}},
+      {"alignment", {{"lda_stats", stats.string()}, {"samples_per_shape", 6}, {"hog_cells", 40}}},
       {"render", {{"ao_samples", 0}}},
       {"output", {{"dir", (dir / "out").string()}}}};
   WriteFileAtomic(dir / "m.json", m.dump(2));
@@ -55,7 +64,7 @@ TEST(Determinism, BuildDbSameBytesForOneAndTwoThreads) {
     const fs::path o = dir / Str("t", t);
     fs::create_directories(o);
     ExpectRan(RunViewaug({"build-db", (dir / "m.json").string(), "--threads", std::to_string(t), "--quiet", "--out",
-                          (o / "shapeview.db").string(), "--lda-stats", (o / "lda_stats.bin").string()}));
+                          (o / "shapeview.db").string()}));
   }
   ExpectSameFiles(dir / "t1", dir / "t2");
   EXPECT_GT(fs::file_size(dir / "t1" / "shapeview.db"), 1000u);

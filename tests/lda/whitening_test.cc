@@ -7,6 +7,7 @@
 
 #include "core/error.h"
 #include "core/io.h"
+#include "core/parallel.h"
 #include "core/rng.h"
 
 namespace viewaug {
@@ -118,6 +119,31 @@ TEST(Whitening, SigmaFromPhotoGammaIsSymmetricPositiveDefinite) {
                 .cwiseAbs()
                 .maxCoeff(),
             1e-15);
+}
+
+// Learning sums in a fixed order whatever the schedule: the saved statistics are the same bytes
+// for 1 and 2 threads (the CLI's build-db reuses them; tests/hardening checks its database).
+TEST(Whitening, LearningIsTheSameForOneAndTwoThreads) {
+  const std::string photo = "/usr/share/doc/opencv-doc/examples/data/fruits.jpg";
+  if (!std::filesystem::exists(photo)) GTEST_SKIP() << "needs opencv-doc's example photos";
+  LdaLearnOptions o;
+  o.max_offset = 8;
+  o.mask_images = 9;
+  o.mask_size = 96;
+  o.scales = {1.0, 0.5};
+  std::string bytes[2];
+  for (int t : {1, 2}) {
+    ThreadScope threads(t);
+    LdaStats stats;
+    stats.image = LearnImageStats({photo, photo}, o);
+    stats.mask = LearnMaskStats(o);
+    const auto path = std::filesystem::temp_directory_path() / "viewaug_lda_threads.bin";
+    SaveLdaStats(path.string(), stats);
+    bytes[t - 1] = ReadFile(path);
+    std::filesystem::remove(path);
+  }
+  EXPECT_GT(bytes[0].size(), 10000u);
+  EXPECT_TRUE(bytes[0] == bytes[1]);
 }
 
 TEST(Whitening, MaskStatsAndFileRoundTrip) {
