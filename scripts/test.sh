@@ -3,11 +3,12 @@
 # Usage: scripts/test.sh [--sanitize | --sanitize-ci] [ctest args...]
 #   --sanitize     build in build-asan with -fsanitize=address,undefined and run the whole suite
 #                  there (for local use: slow, see below)
-#   --sanitize-ci  the same build, but run only the test binaries of the parsers and the bad-input
-#                  suite (SANITIZE_CI_TESTS), which is what CI (.ci/run) can afford on 2 cores
-# Environment: BUILD_DIR overrides the build folder; SANITIZE_BUILD_TYPE (default RelWithDebInfo:
-# -O3 -g, several times faster than Debug under ASan, with the same reports; set Debug for exact
-# line numbers in inlined code).
+#   --sanitize-ci  the same build, but leave out the three binaries that train detectors and run
+#                  whole pipelines (dpm_test, pipeline_test, align_test: 1460 of the suite's 2380
+#                  test-seconds under ASan), which is what CI (.ci/run) can afford on 2 cores;
+#                  SANITIZE_CI_TESTS overrides the list
+# Environment: BUILD_DIR overrides the build folder; SANITIZE_BUILD_TYPE (default RelWithDebInfo;
+# sanitizer builds compile at -O1 -g1, see CMakeLists.txt; set Debug for exact line numbers).
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 mode=plain
@@ -34,10 +35,11 @@ cd "$build"
 if [[ $mode == sanitize ]]; then
   exec ctest --output-on-failure -j"$(nproc)" "$@"
 fi
-# CI subset: the parsers (core, manifest, datasets, mesh, eval, dpm model I/O) and the CLI
-# hardening suite. Each binary is a GoogleTest program; extra arguments go to every binary
-# (e.g. --gtest_filter=...).
-tests=(${SANITIZE_CI_TESTS:-core_test manifest_test datasets_test mesh_test eval_test hardening_test})
+# CI subset: the parsers (core, manifest, datasets, mesh, eval, dpm model I/O), the CLI
+# hardening suite, FHOG, whitening, the renderer, synthesis and the Slurm driver. Each binary is
+# a GoogleTest program; extra arguments go to every binary (e.g. --gtest_filter=...).
+tests=(${SANITIZE_CI_TESTS:-core_test manifest_test datasets_test mesh_test eval_test hardening_test
+  features_test lda_test render_test synth_test slurm_test})
 status=0
 for t in "${tests[@]}"; do
   start=$(date +%s)
