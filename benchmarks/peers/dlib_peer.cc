@@ -226,13 +226,31 @@ int main(int argc, char** argv) {
   std::string methods = "dlib,dpm,cascade", counts = "1,3", cascade_intervals = "10,5";
   double cascade_slack = 0;
   std::string cascade_modes = "relative";
-  int limit_test = 0;
-  double cascade_threshold = -1.5;  // debugging: only the first N test images (AP not comparable)
+  int limit_test = 0;               // debugging: only the first N test images (AP not comparable)
+  double cascade_threshold = -1.5;
   // C = 1 (dlib's example value) underfits here: AP 0.20 on its own training images (train_side)
   // with our AP code; C = 10 fits them (AP 1.0), test AP 0.0027 -> 0.20. Chosen by the fit.
   double dlib_c = 10;
-  for (int i = 1; i + 1 < argc; i += 2) {
+  for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
+    if (a == "--help" || a == "-h") {
+      std::cout << "Usage: dlib_peer [--root VIEWBENCH] [--out results.json] [--threads 2] [--models DIR]\n"
+                   "                 [--methods dlib,dpm,cascade] [--components 1,3] [--dlib-c 10]\n"
+                   "                 [--cascade-intervals 10,5] [--cascade-slack 0]\n"
+                   "                 [--cascade-thresholds relative,paa,none] [--cascade-threshold -1.5]\n"
+                   "                 [--limit-test N]\n"
+                   "Trains (or, with --models, reuses) dlib's HOG detector and our DPM on viewbench-cars\n"
+                   "train_side + train_neg and reports AP on test / test_rare and ms per image\n"
+                   "(see the comment at the top of benchmarks/peers/dlib_peer.cc).\n";
+      return 0;
+    }
+  }
+  for (int i = 1; i < argc; i += 2) {
+    const std::string a = argv[i];
+    if (i + 1 >= argc) {
+      std::cerr << "option " << a << " needs a value (--help lists the options)\n";
+      return 2;
+    }
     if (a == "--root") root = argv[i + 1];
     else if (a == "--out") out = argv[i + 1];
     else if (a == "--threads") threads = std::stoi(argv[i + 1]);
