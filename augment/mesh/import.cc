@@ -7,6 +7,8 @@
 #include <cmath>
 #include <cstring>
 #include <filesystem>
+#include <optional>
+#include <set>
 #include <sstream>
 #include <unordered_map>
 
@@ -452,6 +454,54 @@ void CheckOffCounts(const std::string& text, const std::string& where) {
   }
 }
 
+// assimp 5.2's MTL reader writes a texture statement (map_Kd, bump, ...) into the current
+// material without checking that a "newmtl" has made one: a texture before the first newmtl is
+// a SEGV (found by obj_fuzz). Checks every MTL the OBJ may load (each "mtllib" name and
+// assimp's fallback MODEL.mtl) first; throws InputError naming the file and the line.
+void CheckObjMaterialLibraries(const std::string& obj_text, const std::string& model_path, const Source& source,
+                               const std::string& spec) {
+  std::vector<std::string> names;
+  auto words = [](const std::string& line) {
+    std::vector<std::string> w;
+    std::istringstream in(line);
+    for (std::string t; in >> t;) w.push_back(t);
+    return w;
+  };
+  std::istringstream obj(obj_text);
+  for (std::string line; std::getline(obj, line);) {
+    const auto w = words(line);
+    if (w.size() < 2 || w[0] != "mtllib") continue;
+    for (size_t i = 1; i < w.size(); ++i) names.push_back(w[i]);
+    const size_t at = line.find("mtllib") + 6;  // assimp may read the rest of the line as one name
+    std::string rest = line.substr(std::min(at, line.size()));
+    const size_t b = rest.find_first_not_of(" \t\r"), e = rest.find_last_not_of(" \t\r");
+    if (b != std::string::npos) names.push_back(rest.substr(b, e - b + 1));
+  }
+  names.push_back(fs::path(model_path).filename().replace_extension(".mtl").string());
+  const std::string dir = ParentOf(model_path);
+  std::set<std::string> seen;
+  for (const auto& name : names) {
+    const std::string path = JoinPath(dir, name);
+    if (!seen.insert(path).second) continue;
+    const auto bytes = source.Read(path);
+    if (!bytes) continue;
+    std::istringstream mtl(*bytes);
+    int n = 0;
+    for (std::string line; std::getline(mtl, line);) {
+      ++n;
+      const auto w = words(line);
+      if (w.empty()) continue;
+      if (w[0] == "newmtl") break;
+      std::string key = w[0];
+      for (char& c : key) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+      if (key.rfind("map_", 0) == 0 || key == "bump" || key == "disp" || key == "decal" || key == "refl" ||
+          key == "norm")
+        throw InputError(Str(spec, ": ", source.Describe(path), " line ", n, ": texture statement '", w[0],
+                             "' before any newmtl (it belongs to no material)"));
+    }
+  }
+}
+
 Mesh ImportWithAssimp(const std::string& spec, const std::string& model_path, const Source& source,
                       Assimp::IOSystem* io, const LoadOptions& options) {
   Assimp::Importer importer;
@@ -476,6 +526,7 @@ Mesh ImportWithAssimp(const std::string& spec, const std::string& model_path, co
       throw InputError(Str(spec, ": ", source.Describe(model_path), " holds a NUL byte at offset ", bytes->find('\0'),
                            " (not a text ", ext.substr(1), " file)"));
     if (bytes && ext == ".off") CheckOffCounts(*bytes, spec + ": " + source.Describe(model_path));
+    if (bytes && ext == ".obj") CheckObjMaterialLibraries(*bytes, model_path, source, spec);
   }
   const auto t0 = std::chrono::steady_clock::now();
   const aiScene* scene = importer.ReadFile(model_path, flags);

@@ -210,6 +210,17 @@ TEST(Import, DegenerateAndBrokenFilesAreInputErrors) {
   LoadOptions bad;
   bad.smoothing_angle_deg = 0;
   ExpectInputError([&] { LoadMesh(flat, bad); }, "smoothing_angle_deg");
+  // A texture statement before any newmtl (assimp 5.2 dereferences a null material there): in
+  // the named library, and in the MODEL.mtl assimp falls back to when the named one is absent.
+  const std::string tri = "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n";
+  dir.Write("early.mtl", "# lib\n  map_Kd wood.png\nnewmtl a\nKd 1 0 0\n");
+  const std::string named = dir.Write("named.obj", "mtllib early.mtl\n" + tri);
+  ExpectInputError([&] { LoadMesh(named); }, "early.mtl line 2: texture statement 'map_Kd' before any newmtl");
+  dir.Write("fallback.mtl", "bump b.png\n");
+  const std::string fallback = dir.Write("fallback.obj", "mtllib absent.mtl\n" + tri);
+  ExpectInputError([&] { LoadMesh(fallback); }, "fallback.mtl line 1: texture statement 'bump'");
+  dir.Write("good.mtl", "newmtl a\nmap_Kd wood.png\n");
+  EXPECT_EQ(LoadMesh(dir.Write("good.obj", "mtllib good.mtl\nusemtl a\n" + tri)).triangles.size(), 1u);
 }
 
 TEST(Import, MissingTextureIsAWarningNotAnError) {
