@@ -483,8 +483,10 @@ void CheckObjMaterialLibraries(const std::string& obj_text, const std::string& m
   for (const auto& name : names) {
     const std::string path = JoinPath(dir, name);
     if (!seen.insert(path).second) continue;
-    const auto bytes = source.Read(path);
+    auto bytes = source.Read(path);
     if (!bytes) continue;
+    for (char& c : *bytes)  // assimp ends a line at any of these
+      if (c == '\0' || c == '\r' || c == '\f') c = '\n';
     std::istringstream mtl(*bytes);
     int n = 0;
     for (std::string line; std::getline(mtl, line);) {

@@ -219,6 +219,9 @@ TEST(Import, DegenerateAndBrokenFilesAreInputErrors) {
   dir.Write("fallback.mtl", "bump b.png\n");
   const std::string fallback = dir.Write("fallback.obj", "mtllib absent.mtl\n" + tri);
   ExpectInputError([&] { LoadMesh(fallback); }, "fallback.mtl line 1: texture statement 'bump'");
+  dir.Write("nul.mtl", std::string("Ka 1 1 1\0map_Ks s.png\n", 22));  // NUL ends a line for assimp
+  const std::string nul = dir.Write("nul.obj", "mtllib nul.mtl\n" + tri);
+  ExpectInputError([&] { LoadMesh(nul); }, "nul.mtl line 2: texture statement 'map_Ks'");
   dir.Write("good.mtl", "newmtl a\nmap_Kd wood.png\n");
   EXPECT_EQ(LoadMesh(dir.Write("good.obj", "mtllib good.mtl\nusemtl a\n" + tri)).triangles.size(), 1u);
 }
