@@ -496,8 +496,9 @@ void CheckObjMaterialLibraries(const std::string& obj_text, const std::string& m
       if (w[0] == "newmtl") break;
       std::string key = w[0];
       for (char& c : key) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-      if (key.rfind("map_", 0) == 0 || key == "bump" || key == "disp" || key == "decal" || key == "refl" ||
-          key == "norm")
+      // assimp compares keyword prefixes ("bumpx" is a bump map to it).
+      auto starts = [&](const char* k) { return key.rfind(k, 0) == 0; };
+      if (starts("map_") || starts("bump") || starts("disp") || starts("decal") || starts("refl") || starts("norm"))
         throw InputError(Str(spec, ": ", source.Describe(path), " line ", n, ": texture statement '", w[0],
                              "' before any newmtl (it belongs to no material)"));
     }
