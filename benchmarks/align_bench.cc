@@ -17,7 +17,7 @@
 // ALIGN_BENCH_CACHE (folder for the LDA statistics and the database, default
 // /tmp/viewaug-align-bench; delete it to rebuild), ALIGN_BENCH_MASK (grabcut | box),
 // ALIGN_BENCH_RENDER_SIZE (AlignmentOptions::render_size, the annealing renders' longest side;
-// unset = its default), ALIGN_BENCH_NORMALIZE (0 | 1), ALIGN_BENCH_MASK_IOU and ALIGN_BENCH_BORDER (weights): the
+// unset = its default), ALIGN_BENCH_NORMALIZE (0 | 1), ALIGN_BENCH_MASK_IOU, ALIGN_BENCH_BORDER and ALIGN_BENCH_PRIOR (weights): the
 // annealing cost (AlignCostOptions; unset = its defaults), ALIGN_BENCH_OUT (folder: per object
 // a PNG with the photo, the query mask and each stage's overlay, and objects.csv with every
 // object's figures per stage).
@@ -90,6 +90,7 @@ void BM_AlignViewbench(benchmark::State& state) {
   cost.normalize = EnvInt("ALIGN_BENCH_NORMALIZE", cost.normalize) != 0;
   cost.mask_iou_weight = std::atof(EnvStr("ALIGN_BENCH_MASK_IOU", std::to_string(cost.mask_iou_weight)).c_str());
   cost.border_weight = std::atof(EnvStr("ALIGN_BENCH_BORDER", std::to_string(cost.border_weight)).c_str());
+  cost.prior_weight = std::atof(EnvStr("ALIGN_BENCH_PRIOR", std::to_string(cost.prior_weight)).c_str());
   const std::string envmap = "/usr/share/blender/datafiles/studiolights/world/forest.exr";
   const std::string env = std::filesystem::exists(envmap) ? envmap : "";
   for (auto _ : state) {

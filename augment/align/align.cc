@@ -169,6 +169,10 @@ bool AlignCostOptions::Check(std::string* why) const {
     if (why) *why = Str("AlignCostOptions.mask_iou_weight: ", mask_iou_weight, " must be >= 0");
     return false;
   }
+  if (!(prior_weight >= 0) || !std::isfinite(prior_weight)) {
+    if (why) *why = Str("AlignCostOptions.prior_weight: ", prior_weight, " must be >= 0");
+    return false;
+  }
   if (!(border_weight >= 0) || !std::isfinite(border_weight)) {
     if (why) *why = Str("AlignCostOptions.border_weight: ", border_weight, " must be >= 0");
     return false;
@@ -353,12 +357,22 @@ Alignment AlignObject(const ShapeViewDatabase& db, ShapeLibrary& shapes, const A
             SceneTransforms tr;
             tr.scale = s;
             scene.SetTransforms(tr);
-            return cost(c);
+            double prior = 0;
+            for (size_t i = 0; i < x.size(); ++i) prior += (x[i] / hi[i]) * (x[i] / hi[i]);
+            return cost(c) + cost_options.prior_weight * prior;
           },
           ao, &rng);
       cur.name = "fine";
       cur.camera = FineCamera(base, res.best, &cur.scale);
+      // The stage's scores are render costs, without the prior (zero at the start): so the part
+      // stage starts from exactly fine's score, and score <= start_score still holds.
       cur.score = res.best_cost;
+      if (cost_options.prior_weight > 0) {
+        SceneTransforms tr;
+        tr.scale = cur.scale;
+        scene.SetTransforms(tr);
+        cur.score = cost(cur.camera);
+      }
       cur.start_score = res.initial_cost;
       cur.seconds = Since(t0);
       cur.cpu_seconds = ProcessCpuSeconds() - cpu0;

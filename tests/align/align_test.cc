@@ -285,6 +285,24 @@ TEST(AlignObject, RecoversAKnownPoseOverAPhoto) {
   const Alignment c = AlignObject(s.db, lib, q, s.align, 1, st, s.envmap);
   EXPECT_EQ(c.camera.R, a.camera.R);
   EXPECT_EQ(c.parts, a.parts);
+
+  // The prior about the coarse start: overwhelming, it keeps fine at the start exactly; the
+  // default one lets fine move (the IoU above rose).
+  AlignStages fine_only;
+  fine_only.part = false;
+  AlignCostOptions pinned;
+  pinned.prior_weight = 1e6;
+  const Alignment d = AlignObject(s.db, lib, q, s.align, 1, fine_only, s.envmap, pinned);
+  EXPECT_EQ(d.Stage("fine")->camera.R, d.Stage("coarse")->camera.R);
+  EXPECT_EQ(d.Stage("fine")->camera.t, d.Stage("coarse")->camera.t);
+  EXPECT_DOUBLE_EQ(d.Stage("fine")->score, d.Stage("fine")->start_score);
+  EXPECT_NE(a.Stage("fine")->camera.R, a.Stage("coarse")->camera.R);
+  std::string why;
+  AlignCostOptions bad;
+  EXPECT_TRUE(bad.Check(&why));
+  bad.prior_weight = -1;
+  EXPECT_FALSE(bad.Check(&why));
+  EXPECT_NE(why.find("prior_weight"), std::string::npos);
 }
 
 TEST(AlignJson, MalformedInputIsAnInputError) {
