@@ -3,10 +3,11 @@
 # Usage: scripts/test.sh [--sanitize | --sanitize-ci] [ctest args...]
 #   --sanitize     build in build-asan with -fsanitize=address,undefined and run the whole suite
 #                  there (for local use: slow, see below)
-#   --sanitize-ci  the same build, but leave out the three binaries that train detectors and run
-#                  whole pipelines (dpm_test, pipeline_test, align_test: 1460 of the suite's 2380
-#                  test-seconds under ASan), which is what CI (.ci/run) can afford on 2 cores;
-#                  SANITIZE_CI_TESTS overrides the list
+#   --sanitize-ci  the same build and suite, less the two tests that train detectors on
+#                  viewbench-cars (DpmCascadeViewbench.*, DpmViewbench.*: 750 of the suite's
+#                  2380 test-seconds under ASan; their code paths run in the plain suite and in
+#                  the other dpm tests), which is what CI (.ci/run) can afford on 2 cores;
+#                  SANITIZE_CI_EXCLUDE (a ctest -E regex) overrides the list
 # Environment: BUILD_DIR overrides the build folder; SANITIZE_BUILD_TYPE (default RelWithDebInfo;
 # sanitizer builds compile at -O1 -g1, see CMakeLists.txt; set Debug for exact line numbers).
 set -euo pipefail
@@ -35,16 +36,4 @@ cd "$build"
 if [[ $mode == sanitize ]]; then
   exec ctest --output-on-failure -j"$(nproc)" "$@"
 fi
-# CI subset: the parsers (core, manifest, datasets, mesh, eval, dpm model I/O), the CLI
-# hardening suite, FHOG, whitening, the renderer, synthesis and the Slurm driver. Each binary is
-# a GoogleTest program; extra arguments go to every binary (e.g. --gtest_filter=...).
-tests=(${SANITIZE_CI_TESTS:-core_test manifest_test datasets_test mesh_test eval_test hardening_test
-  features_test lda_test render_test synth_test slurm_test})
-status=0
-for t in "${tests[@]}"; do
-  start=$(date +%s)
-  args=(--gtest_brief=1)
-  if "$build/tests/$t" "${args[@]}" "$@"; then r=ok; else r=FAILED; status=1; fi
-  echo "[sanitize-ci] $t: $r ($(($(date +%s) - start)) s)"
-done
-exit $status
+exec ctest --output-on-failure -j"$(nproc)" -E "${SANITIZE_CI_EXCLUDE:-^(DpmCascadeViewbench|DpmViewbench)\.}" "$@"
