@@ -112,24 +112,9 @@ std::vector<Placement> DetectBaseline(const DpmModel& model, const cv::Mat& imag
   ParallelFor(0, jobs, [&](int64_t j) {
     const int comp = static_cast<int>(j) / (nl - first), level = first + static_cast<int>(j) % (nl - first);
     const LevelScores ls = ScoreComponentLevelReference(model, pyr, level, comp, false);
-    const DpmComponent& c = model.components[comp];
     for (int ry = 0; ry < ls.score.rows; ++ry)
-      for (int rx = 0; rx < ls.score.cols; ++rx) {
-        if (!(ls.score.at(ry, rx) > threshold)) continue;
-        Placement p;
-        p.component = comp;
-        p.level = level;
-        p.rx = rx;
-        p.ry = ry;
-        p.score = ls.score.at(ry, rx);
-        const size_t pos = static_cast<size_t>(ry) * ls.score.cols + rx;
-        for (size_t i = 0; i < c.parts.size(); ++i) {
-          p.px.push_back(ls.part_x[i][pos]);
-          p.py.push_back(ls.part_y[i][pos]);
-        }
-        p.box = PlacementBox(pyr.levels[level], rx, ry, c.root.rows, c.root.cols, image.size());
-        per[j].push_back(std::move(p));
-      }
+      for (int rx = 0; rx < ls.score.cols; ++rx)
+        if (ls.score.at(ry, rx) > threshold) per[j].push_back(PlacementAt(model, pyr, ls, rx, ry, image.size()));
   });
   std::vector<Placement> all;
   for (auto& v : per)
