@@ -297,6 +297,83 @@ void AnchorRange(int off, int n, int count, int* lo, int* hi) {
   if (*hi < *lo) *hi = *lo;
 }
 
+// max - min of n floats (none NaN); the window bound of AddPartAtAnchors. std::minmax_element
+// is a scalar loop with two dependent branches per value, which cost more than the windowed
+// transform itself.
+#if defined(__x86_64__)
+__attribute__((target("avx2"))) double RangeAvx2(const float* v, size_t n) {
+  __m256 lo = _mm256_set1_ps(v[0]), hi = lo;
+  size_t i = 0;
+  for (; i + 8 <= n; i += 8) {
+    const __m256 x = _mm256_loadu_ps(v + i);
+    lo = _mm256_min_ps(lo, x);
+    hi = _mm256_max_ps(hi, x);
+  }
+  alignas(32) float l[8], h[8];
+  _mm256_store_ps(l, lo);
+  _mm256_store_ps(h, hi);
+  float mn = l[0], mx = h[0];
+  for (int k = 1; k < 8; ++k) {
+    mn = std::min(mn, l[k]);
+    mx = std::max(mx, h[k]);
+  }
+  for (; i < n; ++i) {
+    mn = std::min(mn, v[i]);
+    mx = std::max(mx, v[i]);
+  }
+  return static_cast<double>(mx) - mn;
+}
+#endif
+double Range(const float* v, size_t n) {
+#if defined(__x86_64__)
+  if (HasAvx2()) return RangeAvx2(v, n);
+#endif
+  const auto [lo, hi] = std::minmax_element(v, v + n);
+  return static_cast<double>(*hi) - *lo;
+}
+
+// Radius R such that a t + b t^2 > delta for every integer |t| > R (b > 0). When delta bounds
+// max(in) - in(p) for every output p, no input farther than R from p can beat p's own cell
+// (its value minus a zero cost), so the maximum over the window |q - p| <= R is the maximum
+// over the whole line (ties aside). Returns INT_MAX when R would not fit an int.
+int WindowRadius(double a, double b, double delta) {
+  const double r = (std::fabs(a) + std::sqrt(a * a + 4.0 * b * std::max(0.0, delta))) / (2.0 * b);
+  if (!(r < 1e6)) return std::numeric_limits<int>::max();
+  return static_cast<int>(std::ceil(r)) + 1;  // + 1: margin for the rounding of r
+}
+
+// Above this window (2 R + 1 cells) the lower envelope is cheaper than the window's brute
+// force (about 1 cycle per 4-lane cell against ~25 cycles per envelope output).
+constexpr int kMaxDtWindow = 49;
+
+// One windowed 1-D pass over `lanes` independent lines at once: for every output position
+// p_j (j < count), best[j * lanes + l] = max over t in [-r, r] with 0 <= p_j + t < n of
+// src[(p_j + t) * lanes + l] - (a t + b t^2), in double as Dt1dAt, and arg the maximising
+// p_j + t (the smallest on ties). The lanes are contiguous, so the inner loop vectorises.
+void WindowPass(const double* src, int n, int lanes, double a, double b, int r, int p0, int step,
+                int count, double* best, int* arg) {
+  for (int j = 0; j < count; ++j) {
+    const int p = p0 + j * step;
+    double* bj = best + static_cast<size_t>(j) * lanes;
+    int* aj = arg + static_cast<size_t>(j) * lanes;
+    std::fill(bj, bj + lanes, -std::numeric_limits<double>::infinity());
+    std::fill(aj, aj + lanes, p);
+    const int t0 = std::max(-r, -p), t1 = std::min(r, n - 1 - p);
+    for (int t = t0; t <= t1; ++t) {
+      const double dq = t;
+      const double c = a * dq + b * dq * dq;
+      const double* s = src + static_cast<size_t>(p + t) * lanes;
+      const int q = p + t;
+      for (int l = 0; l < lanes; ++l) {
+        const double v = s[l] - c;
+        const bool gt = v > bj[l];
+        bj[l] = gt ? v : bj[l];
+        aj[l] = gt ? q : aj[l];
+      }
+    }
+  }
+}
+
 }  // namespace
 
 // Adds part `part`'s distance-transformed response at every root position's anchor to
@@ -318,35 +395,65 @@ void AddPartAtAnchors(const ScoreMap& resp, const DpmPart& part, int off_x, int 
   AnchorRange(ox, resp.cols, score->cols, &x_lo, &x_hi);
   AnchorRange(oy, resp.rows, score->rows, &y_lo, &y_hi);
   const int nx = x_hi - x_lo, ny = y_hi - y_lo;
-  std::vector<float> tmp(static_cast<size_t>(resp.rows) * nx), dt(static_cast<size_t>(ny) * nx);
-  std::vector<int> tx(tmp.size()), col(std::max(ny, 1));
-  std::vector<int> v;
-  std::vector<double> z, g;
-  if (nx > 0 && ny > 0) {
-    for (int y = 0; y < resp.rows; ++y)
-      Dt1dAt(&resp.v[static_cast<size_t>(y) * resp.cols], resp.cols, 1, part.def[0], part.def[1],
-             2 * x_lo + ox, 2, nx, &tmp[static_cast<size_t>(y) * nx], 1, &tx[static_cast<size_t>(y) * nx],
-             v, z, g);
-  }
   for (int ry = 0; ry < score->rows; ++ry)
     for (int rx = 0; rx < score->cols; ++rx)
       if (ry < y_lo || ry >= y_hi || rx < x_lo || rx >= x_hi)
         score->v[static_cast<size_t>(ry) * score->cols + rx] = kNegInf;
   if (nx <= 0 || ny <= 0) return;
-  for (int i = 0; i < nx; ++i) {
-    Dt1dAt(&tmp[i], resp.rows, nx, part.def[2], part.def[3], 2 * y_lo + oy, 2, ny, &dt[i], nx,
-           col.data(), v, z, g);
-    const int rx = x_lo + i;
-    for (int j = 0; j < ny; ++j) {
-      const size_t pos = static_cast<size_t>(y_lo + j) * score->cols + rx;
-      score->v[pos] += dt[static_cast<size_t>(j) * nx + i];
-      (*part_y)[pos] = col[j];
-      (*part_x)[pos] = tx[static_cast<size_t>(col[j]) * nx + i];
+  const int rows = resp.rows, cols = resp.cols;
+  // x pass: tmp (rows x nx) = the transform along x at the anchor columns, tx its argmax.
+  std::vector<float> tmp(static_cast<size_t>(rows) * nx);
+  std::vector<int> tx(tmp.size());
+  const int rx_win = WindowRadius(part.def[0], part.def[1], Range(resp.v.data(), resp.v.size()));
+  if (rx_win <= kMaxDtWindow / 2) {
+    // Lanes = rows: a transposed copy makes each column contiguous.
+    std::vector<double> col_major(static_cast<size_t>(cols) * rows), best(static_cast<size_t>(nx) * rows);
+    std::vector<int> arg(best.size());
+    for (int y = 0; y < rows; ++y)
+      for (int x = 0; x < cols; ++x)
+        col_major[static_cast<size_t>(x) * rows + y] = resp.v[static_cast<size_t>(y) * cols + x];
+    WindowPass(col_major.data(), cols, rows, part.def[0], part.def[1], rx_win, 2 * x_lo + ox, 2, nx,
+               best.data(), arg.data());
+    for (int i = 0; i < nx; ++i)
+      for (int y = 0; y < rows; ++y) {
+        tmp[static_cast<size_t>(y) * nx + i] = static_cast<float>(best[static_cast<size_t>(i) * rows + y]);
+        tx[static_cast<size_t>(y) * nx + i] = arg[static_cast<size_t>(i) * rows + y];
+      }
+  } else {
+    std::vector<int> v;
+    std::vector<double> z, g;
+    for (int y = 0; y < rows; ++y)
+      Dt1dAt(&resp.v[static_cast<size_t>(y) * cols], cols, 1, part.def[0], part.def[1],
+             2 * x_lo + ox, 2, nx, &tmp[static_cast<size_t>(y) * nx], 1, &tx[static_cast<size_t>(y) * nx],
+             v, z, g);
+  }
+  // y pass at the anchor rows; lanes = the nx anchor columns (tmp's rows are contiguous).
+  const int ry_win = WindowRadius(part.def[2], part.def[3], Range(tmp.data(), tmp.size()));
+  std::vector<float> dt(static_cast<size_t>(ny) * nx);
+  std::vector<int> ty(dt.size());
+  if (ry_win <= kMaxDtWindow / 2) {
+    std::vector<double> src(tmp.begin(), tmp.end()), best(dt.size());
+    WindowPass(src.data(), rows, nx, part.def[2], part.def[3], ry_win, 2 * y_lo + oy, 2, ny,
+               best.data(), ty.data());
+    for (size_t k = 0; k < dt.size(); ++k) dt[k] = static_cast<float>(best[k]);
+  } else {
+    std::vector<int> v, col(ny);
+    std::vector<double> z, g;
+    for (int i = 0; i < nx; ++i) {
+      Dt1dAt(&tmp[i], rows, nx, part.def[2], part.def[3], 2 * y_lo + oy, 2, ny, &dt[i], nx,
+             col.data(), v, z, g);
+      for (int j = 0; j < ny; ++j) ty[static_cast<size_t>(j) * nx + i] = col[j];
     }
   }
+  for (int j = 0; j < ny; ++j)
+    for (int i = 0; i < nx; ++i) {
+      const size_t k = static_cast<size_t>(j) * nx + i;
+      const size_t pos = static_cast<size_t>(y_lo + j) * score->cols + x_lo + i;
+      score->v[pos] += dt[k];
+      (*part_y)[pos] = ty[k];
+      (*part_x)[pos] = tx[static_cast<size_t>(ty[k]) * nx + i];
+    }
 }
-
-
 
 ScoreMap Correlate(const FhogMap& map, const FhogMap& filter) {
   VA_CHECK(map.channels == filter.channels, "map has ", map.channels, " channels, filter ",

@@ -116,6 +116,65 @@ TEST(DpmDistanceTransform, MatchesBruteForce) {
   }
 }
 
+// AddPartAtAnchors against brute force over the whole response with the transform's own
+// arithmetic (x pass in double rounded to float, then y pass likewise): equal scores bit for
+// bit and part placements that attain them, for quadratic weights from strong (a short
+// window: the windowed maximum) to weak (the lower envelope), and anchors off the edges.
+TEST(DpmDistanceTransform, AnchorsMatchBruteForceInBothRegimes) {
+  Rng rng(12);
+  size_t compared = 0;
+  for (double b : {2.0, 0.1, 0.01, 0.001}) {
+    for (int trial = 0; trial < 6; ++trial) {
+      ScoreMap resp;
+      resp.rows = 8 + static_cast<int>(rng.UniformInt(30));
+      resp.cols = 8 + static_cast<int>(rng.UniformInt(40));
+      resp.v.resize(static_cast<size_t>(resp.rows) * resp.cols);
+      for (float& v : resp.v) v = static_cast<float>(rng.Uniform(-3, 1));
+      DpmPart part;
+      part.anchor_x = static_cast<int>(rng.UniformInt(5));
+      part.anchor_y = static_cast<int>(rng.UniformInt(5));
+      part.def = {rng.Uniform(-0.05, 0.05), b * rng.Uniform(0.5, 1.5), rng.Uniform(-0.05, 0.05),
+                  b * rng.Uniform(0.5, 1.5)};
+      const int off_x = static_cast<int>(rng.UniformInt(7)) - 3, off_y = static_cast<int>(rng.UniformInt(7)) - 3;
+      ScoreMap score;
+      score.rows = resp.rows / 2 + 1;
+      score.cols = resp.cols / 2 + 1;
+      score.v.assign(static_cast<size_t>(score.rows) * score.cols, 0.5f);
+      std::vector<int> px, py;
+      AddPartAtAnchors(resp, part, off_x, off_y, &score, &px, &py);
+      auto value = [&](int qx, int qy, int ax, int ay) {
+        const double dx = qx - ax, dy = qy - ay;
+        const float tx = static_cast<float>(resp.at(qy, qx) - (part.def[0] * dx + part.def[1] * dx * dx));
+        return static_cast<float>(tx - (part.def[2] * dy + part.def[3] * dy * dy));
+      };
+      for (int ry = 0; ry < score.rows; ++ry)
+        for (int rx = 0; rx < score.cols; ++rx) {
+          const int ax = 2 * rx + off_x + part.anchor_x, ay = 2 * ry + off_y + part.anchor_y;
+          const size_t pos = static_cast<size_t>(ry) * score.cols + rx;
+          if (ax < 0 || ax >= resp.cols || ay < 0 || ay >= resp.rows) {
+            EXPECT_EQ(score.v[pos], -std::numeric_limits<float>::infinity());
+            continue;
+          }
+          // max over qy of (max over qx of the x pass, rounded), as the separable transform.
+          float best = -std::numeric_limits<float>::infinity();
+          for (int qy = 0; qy < resp.rows; ++qy) {
+            float bx = -std::numeric_limits<float>::infinity();
+            for (int qx = 0; qx < resp.cols; ++qx) {
+              const double dx = qx - ax;
+              bx = std::max(bx, static_cast<float>(resp.at(qy, qx) - (part.def[0] * dx + part.def[1] * dx * dx)));
+            }
+            const double dy = qy - ay;
+            best = std::max(best, static_cast<float>(bx - (part.def[2] * dy + part.def[3] * dy * dy)));
+          }
+          ASSERT_EQ(score.v[pos], 0.5f + best) << "b " << b << " trial " << trial << " at " << rx << "," << ry;
+          ASSERT_EQ(value(px[pos], py[pos], ax, ay), best) << "the placement must attain the maximum";
+          ++compared;
+        }
+    }
+  }
+  EXPECT_GT(compared, 1000u);
+}
+
 Placement BoxPlacement(double x1, double y1, double w, double h, double score) {
   Placement p;
   p.box = {x1, y1, x1 + w - 1, y1 + h - 1};
