@@ -412,12 +412,6 @@ std::vector<FhogMap> ProjectPyramid(const FhogPyramid& pyr, const DpmCascade& ca
 
 }  // namespace
 
-float FhogChannelUpperBound(int k) {
-  if (k < 27) return 0.4f * 1.001f + 1e-6f;               // 4 normalised values <= 0.1 each
-  if (k < kFhogChannels) return 0.8486f * 1.001f + 1e-6f; // 0.2357 * 2 * 18 * 0.1
-  return 1.0f;                                            // truncation (padding) channel
-}
-
 bool CascadeOptions::Check(std::string* why) const {
   auto fail = [&](const std::string& m) {
     if (why) *why = m;
@@ -522,10 +516,13 @@ std::vector<Placement> ScorePlacementsCascade(const DpmModel& model, const DpmCa
   const size_t nstages = 2 * (static_cast<size_t>(model.num_parts()) + 1);
   std::vector<std::vector<int64_t>> reached(nlev, std::vector<int64_t>(nstages + 1, 0));
   std::vector<int64_t> fallbacks(nlev, 0), dense(nlev, 0);
+  std::vector<char> can_pass(nc);  // ComponentScoreUpperBound > threshold
+  for (int comp = 0; comp < nc; ++comp) can_pass[comp] = ComponentScoreUpperBound(model, comp) > threshold;
   ParallelFor(0, nlev, [&](int64_t j) {
     const int level = first + static_cast<int>(j);
     std::vector<int> px, py;
     for (int comp = 0; comp < nc; ++comp) {
+      if (!can_pass[comp]) continue;
       ComponentLevel cl(model, cas, pyr, proj, level, comp);
       if (!cl.valid()) continue;
       // Pass 1: the cheap PCA stages everywhere.

@@ -154,9 +154,4 @@ FhogPyramid BuildDetectPyramid(const cv::Mat& image, const DpmModel& model, cons
 std::vector<Placement> DetectDpm(const DpmModel& model, const cv::Mat& image, const DetectOptions& options,
                                  CascadeStats* stats = nullptr);
 
-// Upper bounds of the FHOG channel values (fhog.cc: every normalised value is min(h, n) 0.1 / n
-// <= 0.1; orientation channels sum 4 of them, texture channels 0.4714 x 18 of them; the
-// truncation channel is 0 or 1), with a small margin for rounding. Used for part_upper.
-float FhogChannelUpperBound(int channel);
-
 }  // namespace viewaug

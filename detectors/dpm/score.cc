@@ -754,20 +754,51 @@ Placement PlacementAt(const DpmModel& model, const FhogPyramid& pyr, const Level
   return p;
 }
 
+double ComponentScoreUpperBound(const DpmModel& model, int comp) {
+  VA_CHECK(comp >= 0 && comp < static_cast<int>(model.components.size()));
+  const DpmComponent& c = model.components[comp];
+  auto filter_upper = [](const FhogMap& f) {
+    double u = 0;
+    for (int r = 0; r < f.rows; ++r)
+      for (int x = 0; x < f.cols; ++x)
+        for (int k = 0; k < f.channels; ++k)
+          u += std::max(0.0, static_cast<double>(f.at(r, x, k))) * FhogChannelUpperBound(k);
+    return u;
+  };
+  // The bias as the kernels add it (rounded to float).
+  const double bias = static_cast<float>(c.bias * model.bias_feature);
+  double filters = filter_upper(c.root), bonus = 0;
+  for (const DpmPart& p : c.parts) {
+    filters += filter_upper(p.filter);
+    bonus += p.def[0] * p.def[0] / (4 * p.def[1]) + p.def[2] * p.def[2] / (4 * p.def[3]);
+  }
+  // No positive weight and no bonus (a component fitted to negatives alone can be exactly
+  // that): every response is <= 0 and the transform's best is its own cell, so no score
+  // exceeds the bias.
+  if (filters == 0 && bonus == 0) return bias;
+  // Margins for the float arithmetic of the kernels: relative to the filter terms (sums of
+  // up to a few thousand products) and to the partial sums the bias enters.
+  return bias + filters + bonus + 1e-4 * (filters + bonus) + 1e-6 * (1 + std::fabs(bias));
+}
+
 std::vector<Placement> ScorePlacements(const DpmModel& model, const FhogPyramid& pyr,
                                        cv::Size image_size, double threshold) {
   const int nc = static_cast<int>(model.components.size());
   const int first = pyr.interval, nl = pyr.num_levels();
   const int nlev = std::max(0, nl - first);
-  std::vector<int> comps(nc);
-  std::iota(comps.begin(), comps.end(), 0);
+  // Components that cannot score above the threshold are not scored at all.
+  std::vector<int> comps;
+  for (int comp = 0; comp < nc; ++comp)
+    if (ComponentScoreUpperBound(model, comp) > threshold) comps.push_back(comp);
   // per[level][component]; one job per level scores every component (shared batches).
   std::vector<std::vector<std::vector<Placement>>> per(nlev, std::vector<std::vector<Placement>>(nc));
   ParallelFor(0, nlev, [&](int64_t j) {
     const int level = first + static_cast<int>(j);
+    if (comps.empty()) return;
     std::vector<LevelScores> all = ScoreLevel(model, pyr, level, comps);
-    for (int comp = 0; comp < nc; ++comp) {
-      const LevelScores& ls = all[comp];
+    for (size_t a = 0; a < comps.size(); ++a) {
+      const int comp = comps[a];
+      const LevelScores& ls = all[a];
       for (int ry = 0; ry < ls.score.rows; ++ry)
         for (int rx = 0; rx < ls.score.cols; ++rx) {
           if (!(ls.score.at(ry, rx) > threshold)) continue;

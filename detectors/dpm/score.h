@@ -65,6 +65,16 @@ ScoreMap DistanceTransform(const ScoreMap& in, const std::array<double, 4>& def,
 void AddPartAtAnchors(const ScoreMap& resp, const DpmPart& part, int off_x, int off_y,
                       ScoreMap* score, std::vector<int>* part_x, std::vector<int>* part_y);
 
+// An upper bound of component `comp`'s score (PAMI 2010 eq. 9) at any placement on any pyramid
+// of FHOG maps: bias + for the root and each part, the sum over filter cells and channels of
+// max(0, w) x FhogChannelUpperBound (FHOG values lie in [0, that bound]) + each part's largest
+// deformation bonus, a^2 / 4b + c^2 / 4d (the least cost a dx + b dx^2 + c dy + d dy^2 over real
+// displacements). A component whose bound is <= the detection threshold cannot place anything
+// above it; ScorePlacements and the cascade skip it. Loose for trained filters, but a component
+// trained on negatives only (bias near -1, small or zero filters: then the bound is the bias
+// itself) is skipped at usual thresholds.
+double ComponentScoreUpperBound(const DpmModel& model, int comp);
+
 // The part-level padded cell that covers the same image point as root-level padded cell
 // `root_cell` (see FhogLevel::CellX): 2 root_cell - 2 root_pad + part_pad + 1.
 inline int PartLevelCell(int root_cell, int root_pad, int part_pad) {

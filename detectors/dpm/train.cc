@@ -507,26 +507,31 @@ struct Trainer {
   }
 
   double Optimise(const std::vector<LatentPositive>& lps, uint64_t round_seed) {
-    // Blocks (base components) without a latent positive keep their parameters: the solver
-    // would set them from negatives alone (or to zero, with no examples at all), and a
-    // component that lost its positives in one iteration may win some back in the next.
-    std::vector<char> has_pos(NumBlocks(), 0);
-    for (const auto& p : lps) has_pos[p.example.block] = 1;
+    // Every block with examples is solved, as voc-release5 solves all components in one
+    // problem: a block whose positives all went to other components is then fitted to its
+    // negatives alone, which pushes its scores below -1 (it stops firing; it may win
+    // positives back in a later latent step if it scores highest on them). Keeping such a
+    // block's old parameters instead left an under-trained filter scoring near its bias
+    // (about -0.1) at every position of every image: above any useful detection threshold,
+    // a flood of false positives, and nothing for a cascade to prune. Only a block without any
+    // example keeps its parameters (the solver would set it to zero, score 0 everywhere).
+    std::vector<char> has_ex(NumBlocks(), 0);
+    for (const auto& p : lps) has_ex[p.example.block] = 1;
+    for (const auto& e : cache) has_ex[e.block] = 1;
     std::vector<const SvmExample*> ex;
     for (const auto& p : lps) ex.push_back(&p.example);
-    std::vector<long> cache_slot(cache.size(), -1);  // index of cache[i] in ex, -1 if not solved
-    for (size_t i = 0; i < cache.size(); ++i)
-      if (has_pos[cache[i].block]) {
-        cache_slot[i] = static_cast<long>(ex.size());
-        ex.push_back(&cache[i]);
-      }
+    std::vector<long> cache_slot(cache.size(), -1);  // index of cache[i] in ex
+    for (size_t i = 0; i < cache.size(); ++i) {
+      cache_slot[i] = static_cast<long>(ex.size());
+      ex.push_back(&cache[i]);
+    }
     const std::vector<std::vector<float>> old = Blocks();
     std::vector<std::vector<float>> w = old;
     std::vector<double> alpha;
     const double obj = SolveSvm(ex, opt.C, Bounds(), opt.solver_max_passes, opt.solver_tolerance,
                                 round_seed, &w, &alpha);
     for (int b = 0; b < NumBlocks(); ++b)
-      if (!has_pos[b]) w[b] = old[b];
+      if (!has_ex[b]) w[b] = old[b];
     SetBlocks(w);
     // Shrink: keep cached negatives that are support vectors or inside the margin.
     std::vector<SvmExample> kept;

@@ -595,4 +595,10 @@ cv::Mat VisualizeFhog(const FhogMap& map, int cell_px) {
   return out;
 }
 
+float FhogChannelUpperBound(int k) {
+  if (k < 27) return 0.4f * 1.001f + 1e-6f;               // 4 normalised values <= 0.1 each
+  if (k < kFhogChannels) return 0.8486f * 1.001f + 1e-6f; // 0.2357 * 2 * 18 * 0.1
+  return 1.0f;                                            // truncation (padding) channel
+}
+
 }  // namespace viewaug

@@ -155,4 +155,10 @@ FhogMap PadFhog(const FhogMap& map, int pad_x, int pad_y, bool truncation_channe
 // Requires cell_px >= 3. An empty map gives an empty Mat.
 cv::Mat VisualizeFhog(const FhogMap& map, int cell_px = 16);
 
+// Upper bounds of the FHOG channel values (fhog.cc: every normalised value is min(h, n) 0.1 / n
+// <= 0.1; orientation channels sum 4 of them, texture channels 0.4714 x 18 of them; the
+// truncation channel is 0 or 1), with a small margin for rounding; no value is negative. Used for
+// score upper bounds (ComponentScoreUpperBound, the cascade's part_upper).
+float FhogChannelUpperBound(int channel);
+
 }  // namespace viewaug

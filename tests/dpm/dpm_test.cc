@@ -436,6 +436,43 @@ TEST(DpmScoring, FastPathMatchesReference) {
   }
 }
 
+// ComponentScoreUpperBound bounds every placement's score (on noise, where FHOG cells reach
+// all kinds of values, and with the padding's truncation channel), and a component whose bound
+// is below the threshold is skipped without changing what the others place.
+TEST(DpmScoring, ComponentUpperBoundHoldsAndDeadComponentsAreSkipped) {
+  Rng rng(23);
+  const cv::Mat noise = NoiseImage(rng, 150, 110);
+  DpmModel m = RandomModel(13, 8);
+  m.components[0].parts[0].def = {0.3, 0.05, -0.2, 0.05};  // a deformation bonus: a^2 / 4b > 0
+  const FhogPyramid pyr = BuildDpmPyramid(noise, m);
+  const std::vector<Placement> all = ScorePlacements(m, pyr, noise.size(), -1e30);
+  ASSERT_GT(all.size(), 1000u);
+  std::vector<double> upper(m.components.size()), top(m.components.size(), -1e30);
+  for (size_t c = 0; c < m.components.size(); ++c) upper[c] = ComponentScoreUpperBound(m, static_cast<int>(c));
+  for (const Placement& p : all) {
+    ASSERT_LE(p.score, upper[p.component]) << "component " << p.component;
+    top[p.component] = std::max(top[p.component], p.score);
+  }
+  for (size_t c = 0; c < m.components.size(); ++c)
+    std::cerr << "component " << c << ": best " << top[c] << ", bound " << upper[c] << "\n";
+  // Component 0 and its mirror made dead: far below any threshold.
+  DpmModel dead = m;
+  for (DpmComponent& c : dead.components)
+    if (c.mirror_of == 0 || &c == &dead.components[0]) c.bias = -100;
+  const double t = -1.0;
+  ASSERT_FALSE(ComponentScoreUpperBound(dead, 0) > t);
+  std::vector<Placement> expect;
+  for (const Placement& p : ScorePlacements(m, pyr, noise.size(), t))
+    if (dead.components[p.component].bias != -100) expect.push_back(p);
+  const std::vector<Placement> got = ScorePlacements(dead, pyr, noise.size(), t);
+  ASSERT_EQ(got.size(), expect.size());
+  for (size_t i = 0; i < got.size(); ++i) {
+    EXPECT_EQ(got[i].component, expect[i].component);
+    EXPECT_EQ(got[i].score, expect[i].score);
+    EXPECT_EQ(got[i].px, expect[i].px);
+  }
+}
+
 TEST(DpmSolver, SeparableProblemAndBounds) {
   Rng rng(4);
   std::vector<SvmExample> ex;
@@ -625,8 +662,13 @@ TEST(DpmViewbench, MixtureTrainedOnSideViewsDetectsCars) {
   ASSERT_EQ(m.components.size(), 6u);
   // A model trained on photographs, scored on one: fast path = reference.
   ExpectFastScoringMatchesReference(m, ReadImage(pos[0].path, true));
-  // No component is the zero model, and each fits some of its training positives: its best
-  // root placement on a positive image scores above the negatives' margin (-1).
+  // No component is the zero model (score 0 everywhere: above every real detection, the
+  // broken model of AP 0.006). Each component either fits some of its training positives (its
+  // best root placement on a positive image scores above the negatives' margin, -1) or, having
+  // lost all its positives to the others in the latent step, was fitted to negatives alone and
+  // is dead: it scores about -1 everywhere (the hinge's margin), and its score bound
+  // (ComponentScoreUpperBound) lets detection skip it at thresholds above that. At least one
+  // base component and its mirror are live.
   std::vector<double> best(m.components.size(), -std::numeric_limits<double>::infinity());
   std::vector<eval::Detection> dets;
   for (const DpmTrainImage& im : pos) {
@@ -634,14 +676,24 @@ TEST(DpmViewbench, MixtureTrainedOnSideViewsDetectsCars) {
     const FhogPyramid pyr = BuildDpmPyramid(img, m);
     for (const Placement& p : ScorePlacements(m, pyr, img.size(), -1e9))
       best[p.component] = std::max(best[p.component], p.score);
-    for (const Placement& p : DetectDpm(m, img, -1.5, 0.5)) dets.push_back({im.id, p.score, p.box});
+    for (const Placement& p : DetectDpm(m, img, m.threshold, 0.5)) dets.push_back({im.id, p.score, p.box});
   }
+  int live = 0;
   for (size_t k = 0; k < m.components.size(); ++k) {
     double norm = 0;
     for (float v : m.components[k].root.data) norm += static_cast<double>(v) * v;
-    EXPECT_GT(norm, 1e-4) << "component " << k << " root filter is (nearly) zero";
-    EXPECT_GT(best[k], -0.9) << "component " << k << " scores no positive above the margin";
+    const double upper = ComponentScoreUpperBound(m, static_cast<int>(k));
+    std::cerr << "component " << k << ": |root|^2 " << norm << ", best on positives " << best[k]
+              << ", upper bound " << upper << "\n";
+    if (best[k] > -0.9) {
+      EXPECT_GT(norm, 1e-4) << "component " << k << " root filter is (nearly) zero";
+      ++live;
+    } else {
+      EXPECT_LE(best[k], -1.0 + 1e-3) << "component " << k << " neither fits a positive nor is dead";
+      EXPECT_LE(upper, -0.9) << "dead component " << k << " is not skipped at thresholds >= -0.9";
+    }
   }
+  EXPECT_GE(live, 2);
   std::set<double> distinct;
   for (const auto& d : dets) distinct.insert(d.score);
   EXPECT_GT(distinct.size(), dets.size() / 2) << dets.size() << " detections";
@@ -662,7 +714,7 @@ TEST(DpmViewbench, MixtureTrainedOnSideViewsDetectsCars) {
   }
   std::vector<eval::Detection> test_dets;
   for (const ImageRecord& r : subset)
-    for (const Placement& p : DetectDpm(m, ReadImage(common.ImagePath(r), true), -1.5, 0.5))
+    for (const Placement& p : DetectDpm(m, ReadImage(common.ImagePath(r), true), m.threshold, 0.5))
       test_dets.push_back({r.id, p.score, p.box});
   const eval::ApResult test_ap =
       eval::EvaluateDetections(eval::GroundTruthForClass(subset, "car"), test_dets);
