@@ -228,8 +228,7 @@ class ComponentLevel {
       out.rows = root_pca_.rows;
       out.cols = root_pca_.cols;
       out.v.assign(static_cast<size_t>(out.rows) * out.cols, 0.f);
-      std::vector<int> ax, ay;
-      AddPartAtAnchors(resp, c_.parts[i], off_x_, off_y_, &out, &ax, &ay);
+      AddPartAtAnchors(resp, c_.parts[i], off_x_, off_y_, &out, nullptr, nullptr);
     }
     return pca_dt_[i];
   }

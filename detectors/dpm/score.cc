@@ -350,14 +350,16 @@ constexpr int kMaxDtWindow = 49;
 // p_j (j < count), best[j * lanes + l] = max over t in [-r, r] with 0 <= p_j + t < n of
 // src[(p_j + t) * lanes + l] - (a t + b t^2), in double as Dt1dAt, and arg the maximising
 // p_j + t (the smallest on ties). The lanes are contiguous, so the inner loop vectorises.
-void WindowPass(const double* src, int n, int lanes, double a, double b, int r, int p0, int step,
-                int count, double* best, int* arg) {
+template <bool kArg>
+__attribute__((always_inline)) inline void WindowPassBody(const double* src, int n, int lanes, double a,
+                                                          double b, int r, int p0, int step, int count,
+                                                          double* best, int* arg) {
   for (int j = 0; j < count; ++j) {
     const int p = p0 + j * step;
     double* bj = best + static_cast<size_t>(j) * lanes;
-    int* aj = arg + static_cast<size_t>(j) * lanes;
     std::fill(bj, bj + lanes, -std::numeric_limits<double>::infinity());
-    std::fill(aj, aj + lanes, p);
+    int* aj = kArg ? arg + static_cast<size_t>(j) * lanes : nullptr;
+    if constexpr (kArg) std::fill(aj, aj + lanes, p);
     const int t0 = std::max(-r, -p), t1 = std::min(r, n - 1 - p);
     for (int t = t0; t <= t1; ++t) {
       const double dq = t;
@@ -366,12 +368,52 @@ void WindowPass(const double* src, int n, int lanes, double a, double b, int r, 
       const int q = p + t;
       for (int l = 0; l < lanes; ++l) {
         const double v = s[l] - c;
-        const bool gt = v > bj[l];
-        bj[l] = gt ? v : bj[l];
-        aj[l] = gt ? q : aj[l];
+        if constexpr (kArg) {
+          const bool gt = v > bj[l];
+          bj[l] = gt ? v : bj[l];
+          aj[l] = gt ? q : aj[l];
+        } else {
+          bj[l] = v > bj[l] ? v : bj[l];
+        }
       }
     }
   }
+}
+// The same loop compiled for AVX-512 (8 double lanes instead of AVX2's 4) where available.
+// arg may be null (values only).
+#if defined(__x86_64__)
+__attribute__((target("avx512f"))) void WindowPassAvx512(const double* src, int n, int lanes, double a,
+                                                         double b, int r, int p0, int step, int count,
+                                                         double* best, int* arg) {
+  if (arg)
+    WindowPassBody<true>(src, n, lanes, a, b, r, p0, step, count, best, arg);
+  else
+    WindowPassBody<false>(src, n, lanes, a, b, r, p0, step, count, best, arg);
+}
+#endif
+void WindowPass(const double* src, int n, int lanes, double a, double b, int r, int p0, int step,
+                int count, double* best, int* arg) {
+#if defined(__x86_64__)
+  if (HasAvx512()) return WindowPassAvx512(src, n, lanes, a, b, r, p0, step, count, best, arg);
+#endif
+  if (arg)
+    WindowPassBody<true>(src, n, lanes, a, b, r, p0, step, count, best, arg);
+  else
+    WindowPassBody<false>(src, n, lanes, a, b, r, p0, step, count, best, arg);
+}
+
+// Buffers of AddPartAtAnchors, kept per thread: they only grow, so that the many calls per
+// image neither allocate nor clear memory (every element read was written in the same call).
+struct DtScratch {
+  std::vector<float> tmp, dt;
+  std::vector<int> tx, ty, arg, col;
+  std::vector<double> col_major, best, src, z, g;
+  std::vector<int> v;
+};
+template <typename T>
+T* Grow(std::vector<T>& v, size_t n) {
+  if (v.size() < n) v.resize(n);
+  return v.data();
 }
 
 }  // namespace
@@ -383,8 +425,12 @@ void WindowPass(const double* src, int n, int lanes, double a, double b, int r, 
 void AddPartAtAnchors(const ScoreMap& resp, const DpmPart& part, int off_x, int off_y,
                       ScoreMap* score, std::vector<int>* part_x, std::vector<int>* part_y) {
   const size_t npos = score->v.size();
-  part_x->assign(npos, -1);
-  part_y->assign(npos, -1);
+  VA_CHECK((part_x == nullptr) == (part_y == nullptr), "part_x and part_y: both or neither");
+  const bool want_arg = part_x != nullptr;
+  if (want_arg) {
+    part_x->assign(npos, -1);
+    part_y->assign(npos, -1);
+  }
   if (resp.v.empty()) {
     std::fill(score->v.begin(), score->v.end(), kNegInf);
     return;
@@ -400,59 +446,66 @@ void AddPartAtAnchors(const ScoreMap& resp, const DpmPart& part, int off_x, int 
       if (ry < y_lo || ry >= y_hi || rx < x_lo || rx >= x_hi)
         score->v[static_cast<size_t>(ry) * score->cols + rx] = kNegInf;
   if (nx <= 0 || ny <= 0) return;
+  thread_local DtScratch sc;
   const int rows = resp.rows, cols = resp.cols;
+  const size_t nt = static_cast<size_t>(rows) * nx, nd = static_cast<size_t>(ny) * nx;
   // x pass: tmp (rows x nx) = the transform along x at the anchor columns, tx its argmax.
-  std::vector<float> tmp(static_cast<size_t>(rows) * nx);
-  std::vector<int> tx(tmp.size());
+  float* tmp = Grow(sc.tmp, nt);
+  int* tx = want_arg ? Grow(sc.tx, nt) : nullptr;
   const int rx_win = WindowRadius(part.def[0], part.def[1], Range(resp.v.data(), resp.v.size()));
   if (rx_win <= kMaxDtWindow / 2) {
     // Lanes = rows: a transposed copy makes each column contiguous.
-    std::vector<double> col_major(static_cast<size_t>(cols) * rows), best(static_cast<size_t>(nx) * rows);
-    std::vector<int> arg(best.size());
+    double* col_major = Grow(sc.col_major, static_cast<size_t>(cols) * rows);
+    double* best = Grow(sc.best, nt);
+    int* arg = want_arg ? Grow(sc.arg, nt) : nullptr;
     for (int y = 0; y < rows; ++y)
       for (int x = 0; x < cols; ++x)
         col_major[static_cast<size_t>(x) * rows + y] = resp.v[static_cast<size_t>(y) * cols + x];
-    WindowPass(col_major.data(), cols, rows, part.def[0], part.def[1], rx_win, 2 * x_lo + ox, 2, nx,
-               best.data(), arg.data());
+    WindowPass(col_major, cols, rows, part.def[0], part.def[1], rx_win, 2 * x_lo + ox, 2, nx, best, arg);
     for (int i = 0; i < nx; ++i)
       for (int y = 0; y < rows; ++y) {
         tmp[static_cast<size_t>(y) * nx + i] = static_cast<float>(best[static_cast<size_t>(i) * rows + y]);
-        tx[static_cast<size_t>(y) * nx + i] = arg[static_cast<size_t>(i) * rows + y];
+        if (want_arg) tx[static_cast<size_t>(y) * nx + i] = arg[static_cast<size_t>(i) * rows + y];
       }
   } else {
-    std::vector<int> v;
-    std::vector<double> z, g;
-    for (int y = 0; y < rows; ++y)
-      Dt1dAt(&resp.v[static_cast<size_t>(y) * cols], cols, 1, part.def[0], part.def[1],
-             2 * x_lo + ox, 2, nx, &tmp[static_cast<size_t>(y) * nx], 1, &tx[static_cast<size_t>(y) * nx],
-             v, z, g);
+    int* targ = Grow(sc.arg, static_cast<size_t>(nx));
+    for (int y = 0; y < rows; ++y) {
+      Dt1dAt(&resp.v[static_cast<size_t>(y) * cols], cols, 1, part.def[0], part.def[1], 2 * x_lo + ox, 2,
+             nx, &tmp[static_cast<size_t>(y) * nx], 1, targ, sc.v, sc.z, sc.g);
+      if (want_arg) std::copy(targ, targ + nx, tx + static_cast<size_t>(y) * nx);
+    }
   }
   // y pass at the anchor rows; lanes = the nx anchor columns (tmp's rows are contiguous).
-  const int ry_win = WindowRadius(part.def[2], part.def[3], Range(tmp.data(), tmp.size()));
-  std::vector<float> dt(static_cast<size_t>(ny) * nx);
-  std::vector<int> ty(dt.size());
+  const int ry_win = WindowRadius(part.def[2], part.def[3], Range(tmp, nt));
+  float* dt = Grow(sc.dt, nd);
+  int* ty = want_arg ? Grow(sc.ty, nd) : nullptr;
   if (ry_win <= kMaxDtWindow / 2) {
-    std::vector<double> src(tmp.begin(), tmp.end()), best(dt.size());
-    WindowPass(src.data(), rows, nx, part.def[2], part.def[3], ry_win, 2 * y_lo + oy, 2, ny,
-               best.data(), ty.data());
-    for (size_t k = 0; k < dt.size(); ++k) dt[k] = static_cast<float>(best[k]);
+    double* src = Grow(sc.src, nt);
+    double* best = Grow(sc.best, nd);
+    for (size_t k = 0; k < nt; ++k) src[k] = tmp[k];
+    WindowPass(src, rows, nx, part.def[2], part.def[3], ry_win, 2 * y_lo + oy, 2, ny, best, ty);
+    for (size_t k = 0; k < nd; ++k) dt[k] = static_cast<float>(best[k]);
   } else {
-    std::vector<int> v, col(ny);
-    std::vector<double> z, g;
+    int* col = Grow(sc.col, static_cast<size_t>(ny));
     for (int i = 0; i < nx; ++i) {
-      Dt1dAt(&tmp[i], rows, nx, part.def[2], part.def[3], 2 * y_lo + oy, 2, ny, &dt[i], nx,
-             col.data(), v, z, g);
-      for (int j = 0; j < ny; ++j) ty[static_cast<size_t>(j) * nx + i] = col[j];
+      Dt1dAt(&tmp[i], rows, nx, part.def[2], part.def[3], 2 * y_lo + oy, 2, ny, &dt[i], nx, col, sc.v,
+             sc.z, sc.g);
+      if (want_arg)
+        for (int j = 0; j < ny; ++j) ty[static_cast<size_t>(j) * nx + i] = col[j];
     }
   }
-  for (int j = 0; j < ny; ++j)
+  for (int j = 0; j < ny; ++j) {
+    float* out = &score->v[static_cast<size_t>(y_lo + j) * score->cols + x_lo];
+    const float* d = dt + static_cast<size_t>(j) * nx;
+    for (int i = 0; i < nx; ++i) out[i] += d[i];
+    if (!want_arg) continue;
+    const size_t pos = static_cast<size_t>(y_lo + j) * score->cols + x_lo;
     for (int i = 0; i < nx; ++i) {
-      const size_t k = static_cast<size_t>(j) * nx + i;
-      const size_t pos = static_cast<size_t>(y_lo + j) * score->cols + x_lo + i;
-      score->v[pos] += dt[k];
-      (*part_y)[pos] = ty[k];
-      (*part_x)[pos] = tx[static_cast<size_t>(ty[k]) * nx + i];
+      const int q = ty[static_cast<size_t>(j) * nx + i];
+      (*part_y)[pos + i] = q;
+      (*part_x)[pos + i] = tx[static_cast<size_t>(q) * nx + i];
     }
+  }
 }
 
 ScoreMap Correlate(const FhogMap& map, const FhogMap& filter) {

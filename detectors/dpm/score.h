@@ -61,7 +61,8 @@ ScoreMap DistanceTransform(const ScoreMap& in, const std::array<double, 4>& def,
 // Adds part `part`'s distance-transformed response `resp` (a part-level response map) at
 // every root position's anchor (2 rx + off_x + anchor_x, likewise y; off = PartLevelCell(0,
 // ...)) to `score` (-infinity where the anchor falls outside `resp`), and records the argmax
-// in part_x/part_y: ScoreLevel's per-part step (the transform evaluated at the anchors only).
+// in part_x/part_y (both null: values only): ScoreLevel's per-part step (the transform evaluated
+// at the anchors only).
 void AddPartAtAnchors(const ScoreMap& resp, const DpmPart& part, int off_x, int off_y,
                       ScoreMap* score, std::vector<int>* part_x, std::vector<int>* part_y);
 

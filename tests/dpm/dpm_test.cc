@@ -140,8 +140,11 @@ TEST(DpmDistanceTransform, AnchorsMatchBruteForceInBothRegimes) {
       score.rows = resp.rows / 2 + 1;
       score.cols = resp.cols / 2 + 1;
       score.v.assign(static_cast<size_t>(score.rows) * score.cols, 0.5f);
+      ScoreMap values_only = score;
       std::vector<int> px, py;
       AddPartAtAnchors(resp, part, off_x, off_y, &score, &px, &py);
+      AddPartAtAnchors(resp, part, off_x, off_y, &values_only, nullptr, nullptr);
+      ASSERT_EQ(values_only.v, score.v) << "without placements: the same scores";
       auto value = [&](int qx, int qy, int ax, int ay) {
         const double dx = qx - ax, dy = qy - ay;
         const float tx = static_cast<float>(resp.at(qy, qx) - (part.def[0] * dx + part.def[1] * dx * dx));
