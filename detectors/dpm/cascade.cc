@@ -488,6 +488,7 @@ DpmCascade BuildCascade(const DpmModel& model, const CascadeOptions& o) {
             u += std::max(0.0, static_cast<double>(p.filter.at(r, col, k))) * FhogChannelUpperBound(k);
       cc.part_upper.push_back(u * 1.0001 + 1e-4);
     }
+    cc.score_upper = ComponentScoreUpperBound(model, static_cast<int>(cas.components.size()));
     cas.components.push_back(std::move(cc));
   }
   return cas;
@@ -500,6 +501,7 @@ FhogPyramid BuildDetectPyramid(const cv::Mat& image, const DpmModel& model, cons
   o.pad_x = model.pad_x;
   o.pad_y = model.pad_y;
   o.truncation_channel = true;
+  o.resize = model.pyramid_resize;
   return BuildPyramid(image, o);
 }
 
@@ -516,7 +518,7 @@ std::vector<Placement> ScorePlacementsCascade(const DpmModel& model, const DpmCa
   std::vector<std::vector<int64_t>> reached(nlev, std::vector<int64_t>(nstages + 1, 0));
   std::vector<int64_t> fallbacks(nlev, 0), dense(nlev, 0);
   std::vector<char> can_pass(nc);  // ComponentScoreUpperBound > threshold
-  for (int comp = 0; comp < nc; ++comp) can_pass[comp] = ComponentScoreUpperBound(model, comp) > threshold;
+  for (int comp = 0; comp < nc; ++comp) can_pass[comp] = cas.components[comp].score_upper > threshold;
   ParallelFor(0, nlev, [&](int64_t j) {
     const int level = first + static_cast<int>(j);
     std::vector<int> px, py;

@@ -63,6 +63,8 @@ struct DpmCascade {
     std::vector<FhogMap> parts;
     std::vector<FhogMap> parts_approx;  // the same with the residual channel 0 (PCA score only)
     std::vector<double> part_upper;  // upper bound of the full part score at any position
+    double score_upper = 0;          // ComponentScoreUpperBound (components at or below the
+                                     // threshold are skipped)
   };
   std::vector<Component> components;  // as model.components
   // Size 2 (parts + 1): stage 0 = PCA root + bias, k = 1..parts: + PCA part k, parts + 1:

@@ -77,6 +77,7 @@ std::string SerializeDpmModel(const DpmModel& model) {
   h["bias_feature"] = model.bias_feature;
   h["min_quadratic"] = model.min_quadratic;
   h["threshold"] = model.threshold;
+  h["pyramid_resize"] = model.pyramid_resize == PyramidResize::kArea ? "area" : "linear";
   json comps = json::array();
   size_t floats = 0;
   for (const auto& c : model.components) {
@@ -137,6 +138,17 @@ DpmModel ParseDpmModel(const std::string& bytes, const std::string& src) {
     m.bias_feature = h.at("bias_feature").get<double>();
     m.min_quadratic = h.at("min_quadratic").get<double>();
     m.threshold = h.at("threshold").get<double>();
+    if (version == 1) {
+      m.pyramid_resize = PyramidResize::kArea;
+    } else {
+      const std::string r = h.at("pyramid_resize").get<std::string>();
+      if (r == "area")
+        m.pyramid_resize = PyramidResize::kArea;
+      else if (r == "linear")
+        m.pyramid_resize = PyramidResize::kLinear;
+      else
+        throw InputError(Str(src, ": pyramid_resize '", r, "' is neither 'area' nor 'linear'"));
+    }
     const json& count = h.at("float_count");
     if (!count.is_number_unsigned() && !(count.is_number_integer() && count.get<int64_t>() >= 0))
       throw InputError(Str(src, ": float_count ", count.dump(), " is not a non-negative integer"));

@@ -46,7 +46,8 @@ struct DpmComponent {
 
 struct DpmModel {
   static constexpr const char* kFormat = "viewaug-dpm";
-  static constexpr int kVersion = 1;
+  // 2: adds "pyramid_resize" (version 1 models were trained on kArea pyramids).
+  static constexpr int kVersion = 2;
 
   std::string class_name;
   int cell_size = 8;
@@ -55,6 +56,8 @@ struct DpmModel {
   double bias_feature = 10.0;     // voc-release5 model.features.bias
   double min_quadratic = 0.01;    // lower bound on def[1], def[3] (voc-release5 lower bounds)
   double threshold = -1.0;        // default detection threshold (score)
+  // The resampling of the pyramids the model was trained on; detection uses the same.
+  PyramidResize pyramid_resize = PyramidResize::kLinear;
   std::vector<DpmComponent> components;
 
   int num_parts() const;          // parts of the first component (0 if none)
@@ -70,8 +73,9 @@ DpmComponent Mirror(const DpmComponent& c);
 // Refreshes every mirrored component from its base with Mirror().
 void SyncMirrors(DpmModel* model);
 
-// Writes the model: a one-line JSON header {"format": "viewaug-dpm", "version": 1, "class",
-// "cell_size", "interval", "pad", "bias_feature", "min_quadratic", "threshold", "components":
+// Writes the model: a one-line JSON header {"format": "viewaug-dpm", "version": 2, "class",
+// "cell_size", "interval", "pad", "bias_feature", "min_quadratic", "threshold",
+// "pyramid_resize": "area" | "linear", "components":
 // [{"root": [rows, cols, channels], "bias", "mirror_of", "parts": [{"size": [r, c, ch],
 // "anchor": [x, y], "def": [4]}], "bbox_coef": [...]}], "float_count": N} then "\n", then N
 // little-endian float32 values: every root filter then its parts' filters, in order. Doubles
@@ -82,8 +86,8 @@ std::string SerializeDpmModel(const DpmModel& model);
 
 // Reads a model written by WriteDpmModel. Throws InputError naming the file for: a missing
 // file, a header that is not JSON, another format name, a version newer than kVersion
-// ("... version 2 is newer than this build reads (1)"), inconsistent shapes or a truncated
-// float block.
+// ("... version 3 is newer than this build reads (2)"), inconsistent shapes or a truncated
+// float block. A version 1 file (no "pyramid_resize") reads as kArea.
 DpmModel ReadDpmModel(const std::filesystem::path& path);
 DpmModel ParseDpmModel(const std::string& bytes, const std::string& source);
 

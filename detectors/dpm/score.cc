@@ -649,6 +649,7 @@ FhogPyramid BuildDpmPyramid(const cv::Mat& image, const DpmModel& model) {
   o.pad_x = model.pad_x;
   o.pad_y = model.pad_y;
   o.truncation_channel = true;
+  o.resize = model.pyramid_resize;
   return BuildPyramid(image, o);
 }
 

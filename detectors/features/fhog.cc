@@ -335,12 +335,21 @@ FhogMap::FhogMap(int r, int c, int ch)
   VA_CHECK(r >= 0 && c >= 0 && ch > 0);
 }
 
-FhogMap ComputeFhog(const cv::Mat& image, int cell_size) {
+namespace {
+
+// ComputeFhog, written straight into the interior of PadFhog's output when pad is given (no
+// intermediate map to allocate, clear and copy); the same values either way.
+struct FhogPad {
+  int x = 0, y = 0;
+  bool truncation_channel = false;
+};
+FhogMap ComputeFhogImpl(const cv::Mat& image, int cell_size, const FhogPad* pad) {
   if (cell_size < 2)
     throw InputError(Str("ComputeFhog: cell_size ", cell_size, " must be >= 2"));
   const Planes pl = ToPlanes(image);
   const Grid g = MakeGrid(image.rows, image.cols, cell_size);
-  if (g.cells_r == 0 || g.cells_c == 0 || g.hog_r == 0 || g.hog_c == 0) return FhogMap();
+  if (g.cells_r == 0 || g.cells_c == 0 || g.hog_r == 0 || g.hog_c == 0)
+    return pad ? PadFhog(FhogMap(), pad->x, pad->y, pad->truncation_channel) : FhogMap();
 
   const ColumnVote cv_votes = MakeColumnVotes(g);
   const int hist_c = g.cells_c + 2;
@@ -420,7 +429,13 @@ FhogMap ComputeFhog(const cv::Mat& image, int cell_size) {
     }
   }, 4);
 
-  FhogMap out(g.hog_r, g.hog_c);
+  const int px = pad ? pad->x : 0, py = pad ? pad->y : 0;
+  FhogMap out(g.hog_r + 2 * py, g.hog_c + 2 * px,
+              pad && pad->truncation_channel ? kFhogChannels + 1 : kFhogChannels);
+  if (pad && pad->truncation_channel)
+    for (int r = 0; r < out.rows; ++r)
+      for (int c = 0; c < out.cols; ++c)
+        if (r < py || r >= py + g.hog_r || c < px || c >= px + g.hog_c) out.cell(r, c)[kFhogTruncationChannel] = 1.f;
   const float eps = 0.0001f;
   ParallelForRange(0, g.hog_r, [&](int64_t lo, int64_t hi) {
     for (int64_t y = lo; y < hi; ++y) {
@@ -440,7 +455,7 @@ FhogMap ComputeFhog(const cv::Mat& image, int cell_size) {
           inv[i] = 0.1f / nn[i];
         }
         const float* h = hist.data() + ((y + 1) * cc + (x + 1)) * kBins;
-        float* f = out.cell(static_cast<int>(y), x);
+        float* f = out.cell(static_cast<int>(y) + py, x + px);
         float t[4] = {0, 0, 0, 0};
         for (int o = 0; o < kBins; ++o) {
           const float v0 = std::min(h[o], nn[0]) * inv[0];
@@ -464,6 +479,10 @@ FhogMap ComputeFhog(const cv::Mat& image, int cell_size) {
   }, 2);
   return out;
 }
+
+}  // namespace
+
+FhogMap ComputeFhog(const cv::Mat& image, int cell_size) { return ComputeFhogImpl(image, cell_size, nullptr); }
 
 FhogMap FlipFhog(const FhogMap& map) {
   VA_CHECK(map.channels >= kFhogChannels);
@@ -495,6 +514,7 @@ bool PyramidOptions::Check(std::string* why) const {
   if (interval < 1) return fail(Str("interval ", interval, " must be >= 1"));
   if (pad_x < 0 || pad_y < 0) return fail(Str("pad_x/pad_y (", pad_x, ", ", pad_y, ") must be >= 0"));
   if (min_level_cells < 1) return fail(Str("min_level_cells ", min_level_cells, " must be >= 1"));
+  if (resize != PyramidResize::kArea && resize != PyramidResize::kLinear) return fail("unknown pyramid resize");
   return true;
 }
 
@@ -535,7 +555,8 @@ FhogPyramid BuildPyramid(const cv::Mat& image, const PyramidOptions& o) {
 
   auto finish = [&](int l, const cv::Mat& scaled, int cs) {
     FhogLevel& lv = pyr.levels[l];
-    lv.map = PadFhog(ComputeFhog(scaled, cs), o.pad_x, o.pad_y, o.truncation_channel);
+    const FhogPad pad{o.pad_x, o.pad_y, o.truncation_channel};
+    lv.map = ComputeFhogImpl(scaled, cs, &pad);
     lv.scale = std::pow(2.0, 1.0 - static_cast<double>(l) / o.interval);
     lv.cell_size = o.cell_size;
     lv.pad_x = o.pad_x;
@@ -543,11 +564,12 @@ FhogPyramid BuildPyramid(const cv::Mat& image, const PyramidOptions& o) {
     lv.image_size = scaled.size();
     lv.computed_cell_size = cs;
   };
-  auto resized = [](const cv::Mat& src, double s) {
+  const int interpolation = o.resize == PyramidResize::kLinear ? cv::INTER_LINEAR : cv::INTER_AREA;
+  auto resized = [interpolation](const cv::Mat& src, double s) {
     const int w = std::max(1, (int)std::lround(src.cols * s));
     const int h = std::max(1, (int)std::lround(src.rows * s));
     cv::Mat dst;
-    cv::resize(src, dst, cv::Size(w, h), 0, 0, cv::INTER_AREA);
+    cv::resize(src, dst, cv::Size(w, h), 0, 0, interpolation);
     return dst;
   };
   // One chain per level of the first octave: (2x level, root level, then halvings).

@@ -93,6 +93,15 @@ FhogMap ComputeFhog(const cv::Mat& image, int cell_size = 8);
 FhogMap FlipFhog(const FhogMap& map);
 
 // Options of a voc-release5 style feature pyramid (featpyramid.m).
+// How BuildPyramid scales the image between levels (every factor is in [0.5, 1)).
+enum class PyramidResize {
+  kArea,    // cv::INTER_AREA: area averaging, as voc-release5's resize; slow for ratios that
+            // are not integers (most levels: 3.5 of the 9 ms of an interval-3 pyramid of a
+            // 500x375 image)
+  kLinear,  // cv::INTER_LINEAR: 2 taps per axis, which cover a footprint of 1 to 2 pixels as
+            // well as area averaging does for these factors; about 10x faster
+};
+
 struct PyramidOptions {
   int cell_size = 8;      // root-level cell size in pixels (voc's sbin); must be even, >= 4
   int interval = 10;      // levels per octave (voc's interval), >= 1
@@ -106,6 +115,7 @@ struct PyramidOptions {
   // voc-release5's boundary-occlusion feature (which it sets in pad + 1 cells, because its own
   // feature maps lack the dropped outer ring; here exactly the pad cells get it).
   bool truncation_channel = false;
+  PyramidResize resize = PyramidResize::kArea;
 
   bool Check(std::string* why) const;
 };

@@ -334,9 +334,9 @@ TEST(DpmModelIo, RoundTripIsExact) {
 TEST(DpmModelIo, RejectsNewerVersionAndDamage) {
   const std::string bytes = SerializeDpmModel(RandomModel(6, 1));
   std::string newer = bytes;
-  const size_t at = newer.find("\"version\":1");
+  const size_t at = newer.find("\"version\":2");
   ASSERT_NE(at, std::string::npos);
-  newer.replace(at, 11, "\"version\":2");
+  newer.replace(at, 11, "\"version\":3");
   try {
     ParseDpmModel(newer, "future.dpm");
     FAIL() << "expected InputError";
@@ -348,6 +348,39 @@ TEST(DpmModelIo, RejectsNewerVersionAndDamage) {
   EXPECT_THROW(ParseDpmModel("{\"format\":\"other\"}\n", "o.dpm"), InputError);
   EXPECT_THROW(ParseDpmModel("not json\n", "o.dpm"), InputError);
   EXPECT_THROW(ReadDpmModel("/nonexistent/dir/m.dpm"), InputError);
+}
+
+// The pyramid resampling is part of the model: version 1 files (before the field) read as the
+// area resampling they were trained with; version 2 round-trips both and rejects other names.
+TEST(DpmModelIo, PyramidResizeIsRecorded) {
+  DpmModel m = RandomModel(7, 1);
+  EXPECT_EQ(m.pyramid_resize, PyramidResize::kLinear) << "new models: linear";
+  for (PyramidResize r : {PyramidResize::kArea, PyramidResize::kLinear}) {
+    m.pyramid_resize = r;
+    EXPECT_EQ(ParseDpmModel(SerializeDpmModel(m), "m.dpm").pyramid_resize, r);
+  }
+  std::string v1 = SerializeDpmModel(m);  // linear, rewritten as a version 1 header
+  const size_t at = v1.find("\"version\":2");
+  ASSERT_NE(at, std::string::npos);
+  v1.replace(at, 11, "\"version\":1");
+  const size_t f = v1.find("\"pyramid_resize\":\"linear\",");
+  ASSERT_NE(f, std::string::npos);
+  v1.erase(f, std::string("\"pyramid_resize\":\"linear\",").size());
+  EXPECT_EQ(ParseDpmModel(v1, "old.dpm").pyramid_resize, PyramidResize::kArea);
+  std::string bad = SerializeDpmModel(m);
+  bad.replace(bad.find("\"linear\""), 8, "\"cubic\"");
+  EXPECT_THROW(ParseDpmModel(bad, "bad.dpm"), InputError);
+  // And the detector's pyramid follows it.
+  const cv::Mat img = cv::Mat(120, 160, CV_8UC3, cv::Scalar(90, 120, 150));
+  cv::Mat noisy = img.clone();
+  cv::randu(noisy, 0, 255);
+  m.pyramid_resize = PyramidResize::kArea;
+  const FhogPyramid area = BuildDpmPyramid(noisy, m);
+  m.pyramid_resize = PyramidResize::kLinear;
+  const FhogPyramid linear = BuildDpmPyramid(noisy, m);
+  ASSERT_EQ(area.num_levels(), linear.num_levels());
+  EXPECT_EQ(area.levels[0].map.data, linear.levels[0].map.data) << "level 0 is the image itself";
+  EXPECT_NE(area.levels[1].map.data, linear.levels[1].map.data);
 }
 
 cv::Mat NoiseImage(Rng& rng, int w, int h) {

@@ -378,11 +378,22 @@ TEST(FhogPyramid, PaddingAndTruncationChannel) {
   PyramidOptions o;
   o.truncation_channel = true;
   o.pad_x = o.pad_y = 1;
-  const FhogPyramid p = BuildPyramid(SyntheticScene(100, 90, CV_8UC1, 4), o);
+  const cv::Mat scene = SyntheticScene(100, 90, CV_8UC1, 4);
+  const FhogPyramid p = BuildPyramid(scene, o);
   for (const FhogLevel& lv : p.levels) {
     ASSERT_EQ(lv.map.channels, 32);
     EXPECT_EQ(lv.map.at(0, 0, 31), 1.f);
   }
+  // The pyramid writes each level straight into its padded map: the same as padding after.
+  EXPECT_EQ(p.levels[o.interval].map.data, PadFhog(ComputeFhog(scene, 8), 1, 1, true).data);
+  EXPECT_EQ(p.levels[0].map.data, PadFhog(ComputeFhog(scene, 4), 1, 1, true).data);
+  // An image too small for any cell gives a level of padding only.
+  o.interval = 1;
+  o.min_level_cells = 1;
+  const cv::Mat tiny = SyntheticScene(12, 12, CV_8UC1, 5);
+  const FhogPyramid q = BuildPyramid(tiny, o);
+  ASSERT_GE(q.num_levels(), 2);
+  EXPECT_EQ(q.levels[1].map.data, PadFhog(ComputeFhog(tiny, 8), 1, 1, true).data);
 }
 
 TEST(FhogPyramid, DeterministicAcrossThreadCountsAndSmallImages) {

@@ -341,10 +341,10 @@ TEST(BadInput, ModelFromANewerVersion) {
   const fs::path root = dir / "voc";
   WriteTinyVoc(root, "test", {CarRecord("good", 96, 72, {20, 20, 70, 55})});
   const fs::path model = dir / "future.dpm";
-  WriteFileAtomic(model, TinyModel(2));
+  WriteFileAtomic(model, TinyModel(DpmModel::kVersion + 1));
   ExpectCleanFailure(RunViewaug({"detect", "--model", model.string(), "--voc", root.string(), "--set", "test",
                                  "--out", (dir / "dets.txt").string(), "--quiet"}),
-                     model.string(), "version 2 is newer");
+                     model.string(), Str("version ", DpmModel::kVersion + 1, " is newer"));
   const fs::path cut = dir / "cut.dpm";
   const std::string ok = TinyModel();
   WriteFileAtomic(cut, ok.substr(0, ok.size() - 7));
