@@ -8,8 +8,8 @@
 // the threshold is set so that a few hundred placements reach NMS, as with a real model).
 //
 // BM_DpmDetectCascade: the same image, model and threshold through the star-cascade
-// (detectors/dpm/cascade.h) at the model's interval and at interval 5, in the same run as
-// BM_DpmDetect: dpm_detect_cascade_ms / dpm_detect_cascade_i5_ms (+ _cpu_ms), and how many of
+// (detectors/dpm/cascade.h) at the model's interval and at intervals 5 and 3, in the same run
+// as BM_DpmDetect: dpm_detect_cascade_ms / _i5_ms / _i3_ms (+ _cpu_ms), and how many of
 // the exact detector's detections it keeps (cascade_kept_fraction: same root placement, same
 // score). The random model has no training positives: the PAA offsets are calibrated on the
 // root boxes of the exact detector's 10 best detections on this image, as stand-ins.
@@ -222,6 +222,7 @@ BENCHMARK(BM_DpmDetectCascade)
     ->ArgNames({"interval"})
     ->Arg(0)
     ->Arg(5)
+    ->Arg(3)
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime()
     ->MinTime(2.0);

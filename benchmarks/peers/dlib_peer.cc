@@ -14,7 +14,7 @@
 //    DPM's root area (4000 px^2, between its min/max root area) at the group's aspect ratio.
 //    adjust_threshold -1 so that the PR curve reaches low-scoring detections.
 //  - ours: TrainDpm with DpmTrainOptions defaults (8 parts, 4 latent iterations, ...) and
-//    components = N; DetectDpm at threshold -1.5 (below the -1 margin), NMS 0.5.
+//    components = N; DetectDpm at the model's threshold (-1, the negatives' margin), NMS 0.5.
 // AP on train_side (the training positives) is reported too, as a check that each detector
 // fits its training data. Detection time: wall and process-CPU milliseconds per `test` image, the image already
 // decoded (ours with --threads threads, dlib single-threaded: evaluate_detectors has no
@@ -22,16 +22,16 @@
 //
 //  - ours with the star-cascade (detectors/dpm/cascade.h, rows viewaug_dpm_cascade_iK): the
 //    same model, BuildCascade (5 PCA dims) calibrated on the train_side positives (stage
-//    thresholds --cascade-thresholds, default relative = threshold-relative offsets, row
+//    thresholds --cascade-thresholds, relative = threshold-relative offsets, row
 //    suffix none; paa = the paper's PAA thresholds, suffix _paa; none = no cascade, the exact
 //    detector on the K-level pyramid, rows viewaug_dpm_iK; --cascade-slack subtracted),
 //    detection pyramid of K levels per octave
-//    (--cascade-intervals, default 10 = the model's and 5), threshold --cascade-threshold
-//    (default -1.5, the exact rows' threshold), NMS 0.5. The
-//    calibration time is printed, not counted per image.
+//    (--cascade-intervals, default 3), threshold --cascade-threshold (default -1, the model's),
+//    NMS 0.5; the defaults are the operating point the issue's comparison uses (slack 0.75,
+//    paa and none). The calibration time is printed, not counted per image.
 // Usage: dlib_peer [--root VIEWBENCH] [--out results.json] [--threads 2] [--models DIR]
 //                  [--methods dlib,dpm,cascade] [--components 1,3] [--dlib-c 10]
-//                  [--cascade-intervals 10,5] [--cascade-slack 0] [--cascade-thresholds relative,paa,none]
+//                  [--cascade-intervals 3] [--cascade-slack 0.75] [--cascade-thresholds paa,none]
 // The default root is VIEWAUG_SHARED_DIR/benchmarks/viewbench-cars; when it is absent the
 // program says so and exits 0 (nothing measured). --models DIR keeps trained models (ours as
 // .dpm, dlib's as dlib serialisations) and reuses them when present.
@@ -223,11 +223,14 @@ int main(int argc, char** argv) {
   fs::path root = fs::path(VIEWAUG_SHARED_DIR) / "benchmarks" / "viewbench-cars";
   fs::path out = "dlib_peer.json", models;
   int threads = 2;
-  std::string methods = "dlib,dpm,cascade", counts = "1,3", cascade_intervals = "10,5";
-  double cascade_slack = 0;
-  std::string cascade_modes = "relative";
+  // The cascade rows' defaults: the operating point measured against dlib (issue 6): 3 levels
+  // per octave (no AP lost against the model's 10 on viewbench), PAA stage thresholds with
+  // 0.75 of slack (less drops test cars, more buys no AP here), the model's threshold -1.
+  std::string methods = "dlib,dpm,cascade", counts = "1,3", cascade_intervals = "3";
+  double cascade_slack = 0.75;
+  std::string cascade_modes = "paa,none";
   int limit_test = 0;               // debugging: only the first N test images (AP not comparable)
-  double cascade_threshold = -1.5;
+  double cascade_threshold = -1.0;
   // C = 1 (dlib's example value) underfits here: AP 0.20 on its own training images (train_side)
   // with our AP code; C = 10 fits them (AP 1.0), test AP 0.0027 -> 0.20. Chosen by the fit.
   double dlib_c = 10;
@@ -236,8 +239,8 @@ int main(int argc, char** argv) {
     if (a == "--help" || a == "-h") {
       std::cout << "Usage: dlib_peer [--root VIEWBENCH] [--out results.json] [--threads 2] [--models DIR]\n"
                    "                 [--methods dlib,dpm,cascade] [--components 1,3] [--dlib-c 10]\n"
-                   "                 [--cascade-intervals 10,5] [--cascade-slack 0]\n"
-                   "                 [--cascade-thresholds relative,paa,none] [--cascade-threshold -1.5]\n"
+                   "                 [--cascade-intervals 3] [--cascade-slack 0.75]\n"
+                   "                 [--cascade-thresholds paa,none] [--cascade-threshold -1]\n"
                    "                 [--limit-test N]\n"
                    "Trains (or, with --models, reuses) dlib's HOG detector and our DPM on viewbench-cars\n"
                    "train_side + train_neg and reports AP on test / test_rare and ms per image\n"
@@ -382,14 +385,14 @@ int main(int argc, char** argv) {
       std::vector<double> wall, cpu;
       for (size_t i = 0; i < imgs.size(); ++i) {
         const double w0 = NowMs(), c0 = CpuMs();
-        const auto ps = DetectDpm(m, imgs[i], -1.5, 0.5);
+        const auto ps = DetectDpm(m, imgs[i], m.threshold, 0.5);
         wall.push_back(NowMs() - w0);
         cpu.push_back(CpuMs() - c0);
         for (const auto& p : ps) per[i].push_back({test.images[i].id, p.score, p.box});
       }
       std::vector<eval::Detection> train_dets;
       for (size_t i = 0; i < side_imgs.size(); ++i)
-        for (const auto& p : DetectDpm(m, side_imgs[i], -1.5, 0.5)) train_dets.push_back({side.images[i].id, p.score, p.box});
+        for (const auto& p : DetectDpm(m, side_imgs[i], m.threshold, 0.5)) train_dets.push_back({side.images[i].id, p.score, p.box});
       r.ap_train = eval::EvaluateDetections(gt_side, train_dets).ap;
       // AP at higher thresholds: NMS commutes with a score cut (a box only suppresses lower
       // ones), so these are the detections the exact detector gives at that threshold.
