@@ -119,12 +119,13 @@ bool PrPlotOptions::Check(std::string* why) const {
   return true;
 }
 
-cv::Mat DrawPrPlot(const std::vector<PrCurve>& curves, const PrPlotOptions& options) {
-  std::string why;
-  VA_CHECK(options.Check(&why), why);
-  for (const PrCurve& c : curves)
-    VA_CHECK(c.recall.size() == c.precision.size(), "curve '", c.label, "': size mismatch");
+namespace {
 
+// The plot with the legend inside the plot area (in the corner that hides the fewest curve
+// samples; *hidden gets that count) or, with legend_outside, in a column right of a narrower
+// plot area (*column: that column's width).
+cv::Mat DrawPrPlotLayout(const std::vector<PrCurve>& curves, const PrPlotOptions& options,
+                         bool legend_outside, long* hidden, int* column) {
   const int W = options.width, H = options.height;
   // Text scales with the image so that a 400 px plot and a 1600 px plot both read well.
   const double s = std::clamp(std::min(W / 800.0, H / 600.0), 0.4, 3.0);
@@ -133,8 +134,24 @@ cv::Mat DrawPrPlot(const std::vector<PrCurve>& curves, const PrPlotOptions& opti
   const int text_th = std::max(1, static_cast<int>(std::lround(s)));
   const cv::Scalar black(0, 0, 0), grid(225, 225, 225), axis(60, 60, 60);
 
+  // Legend size (from its text alone).
+  std::vector<std::string> lines;
+  int text_w = 0, text_h = 0;
+  for (const PrCurve& c : curves) {
+    lines.push_back(c.label + (std::isnan(c.ap) ? "  (AP n/a)" : "  (AP " + Fixed(c.ap, 3) + ")"));
+    const cv::Size ts = TextSize(lines.back(), legend_scale, text_th);
+    text_w = std::max(text_w, ts.width);
+    text_h = std::max(text_h, ts.height);
+  }
+  const int pad = static_cast<int>(8 * s), sample = static_cast<int>(30 * s);
+  const int row = text_h + static_cast<int>(10 * s);
+  const int box_w = pad + sample + pad + text_w + pad;
+  const int box_h = pad + row * static_cast<int>(lines.size()) - static_cast<int>(10 * s) + pad;
+  *column = box_w + 2 * pad;
+
   cv::Mat img(H, W, CV_8UC3, cv::Scalar(255, 255, 255));
-  const int left = static_cast<int>(85 * s), right = static_cast<int>(25 * s);
+  const int left = static_cast<int>(85 * s);
+  const int right = legend_outside ? box_w + 2 * pad : static_cast<int>(25 * s);
   const int top = static_cast<int>((options.title.empty() ? 25 : 50) * s);
   const int bottom = static_cast<int>(70 * s);
   const cv::Rect plot(left, top, W - left - right, H - top - bottom);
@@ -200,20 +217,9 @@ cv::Mat DrawPrPlot(const std::vector<PrCurve>& curves, const PrPlotOptions& opti
   }
 
   // Legend inside the plot, in the corner that hides the least of the curves (bottom-left,
-  // where PR curves rarely pass, on ties).
+  // where PR curves rarely pass, on ties), or right of it.
+  *hidden = 0;
   if (!curves.empty()) {
-    std::vector<std::string> lines;
-    int text_w = 0, text_h = 0;
-    for (const PrCurve& c : curves) {
-      lines.push_back(c.label + (std::isnan(c.ap) ? "  (AP n/a)" : "  (AP " + Fixed(c.ap, 3) + ")"));
-      const cv::Size ts = TextSize(lines.back(), legend_scale, text_th);
-      text_w = std::max(text_w, ts.width);
-      text_h = std::max(text_h, ts.height);
-    }
-    const int pad = static_cast<int>(8 * s), sample = static_cast<int>(30 * s);
-    const int row = text_h + static_cast<int>(10 * s);
-    const int box_w = pad + sample + pad + text_w + pad;
-    const int box_h = pad + row * static_cast<int>(lines.size()) - static_cast<int>(10 * s) + pad;
     const int x0 = plot.x + pad, x1 = plot.x + plot.width - pad - box_w;
     const int y0 = plot.y + pad, y1 = plot.y + plot.height - pad - box_h;
     const cv::Rect candidates[] = {{x0, y1, box_w, box_h},
@@ -223,12 +229,17 @@ cv::Mat DrawPrPlot(const std::vector<PrCurve>& curves, const PrPlotOptions& opti
     cv::Rect box = candidates[0];
     long best = -1;
     for (const cv::Rect& cand : candidates) {
-      const long hidden = SamplesInside(polylines, cand);
-      if (best < 0 || hidden < best) {
-        best = hidden;
+      const long h = SamplesInside(polylines, cand);
+      if (best < 0 || h < best) {
+        best = h;
         box = cand;
       }
     }
+    if (legend_outside) {
+      box = cv::Rect(plot.x + plot.width + pad, plot.y, box_w, box_h);
+      best = 0;
+    }
+    *hidden = best;
     const cv::Rect clipped = box & cv::Rect(0, 0, W, H);
     img(clipped).setTo(cv::Scalar(255, 255, 255));
     cv::rectangle(img, clipped, cv::Scalar(160, 160, 160), 1);
@@ -242,6 +253,22 @@ cv::Mat DrawPrPlot(const std::vector<PrCurve>& curves, const PrPlotOptions& opti
     }
   }
   return img;
+}
+
+}  // namespace
+
+cv::Mat DrawPrPlot(const std::vector<PrCurve>& curves, const PrPlotOptions& options) {
+  std::string why;
+  VA_CHECK(options.Check(&why), why);
+  for (const PrCurve& c : curves)
+    VA_CHECK(c.recall.size() == c.precision.size(), "curve '", c.label, "': size mismatch");
+  long hidden = 0;
+  int column = 0;
+  cv::Mat inside = DrawPrPlotLayout(curves, options, false, &hidden, &column);
+  // Every corner hides some curve: a legend column on the right, if the plot keeps at least
+  // half the width.
+  if (hidden == 0 || column > options.width / 2) return inside;
+  return DrawPrPlotLayout(curves, options, true, &hidden, &column);
 }
 
 void WritePrPlot(const fs::path& path, const std::vector<PrCurve>& curves,

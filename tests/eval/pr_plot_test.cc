@@ -65,6 +65,22 @@ TEST(PrPlot, LegendAvoidsTheCurves) {
   EXPECT_GT(CountColor(img, cv::Rect(0, 0, 200, img.rows), kOrange), 2 * 450);
 }
 
+TEST(PrPlot, LegendMovesBesideThePlotWhenEveryCornerIsTaken) {
+  // Curves through all four corners: inside, the legend would hide one of them; it goes to a
+  // column on the right instead, so every curve keeps its far end (the image stays 800x600).
+  PrCurve a{"top", {0.0, 1.0}, {0.98, 0.98}, 0.9};
+  PrCurve b{"bottom", {0.0, 1.0}, {0.02, 0.02}, 0.1};
+  const cv::Mat img = DrawPrPlot({a, b});
+  ASSERT_EQ(img.cols, 800);
+  ASSERT_EQ(img.rows, 600);
+  // Both lines span the (narrower) plot area: blue and orange along their whole rows.
+  EXPECT_GT(CountColor(img, cv::Rect(0, 0, img.cols, 300), kBlue), 2 * 450);
+  EXPECT_GT(CountColor(img, cv::Rect(0, 300, img.cols, 300), kOrange), 2 * 450);
+  // The legend is right of the plot (whose frame ends near x = 555 here): its blue sample.
+  EXPECT_GT(CountColor(img, cv::Rect(565, 0, 235, 100), kBlue), 20);
+  EXPECT_EQ(CountColor(img, cv::Rect(565, 100, 235, 500), kBlue), 0);
+}
+
 TEST(PrPlot, HandlesEmptyAndNaNCurvesAndManyCurves) {
   PrCurve nan_curve{"no positives", {std::nan("")}, {0.0}, std::nan("")};
   PrCurve empty{"no detections", {}, {}, 0.0};
