@@ -290,7 +290,7 @@ void BM_DpmTrainSideSynth(benchmark::State& state, std::string synth_root) {
       const VocDataset test = LoadVocDataset(root, set);
       std::vector<eval::Detection> dets;
       for (const auto& r : test.images)
-        for (const auto& p : DetectDpm(model, ReadImage(test.ImagePath(r)), -1.5, 0.5))
+        for (const auto& p : DetectDpm(model, ReadImage(test.ImagePath(r)), model.threshold, 0.5))
           dets.push_back({r.id, p.score, p.box});
       state.counters[std::string("dpm_side_synth_ap_") + set] =
           eval::EvaluateDetections(eval::GroundTruthForClass(test.images, "car"), dets).ap;
