@@ -419,9 +419,11 @@ T* Grow(std::vector<T>& v, size_t n) {
 }  // namespace
 
 // Adds part `part`'s distance-transformed response at every root position's anchor to
-// `score` (-infinity where the anchor falls outside `resp`) and records the argmax, exactly
-// as ScoreComponentLevelReference does with the full DistanceTransform, but evaluating the
-// transform only at the anchors (every other cell of every other row).
+// `score` (-infinity where the anchor falls outside `resp`) and records the argmax, as
+// ScoreComponentLevelReference does with the full DistanceTransform (the same maxima; the
+// placement may differ at ties), but evaluating the transform only at the anchors (every
+// other cell of every other row), each pass by the windowed maximum (WindowRadius) where the
+// window is short and by the lower envelope (Dt1dAt) otherwise.
 void AddPartAtAnchors(const ScoreMap& resp, const DpmPart& part, int off_x, int off_y,
                       ScoreMap* score, std::vector<int>* part_x, std::vector<int>* part_y) {
   const size_t npos = score->v.size();
