@@ -481,12 +481,7 @@ DpmCascade BuildCascade(const DpmModel& model, const CascadeOptions& o) {
     for (const DpmPart& p : c.parts) {
       cc.parts.push_back(project(p.filter, true));
       cc.parts_approx.push_back(project(p.filter, false));
-      double u = 0;
-      for (int r = 0; r < p.filter.rows; ++r)
-        for (int col = 0; col < p.filter.cols; ++col)
-          for (int k = 0; k < ch; ++k)
-            u += std::max(0.0, static_cast<double>(p.filter.at(r, col, k))) * FhogChannelUpperBound(k);
-      cc.part_upper.push_back(u * 1.0001 + 1e-4);
+      cc.part_upper.push_back(FilterScoreUpperBound(p.filter) * 1.0001 + 1e-4);
     }
     cc.score_upper = ComponentScoreUpperBound(model, static_cast<int>(cas.components.size()));
     cas.components.push_back(std::move(cc));
@@ -495,13 +490,8 @@ DpmCascade BuildCascade(const DpmModel& model, const CascadeOptions& o) {
 }
 
 FhogPyramid BuildDetectPyramid(const cv::Mat& image, const DpmModel& model, const DetectOptions& d) {
-  PyramidOptions o;
-  o.cell_size = model.cell_size;
-  o.interval = d.interval > 0 ? d.interval : model.interval;
-  o.pad_x = model.pad_x;
-  o.pad_y = model.pad_y;
-  o.truncation_channel = true;
-  o.resize = model.pyramid_resize;
+  PyramidOptions o = DpmPyramidOptions(model);
+  if (d.interval > 0) o.interval = d.interval;
   return BuildPyramid(image, o);
 }
 
@@ -517,13 +507,11 @@ std::vector<Placement> ScorePlacementsCascade(const DpmModel& model, const DpmCa
   const size_t nstages = 2 * (static_cast<size_t>(model.num_parts()) + 1);
   std::vector<std::vector<int64_t>> reached(nlev, std::vector<int64_t>(nstages + 1, 0));
   std::vector<int64_t> fallbacks(nlev, 0), dense(nlev, 0);
-  std::vector<char> can_pass(nc);  // ComponentScoreUpperBound > threshold
-  for (int comp = 0; comp < nc; ++comp) can_pass[comp] = cas.components[comp].score_upper > threshold;
   ParallelFor(0, nlev, [&](int64_t j) {
     const int level = first + static_cast<int>(j);
     std::vector<int> px, py;
     for (int comp = 0; comp < nc; ++comp) {
-      if (!can_pass[comp]) continue;
+      if (!(cas.components[comp].score_upper > threshold)) continue;  // cannot pass it
       ComponentLevel cl(model, cas, pyr, proj, level, comp);
       if (!cl.valid()) continue;
       // Pass 1: the cheap PCA stages everywhere.

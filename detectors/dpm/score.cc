@@ -644,7 +644,7 @@ ScoreMap DistanceTransform(const ScoreMap& in, const std::array<double, 4>& def,
   return out;
 }
 
-FhogPyramid BuildDpmPyramid(const cv::Mat& image, const DpmModel& model) {
+PyramidOptions DpmPyramidOptions(const DpmModel& model) {
   PyramidOptions o;
   o.cell_size = model.cell_size;
   o.interval = model.interval;
@@ -652,7 +652,11 @@ FhogPyramid BuildDpmPyramid(const cv::Mat& image, const DpmModel& model) {
   o.pad_y = model.pad_y;
   o.truncation_channel = true;
   o.resize = model.pyramid_resize;
-  return BuildPyramid(image, o);
+  return o;
+}
+
+FhogPyramid BuildDpmPyramid(const cv::Mat& image, const DpmModel& model) {
+  return BuildPyramid(image, DpmPyramidOptions(model));
 }
 
 std::vector<LevelScores> ScoreLevel(const DpmModel& model, const FhogPyramid& pyr, int level,
@@ -810,22 +814,23 @@ Placement PlacementAt(const DpmModel& model, const FhogPyramid& pyr, const Level
   return p;
 }
 
+double FilterScoreUpperBound(const FhogMap& f) {
+  double u = 0;
+  for (int r = 0; r < f.rows; ++r)
+    for (int x = 0; x < f.cols; ++x)
+      for (int k = 0; k < f.channels; ++k)
+        u += std::max(0.0, static_cast<double>(f.at(r, x, k))) * FhogChannelUpperBound(k);
+  return u;
+}
+
 double ComponentScoreUpperBound(const DpmModel& model, int comp) {
   VA_CHECK(comp >= 0 && comp < static_cast<int>(model.components.size()));
   const DpmComponent& c = model.components[comp];
-  auto filter_upper = [](const FhogMap& f) {
-    double u = 0;
-    for (int r = 0; r < f.rows; ++r)
-      for (int x = 0; x < f.cols; ++x)
-        for (int k = 0; k < f.channels; ++k)
-          u += std::max(0.0, static_cast<double>(f.at(r, x, k))) * FhogChannelUpperBound(k);
-    return u;
-  };
   // The bias as the kernels add it (rounded to float).
   const double bias = static_cast<float>(c.bias * model.bias_feature);
-  double filters = filter_upper(c.root), bonus = 0;
+  double filters = FilterScoreUpperBound(c.root), bonus = 0;
   for (const DpmPart& p : c.parts) {
-    filters += filter_upper(p.filter);
+    filters += FilterScoreUpperBound(p.filter);
     bonus += p.def[0] * p.def[0] / (4 * p.def[1]) + p.def[2] * p.def[2] / (4 * p.def[3]);
   }
   // No positive weight and no bonus (a component fitted to negatives alone can be exactly

@@ -76,6 +76,10 @@ void AddPartAtAnchors(const ScoreMap& resp, const DpmPart& part, int off_x, int 
 // itself) is skipped at usual thresholds.
 double ComponentScoreUpperBound(const DpmModel& model, int comp);
 
+// One filter's share of that bound: sum over cells and channels of max(0, w) x
+// FhogChannelUpperBound (no margin), >= its response at any position of any FHOG map.
+double FilterScoreUpperBound(const FhogMap& filter);
+
 // The part-level padded cell that covers the same image point as root-level padded cell
 // `root_cell` (see FhogLevel::CellX): 2 root_cell - 2 root_pad + part_pad + 1.
 inline int PartLevelCell(int root_cell, int root_pad, int part_pad) {
@@ -85,7 +89,10 @@ inline int PartLevelCell(int root_cell, int root_pad, int part_pad) {
 // Cells [r0, r0 + rows) x [c0, c0 + cols) of `map`; cells outside the map are zero.
 FhogMap CropFhog(const FhogMap& map, int r0, int c0, int rows, int cols);
 
-// The pyramid a model is evaluated on (32 channels, the model's padding and cell size).
+// The pyramid options of a model (32 channels, its padding, cell size, interval and resampling).
+PyramidOptions DpmPyramidOptions(const DpmModel& model);
+
+// The pyramid a model is evaluated on: BuildPyramid with DpmPyramidOptions.
 FhogPyramid BuildDpmPyramid(const cv::Mat& image, const DpmModel& model);
 
 // Scores of one component at one root level l (>= interval): score(ry, rx) = root response +

@@ -92,7 +92,6 @@ FhogMap ComputeFhog(const cv::Mat& image, int cell_size = 8);
 // of the mirrored bin. Colour images can also differ where two channels tie in magnitude.
 FhogMap FlipFhog(const FhogMap& map);
 
-// Options of a voc-release5 style feature pyramid (featpyramid.m).
 // How BuildPyramid scales the image between levels (every factor is in [0.5, 1)).
 enum class PyramidResize {
   kArea,    // cv::INTER_AREA: area averaging, as voc-release5's resize; slow for ratios that
@@ -102,6 +101,7 @@ enum class PyramidResize {
             // well as area averaging does for these factors; about 10x faster
 };
 
+// Options of a voc-release5 style feature pyramid (featpyramid.m).
 struct PyramidOptions {
   int cell_size = 8;      // root-level cell size in pixels (voc's sbin); must be even, >= 4
   int interval = 10;      // levels per octave (voc's interval), >= 1
