@@ -390,6 +390,17 @@ void ReadComposite(Obj& o, CompositeOptions* c) {
   o.Double("soft_edge_px", &c->soft_edge_px);
   o.Bool("allow_border_cut", &c->allow_border_cut);
   o.Int("jpeg_quality", &c->jpeg_quality);
+  o.Double("occluded_below", &c->occluded_below);
+  o.Double("difficult_below", &c->difficult_below);
+  o.Int("difficult_min_height", &c->difficult_min_height);
+  o.Int("drop_below_px", &c->drop_below_px);
+}
+
+void ReadSources(Obj& o, SourceOptions* s) {
+  o.Bool("skip_difficult", &s->skip_difficult);
+  o.Double("min_visible", &s->min_visible);
+  o.Double("occluded_share", &s->occluded_share);
+  o.Bool("truncated", &s->truncated);
 }
 
 void ReadOutput(Obj& o, OutputOptions* out) {
@@ -634,6 +645,7 @@ std::vector<std::string> ValidateManifest(const fs::path& path, Manifest* out,
     { Obj o(ctx, top.Get("synthesis"), "/synthesis"); ReadSynthesis(o, &m.synthesis); Report(ctx, "/synthesis", m.synthesis); }
     { Obj o(ctx, top.Get("views"), "/views"); ReadViews(o, &m.views); Report(ctx, "/views", m.views); }
     { Obj o(ctx, top.Get("composite"), "/composite"); ReadComposite(o, &m.composite); Report(ctx, "/composite", m.composite); }
+    { Obj o(ctx, top.Get("sources"), "/sources"); ReadSources(o, &m.sources); Report(ctx, "/sources", m.sources); }
     { Obj o(ctx, top.Get("detector"), "/detector"); ReadDetector(o, &m.detector); Report(ctx, "/detector", m.detector); }
     { Obj o(ctx, top.Get("evaluation"), "/evaluation"); ReadEvaluation(o, &m.evaluation); Report(ctx, "/evaluation", m.evaluation); }
     { Obj o(ctx, top.Get("experiment"), "/experiment"); ReadExperiment(o, &m.experiment); Report(ctx, "/experiment", m.experiment); }
@@ -834,7 +846,12 @@ json ManifestToJson(const Manifest& m) {
                 {"azimuth_bins", v.azimuth_bins}, {"elevation_bins", v.elevation_bins}};
   const auto& c = m.composite;
   j["composite"] = {{"mode", c.mode}, {"soft_edge_px", c.soft_edge_px},
-                    {"allow_border_cut", c.allow_border_cut}, {"jpeg_quality", c.jpeg_quality}};
+                    {"allow_border_cut", c.allow_border_cut}, {"jpeg_quality", c.jpeg_quality},
+                    {"occluded_below", c.occluded_below}, {"difficult_below", c.difficult_below},
+                    {"difficult_min_height", c.difficult_min_height}, {"drop_below_px", c.drop_below_px}};
+  const auto& src = m.sources;
+  j["sources"] = {{"skip_difficult", src.skip_difficult}, {"min_visible", src.min_visible},
+                  {"occluded_share", src.occluded_share}, {"truncated", src.truncated}};
   const auto& o = m.output;
   j["output"] = {{"dir", o.dir}, {"formats", o.formats}, {"provenance", o.provenance},
                  {"contact_sheet", o.contact_sheet}, {"synth_set", o.synth_set}};

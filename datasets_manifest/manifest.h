@@ -83,6 +83,7 @@ struct Manifest {
   SynthesisOptions synthesis;
   ViewSamplingOptions views;
   CompositeOptions composite;
+  SourceOptions sources;
   OutputOptions output;
   DetectorOptions detector;
   EvaluationOptions evaluation;

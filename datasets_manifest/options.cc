@@ -146,6 +146,20 @@ std::vector<OptionError> CompositeOptions::Errors() const {
   r.OneOf("mode", mode, {"resynthesized", "paste-inpainted", "paste-negative"});
   r.Within("soft_edge_px", soft_edge_px, 0, 64, "pixels");
   r.Within("jpeg_quality", jpeg_quality, 1, 100);
+  r.Within("occluded_below", occluded_below, 0, 1);
+  r.Within("difficult_below", difficult_below, 0, 1);
+  r.Within("difficult_min_height", difficult_min_height, 0, 100000, "pixels");
+  r.Within("drop_below_px", drop_below_px, 0, 100000000, "pixels");
+  if (difficult_below > occluded_below)
+    r.Fail("difficult_below", Str(difficult_below, " is above occluded_below (", occluded_below, ")"));
+  return e;
+}
+
+std::vector<OptionError> SourceOptions::Errors() const {
+  std::vector<OptionError> e;
+  Rules r(&e);
+  r.Within("min_visible", min_visible, 0, 1);
+  r.Within("occluded_share", occluded_share, 0, 1);
   return e;
 }
 

@@ -121,6 +121,29 @@ struct CompositeOptions : Checkable<CompositeOptions> {
   double soft_edge_px = 1.5;           // alpha feathering of pasted objects
   bool allow_border_cut = false;       // may the object leave the image?
   int jpeg_quality = 95;
+  // The other annotated instances of the source photo keep their annotations in every
+  // synthetic image (paste-inpainted, and resynthesized frames, which are pasted too when the
+  // photo holds other instances). Where the new object covers part of one, its visible box and
+  // share are recomputed from its mask (SegmentationObject, else its box) and it is marked by
+  // the viewbench/VOC rules below; it is dropped (reason in provenance) when fewer visible
+  // pixels than drop_below_px remain (VOC annotators do not see such objects).
+  double occluded_below = 0.85;   // visible share below this: <occluded>1
+  double difficult_below = 0.30;  // visible share below this: <difficult>1
+  int difficult_min_height = 24;  // visible box lower than this (px): <difficult>1
+  int drop_below_px = 150;        // fewer visible pixels: the instance is dropped
+  std::vector<OptionError> Errors() const;
+};
+
+// "sources": which annotated objects are synthesis sources (every object of a manifest class
+// in sets.augment that passes these rules).
+struct SourceOptions : Checkable<SourceOptions> {
+  bool skip_difficult = true;  // VOC-difficult objects are never sources
+  // Minimum visible share of a source object: with an instance mask, its mask pixels over the
+  // in-frame pixels of its aligned model's render; without one, 1 for objects not marked
+  // occluded and occluded_share for occluded ones.
+  double min_visible = 0.7;
+  double occluded_share = 0.5;  // visible share assumed for an <occluded> object without a mask
+  bool truncated = false;       // also synthesize from objects cut by the image border
   std::vector<OptionError> Errors() const;
 };
 

@@ -143,49 +143,195 @@ cv::Mat SourceViewGallery(const Manifest& m, const fs::path& augmented, const Ex
 
 }  // namespace
 
-std::string ResultsMarkdown(const std::vector<ExperimentResultRow>& rows) {
-  // One table per (test set, metric): rows = training rows, columns = N.
+namespace {
+
+// The order tables are shown in: the manifest's classes, then "mAP".
+std::vector<std::string> ClassOrder(const std::vector<ExperimentResultRow>& rows) {
+  std::vector<std::string> out;
+  bool mean = false;
+  for (const auto& r : rows) {
+    if (r.cls == kMeanClass) mean = true;
+    else if (std::find(out.begin(), out.end(), r.cls) == out.end()) out.push_back(r.cls);
+  }
+  if (mean) out.push_back(kMeanClass);
+  return out;
+}
+
+// One table per (test set, metric): rows = training rows, columns = N; `cell` formats a result.
+struct TableLayout {
   std::vector<std::string> tests, metrics, trains;
   std::vector<int> comps;
+  std::map<std::tuple<std::string, std::string, std::string, int>, const ExperimentResultRow*> at;
+};
+TableLayout Layout(const std::vector<ExperimentResultRow>& rows, const std::string& cls) {
+  TableLayout t;
   auto add = [](auto& v, const auto& x) {
     if (std::find(v.begin(), v.end(), x) == v.end()) v.push_back(x);
   };
-  std::map<std::tuple<std::string, std::string, std::string, int>, const ExperimentResultRow*> at;
   for (const auto& r : rows) {
-    add(tests, r.test);
-    add(metrics, r.metric);
-    add(trains, r.train);
-    add(comps, r.components);
-    at[{r.test, r.metric, r.train, r.components}] = &r;
+    if (r.cls != cls) continue;
+    add(t.tests, r.test);
+    add(t.metrics, r.metric);
+    add(t.trains, r.train);
+    add(t.comps, r.components);
+    t.at[{r.test, r.metric, r.train, r.components}] = &r;
   }
-  std::string md = "# viewaug experiment: detection AP (%)\n\n";
-  for (const auto& metric : metrics)
-    for (const auto& test : tests) {
-      md += Str("## ", test, " (", metric == "voc07" ? "VOC2007 11-point AP" : "VOC2010 area AP", ")\n\n");
-      md += "| Training | #views real/synth |";
-      for (int n : comps) md += Str(" N=", n, " |");
-      md += "\n|---|---|";
-      for (size_t i = 0; i < comps.size(); ++i) md += "---|";
-      md += "\n";
-      for (const auto& train : trains) {
-        const ExperimentResultRow* any = nullptr;
-        std::string cells;
-        for (int n : comps) {
-          auto it = at.find({test, metric, train, n});
-          if (it != at.end()) any = it->second;
-          cells += Str(" ", it == at.end() ? "-" : Fmt(it->second->ap), " |");
-        }
-        md += Str("| ", train, " | ", any ? Str(any->real, "/", any->synth) : "-", " |", cells, "\n");
-      }
-      md += "\n";
+  return t;
+}
+
+std::string ClassTitle(const std::string& cls) {
+  return cls == kMeanClass ? "mean AP over classes (mAP)" : Str("class ", cls);
+}
+
+}  // namespace
+
+std::vector<ExperimentResultRow> MeanOverClasses(const std::vector<ExperimentResultRow>& rows) {
+  std::vector<std::string> classes;
+  std::map<std::tuple<std::string, int, std::string, std::string>, std::vector<const ExperimentResultRow*>> groups;
+  std::vector<std::tuple<std::string, int, std::string, std::string>> order;
+  for (const auto& r : rows) {
+    if (r.cls == kMeanClass) continue;
+    if (std::find(classes.begin(), classes.end(), r.cls) == classes.end()) classes.push_back(r.cls);
+    const auto key = std::make_tuple(r.train, r.components, r.test, r.metric);
+    if (!groups.count(key)) order.push_back(key);
+    groups[key].push_back(&r);
+  }
+  std::vector<ExperimentResultRow> out;
+  if (classes.size() < 2) return out;
+  for (const auto& key : order) {
+    const auto& g = groups[key];
+    ExperimentResultRow m;
+    std::tie(m.train, m.components, m.test, m.metric) = key;
+    m.cls = kMeanClass;
+    // Over the classes with positives in the test set (VOC's mAP skips none; a NaN would poison it).
+    double sum = 0;
+    int n = 0;
+    for (const auto* r : g) {
+      m.real += r->real;
+      m.synth += r->synth;
+      if (std::isfinite(r->ap)) sum += r->ap, ++n;
     }
+    m.ap = n > 0 && g.size() == classes.size() ? sum / n : std::nan("");
+    out.push_back(m);
+  }
+  return out;
+}
+
+std::string ResultsMarkdown(const std::vector<ExperimentResultRow>& rows) {
+  std::string md = "# viewaug experiment: detection AP (%)\n\n";
+  const std::vector<std::string> classes = ClassOrder(rows);
+  for (const auto& cls : classes) {
+    const TableLayout t = Layout(rows, cls);
+    const bool titled = classes.size() > 1;
+    if (titled) md += Str("## ", ClassTitle(cls), "\n\n");
+    for (const auto& metric : t.metrics)
+      for (const auto& test : t.tests) {
+        md += Str(titled ? "### " : "## ", titled ? Str(cls, ": ") : "", test, " (",
+                  metric == "voc07" ? "VOC2007 11-point AP" : "VOC2010 area AP", ")\n\n");
+        md += "| Training | #views real/synth |";
+        for (int n : t.comps) md += Str(" N=", n, " |");
+        md += "\n|---|---|";
+        for (size_t i = 0; i < t.comps.size(); ++i) md += "---|";
+        md += "\n";
+        for (const auto& train : t.trains) {
+          const ExperimentResultRow* any = nullptr;
+          std::string cells;
+          for (int n : t.comps) {
+            auto it = t.at.find({test, metric, train, n});
+            if (it != t.at.end()) any = it->second;
+            cells += Str(" ", it == t.at.end() ? "-" : Fmt(it->second->ap), " |");
+          }
+          md += Str("| ", train, " | ", any ? Str(any->real, "/", any->synth) : "-", " |", cells, "\n");
+        }
+        md += "\n";
+      }
+  }
   return md;
 }
+
+namespace {
+
+std::string ResultsHtml(const std::vector<ExperimentResultRow>& rows) {
+  std::string html;
+  const std::vector<std::string> classes = ClassOrder(rows);
+  for (const auto& cls : classes) {
+    const TableLayout t = Layout(rows, cls);
+    if (classes.size() > 1) html += Str("<h2>", ClassTitle(cls), "</h2>");
+    for (const auto& metric : t.metrics)
+      for (const auto& test : t.tests) {
+        html += Str("<h3>", classes.size() > 1 ? cls + ": " : "", test, " &mdash; ", metric,
+                    " AP (%)</h3><table class=\"results\"><tr><th>Training</th><th>#views real/synth</th>");
+        for (int n : t.comps) html += Str("<th>N=", n, "</th>");
+        html += "</tr>";
+        for (const auto& train : t.trains) {
+          std::string cells, counts = "-";
+          for (int n : t.comps) {
+            auto it = t.at.find({test, metric, train, n});
+            cells += Str("<td>", it == t.at.end() ? "-" : Fmt(it->second->ap), "</td>");
+            if (it != t.at.end()) counts = Str(it->second->real, "/", it->second->synth);
+          }
+          html += Str("<tr><th>", train, "</th><td>", counts, "</td>", cells, "</tr>");
+        }
+        html += "</table>";
+      }
+  }
+  return html;
+}
+
+// The training images of one row for one class: positives (its non-difficult objects of `cls`)
+// and, as in voc-release5, the row's real images without any object of `cls` as extra negatives.
+struct RowTraining {
+  std::vector<DpmTrainImage> positives, negatives;
+  int real = 0, synth = 0;
+};
+RowTraining CollectRowTraining(const Manifest& m, const fs::path& augmented, const ExperimentRow& row,
+                               const std::string& cls, const PilotSet* pilot) {
+  RowTraining t;
+  auto add = [&](const fs::path& path, const ImageRecord& rec, bool synthetic) {
+    DpmTrainImage im{rec.id, path, {}};
+    bool any = false;
+    for (const auto& ob : rec.objects) {
+      any |= ob.name == cls;
+      if (ob.name == cls && !ob.difficult) im.boxes.push_back(ob.box);
+    }
+    if (!im.boxes.empty()) {
+      (synthetic ? t.synth : t.real)++;
+      t.positives.push_back(std::move(im));
+    } else if (!any && !synthetic) {
+      t.negatives.push_back(std::move(im));
+    }
+  };
+  for (const auto& ri : CollectRowImages(m, augmented, row)) add(ri.path, ri.record, ri.synthetic);
+  if (pilot) {
+    const VocDataset ds = LoadVocDataset(pilot->root, pilot->set);
+    for (const auto& r : ds.images) add(ds.ImagePath(r), r, true);
+  }
+  return t;
+}
+
+std::vector<eval::Detection> DetectAll(const DpmModel& model, const std::vector<std::pair<fs::path, std::string>>& list,
+                                       double nms_overlap, const std::string& label, bool quiet) {
+  std::vector<std::vector<eval::Detection>> per(list.size());
+  Progress progress(Str("detect ", label), static_cast<int64_t>(list.size()), quiet);
+  ParallelFor(0, static_cast<int64_t>(list.size()), [&](int64_t i) {
+    const cv::Mat img = ReadImage(list[i].first);
+    for (const auto& p : DetectDpm(model, img, model.threshold, nms_overlap))
+      per[i].push_back({list[i].second, p.score, p.box});
+    progress.Add();
+  });
+  progress.Finish();
+  std::vector<eval::Detection> dets;
+  for (auto& v : per) dets.insert(dets.end(), v.begin(), v.end());
+  return dets;
+}
+
+}  // namespace
 
 std::vector<ExperimentResultRow> RunExperiment(const Manifest& m, const fs::path& out,
                                                const ExperimentRunOptions& o) {
   fs::create_directories(out);
   EnsureDatasets(m);
+  if (m.classes.empty()) throw InputError("experiment: no classes");
   bool any_synth = false;
   for (const auto& r : m.experiment.rows) any_synth |= r.synth;
   fs::path augmented;
@@ -199,20 +345,6 @@ std::vector<ExperimentResultRow> RunExperiment(const Manifest& m, const fs::path
     RunAugmentation(am, ao);
     augmented = am.OutputDir();
   }
-  if (m.classes.empty()) throw InputError("experiment: no classes");
-  const std::string cls = m.classes[0].name;
-
-  // Negatives for training.
-  std::vector<DpmTrainImage> negatives;
-  for (const auto& ref : m.negative_sets) {
-    const VocDataset ds = LoadVocDataset(m.Dataset(ref.dataset).root, ref.set);
-    for (const auto& r : ds.images) {
-      bool has = false;
-      for (const auto& ob : r.objects) has |= ob.name == cls;
-      if (!has) negatives.push_back({r.id, ds.ImagePath(r), {}});
-    }
-  }
-  if (negatives.empty()) throw InputError(Str(m.file.string(), ": experiment needs sets.negatives with images without '", cls, "'"));
 
   // Test sets and the union of their images (detected once per model).
   std::vector<VocDataset> tests;
@@ -222,10 +354,9 @@ std::vector<ExperimentResultRow> RunExperiment(const Manifest& m, const fs::path
     tests.push_back(LoadVocDataset(m.Dataset(ref.dataset).root, ref.set));
     for (const auto& r : tests.back().images) test_images.emplace(r.id, std::make_pair(tests.back().ImagePath(r), r));
   }
+  std::vector<std::pair<fs::path, std::string>> test_list;
+  for (const auto& [id, pr] : test_images) test_list.push_back({pr.first, id});
 
-  std::vector<ExperimentResultRow> results;
-  std::map<std::string, std::vector<eval::PrCurve>> curves;  // per test set (voc07)
-  DetectorOptions det = m.detector;
   // experiment.pilot: the rows of Table 1 (eval/pilot.h), trained on the pilot sets (all synthetic).
   std::vector<ExperimentRow> train_rows = m.experiment.rows;
   std::map<std::string, PilotSet> pilot_sets;
@@ -239,90 +370,97 @@ std::vector<ExperimentResultRow> RunExperiment(const Manifest& m, const fs::path
       pilot_sets[p.name] = p;
     }
   }
-  for (const auto& row : train_rows) {
-    // Positives: the real images of the row's sets plus, for "+synth" rows, the synthesized views of its sources.
-    std::vector<DpmTrainImage> positives;
-    int real = 0, synth = 0;
-    for (const auto& ri : CollectRowImages(m, augmented, row)) {
-      DpmTrainImage im{ri.record.id, ri.path, {}};
-      for (const auto& ob : ri.record.objects)
-        if (ob.name == cls && !ob.difficult) im.boxes.push_back(ob.box);
-      if (im.boxes.empty()) continue;
-      (ri.synthetic ? synth : real)++;
-      positives.push_back(std::move(im));
-    }
-    if (auto it = pilot_sets.find(row.name); it != pilot_sets.end()) {
-      const VocDataset ds = LoadVocDataset(it->second.root, it->second.set);
+
+  std::vector<ExperimentResultRow> results;
+  std::map<std::pair<std::string, std::string>, std::vector<eval::PrCurve>> curves;  // (class, test set), voc07
+  // One detector per class of the manifest (N components each), evaluated on that class.
+  for (const auto& cspec : m.classes) {
+    const std::string& cls = cspec.name;
+    // Negatives: the negative sets' images without the class.
+    std::vector<DpmTrainImage> negatives;
+    for (const auto& ref : m.negative_sets) {
+      const VocDataset ds = LoadVocDataset(m.Dataset(ref.dataset).root, ref.set);
       for (const auto& r : ds.images) {
-        DpmTrainImage im{r.id, ds.ImagePath(r), {}};
-        for (const auto& ob : r.objects)
-          if (ob.name == cls && !ob.difficult) im.boxes.push_back(ob.box);
-        if (im.boxes.empty()) continue;
-        ++synth;
-        positives.push_back(std::move(im));
+        bool has = false;
+        for (const auto& ob : r.objects) has |= ob.name == cls;
+        if (!has) negatives.push_back({r.id, ds.ImagePath(r), {}});
       }
     }
-    for (int n : m.experiment.components) {
-      const std::string tag = Str(Slug(row.name), "_N", n);
-      const fs::path model_file = out / "models" / (tag + ".dpm");
-      DpmModel model;
-      std::error_code ec;
-      if (fs::exists(model_file, ec)) {
-        model = ReadDpmModel(model_file.string());
-      } else {
-        det.components = n;
-        DpmTrainOptions to = DpmTrainOptions::FromDetectorOptions(det);
-        to.quiet = o.quiet;
-        LogInfo("experiment: training ", row.name, " N=", n, " on ", positives.size(), " positive images (", real,
-                " real, ", synth, " synthetic), ", negatives.size(), " negatives");
-        model = TrainDpm(positives, negatives, to, cls);
-        fs::create_directories(model_file.parent_path());
-        WriteDpmModel(model_file.string(), model);
+    if (negatives.empty())
+      throw InputError(Str(m.file.string(), ": experiment needs sets.negatives with images without '", cls, "'"));
+    for (const auto& row : train_rows) {
+      auto pit = pilot_sets.find(row.name);
+      RowTraining t = CollectRowTraining(m, augmented, row, cls, pit == pilot_sets.end() ? nullptr : &pit->second);
+      if (t.positives.empty()) {
+        LogWarning("experiment: row ", row.name, " has no training image with a non-difficult '", cls, "': skipped");
+        continue;
       }
-      const fs::path dets_file = out / "detections" / (tag + ".txt");
-      std::vector<eval::Detection> dets;
-      if (fs::exists(dets_file, ec)) {
-        dets = eval::ReadComp3(dets_file);
-      } else {
-        std::vector<std::pair<fs::path, std::string>> list;
-        for (const auto& [id, pr] : test_images) list.push_back({pr.first, id});
-        std::vector<std::vector<eval::Detection>> per(list.size());
-        Progress progress(Str("detect ", row.name, " N=", n), static_cast<int64_t>(list.size()), o.quiet);
-        ParallelFor(0, static_cast<int64_t>(list.size()), [&](int64_t i) {
-          const cv::Mat img = ReadImage(list[i].first);
-          for (const auto& p : DetectDpm(model, img, model.threshold, m.detector.nms_overlap))
-            per[i].push_back({list[i].second, p.score, p.box});
-          progress.Add();
-        });
-        progress.Finish();
-        for (auto& v : per) dets.insert(dets.end(), v.begin(), v.end());
-        fs::create_directories(dets_file.parent_path());
-        eval::WriteComp3(dets_file, dets);
-      }
-      for (size_t t = 0; t < tests.size(); ++t) {
-        const auto gt = eval::GroundTruthForClass(tests[t].images, cls);
-        for (const auto& metric_name : m.evaluation.metrics) {
-          eval::ApOptions ao;
-          eval::ParseApMetric(metric_name, &ao.metric);
-          ao.min_overlap = m.evaluation.min_overlap;
-          const eval::ApResult r = eval::EvaluateDetections(gt, dets, ao);
-          results.push_back({row.name, n, m.evaluation.test_sets[t], metric_name, r.ap, real, synth});
-          if (metric_name == "voc07")
-            curves[m.evaluation.test_sets[t]].push_back(eval::CurveFromResult(r, Str(row.name, " N=", n)));
-          LogInfo("experiment: ", row.name, " N=", n, " ", m.evaluation.test_sets[t], " ", metric_name, " AP ",
-                  Fmt(r.ap));
+      std::vector<DpmTrainImage> row_negatives = negatives;
+      std::set<std::string> neg_ids;
+      for (const auto& n : negatives) neg_ids.insert(n.path.string());
+      for (auto& n : t.negatives)
+        if (neg_ids.insert(n.path.string()).second) row_negatives.push_back(std::move(n));
+      for (int n : m.experiment.components) {
+        const std::string tag = Str(Slug(cls), "/", Slug(row.name), "_N", n);
+        const std::string label = Str(cls, " ", row.name, " N=", n);
+        const fs::path model_file = out / "models" / (tag + ".dpm");
+        DpmModel model;
+        std::error_code ec;
+        if (fs::exists(model_file, ec)) {
+          model = ReadDpmModel(model_file.string());
+        } else {
+          DetectorOptions det = m.detector;
+          det.components = n;
+          DpmTrainOptions to = DpmTrainOptions::FromDetectorOptions(det);
+          to.quiet = o.quiet;
+          LogInfo("experiment: training ", label, " on ", t.positives.size(), " positive images (", t.real, " real, ",
+                  t.synth, " synthetic), ", row_negatives.size(), " negatives");
+          model = TrainDpm(t.positives, row_negatives, to, cls);
+          fs::create_directories(model_file.parent_path());
+          WriteDpmModel(model_file.string(), model);
+        }
+        const fs::path dets_file = out / "detections" / (tag + ".txt");
+        std::vector<eval::Detection> dets;
+        if (fs::exists(dets_file, ec)) {
+          dets = eval::ReadComp3(dets_file);
+        } else {
+          dets = DetectAll(model, test_list, m.detector.nms_overlap, label, o.quiet);
+          fs::create_directories(dets_file.parent_path());
+          eval::WriteComp3(dets_file, dets);
+        }
+        for (size_t ti = 0; ti < tests.size(); ++ti) {
+          const auto gt = eval::GroundTruthForClass(tests[ti].images, cls);
+          for (const auto& metric_name : m.evaluation.metrics) {
+            eval::ApOptions ao;
+            eval::ParseApMetric(metric_name, &ao.metric);
+            ao.min_overlap = m.evaluation.min_overlap;
+            const eval::ApResult r = eval::EvaluateDetections(gt, dets, ao);
+            results.push_back({row.name, n, m.evaluation.test_sets[ti], metric_name, r.ap, t.real, t.synth, cls});
+            if (metric_name == "voc07")
+              curves[{cls, m.evaluation.test_sets[ti]}].push_back(eval::CurveFromResult(r, Str(row.name, " N=", n)));
+            LogInfo("experiment: ", label, " ", m.evaluation.test_sets[ti], " ", metric_name, " AP ", Fmt(r.ap));
+          }
         }
       }
     }
   }
+  const std::vector<ExperimentResultRow> means = MeanOverClasses(results);
+  std::vector<ExperimentResultRow> shown = results;
+  shown.insert(shown.end(), means.begin(), means.end());
 
   // results.json, results.md
-  json rows = json::array();
-  for (const auto& r : results)
-    rows.push_back({{"train", r.train}, {"components", r.components}, {"test", r.test}, {"metric", r.metric},
-                    {"ap", std::isfinite(r.ap) ? json(r.ap) : json(nullptr)}, {"real", r.real}, {"synth", r.synth}});
-  WriteFileAtomic(out / "results.json", json{{"rows", rows}}.dump(2) + "\n");
-  std::string md = ResultsMarkdown(results);
+  auto to_json = [](const std::vector<ExperimentResultRow>& rs) {
+    json a = json::array();
+    for (const auto& r : rs)
+      a.push_back({{"class", r.cls}, {"train", r.train}, {"components", r.components}, {"test", r.test},
+                   {"metric", r.metric}, {"ap", std::isfinite(r.ap) ? json(r.ap) : json(nullptr)}, {"real", r.real},
+                   {"synth", r.synth}});
+    return a;
+  };
+  json doc = {{"rows", to_json(results)}};
+  if (!means.empty()) doc["map"] = to_json(means);
+  WriteFileAtomic(out / "results.json", doc.dump(2) + "\n");
+  std::string md = ResultsMarkdown(shown);
   if (m.experiment.pilot) md += PilotMarkdown(results, m.experiment.rows[0].name);
   WriteFileAtomic(out / "results.md", md);
 
@@ -333,45 +471,21 @@ std::vector<ExperimentResultRow> RunExperiment(const Manifest& m, const fs::path
                      "<h1>viewaug experiment</h1>";
   html += Str("<p>Manifest: ", m.file.string(), ". Synthesis: ", m.synthesis.method, ", ", m.views.count,
               " views per object, alignment: ", m.alignment.source, ".</p>");
-  // Tables (from the markdown structure, rendered as HTML).
-  {
-    std::vector<std::string> tests_seen, metrics_seen, trains_seen;
-    std::vector<int> comps;
-    for (const auto& r : results) {
-      if (std::find(tests_seen.begin(), tests_seen.end(), r.test) == tests_seen.end()) tests_seen.push_back(r.test);
-      if (std::find(metrics_seen.begin(), metrics_seen.end(), r.metric) == metrics_seen.end()) metrics_seen.push_back(r.metric);
-      if (std::find(trains_seen.begin(), trains_seen.end(), r.train) == trains_seen.end()) trains_seen.push_back(r.train);
-      if (std::find(comps.begin(), comps.end(), r.components) == comps.end()) comps.push_back(r.components);
-    }
-    for (const auto& metric : metrics_seen)
-      for (const auto& test : tests_seen) {
-        html += Str("<h2>", test, " &mdash; ", metric, " AP (%)</h2><table class=\"results\"><tr><th>Training</th><th>#views real/synth</th>");
-        for (int n : comps) html += Str("<th>N=", n, "</th>");
-        html += "</tr>";
-        for (const auto& train : trains_seen) {
-          std::string cells, counts = "-";
-          for (int n : comps) {
-            std::string cell = "-";
-            for (const auto& r : results)
-              if (r.test == test && r.metric == metric && r.train == train && r.components == n) {
-                cell = Fmt(r.ap);
-                counts = Str(r.real, "/", r.synth);
-              }
-            cells += Str("<td>", cell, "</td>");
-          }
-          html += Str("<tr><th>", train, "</th><td>", counts, "</td>", cells, "</tr>");
-        }
-        html += "</table>";
-      }
-  }
+  html += ResultsHtml(shown);
   html += "<h2>Precision-recall (VOC2007)</h2>";
-  for (const auto& [test, cs] : curves) {
-    eval::PrPlotOptions po;
-    po.title = test;
-    const std::string png = Str("pr_", Slug(test), ".png");
-    eval::WritePrPlot(out / png, cs, po);
-    html += Str("<figure><img src=\"", png, "\" alt=\"PR curves on ", test, "\"><figcaption>", test, "</figcaption></figure>");
-  }
+  for (const auto& cspec : m.classes)
+    for (const auto& test : m.evaluation.test_sets) {
+      auto it = curves.find({cspec.name, test});
+      if (it == curves.end()) continue;
+      const bool multi = m.classes.size() > 1;
+      const std::string what = multi ? Str(cspec.name, ", ", test) : test;
+      eval::PrPlotOptions po;
+      po.title = what;
+      const std::string png = multi ? Str("pr_", Slug(cspec.name), "_", Slug(test), ".png") : Str("pr_", Slug(test), ".png");
+      eval::WritePrPlot(out / png, it->second, po);
+      html += Str("<figure><img src=\"", png, "\" alt=\"PR curves of ", what, "\"><figcaption>", what,
+                  "</figcaption></figure>");
+    }
   html += "<h2>Viewpoints of the training sets</h2>";
   for (const auto& row : m.experiment.rows) {
     std::vector<ImageRecord> recs;
@@ -398,7 +512,7 @@ std::vector<ExperimentResultRow> RunExperiment(const Manifest& m, const fs::path
   }
   html += "</body></html>\n";
   WriteFileAtomic(out / "report.html", html);
-  return results;
+  return shown;
 }
 
 }  // namespace viewaug

@@ -24,18 +24,30 @@ struct ExperimentResultRow {
   double ap = 0;       // fraction; NaN without positives
   int real = 0;        // real training images with the class
   int synth = 0;       // synthesized training images
+  std::string cls;     // the class the detector was trained for; kMeanClass for mAP rows
 };
+
+// The class name of the rows that average AP over the manifest's classes (mAP).
+inline constexpr const char* kMeanClass = "mAP";
+
+// The mAP rows of `rows`: for every (train, N, test, metric) the mean AP over the classes (over
+// those with a finite AP; NaN when a class lacks the cell), real/synth summed. Empty with
+// fewer than two classes.
+std::vector<ExperimentResultRow> MeanOverClasses(const std::vector<ExperimentResultRow>& rows);
 
 struct ExperimentRunOptions {
   bool quiet = false;
   bool Check(std::string* why) const { return true; }
 };
 
-// Runs (or resumes) the experiment into `out`; returns every result row.
+// Runs (or resumes) the experiment into `out`: one detector per class of the manifest and
+// training row and N, each evaluated on its class. Returns every result row, the mAP rows
+// (MeanOverClasses) last.
 std::vector<ExperimentResultRow> RunExperiment(const Manifest& manifest, const std::filesystem::path& out,
                                                const ExperimentRunOptions& options = {});
 
-// The tables of results.md (exposed for tests).
+// The tables of results.md (exposed for tests): with several classes, one section per class
+// and one for the mAP rows.
 std::string ResultsMarkdown(const std::vector<ExperimentResultRow>& rows);
 
 }  // namespace viewaug

@@ -114,7 +114,13 @@ std::vector<PilotSet> BuildPilotSets(const Manifest& m, const fs::path& out, con
   if (!o.Check(&why)) throw InputError("pilot options: " + why);
   if (m.classes.empty()) throw InputError("pilot: no classes");
   if (m.experiment.rows.empty()) throw InputError("pilot: no experiment rows (the first row's sets are the pilot's images)");
-  const ClassSpec& cls = m.classes[0];
+  // Every object of every manifest class (non-difficult) is rendered / resynthesized.
+  auto class_of = [&](const Object& ob) -> const ClassSpec* {
+    if (ob.difficult) return nullptr;
+    for (const auto& c : m.classes)
+      if (c.name == ob.name) return &c;
+    return nullptr;
+  };
   const fs::path pilot = out / "pilot";
   std::vector<PilotSet> sets(2);
   sets[0].name = kPilotRendered;
@@ -129,7 +135,7 @@ std::vector<PilotSet> BuildPilotSets(const Manifest& m, const fs::path& out, con
     const VocDataset ds = LoadVocDataset(m.Dataset(ref.dataset).root, ref.set);
     for (const auto& r : ds.images) {
       bool has = false;
-      for (const auto& ob : r.objects) has |= ob.name == cls.name && !ob.difficult;
+      for (const auto& ob : r.objects) has |= class_of(ob) != nullptr;
       if (has && seen.insert(r.id).second) sources.push_back({ds.ImagePath(r), r});
     }
   }
@@ -150,8 +156,8 @@ std::vector<PilotSet> BuildPilotSets(const Manifest& m, const fs::path& out, con
     for (int k = 0; k < static_cast<int>(s.record.objects.size()) && !aligner; ++k) {
       const Object& ob = s.record.objects[k];
       bool found = false;
-      if (ob.name == cls.name && !ob.difficult) align_file(s.record.id, k, &found);
-      if (ob.name == cls.name && !ob.difficult && !found) {
+      if (class_of(ob)) align_file(s.record.id, k, &found);
+      if (class_of(ob) && !found) {
         Manifest am = m;  // the augment run's manifest: its shape-view database
         am.output.dir = (augmented.empty() ? out / "augment" : augmented).string();
         aligner = m.alignment.source == "annotation" ? AnnotationAligner(&cache) : PaperAligner(am);
@@ -193,7 +199,8 @@ std::vector<PilotSet> BuildPilotSets(const Manifest& m, const fs::path& out, con
       std::vector<Replaced> objs;
       for (int k = 0; k < static_cast<int>(src.record.objects.size()); ++k) {
         const Object& ob = src.record.objects[k];
-        if (ob.name != cls.name || ob.difficult) continue;
+        const ClassSpec* cls = class_of(ob);
+        if (!cls) continue;
         Replaced r;
         r.k = k;
         bool found = false;
@@ -201,7 +208,7 @@ std::vector<PilotSet> BuildPilotSets(const Manifest& m, const fs::path& out, con
         if (found) {
           r.a = AlignmentFromJson(json::parse(ReadFile(file)), file.string());
         } else {
-          r.a = aligner(photo, src.record, k, cls);
+          r.a = aligner(AlignRequest{photo, src.record, k, *cls, {}});
           WriteFileAtomic(file, AlignmentToJson(r.a).dump(2) + "\n");
         }
         if (r.a.camera.width != photo.cols || r.a.camera.height != photo.rows)

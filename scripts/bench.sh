@@ -2,7 +2,8 @@
 # Builds in Release, runs every benchmark program and writes bench.json: one object mapping
 # each figure name to a number (medians over repetitions), plus the machine's core count.
 # Usage: scripts/bench.sh [OUTPUT_JSON]   (default: bench.json at the repository root)
-# Environment: BENCH_FILTER (regex passed as --benchmark_filter), BENCH_REPETITIONS (default 5).
+# Environment: BENCH_FILTER (regex passed as --benchmark_filter), BENCH_REPETITIONS (default 5),
+# BENCH_EXPERIMENTS (whole-loop figures, see below).
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 out=${1:-$root/bench.json}
@@ -25,6 +26,36 @@ for bin in "$build"/benchmarks/*_bench; do
   "$bin" --benchmark_repetitions="$r" --benchmark_report_aggregates_only=true \
          --benchmark_format=json --benchmark_out="$raw/$name.json" --benchmark_out_format=json \
          ${BENCH_FILTER:+--benchmark_filter="$BENCH_FILTER"} >/dev/null
+done
+# Whole-loop figures (build-db + experiment from scratch, tens of minutes each): only when asked,
+# BENCH_EXPERIMENTS=multi (viewbench-multi: experiment_multi_min) and/or cars (viewbench-cars:
+# experiment_cars_min), comma-separated. Each runs in a fresh temporary output folder.
+for exp in ${BENCH_EXPERIMENTS//,/ }; do
+  case $exp in
+    multi) manifest=$root/datasets_manifest/examples/viewbench-multi.json; figure=experiment_multi_min ;;
+    cars) manifest=$root/datasets_manifest/examples/viewbench-cars.json; figure=experiment_cars_min ;;
+    *) echo "[bench] BENCH_EXPERIMENTS: unknown experiment '$exp' (multi, cars)" >&2; exit 2 ;;
+  esac
+  work=$(mktemp -d)
+  python3 - "$manifest" "$work" > "$work/m.json" <<'PY'
+import json, os, sys
+m = json.load(open(sys.argv[1]))
+base = os.path.dirname(os.path.abspath(sys.argv[1]))
+for d in m["datasets"]:
+    d["root"] = os.path.normpath(os.path.join(base, d["root"]))
+m["output"]["dir"] = os.path.join(sys.argv[2], "out")
+m.pop("$schema", None)
+json.dump(m, sys.stdout, indent=2)
+PY
+  echo "[bench] $figure: build-db + experiment of $manifest in $work" >&2
+  t0=$(date +%s.%N)
+  "$build/apps/viewaug/viewaug" build-db "$work/m.json" -q >&2
+  "$build/apps/viewaug/viewaug" experiment "$work/m.json" -q > "$work/results.txt"
+  t1=$(date +%s.%N)
+  python3 -c "import sys; print('{\"benchmarks\": [{\"name\": \"$figure\", \"$figure\": %.2f}]}' % ((float(sys.argv[2]) - float(sys.argv[1])) / 60))" \
+    "$t0" "$t1" > "$raw/zz_$figure.json"
+  cp "$work/out/experiment/results.json" "$root/$figure.results.json" 2>/dev/null || true
+  rm -rf "$work"
 done
 # Collect: for each benchmark's median aggregate, every user counter named like a figure
 # (lower-case with underscores) becomes a bench.json entry.

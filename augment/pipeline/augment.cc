@@ -20,6 +20,7 @@
 #include "augment/mesh/parts.h"
 #include "augment/pipeline/benchmark_gen.h"
 #include "augment/pipeline/contact_sheet.h"
+#include "augment/pipeline/instances.h"
 #include "augment/pipeline/view_sampling.h"
 #include "augment/render/gbuffer.h"
 #include "augment/synth/synth.h"
@@ -131,18 +132,28 @@ cv::Mat NegativeBackground(const fs::path& path, int w, int h, Rng& rng) {
   return big(cv::Rect(x, y, w, h)).clone();
 }
 
+cv::Mat InpaintRegion(const cv::Mat& photo, const cv::Mat& region255, double radius) {
+  cv::Mat out;
+  cv::inpaint(photo, region255, out, std::max(1.0, radius), cv::INPAINT_TELEA);
+  return out;
+}
+
 cv::Mat InpaintMask(const cv::Mat& photo, cv::Mat mask255, double radius) {
   const int d = std::max(3, static_cast<int>(0.02 * std::max(photo.cols, photo.rows)));
   cv::dilate(mask255, mask255, cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * d + 1, 2 * d + 1)));
-  cv::Mat out;
-  cv::inpaint(photo, mask255, out, std::max(1.0, radius), cv::INPAINT_TELEA);
-  return out;
+  return InpaintRegion(photo, mask255, radius);
 }
 
 cv::Mat AlphaComposite(const cv::Mat& fg, const cv::Mat& mask255, const cv::Mat& bg, double soft_edge_px) {
   cv::Mat alpha;
   mask255.convertTo(alpha, CV_32F, 1.0 / 255);
-  if (soft_edge_px > 0) cv::GaussianBlur(alpha, alpha, cv::Size(0, 0), soft_edge_px);
+  // Feathered inwards only: outside the mask the foreground is undefined (black in the
+  // reflectance-map views), so an alpha blurred beyond it painted a dark ring round every object.
+  if (soft_edge_px > 0) {
+    cv::Mat inside = alpha.clone();
+    cv::GaussianBlur(alpha, alpha, cv::Size(0, 0), soft_edge_px);
+    alpha = cv::min(alpha, inside);
+  }
   cv::Mat out(fg.size(), CV_8UC3);
   for (int y = 0; y < fg.rows; ++y) {
     const auto* f = fg.ptr<cv::Vec3b>(y);
@@ -156,16 +167,6 @@ cv::Mat AlphaComposite(const cv::Mat& fg, const cv::Mat& mask255, const cv::Mat&
 }
 
 namespace {
-
-// The photo with the aligned object removed (cv::inpaint of its dilated mask).
-cv::Mat InpaintObject(const cv::Mat& photo, const RenderScene& scene, const Camera& cam, double radius) {
-  RenderOptions geo;
-  geo.shade = false;
-  geo.ao_samples = 0;
-  geo.geometry = false;  // only the mask is read
-  const GBuffer g = Render(scene, cam, geo);
-  return InpaintMask(photo, g.mask * 255, radius);
-}
 
 struct Work {
   const DatasetSpec* dataset;
@@ -191,6 +192,31 @@ fs::path EnsureDataset(const Manifest& m, const DatasetSpec& d) {
                          " is not yet supported by augment (use voc)"));
   }
   return d.root;
+}
+
+// Backgrounds of composite.mode "paste-negative": every image of sets.negatives, in the
+// manifest's set order then the set file's order (so a seed picks the same one everywhere).
+// Empty for the other modes; throws InputError when paste-negative has no negative image.
+struct Negative {
+  std::string dataset, id;
+  fs::path path;
+};
+std::vector<Negative> ListNegatives(const Manifest& m) {
+  std::vector<Negative> negatives;
+  if (m.composite.mode != "paste-negative") return negatives;
+  std::set<std::string> ensured;
+  for (const auto& ref : m.augment_sets) ensured.insert(ref.dataset);
+  std::set<std::string> listed;
+  for (const auto& ref : m.negative_sets) {
+    const DatasetSpec& d = m.Dataset(ref.dataset);
+    const fs::path root = ensured.insert(d.name).second ? EnsureDataset(m, d) : d.root;
+    const VocDataset ds = LoadVocDataset(root, ref.set);
+    for (const auto& rec : ds.images)
+      if (listed.insert(Str(d.name, "/", rec.id)).second) negatives.push_back({d.name, rec.id, ds.ImagePath(rec)});
+  }
+  if (negatives.empty())
+    throw InputError(Str(m.file.string(), ": composite.mode \"paste-negative\" needs negative images (sets.negatives)"));
+  return negatives;
 }
 
 std::vector<std::string> SortedStems(const fs::path& dir, const std::string& ext) {
@@ -256,7 +282,11 @@ ObjectAlignment AlignmentFromJson(const json& j, const std::string& source) {
 }
 
 Aligner AnnotationAligner(MeshCache* cache) {
-  return [cache](const cv::Mat& photo, const ImageRecord& rec, int k, const ClassSpec& cls) {
+  return [cache](const AlignRequest& req) {
+    const cv::Mat& photo = req.photo;
+    const ImageRecord& rec = req.record;
+    const int k = req.object_index;
+    const ClassSpec& cls = req.cls;
     const Object& obj = rec.objects.at(k);
     if (!obj.viewpoint) throw InputError(Str(rec.id, ": object ", k, " has no <viewpoint> (alignment.source is \"annotation\")"));
     ObjectAlignment a;
@@ -294,14 +324,13 @@ Aligner PaperAligner(const Manifest& m) {
   const std::string envmap = AlignEnvmap(m);
   const AlignmentOptions options = m.alignment;
   const uint64_t seed = m.seed;
-  return [db, library, envmap, options, seed](const cv::Mat& photo, const ImageRecord& rec, int k,
-                                              const ClassSpec& cls) {
+  return [db, library, envmap, options, seed](const AlignRequest& req) {
     AlignQuery q;
-    q.photo = photo;
-    q.box = rec.objects.at(k).box;
-    q.image_id = rec.id;
-    q.object_index = k;
-    q.class_name = cls.name;
+    q.photo = req.photo;
+    q.box = req.record.objects.at(req.object_index).box;
+    q.image_id = req.record.id;
+    q.object_index = req.object_index;
+    q.class_name = req.cls.name;
     const Alignment r = AlignObject(*db, *library, q, options, seed, {}, envmap);
     ObjectAlignment a;
     a.shape = r.shape_spec;
@@ -352,6 +381,176 @@ bool AugmentRunOptions::Check(std::string* why) const {
   return true;
 }
 
+namespace {
+
+// An instance index mask as SegmentationObject/<id>.png: 8-bit grayscale of the indices (which
+// ReadIndexMask reads as they are).
+void WriteIndexPng(const fs::path& path, const cv::Mat& index) { WriteImage(path, index); }
+
+std::string HexKey(const json& j) {
+  char b[17];
+  std::snprintf(b, sizeof b, "%016llx", static_cast<unsigned long long>(HashString(j.dump())));
+  return b;
+}
+
+// What an object's alignment depends on (its cache key, stored in align/<key>.json): the
+// alignment options, the class's CAD list and parts, the photo's bytes, the object's annotation
+// (box, and viewpoint/shape for "annotation"), the seed and the shape-view database's bytes.
+std::string AlignmentKey(const Manifest& m, const Work& w, const std::string& photo_bytes, const std::string& db_key) {
+  const json mj = ManifestToJson(m);
+  const Object& ob = w.record.objects[w.object];
+  json obj = {{"name", ob.name}, {"box", {ob.box.xmin, ob.box.ymin, ob.box.xmax, ob.box.ymax}}};
+  if (ob.viewpoint) obj["viewpoint"] = ViewJson(*ob.viewpoint);
+  if (ob.shape)
+    obj["shape"] = {{"model", ob.shape->model}, {"stretch", {ob.shape->stretch.x(), ob.shape->stretch.y(), ob.shape->stretch.z()}}};
+  return HexKey({{"alignment", mj.at("alignment")},
+                 {"render", mj.at("render")},
+                 {"class", {{"name", w.cls->name}, {"models", w.cls->models}, {"parts", w.cls->parts}}},
+                 {"photo", HashString(photo_bytes)},
+                 {"size", {w.record.width, w.record.height}},
+                 {"object", obj},
+                 {"seed", m.seed},
+                 {"database", db_key}});
+}
+
+// What the views of an aligned object depend on besides their alignment (stored in each view's
+// provenance: a view is reused only when its key matches).
+std::string ViewsKey(const Manifest& m, const std::string& alignment_key, const std::string& masks_key) {
+  const json mj = ManifestToJson(m);
+  return HexKey({{"alignment", alignment_key}, {"masks", masks_key}, {"render", mj.at("render")},
+                 {"synthesis", mj.at("synthesis")}, {"views", mj.at("views")}, {"composite", mj.at("composite")},
+                 {"sources", mj.at("sources")}, {"negatives", mj.at("sets").value("negatives", json::array())},
+                 {"seed", m.seed}});
+}
+
+// A view is done when its provenance (written last) exists and was made with `key`.
+bool ViewDone(const fs::path& prov, const std::string& key) {
+  std::error_code ec;
+  if (!fs::exists(prov, ec)) return false;
+  try {
+    return json::parse(ReadFile(prov)).value("key", std::string()) == key;
+  } catch (const std::exception&) {
+    return false;  // a hand-edited or broken file: made again
+  }
+}
+
+// The kind of a non-InputError exception, for skipped/ and the summary.
+std::string ExceptionKind(const std::exception& e) {
+  if (dynamic_cast<const cv::Exception*>(&e)) return "opencv";
+  if (dynamic_cast<const json::exception*>(&e)) return "json";
+  if (dynamic_cast<const std::bad_alloc*>(&e)) return "out-of-memory";
+  if (dynamic_cast<const LogicError*>(&e)) return "internal";
+  return "error";
+}
+
+// Everything the views of one source object share once it is aligned.
+struct PreparedObject {
+  cv::Mat photo;
+  InstanceMasks masks;
+  ObjectAlignment alignment;
+  std::unique_ptr<RenderScene> scene;
+  cv::Mat render_mask;  // the aligned model's silhouette in the photo (0/255), made on first use
+  fs::path align_file;
+  std::string views_key;  // ViewsKey of this object
+};
+
+// Per-stage seconds, summed over threads (timing.json; never part of the compared output):
+// read (photo + mesh + scene), align, fit (FitView), synthesize, composite, write.
+struct StageTimes {
+  std::atomic<double> read{0}, align{0}, fit{0}, synth{0}, composite{0}, write{0};
+};
+
+// Stage 1: the photo, its instance masks and the object's alignment (cached in align/).
+// Throws InputError when the object cannot be a source.
+PreparedObject PrepareObject(const Manifest& m, const Work& w, const fs::path& out, const Aligner& aligner,
+                             const std::string& db_key, MeshCache* cache, StageTimes* times, StageClock* clock,
+                             std::string* stage) {
+  auto t0 = StageClock::Clock::now();
+  PreparedObject p;
+  *stage = "read";
+  const fs::path photo_path = w.dataset->root / "JPEGImages" / w.record.filename;
+  const std::string photo_bytes = ReadFile(photo_path);
+  p.photo = ReadImage(photo_path);
+  if (p.photo.cols != w.record.width || p.photo.rows != w.record.height)
+    throw InputError(Str(w.record.id, ": image is ", p.photo.cols, "x", p.photo.rows, " but the annotation says ",
+                         w.record.width, "x", w.record.height));
+  const fs::path seg = w.dataset->root / "SegmentationObject" / (w.record.id + ".png");
+  p.masks = LoadInstanceMasks(seg, w.record);
+  std::error_code ec;
+  const std::string masks_key = p.masks.segmented ? Str(HashString(ReadFile(seg))) : "boxes";
+  const Box& box = w.record.objects[w.object].box;
+  if (std::min(box.Width(), box.Height()) < m.alignment.min_box_px)
+    throw InputError(Str(w.record.id, ": object ", w.object, " box ", box.Width(), "x", box.Height(),
+                         " is smaller than alignment.min_box_px ", m.alignment.min_box_px));
+  p.align_file = out / "align" / (ObjectKey(w.record.id, w.object) + ".json");
+  const std::string key = AlignmentKey(m, w, photo_bytes, db_key);
+  bool have = false;
+  if (fs::exists(p.align_file, ec)) {
+    // Reused only when made from the same inputs; a corrupt or stale file is recomputed.
+    try {
+      const json j = json::parse(ReadFile(p.align_file));
+      if (j.value("cache_key", std::string()) == key) {
+        p.alignment = AlignmentFromJson(j, p.align_file.string());
+        have = true;
+      } else {
+        LogInfo(p.align_file.string(), ": made from other inputs (options, database, CAD list, photo or box); realigning");
+      }
+    } catch (const std::exception& e) {
+      LogWarning(p.align_file.string(), ": unreadable (", e.what(), "); realigning");
+    }
+  }
+  if (!have) {
+    t0 = clock->Add(times->read, t0);
+    *stage = "align";
+    AlignRequest req{p.photo, w.record, w.object, *w.cls, OtherInstancesMask(p.masks, w.object)};
+    p.alignment = aligner(req);
+    t0 = clock->Add(times->align, t0);
+    json j = AlignmentToJson(p.alignment);
+    j["cache_key"] = key;
+    WriteFileAtomic(p.align_file, j.dump(2) + "\n");
+  }
+  p.views_key = ViewsKey(m, key, masks_key);
+  *stage = "scene";
+  const ObjectAlignment& a = p.alignment;
+  Mesh mesh = *cache->Get(a.shape);
+  if (!a.transforms.parts.empty()) {
+    // The part matrices refer to the alignment's segmentation: make the same one.
+    PartOptions po;
+    po.num_parts = std::max(1, a.parts_k);
+    SegmentParts(&mesh, po);
+  }
+  p.scene = std::make_unique<RenderScene>(std::move(mesh));
+  if (!a.transforms.parts.empty() && static_cast<int>(a.transforms.parts.size()) != p.scene->num_parts())
+    throw InputError(Str(p.align_file.string(), ": ", a.transforms.parts.size(), " part transforms for a shape with ",
+                         p.scene->num_parts(), " parts"));
+  p.scene->SetTransforms(a.transforms);
+  clock->Add(times->read, t0);
+  return p;
+}
+
+// The aligned model's silhouette in the photo (0/255).
+const cv::Mat& SourceRenderMask(PreparedObject* p) {
+  if (p->render_mask.empty()) {
+    RenderOptions geo;
+    geo.shade = false;
+    geo.ao_samples = 0;
+    geo.geometry = false;  // only the mask is read
+    p->render_mask = Render(*p->scene, p->alignment.camera, geo).mask * 255;
+  }
+  return p->render_mask;
+}
+
+// A composited synthetic image and what it shows.
+struct ComposedView {
+  cv::Mat image;
+  std::string composite;  // the mode used
+  json background;        // paste-negative: which negative
+  ComposedInstances others;
+  int64_t inpaint_kept_px = 0;
+};
+
+}  // namespace
+
 AugmentSummary RunAugmentation(const Manifest& m, const AugmentRunOptions& o, Aligner aligner) {
   std::string why;
   if (!o.Check(&why)) throw InputError(why);
@@ -374,7 +573,8 @@ AugmentSummary RunAugmentation(const Manifest& m, const AugmentRunOptions& o, Al
     aligner = m.alignment.source == "annotation" ? AnnotationAligner(&cache) : PaperAligner(m);
   }
 
-  // The objects to augment, in a fixed order (sets, then images, then objects).
+  // Stage 0, the plan: every object of a manifest class in the augment sets, in a fixed order
+  // (sets, then images, then objects); whether each may be a source is decided per item.
   std::vector<Work> work;
   std::set<std::string> seen;
   std::vector<ViewParams> source_views;
@@ -390,34 +590,21 @@ AugmentSummary RunAugmentation(const Manifest& m, const AugmentRunOptions& o, Al
       for (int k = 0; k < static_cast<int>(rec.objects.size()); ++k) {
         const Object& obj = rec.objects[k];
         const ClassSpec* cls = FindClass(m, obj.name);
-        if (!cls || obj.difficult) continue;
-        if (obj.viewpoint) source_views.push_back(*obj.viewpoint);
+        if (!cls) continue;
+        if (!obj.difficult && obj.viewpoint) source_views.push_back(*obj.viewpoint);
         if (!seen.insert(ObjectKey(rec.id, k)).second) continue;
         work.push_back({&d, ref.set, rec, k, cls});
       }
     }
   }
   const ViewHistogram histogram = BinViews(source_views, m.views);
-  // Backgrounds of composite.mode "paste-negative": every image of sets.negatives, in the
-  // manifest's set order then the set file's order (so a seed picks the same one everywhere).
-  struct Negative {
-    std::string dataset, id;
-    fs::path path;
-  };
-  std::vector<Negative> negatives;
-  if (m.composite.mode == "paste-negative") {
-    std::set<std::string> ensured;
-    for (const auto& ref : m.augment_sets) ensured.insert(ref.dataset);
-    std::set<std::string> listed;
-    for (const auto& ref : m.negative_sets) {
-      const DatasetSpec& d = m.Dataset(ref.dataset);
-      const fs::path root = ensured.insert(d.name).second ? EnsureDataset(m, d) : d.root;
-      const VocDataset ds = LoadVocDataset(root, ref.set);
-      for (const auto& rec : ds.images)
-        if (listed.insert(Str(d.name, "/", rec.id)).second) negatives.push_back({d.name, rec.id, ds.ImagePath(rec)});
-    }
-    if (negatives.empty())
-      throw InputError(Str(m.file.string(), ": composite.mode \"paste-negative\" needs negative images (sets.negatives)"));
+  const std::vector<Negative> negatives = ListNegatives(m);
+  // The database's bytes are part of every "align" alignment's cache key.
+  std::string db_key = "none";
+  if (m.alignment.source == "align") {
+    std::error_code ec;
+    const fs::path db = AlignDatabasePath(m);
+    if (fs::exists(db, ec)) db_key = Str(HashString(ReadFile(db)));
   }
   std::vector<size_t> mine;
   for (size_t i = 0; i < work.size(); ++i)
@@ -427,134 +614,147 @@ AugmentSummary RunAugmentation(const Manifest& m, const AugmentRunOptions& o, Al
   AugmentSummary summary;
   summary.objects = static_cast<int>(mine.size());
   std::mutex mu;
-  std::atomic<int> written{0}, reused{0}, aligned{0};
-  // Per-stage seconds: read (photo + mesh + scene), align, fit (FitView), synthesize,
-  // composite (inpaint / negative / alpha), write (JPEG, XML, provenance).
-  std::atomic<double> t_read{0}, t_align{0}, t_fit{0}, t_synth{0}, t_composite{0}, t_write{0};
+  std::atomic<int> written{0}, reused{0}, aligned{0}, excluded{0};
+  StageTimes times;
   StageClock clock;
   const auto t_start = StageClock::Clock::now();
   Progress progress("augment (views)", static_cast<int64_t>(mine.size()) * m.views.count, o.quiet);
   ParallelFor(0, static_cast<int64_t>(mine.size()), [&](int64_t wi) {
     const Work& w = work[mine[wi]];
     const std::string key = ObjectKey(w.record.id, w.object);
-    auto t0 = StageClock::Clock::now();
+    const Object& source_obj = w.record.objects[w.object];
+    auto exclude = [&](const std::string& reason, const json& extra) {
+      json e = {{"image", w.record.id}, {"object", w.object}, {"set", w.set}, {"class", source_obj.name},
+                {"reason", reason}};
+      e.update(extra);
+      WriteFileAtomic(out / "excluded" / (key + ".json"), e.dump(2) + "\n");
+      ++excluded;
+      progress.Add(m.views.count);
+    };
+    if (const std::string reason = SourceExclusion(source_obj, m.sources); !reason.empty()) {
+      exclude(reason, json::object());
+      return;
+    }
+    std::string stage = "read";
     try {
-      const cv::Mat photo = ReadImage(w.dataset->root / "JPEGImages" / w.record.filename);
-      if (photo.cols != w.record.width || photo.rows != w.record.height)
-        throw InputError(Str(w.record.id, ": image is ", photo.cols, "x", photo.rows, " but the annotation says ",
-                             w.record.width, "x", w.record.height));
-      const Box& box = w.record.objects[w.object].box;
-      if (std::min(box.Width(), box.Height()) < m.alignment.min_box_px)
-        throw InputError(Str(w.record.id, ": object ", w.object, " box ", box.Width(), "x", box.Height(),
-                             " is smaller than alignment.min_box_px ", m.alignment.min_box_px));
-      // Alignment, reused from an earlier run when present.
-      const fs::path align_file = out / "align" / (key + ".json");
-      ObjectAlignment a;
-      std::error_code ec;
-      if (fs::exists(align_file, ec)) {
-        a = AlignmentFromJson(json::parse(ReadFile(align_file)), align_file.string());
-      } else {
-        t0 = clock.Add(t_read, t0);
-        a = aligner(photo, w.record, w.object, *w.cls);
-        t0 = clock.Add(t_align, t0);
-        WriteFileAtomic(align_file, AlignmentToJson(a).dump(2) + "\n");
-      }
+      PreparedObject p = PrepareObject(m, w, out, aligner, db_key, &cache, &times, &clock, &stage);
       ++aligned;
-      Mesh mesh = *cache.Get(a.shape);
-      if (!a.transforms.parts.empty()) {
-        // The part matrices refer to the alignment's segmentation: make the same one.
-        PartOptions po;
-        po.num_parts = std::max(1, a.parts_k);
-        SegmentParts(&mesh, po);
+      if (p.masks.segmented || source_obj.occluded) {
+        const double share = SourceVisibleShare(p.masks, w.object, source_obj,
+                                                p.masks.segmented ? SourceRenderMask(&p) : cv::Mat(), m.sources);
+        if (share < m.sources.min_visible) {
+          exclude("visible share", {{"visible_share", share}, {"min_visible", m.sources.min_visible}});
+          return;
+        }
       }
-      RenderScene scene(std::move(mesh));
-      if (!a.transforms.parts.empty() && static_cast<int>(a.transforms.parts.size()) != scene.num_parts())
-        throw InputError(Str(align_file.string(), ": ", a.transforms.parts.size(), " part transforms for a shape with ",
-                             scene.num_parts(), " parts"));
-      scene.SetTransforms(a.transforms);
+      const ObjectAlignment& a = p.alignment;
       Rng view_rng(DeriveSeed(m.seed, w.record.id, w.object, -1));
       const auto views = SampleViews(m.views, a.view, histogram, view_rng);
       cv::Mat inpainted;  // the photo without the object, made on first use
+      int64_t inpaint_kept = 0;
       SynthesisCache synth_cache;  // source render, linear photo, reflectance maps: once per object
+      auto t0 = StageClock::Clock::now();
       for (int v = 0; v < static_cast<int>(views.size()); ++v) {
         const std::string sid = SyntheticId(w.record.id, w.object, v);
         const fs::path prov = out / "provenance" / (sid + ".json");
-        if (fs::exists(prov, ec)) {
+        if (ViewDone(prov, p.views_key)) {
           ++reused;
           progress.Add();
           continue;
         }
+        stage = "synthesize";
         const uint64_t seed = DeriveSeed(m.seed, w.record.id, w.object, v);
-        t0 = clock.Add(t_read, t0);
         SynthesisInput in;
-        in.photo = photo;
-        in.scene = &scene;
+        in.photo = p.photo;
+        in.scene = p.scene.get();
         in.source = a.camera;
         in.cache = &synth_cache;
-        in.target = FitView(scene, views[v], a.target, photo.cols, photo.rows, m.composite.allow_border_cut);
+        in.target = FitView(*p.scene, views[v], a.target, p.photo.cols, p.photo.rows, m.composite.allow_border_cut);
         in.render.envmap = m.render.envmap;
         in.render.envmap_rotation_deg = m.render.envmap_rotation;
         in.render.ao_samples = m.render.ao_samples;
         in.render.supersample = m.render.supersample ? 2 : 1;
         in.render.seed = seed;
-        t0 = clock.Add(t_fit, t0);
+        t0 = clock.Add(times.fit, t0);
         const SynthesisResult r = Synthesize(in, m.synthesis);
-        t0 = clock.Add(t_synth, t0);
-        cv::Mat image;
-        const bool full_frame = m.composite.mode == "resynthesized" && m.synthesis.method == "guided";
-        std::string composite = "resynthesized";
-        json background;  // which negative, and its crop, for paste-negative
+        t0 = clock.Add(times.synth, t0);
+        const cv::Rect rb = cv::boundingRect(r.mask);
+        if (rb.area() == 0) throw InputError(Str(sid, ": the object left the novel view entirely"));
+        stage = "composite";
+        // Stage: composite. A resynthesized frame moves the whole background with the camera,
+        // other instances included, so with other instances in the photo the view is pasted.
+        ComposedView cv;
+        const bool alone = w.record.objects.size() == 1;
+        const bool full_frame = m.composite.mode == "resynthesized" && m.synthesis.method == "guided" && alone;
         if (full_frame) {
-          image = r.image;
+          cv.image = r.image;
+          cv.composite = "resynthesized";
         } else if (m.composite.mode == "paste-negative") {
           // The negative and its crop draw from their own stream of the view's seed, so they do
           // not depend on how many numbers synthesis draws.
           Rng neg_rng(DeriveSeed(seed, "paste-negative"));
           const Negative& n = negatives[neg_rng.UniformInt(negatives.size())];
-          const cv::Mat bg = NegativeBackground(n.path, photo.cols, photo.rows, neg_rng);
-          image = AlphaComposite(r.image, r.mask, bg, m.composite.soft_edge_px);
-          composite = "paste-negative";
-          background = {{"dataset", n.dataset}, {"image", n.id}};
+          const cv::Mat bg = NegativeBackground(n.path, p.photo.cols, p.photo.rows, neg_rng);
+          cv.image = AlphaComposite(r.image, r.mask, bg, m.composite.soft_edge_px);
+          cv.composite = "paste-negative";
+          cv.background = {{"dataset", n.dataset}, {"image", n.id}};
         } else {
-          if (inpainted.empty()) inpainted = InpaintObject(photo, scene, a.camera, m.synthesis.inpaint_radius);
-          image = AlphaComposite(r.image, r.mask, inpainted, m.composite.soft_edge_px);
-          composite = "paste-inpainted";
+          if (inpainted.empty()) {
+            const int d = std::max(3, static_cast<int>(0.02 * std::max(p.photo.cols, p.photo.rows)));
+            const cv::Mat region = SourceInpaintRegion(p.masks, w.object, SourceRenderMask(&p), d, &inpaint_kept);
+            inpainted = InpaintRegion(p.photo, region, m.synthesis.inpaint_radius);
+          }
+          cv.image = AlphaComposite(r.image, r.mask, inpainted, m.composite.soft_edge_px);
+          cv.composite = "paste-inpainted";
+          cv.inpaint_kept_px = inpaint_kept;
+          cv.others = ComposeOtherInstances(w.record, w.object, p.masks, r.mask, m.composite, m.sources);
         }
-        t0 = clock.Add(t_composite, t0);
-        const cv::Rect rb = cv::boundingRect(r.mask);
-        if (rb.area() == 0) throw InputError(Str(sid, ": the object left the novel view entirely"));
+        t0 = clock.Add(times.composite, t0);
+        stage = "write";
+        // Stage: write (image, annotation, instance mask, provenance last).
         ImageRecord rec;
         rec.id = sid;
         rec.filename = sid + ".jpg";
-        rec.width = image.cols;
-        rec.height = image.rows;
+        rec.width = cv.image.cols;
+        rec.height = cv.image.rows;
+        rec.segmented = true;
         Object obj;
         obj.name = w.cls->name;
         const ViewParams tv = ViewFromCamera(in.target, a.target);
         obj.pose = PoseFromAzimuth(tv.azimuth);
-        obj.truncated = rb.x == 0 || rb.y == 0 || rb.x + rb.width == image.cols || rb.y + rb.height == image.rows;
-        obj.box = {static_cast<double>(rb.x + 1), static_cast<double>(rb.y + 1), static_cast<double>(rb.x + rb.width),
-                   static_cast<double>(rb.y + rb.height)};
+        obj.truncated = rb.x == 0 || rb.y == 0 || rb.x + rb.width == cv.image.cols || rb.y + rb.height == cv.image.rows;
+        obj.box = TightBox(r.mask);
         obj.viewpoint = tv;
         obj.shape = ShapeRef{a.shape, a.transforms.scale};
         rec.objects.push_back(obj);
-        WriteImage(out / "JPEGImages" / rec.filename, image, m.composite.jpeg_quality);
+        for (const auto& other : cv.others.objects) rec.objects.push_back(other);
+        WriteImage(out / "JPEGImages" / rec.filename, cv.image, m.composite.jpeg_quality);
+        WriteIndexPng(out / "SegmentationObject" / (sid + ".png"),
+                      SyntheticIndexMask(r.mask, cv.others, p.masks.segmented));
         WriteVocAnnotation(out / "Annotations" / (sid + ".xml"), rec);
-        json p = {{"id", sid}, {"dataset", w.dataset->name}, {"set", w.set}, {"source_image", w.record.id},
-                        {"object", w.object}, {"class", w.cls->name}, {"shape", a.shape}, {"view", ViewJson(tv)},
-                        {"method", m.synthesis.method}, {"composite", composite},
-                        {"seed", seed}, {"manifest_seed", m.seed}};
-        if (!background.is_null()) p["background"] = background;
-        WriteFileAtomic(prov, p.dump(2) + "\n");  // last: marks the item done
-        t0 = clock.Add(t_write, t0);
+        json pj = {{"id", sid}, {"dataset", w.dataset->name}, {"set", w.set}, {"source_image", w.record.id},
+                   {"object", w.object}, {"class", w.cls->name}, {"shape", a.shape}, {"view", ViewJson(tv)},
+                   {"method", m.synthesis.method}, {"composite", cv.composite},
+                   {"seed", seed}, {"manifest_seed", m.seed}, {"key", p.views_key}};
+        if (!cv.background.is_null()) pj["background"] = cv.background;
+        if (!cv.others.report.empty()) pj["instances"] = cv.others.report;
+        if (cv.inpaint_kept_px > 0) pj["inpaint_kept_px"] = cv.inpaint_kept_px;
+        if (cv.composite != m.composite.mode)
+          pj["composite_note"] = "the photo holds other instances: a resynthesized frame would move them";
+        WriteFileAtomic(prov, pj.dump(2) + "\n");  // last: marks the item done
+        t0 = clock.Add(times.write, t0);
         ++written;
         progress.Add();
       }
-    } catch (const InputError& e) {
-      const json s = {{"image", w.record.id}, {"object", w.object}, {"set", w.set}, {"reason", e.what()}};
+    } catch (const std::exception& e) {
+      // One object never costs the run: whatever it throws (bad input, OpenCV, JSON, memory, a
+      // broken invariant) is recorded with its stage and the other items go on.
+      const std::string kind = dynamic_cast<const InputError*>(&e) ? "input" : ExceptionKind(e);
+      const json s = {{"image", w.record.id}, {"object", w.object}, {"set", w.set}, {"stage", stage},
+                      {"error", kind}, {"reason", e.what()}};
       WriteFileAtomic(out / "skipped" / (key + ".json"), s.dump(2) + "\n");
       std::lock_guard<std::mutex> lock(mu);
-      summary.problems.push_back(Str("skipped ", key, ": ", e.what()));
+      summary.problems.push_back(Str("skipped ", key, " (", stage, ", ", kind, "): ", e.what()));
       progress.Add(m.views.count);
     }
   });
@@ -562,12 +762,14 @@ AugmentSummary RunAugmentation(const Manifest& m, const AugmentRunOptions& o, Al
   std::sort(summary.problems.begin(), summary.problems.end());
   summary.skipped = static_cast<int>(summary.problems.size());
   summary.aligned = aligned;
+  summary.excluded = excluded;
   summary.views_written = written;
   summary.views_reused = reused;
   json timing = {{"items_wall_s", std::chrono::duration<double>(StageClock::Clock::now() - t_start).count()},
-                 {"read_s", t_read.load()}, {"align_s", t_align.load()}, {"fit_s", t_fit.load()},
-                 {"synthesize_s", t_synth.load()}, {"composite_s", t_composite.load()}, {"write_s", t_write.load()},
-                 {"views_written", written.load()}, {"shard", o.shard}, {"num_shards", o.num_shards}};
+                 {"read_s", times.read.load()}, {"align_s", times.align.load()}, {"fit_s", times.fit.load()},
+                 {"synthesize_s", times.synth.load()}, {"composite_s", times.composite.load()},
+                 {"write_s", times.write.load()}, {"views_written", written.load()}, {"shard", o.shard},
+                 {"num_shards", o.num_shards}};
   WriteFileAtomic(out / "timing.json", timing.dump(2) + "\n");
   if (o.strict && summary.skipped > 0)
     throw InputError(Str(summary.skipped, " objects were skipped (--strict); first: ", summary.problems[0]));
@@ -588,23 +790,41 @@ void FinalizeAugmentation(const Manifest& m, const fs::path& out) {
     const json p = json::parse(ReadFile(out / "provenance" / (sid + ".json")));
     synth_by_source[Str(p.at("dataset").get<std::string>(), "/", p.at("source_image").get<std::string>())].push_back(sid);
   }
-  std::vector<std::string> classes;
-  for (const auto& c : m.classes) classes.push_back(c.name);
   std::vector<ImageRecord> synth_records;
   for (const auto& sid : synth_ids) synth_records.push_back(ReadVocAnnotation(out / "Annotations" / (sid + ".xml")));
+  // The manifest's classes, then any other class annotated in the source photos (their
+  // instances are kept in the synthetic images, so every format must know them).
+  std::vector<std::string> classes;
+  for (const auto& c : m.classes) classes.push_back(c.name);
+  std::set<std::string> extra;
+  auto note_classes = [&](const std::vector<ImageRecord>& recs) {
+    for (const auto& r : recs)
+      for (const auto& ob : r.objects)
+        if (std::find(classes.begin(), classes.end(), ob.name) == classes.end()) extra.insert(ob.name);
+  };
+  note_classes(synth_records);
+  std::vector<VocDataset> sources;
+  for (const auto& ref : m.augment_sets) {
+    sources.push_back(LoadVocDataset(m.Dataset(ref.dataset).root, ref.set));
+    note_classes(sources.back().images);
+  }
+  classes.insert(classes.end(), extra.begin(), extra.end());
   WriteVocDataset(out, m.output.synth_set, synth_records, classes);
 
   std::vector<ImageRecord> all = synth_records;
   std::set<std::string> in_all(synth_ids.begin(), synth_ids.end());
-  for (const auto& ref : m.augment_sets) {
+  for (size_t si = 0; si < m.augment_sets.size(); ++si) {
+    const SetRef& ref = m.augment_sets[si];
     const DatasetSpec& d = m.Dataset(ref.dataset);
-    const VocDataset ds = LoadVocDataset(d.root, ref.set);
+    const VocDataset& ds = sources[si];
     std::vector<ImageRecord> merged;
     for (const auto& rec : ds.images) {
-      // Originals are copied so the output is a self-contained dataset.
+      // Originals are copied (with their instance masks) so the output is a self-contained dataset.
       const fs::path jpg = out / "JPEGImages" / rec.filename;
       std::error_code ec;
       if (!fs::exists(jpg, ec)) WriteFileAtomic(jpg, ReadFile(ds.ImagePath(rec)));
+      const fs::path seg = ds.SegmentationPath(rec.id), seg_out = out / "SegmentationObject" / (rec.id + ".png");
+      if (fs::exists(seg, ec) && !fs::exists(seg_out, ec)) WriteFileAtomic(seg_out, ReadFile(seg));
       WriteVocAnnotation(out / "Annotations" / (rec.id + ".xml"), rec);
       merged.push_back(rec);
       if (in_all.insert(rec.id).second) all.push_back(rec);
@@ -621,7 +841,11 @@ void FinalizeAugmentation(const Manifest& m, const fs::path& out) {
   }
   std::sort(all.begin(), all.end(), [](const ImageRecord& a, const ImageRecord& b) { return a.id < b.id; });
   for (const auto& f : m.output.formats) {
-    if (f == "coco") WriteCoco(out / "coco.json", all);
+    if (f == "coco") {
+      CocoOptions co;
+      co.classes = classes;
+      WriteCoco(out / "coco.json", all, co);
+    }
     if (f == "yolo") {
       // YOLO tools find labels/<id>.txt beside images/<id>.jpg: link the images there.
       for (const auto& r : all) {
@@ -632,12 +856,23 @@ void FinalizeAugmentation(const Manifest& m, const fs::path& out) {
         fs::create_hard_link(out / "JPEGImages" / r.filename, dst, ec);
         if (ec) WriteFileAtomic(dst, ReadFile(out / "JPEGImages" / r.filename));
       }
-      WriteYolo(out / "yolo", all);
+      YoloOptions yo;
+      yo.classes = classes;
+      WriteYolo(out / "yolo", all, yo);
     }
   }
   // Summary: deterministic (no timings).
   json skipped = json::array();
   for (const auto& k : SortedStems(out / "skipped", ".json")) skipped.push_back(json::parse(ReadFile(out / "skipped" / (k + ".json"))));
+  // Objects that were not sources (sources.*), counted per class and reason.
+  json excluded = json::object();
+  for (const auto& k : SortedStems(out / "excluded", ".json")) {
+    const json e = json::parse(ReadFile(out / "excluded" / (k + ".json")));
+    json& c = excluded[e.value("class", std::string("?"))];
+    if (!c.is_object()) c = json::object();
+    const std::string reason = e.value("reason", std::string("?"));
+    c[reason] = c.value(reason, 0) + 1;
+  }
   const json summary = {{"synthetic_images", synth_ids.size()}, {"images", all.size()},
                         {"sets", [&] {
                            json s = json::array();
@@ -645,6 +880,8 @@ void FinalizeAugmentation(const Manifest& m, const fs::path& out) {
                            return s;
                          }()},
                         {"skipped", skipped},
+                        {"excluded_sources", excluded},
+                        {"classes", classes},
                         {"method", m.synthesis.method},
                         {"views_per_object", m.views.count}};
   WriteFileAtomic(out / "summary.json", summary.dump(2) + "\n");
@@ -667,7 +904,7 @@ void MergeShards(const std::vector<fs::path>& shards, const fs::path& out) {
                            (shards[0] / "manifest.json").string()));
   }
   for (const auto& s : shards) {
-    for (const char* sub : {"JPEGImages", "Annotations", "provenance", "align", "skipped"}) {
+    for (const char* sub : {"JPEGImages", "Annotations", "SegmentationObject", "provenance", "align", "skipped", "excluded"}) {
       std::error_code ec;
       if (!fs::is_directory(s / sub, ec)) continue;
       std::vector<fs::path> files;

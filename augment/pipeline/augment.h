@@ -1,14 +1,23 @@
-// The augmentation pipeline (`viewaug augment MANIFEST`): for every annotated object of the
-// manifest's classes in its augment sets, align it to a CAD shape, sample target views on the
-// viewing sphere, synthesize each view (augment/synth), composite it into a training image,
-// and write a PASCAL VOC dataset (plus COCO / YOLO) whose boxes are the synthesized objects'
-// tight boxes.
+// The augmentation pipeline (`viewaug augment MANIFEST`): for every annotated object of every
+// class of the manifest in its augment sets that may be a source (sources.*: not difficult, not
+// truncated, visible share >= min_visible), align it to a CAD shape of its class, sample target
+// views on the viewing sphere, synthesize each view (augment/synth), composite it into a
+// training image, and write a PASCAL VOC dataset (plus COCO / YOLO) whose first object is the
+// synthesized one (its tight box) followed by the photo's other instances, re-boxed where the
+// new object covers them (augment/pipeline/instances.h).
+// Stages per object: plan (the work list) -> prepare (photo, instance masks, alignment, scene)
+// -> per view: synthesize -> composite -> write; then finalize (sets, COCO/YOLO, summary).
 //
 // Output folder (Manifest::OutputDir()):
 //   JPEGImages/, Annotations/       originals (copied) and synthetic images, VOC layout
-//   provenance/<id>.json            per synthetic image: source image, object, shape, view, method, seed
+//   SegmentationObject/<id>.png     instance index masks: synthetic images (1 = the synthesized
+//                                   object, 2.. = the kept instances, 255 = box-only instances)
+//                                   and the originals' own masks (copied)
+//   provenance/<id>.json            per synthetic image: source image, object, shape, view, method,
+//                                   seed, and what became of each other instance ("instances")
 //   align/<src>_<k>.json            the alignment used for object k of image src (reused on rerun)
 //   skipped/<src>_<k>.json          objects that could not be augmented, with the reason
+//   excluded/<src>_<k>.json         objects that may not be sources (sources.*), with the reason
 //   ImageSets/Main/                 synth.txt, <set>.txt and <set>+synth.txt per augment set, + <class>_*.txt
 //   coco.json, yolo/                when asked for in output.formats
 //   summary.json                    counts and skipped items (deterministic); timing.json: seconds per stage
@@ -50,10 +59,20 @@ nlohmann::json AlignmentToJson(const ObjectAlignment& a);
 // Throws InputError naming `source` when the JSON is not an alignment.
 ObjectAlignment AlignmentFromJson(const nlohmann::json& j, const std::string& source);
 
-// Aligns object `object_index` of `record` in `photo`. Throws InputError when it cannot (the
-// pipeline then skips the object and reports why).
-using Aligner = std::function<ObjectAlignment(const cv::Mat& photo, const ImageRecord& record,
-                                              int object_index, const ClassSpec& cls)>;
+// What an aligner is asked: object `object_index` of `record` in `photo`, of class `cls`.
+// `exclude` (photo-sized CV_8U, 255 = pixels of the photo's other annotated instances; empty =
+// none) are pixels the object's silhouette must not claim.
+struct AlignRequest {
+  const cv::Mat& photo;
+  const ImageRecord& record;
+  int object_index;
+  const ClassSpec& cls;
+  cv::Mat exclude;
+};
+
+// Aligns the requested object. Throws InputError when it cannot (the pipeline then skips the
+// object and reports why).
+using Aligner = std::function<ObjectAlignment(const AlignRequest& request)>;
 
 // The "annotation" aligner: the object's own <viewpoint>, its <shape> model when it names one
 // that loads (stretch as the non-uniform scale), else the class's first model.
@@ -78,6 +97,7 @@ struct AugmentSummary {
   int objects = 0;            // objects considered (this shard)
   int aligned = 0;
   int skipped = 0;
+  int excluded = 0;           // objects that may not be sources (sources.*): excluded/<key>.json
   int views_written = 0;      // synthesized this run
   int views_reused = 0;       // already on disk
   std::vector<std::string> problems;  // one line per skipped object
@@ -98,11 +118,15 @@ void FinalizeAugmentation(const Manifest& manifest, const std::filesystem::path&
 // must come from the same manifest. Throws InputError naming the folder otherwise.
 void MergeShards(const std::vector<std::filesystem::path>& shard_dirs, const std::filesystem::path& out_dir);
 
+// The photo with the pixels of region255 (0/255, photo-sized) filled by cv::inpaint (Telea) with
+// `radius` (at least 1).
+cv::Mat InpaintRegion(const cv::Mat& photo, const cv::Mat& region255, double radius);
 // The photo with the pixels of mask255 (0/255, photo-sized) removed: the mask dilated by
 // max(3, 2% of the image's longest side) and filled by cv::inpaint (Telea) with `radius`.
 cv::Mat InpaintMask(const cv::Mat& photo, cv::Mat mask255, double radius);
-// fg over bg (both 8-bit BGR, same size) with alpha = mask255 / 255, blurred by soft_edge_px
-// (Gaussian sigma; 0 = hard edge), rounded with saturate_cast.
+// fg over bg (both 8-bit BGR, same size) with alpha = min(mask255 / 255, that blurred by
+// soft_edge_px (Gaussian sigma; 0 = hard edge)): the edge is feathered inside the mask only, so
+// outside it the result is bg exactly (fg is undefined there). Rounded with saturate_cast.
 cv::Mat AlphaComposite(const cv::Mat& fg, const cv::Mat& mask255, const cv::Mat& bg, double soft_edge_px);
 
 // The background of composite.mode "paste-negative": the negative image at `path` scaled to

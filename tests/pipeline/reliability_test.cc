@@ -1,0 +1,188 @@
+// Issue #19 items 1 and 2 on the augmentation pipeline: an object that throws never costs the
+// other objects their output, and cached alignments and views are reused only when made from
+// the same inputs.
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <map>
+#include <new>
+#include <set>
+
+#include <nlohmann/json.hpp>
+#include <opencv2/core.hpp>
+
+#include "augment/mesh/import.h"
+#include "augment/pipeline/augment.h"
+#include "core/error.h"
+#include "core/io.h"
+#include "core/log.h"
+#include "core/parallel.h"
+#include "tests/pipeline/pipeline_helpers.h"
+
+namespace viewaug {
+namespace {
+
+using nlohmann::json;
+using testing_pipeline::HaveData;
+using testing_pipeline::Snapshot;
+
+class ReliabilityTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    if (!HaveData()) GTEST_SKIP() << "needs sweethome3d-furniture, blender-data, opencv-doc (scripts/setup.sh)";
+    SetLogLevel(LogLevel::kWarning);
+    root_ = fs::temp_directory_path() / Str("viewaug_reliability_", ::getpid());
+    fs::remove_all(root_);
+    fs::create_directories(root_);
+    json m = testing_pipeline::TinyManifest(root_, 16, 1);
+    m["views"]["count"] = 2;
+    WriteFileAtomic(root_ / "m.json", m.dump(2));
+  }
+  void TearDown() override {
+    if (!root_.empty()) fs::remove_all(root_);
+  }
+  Manifest Load(const std::string& out) const {
+    Manifest m = LoadManifest(root_ / "m.json");
+    m.output.dir = (root_ / out).string();
+    return m;
+  }
+  // The annotation aligner, counting its calls.
+  Aligner Counting(MeshCache* cache) {
+    Aligner inner = AnnotationAligner(cache);
+    return [this, inner](const AlignRequest& r) {
+      ++calls_;
+      return inner(r);
+    };
+  }
+  AugmentSummary Run(const std::string& out, Aligner aligner, int threads = 2) {
+    ThreadScope scope(threads);
+    AugmentRunOptions o;
+    o.quiet = true;
+    return RunAugmentation(Load(out), o, aligner);
+  }
+  fs::path root_;
+  std::atomic<int> calls_{0};
+};
+
+TEST_F(ReliabilityTest, ThrowingObjectsDoNotCostTheOthers) {
+  MeshCache cache;
+  const AugmentSummary clean = Run("clean", Counting(&cache));
+  ASSERT_EQ(clean.objects, 16);
+  ASSERT_EQ(clean.skipped, 0) << (clean.problems.empty() ? "" : clean.problems[0]);
+  // Three objects throw three kinds of exception that are not InputError.
+  std::vector<std::string> ids;
+  for (const auto& e : fs::directory_iterator(root_ / "clean" / "align")) ids.push_back(e.path().stem().string());
+  std::sort(ids.begin(), ids.end());
+  ASSERT_EQ(ids.size(), 16u);
+  const std::map<std::string, int> failing = {{ids[2], 0}, {ids[7], 1}, {ids[11], 2}};
+  Aligner inner = AnnotationAligner(&cache);
+  Aligner throwing = [&](const AlignRequest& r) -> ObjectAlignment {
+    auto it = failing.find(Str(r.record.id, "_", r.object_index));
+    if (it != failing.end()) {
+      if (it->second == 0) CV_Error(cv::Error::StsBadArg, "planted OpenCV failure");
+      if (it->second == 1) (void)json::parse("{\"half-written\": ");
+      throw LogicError("planted broken invariant");
+    }
+    return inner(r);
+  };
+  const AugmentSummary broken = Run("broken", throwing);
+  EXPECT_EQ(broken.skipped, 3);
+  EXPECT_EQ(broken.views_written, 13 * 2);
+  // The 13 others: the same bytes as the clean run, file for file.
+  const auto a = Snapshot(root_ / "clean"), b = Snapshot(root_ / "broken");
+  int compared = 0;
+  for (const auto& [name, bytes] : a) {
+    bool of_failing = false;
+    for (const auto& [key, kind] : failing) {
+      const std::string id = key.substr(0, key.rfind('_'));
+      of_failing |= name.find(id + "_o0") != std::string::npos || name.find(key + ".json") != std::string::npos;
+    }
+    const bool per_item = name.rfind("JPEGImages/", 0) == 0 || name.rfind("Annotations/", 0) == 0 ||
+                          name.rfind("provenance/", 0) == 0 || name.rfind("align/", 0) == 0 ||
+                          name.rfind("SegmentationObject/", 0) == 0;
+    if (!per_item || of_failing) continue;
+    EXPECT_TRUE(b.count(name) && b.at(name) == bytes) << name;
+    ++compared;
+  }
+  EXPECT_GT(compared, 13 * 2 * 3);
+  // Each failure is recorded with its stage and kind.
+  std::set<std::string> kinds;
+  for (const auto& [key, kind] : failing) {
+    const json s = json::parse(ReadFile(root_ / "broken" / "skipped" / (key + ".json")));
+    EXPECT_EQ(s["stage"], "align");
+    kinds.insert(s["error"].get<std::string>());
+  }
+  EXPECT_EQ(kinds, (std::set<std::string>{"opencv", "json", "internal"}));
+  // --strict: the run finishes, then fails with the count.
+  ThreadScope scope(2);
+  AugmentRunOptions strict;
+  strict.quiet = true;
+  strict.strict = true;
+  Manifest m = Load("strict");
+  try {
+    RunAugmentation(m, strict, throwing);
+    ADD_FAILURE() << "--strict did not fail";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("3 objects were skipped"), std::string::npos) << e.what();
+  }
+  EXPECT_EQ(std::distance(fs::directory_iterator(root_ / "strict" / "provenance"), fs::directory_iterator()), 26);
+}
+
+TEST_F(ReliabilityTest, CorruptCachedAlignmentIsRecomputed) {
+  MeshCache cache;
+  Run("c", Counting(&cache));
+  const auto before = Snapshot(root_ / "c");
+  calls_ = 0;
+  std::vector<fs::path> files;
+  for (const auto& e : fs::directory_iterator(root_ / "c" / "align")) files.push_back(e.path());
+  std::sort(files.begin(), files.end());
+  WriteFileAtomic(files[0], "{\"shape\": \"sh3d:Scopia/van\", \"camera\": ");  // half-written
+  const AugmentSummary s = Run("c", Counting(&cache));
+  EXPECT_EQ(s.skipped, 0);
+  EXPECT_EQ(calls_.load(), 1);
+  const auto after = Snapshot(root_ / "c");
+  EXPECT_EQ(testing_pipeline::SnapshotDiff(before, after), "");
+}
+
+TEST_F(ReliabilityTest, ChangedInputsRecomputeOnlyWhatTheyAffect) {
+  MeshCache cache;
+  Run("k", Counting(&cache));
+  EXPECT_EQ(calls_.load(), 16);
+  // Nothing changed: everything is reused.
+  calls_ = 0;
+  AugmentSummary s = Run("k", Counting(&cache));
+  EXPECT_EQ(calls_.load(), 0);
+  EXPECT_EQ(s.views_reused, 32);
+  // An alignment option changed: every alignment (and so every view) is made again.
+  json m = json::parse(ReadFile(root_ / "m.json"));
+  m["alignment"]["fine_iterations"] = 123;
+  WriteFileAtomic(root_ / "m.json", m.dump(2));
+  calls_ = 0;
+  s = Run("k", Counting(&cache));
+  EXPECT_EQ(calls_.load(), 16);
+  EXPECT_EQ(s.views_written, 32);
+  // A synthesis option changed: alignments reused, views made again.
+  m["synthesis"]["reflectance_map"] = {{"alpha", 6.0}};
+  WriteFileAtomic(root_ / "m.json", m.dump(2));
+  calls_ = 0;
+  s = Run("k", Counting(&cache));
+  EXPECT_EQ(calls_.load(), 0);
+  EXPECT_EQ(s.views_written, 32);
+  // One object's box changed in the dataset: only that object is realigned.
+  const fs::path xml = root_ / "bench" / "Annotations" / "000003.xml";
+  std::string text = ReadFile(xml);
+  const size_t at = text.find("<xmin>");
+  ASSERT_NE(at, std::string::npos);
+  const size_t end = text.find("</xmin>", at);
+  const int xmin = std::stoi(text.substr(at + 6, end - at - 6));
+  text.replace(at + 6, end - at - 6, std::to_string(xmin + 1));
+  WriteFileAtomic(xml, text);
+  calls_ = 0;
+  s = Run("k", Counting(&cache));
+  EXPECT_EQ(calls_.load(), 1);
+  EXPECT_EQ(s.views_written, 2);
+  EXPECT_EQ(s.views_reused, 30);
+}
+
+}  // namespace
+}  // namespace viewaug
