@@ -7,6 +7,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "augment/align/align_setup.h"
 #include "augment/pipeline/augment.h"
 #include "augment/pipeline/benchmark_gen.h"
 #include "augment/pipeline/contact_sheet.h"
@@ -338,6 +339,9 @@ std::vector<ExperimentResultRow> RunExperiment(const Manifest& m, const fs::path
   if (any_synth) {
     Manifest am = m;
     am.output.dir = (out / "augment").string();
+    // The shape-view database and whitening statistics stay where `viewaug build-db MANIFEST` put them.
+    am.alignment.database = AlignDatabasePath(m);
+    am.alignment.lda_stats = AlignStatsPath(m);
     LogInfo("experiment: augmenting (", am.synthesis.method, ", ", am.views.count, " views per object, alignment ",
             am.alignment.source, ")");
     AugmentRunOptions ao;

@@ -159,6 +159,8 @@ std::vector<PilotSet> BuildPilotSets(const Manifest& m, const fs::path& out, con
       if (class_of(ob)) align_file(s.record.id, k, &found);
       if (class_of(ob) && !found) {
         Manifest am = m;  // the augment run's manifest: its shape-view database
+        am.alignment.database = AlignDatabasePath(m);  // where build-db put it, not under the augment folder
+        am.alignment.lda_stats = AlignStatsPath(m);
         am.output.dir = (augmented.empty() ? out / "augment" : augmented).string();
         aligner = m.alignment.source == "annotation" ? AnnotationAligner(&cache) : PaperAligner(am);
       }

@@ -650,6 +650,15 @@ AugmentSummary RunAugmentation(const Manifest& m, const AugmentRunOptions& o, Al
       const ObjectAlignment& a = p.alignment;
       Rng view_rng(DeriveSeed(m.seed, w.record.id, w.object, -1));
       const auto views = SampleViews(m.views, a.view, histogram, view_rng);
+      // Views past the count (left by a run with a larger views.count) are no longer part of the output.
+      for (int v = static_cast<int>(views.size());; ++v) {
+        const std::string sid = SyntheticId(w.record.id, w.object, v);
+        std::error_code ec;
+        if (!fs::remove(out / "provenance" / (sid + ".json"), ec)) break;
+        for (const fs::path f : {out / "JPEGImages" / (sid + ".jpg"), out / "Annotations" / (sid + ".xml"),
+                                 out / "SegmentationObject" / (sid + ".png")})
+          fs::remove(f, ec);
+      }
       cv::Mat inpainted;  // the photo without the object, made on first use
       int64_t inpaint_kept = 0;
       SynthesisCache synth_cache;  // source render, linear photo, reflectance maps: once per object

@@ -5,6 +5,8 @@
 
 #include <gtest/gtest.h>
 
+#include <map>
+
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -308,6 +310,53 @@ TEST_F(MultiInstanceAugment, EveryInstanceKeepsItsAnnotation) {
   ASSERT_EQ(coco["categories"].size(), 2u);
   EXPECT_EQ(coco["categories"][1]["name"], "chair");
   RecordProperty("dropped_instances", dropped);
+}
+
+TEST_F(MultiInstanceAugment, SameBytesForThreadsShardsAndResume) {
+  // Two classes, several instances per photo: one thread, two threads, two shards merged, and a
+  // resumed run after lost items all give the same files.
+  auto run = [&](const std::string& out, int threads, int shard, int shards) {
+    Manifest m = LoadManifest(dir_ / "m.json");
+    m.output.dir = (dir_ / out).string();
+    ThreadScope scope(threads);
+    AugmentRunOptions o;
+    o.quiet = true;
+    o.shard = shard;
+    o.num_shards = shards;
+    o.finalize = shards == 1;
+    return RunAugmentation(m, o);
+  };
+  auto snapshot = [&](const std::string& out) {
+    std::map<std::string, std::string> files;
+    for (const auto& e : fs::recursive_directory_iterator(dir_ / out))
+      if (e.is_regular_file() && e.path().filename() != "timing.json")
+        files[fs::relative(e.path(), dir_ / out).string()] = ReadFile(e.path());
+    return files;
+  };
+  run("t1", 1, 0, 1);
+  run("t2", 2, 0, 1);
+  const auto a = snapshot("t1");
+  EXPECT_GT(a.size(), 20u);
+  EXPECT_TRUE(a == snapshot("t2"));
+  run("s0", 2, 0, 2);
+  run("s1", 1, 1, 2);
+  MergeShards({dir_ / "s0", dir_ / "s1"}, dir_ / "merged");
+  const auto c = snapshot("merged");
+  for (const auto& [name, bytes] : a) EXPECT_TRUE(c.count(name) && c.at(name) == bytes) << name;
+  EXPECT_EQ(a.size(), c.size());
+  // Resume: lose a view's provenance and another view entirely.
+  std::vector<fs::path> provs;
+  for (const auto& e : fs::directory_iterator(dir_ / "t1" / "provenance")) provs.push_back(e.path());
+  std::sort(provs.begin(), provs.end());
+  ASSERT_GE(provs.size(), 2u);
+  fs::remove(provs[0]);
+  const std::string lost = provs[1].stem().string();
+  fs::remove(provs[1]);
+  fs::remove(dir_ / "t1" / "JPEGImages" / (lost + ".jpg"));
+  fs::remove(dir_ / "t1" / "SegmentationObject" / (lost + ".png"));
+  const AugmentSummary s = run("t1", 2, 0, 1);
+  EXPECT_EQ(s.views_written, 2);
+  EXPECT_TRUE(a == snapshot("t1"));
 }
 
 TEST_F(MultiInstanceAugment, NoDarkRingAroundPastedObjects) {
