@@ -4,7 +4,10 @@
 // Needs the Debian data packages (sweethome3d-furniture, blender-data, opencv-doc): skipped
 // with a message when they are absent. The browser check needs Debian's chromium (installed by
 // scripts/test.sh); skipped with a message when it is absent.
+#include <array>
+#include <cmath>
 #include <cstdio>
+#include <map>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -72,15 +75,103 @@ TEST_F(Experiment, ResultsHoldEveryRowTestAndCount) {
     EXPECT_EQ(row["real"], 3) << train;
     // Side has no synthetic views; Side+synth has 2 views of each of the 3 side cars.
     EXPECT_EQ(row["synth"], train == "Side" ? 0 : 6) << train;
-    if (!row["ap"].is_null()) {
-      EXPECT_GE(row["ap"].get<double>(), 0.0);
-      EXPECT_LE(row["ap"].get<double>(), 1.0);
-    }
   }
   EXPECT_EQ(seen, (std::set<std::string>{"Side/test", "Side/test_rare", "Side+synth/test", "Side+synth/test_rare"}));
   const std::string md = ReadFile(dir_ / "out" / "results.md");
   EXPECT_NE(md.find("| Side+synth | 3/6 |"), std::string::npos) << md;
   EXPECT_NE(md.find("| Side | 3/0 |"), std::string::npos) << md;
+}
+
+// VOC2007 11-point AP written out here from the devkit's VOCevaldet (greedy matching by score,
+// overlap > 0.5 with the +1 box convention, difficult objects neither true nor false positives),
+// independently of eval/ap.cc, to check each results.json cell against the stored detections.
+double ReferenceVoc07Ap(const std::vector<ImageRecord>& images, const std::string& cls, std::vector<std::array<std::string, 6>> dets) {
+  std::map<std::string, std::vector<std::pair<Box, bool>>> gt;  // id -> (box, difficult)
+  std::map<std::string, std::vector<bool>> used;
+  int npos = 0;
+  for (const auto& r : images)
+    for (const auto& o : r.objects)
+      if (o.name == cls) {
+        gt[r.id].push_back({o.box, o.difficult});
+        used[r.id].push_back(false);
+        npos += !o.difficult;
+      }
+  std::set<std::string> ids;
+  for (const auto& r : images) ids.insert(r.id);
+  std::vector<std::pair<double, std::array<double, 5>>> d;  // score, (image index, box)
+  std::vector<std::string> names;
+  for (const auto& x : dets) {
+    if (!ids.count(x[0])) continue;
+    names.push_back(x[0]);
+    d.push_back({std::stod(x[1]), {static_cast<double>(names.size() - 1), std::stod(x[2]), std::stod(x[3]),
+                                   std::stod(x[4]), std::stod(x[5])}});
+  }
+  std::stable_sort(d.begin(), d.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
+  std::vector<double> tp, fp;
+  for (const auto& [score, v] : d) {
+    const std::string& id = names[static_cast<size_t>(v[0])];
+    double best = -1;
+    int jmax = -1;
+    auto& g = gt[id];
+    for (size_t j = 0; j < g.size(); ++j) {
+      const Box& b = g[j].first;
+      const double iw = std::min(v[3], b.xmax) - std::max(v[1], b.xmin) + 1;
+      const double ih = std::min(v[4], b.ymax) - std::max(v[2], b.ymin) + 1;
+      if (iw <= 0 || ih <= 0) continue;
+      const double ua = (v[3] - v[1] + 1) * (v[4] - v[2] + 1) + b.Area() - iw * ih;
+      if (iw * ih / ua > best) best = iw * ih / ua, jmax = static_cast<int>(j);
+    }
+    if (best > 0.5) {
+      if (g[jmax].second) continue;  // difficult: ignored
+      if (!used[id][jmax]) {
+        used[id][jmax] = true;
+        tp.push_back(1), fp.push_back(0);
+      } else {
+        tp.push_back(0), fp.push_back(1);
+      }
+    } else {
+      tp.push_back(0), fp.push_back(1);
+    }
+  }
+  if (npos == 0) return std::nan("");
+  double ap = 0, ctp = 0, cfp = 0;
+  std::vector<double> rec, prec;
+  for (size_t i = 0; i < tp.size(); ++i) {
+    ctp += tp[i], cfp += fp[i];
+    rec.push_back(ctp / npos);
+    prec.push_back(ctp / (ctp + cfp));
+  }
+  for (int k = 0; k <= 10; ++k) {
+    double p = 0;
+    for (size_t i = 0; i < rec.size(); ++i)
+      if (rec[i] >= k / 10.0) p = std::max(p, prec[i]);
+    ap += p / 11;
+  }
+  return ap;
+}
+
+TEST_F(Experiment, EveryApMatchesAReferenceEvaluationOfItsDetections) {
+  const json r = json::parse(first_results_);
+  int checked = 0;
+  for (const auto& row : r["rows"]) {
+    EXPECT_EQ(row["class"], "car");
+    const std::string train = row["train"], test = row["test"];
+    std::string slug;
+    for (char c : train) slug += std::isalnum(static_cast<unsigned char>(c)) ? c : '_';
+    std::ifstream in(dir_ / "out" / "detections" / "car" / (slug + "_N1.txt"));
+    ASSERT_TRUE(in.good()) << train;
+    std::vector<std::array<std::string, 6>> dets;
+    std::array<std::string, 6> x;
+    while (in >> x[0] >> x[1] >> x[2] >> x[3] >> x[4] >> x[5]) dets.push_back(x);
+    const double ref = ReferenceVoc07Ap(LoadVocDataset(dir_ / "bench", test).images, "car", dets);
+    if (row["ap"].is_null()) {
+      EXPECT_TRUE(std::isnan(ref)) << train << " " << test;
+    } else {
+      EXPECT_NEAR(row["ap"].get<double>(), ref, 1e-9) << train << " " << test;
+    }
+    ++checked;
+  }
+  EXPECT_EQ(checked, 4);
 }
 
 TEST_F(Experiment, ReportImagesExist) {
@@ -115,7 +206,7 @@ TEST_F(Experiment, GalleryShowsSourcePhotosBesideTheirViews) {
 }
 
 TEST_F(Experiment, RerunReusesStagesAndGivesTheSameResults) {
-  const fs::path model = dir_ / "out" / "models" / "Side_synth_N1.dpm";
+  const fs::path model = dir_ / "out" / "models" / "car" / "Side_synth_N1.dpm";
   ASSERT_TRUE(fs::exists(model));
   const auto before = fs::last_write_time(model);
   std::string log;
