@@ -324,28 +324,6 @@ Aligner PaperAligner(const Manifest& m) {
   };
 }
 
-namespace {
-// Removes the temporaries ("NAME.tmp-PID-N", core/io.h WriteFileAtomic and the EXR writer) that
-// a killed run left under `out`. Only those of processes that no longer exist: a live one may be
-// writing them right now.
-void RemoveStaleTemporaries(const fs::path& out) {
-  std::error_code ec;
-  std::vector<fs::path> stale;
-  for (auto it = fs::recursive_directory_iterator(out, ec); !ec && it != fs::recursive_directory_iterator();
-       it.increment(ec)) {
-    const std::string name = it->path().filename().string();
-    const size_t at = name.rfind(".tmp-");
-    if (at == std::string::npos) continue;
-    const size_t dash = name.find('-', at + 5);
-    if (dash == std::string::npos) continue;
-    const std::string pid = name.substr(at + 5, dash - at - 5);
-    if (pid.empty() || pid.find_first_not_of("0123456789") != std::string::npos || pid.size() > 9) continue;
-    if (::kill(static_cast<pid_t>(std::stol(pid)), 0) != 0 && errno == ESRCH) stale.push_back(it->path());
-  }
-  for (const auto& p : stale) fs::remove(p, ec);
-}
-}  // namespace
-
 bool AugmentRunOptions::Check(std::string* why) const {
   if (num_shards < 1 || shard < 0 || shard >= num_shards)
     return *why = Str("shard ", shard, "/", num_shards, " is not K/N with 0 <= K < N"), false;

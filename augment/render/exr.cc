@@ -20,16 +20,12 @@
 #include <OpenEXR/ImfVecAttribute.h>
 
 #include "core/error.h"
+#include "core/io.h"
 
 namespace viewaug {
 namespace {
 
 namespace fs = std::filesystem;
-
-std::string TempName(const std::string& path) {
-  static std::atomic<int> counter{0};
-  return Str(path, ".tmp-", ::getpid(), "-", counter++);
-}
 
 void Split(const cv::Mat& m, std::vector<cv::Mat>* out) { cv::split(m, *out); }
 
@@ -74,7 +70,7 @@ void WriteExr(const std::string& path, const std::map<std::string, cv::Mat>& pla
     VA_CHECK(m.type() == CV_32F && m.size() == size, Str("EXR channel ", name, " must be CV_32F of one size"));
     cont[name] = m.isContinuous() ? m : m.clone();
   }
-  const std::string tmp = TempName(path);
+  const std::string tmp = TemporaryName(path);  // core/io.h: host and pid, for RemoveStaleTemporaries
   try {
     std::error_code ec;
     const fs::path parent = fs::path(path).parent_path();
@@ -93,7 +89,7 @@ void WriteExr(const std::string& path, const std::map<std::string, cv::Mat>& pla
       file.setFrameBuffer(fb);
       file.writePixels(size.height);
     }
-    fs::rename(tmp, path);
+    CommitTemporary(tmp, path);  // fsync, rename, fsync the folder (as WriteFileAtomic)
   } catch (const std::exception& e) {
     std::error_code ec;
     fs::remove(tmp, ec);

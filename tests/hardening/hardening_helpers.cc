@@ -94,7 +94,8 @@ RunResult RunViewaug(const std::vector<std::string>& args, const RunOptions& o) 
     if (w == pid) break;
     if (w < 0 && errno != EINTR) throw std::runtime_error(Str("wait4: ", std::strerror(errno)));
     const double t = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    if (o.kill_after_s > 0 && t >= o.kill_after_s && !r.killed_by_us) {
+    if (!r.killed_by_us && ((o.kill_after_s > 0 && t >= o.kill_after_s) ||
+                            (o.kill_at_files > 0 && CountFinishedFiles(o.kill_watch_dir) >= o.kill_at_files))) {
       ::kill(pid, SIGKILL);
       r.killed_by_us = true;
     }
@@ -102,7 +103,7 @@ RunResult RunViewaug(const std::vector<std::string>& args, const RunOptions& o) 
       ::kill(pid, SIGKILL);
       r.timed_out = true;
     }
-    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+    std::this_thread::sleep_for(std::chrono::milliseconds(o.kill_at_files > 0 ? 1 : 2));
   }
   r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   r.maxrss_kb = ru.ru_maxrss;
@@ -201,6 +202,17 @@ std::vector<std::string> TemporaryFiles(const fs::path& dir) {
       out.push_back(fs::relative(e.path(), dir).string());
   }
   return out;
+}
+
+int CountFinishedFiles(const fs::path& dir) {
+  int n = 0;
+  std::error_code ec;
+  for (auto it = fs::recursive_directory_iterator(dir, ec); !ec && it != fs::recursive_directory_iterator();
+       it.increment(ec)) {
+    // The child renames and creates files meanwhile: errors just end this count early.
+    if (it->is_regular_file(ec) && it->path().filename().string().find(".tmp-") == std::string::npos) ++n;
+  }
+  return n;
 }
 
 namespace {

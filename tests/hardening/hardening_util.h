@@ -23,6 +23,11 @@ struct RunOptions {
   double timeout_s = 300;          // the child is SIGKILLed after this (then timed_out = true)
   int64_t file_size_limit = -1;    // RLIMIT_FSIZE of the child in bytes (SIGXFSZ ignored); -1 = none
   double kill_after_s = -1;        // > 0: SIGKILL the child after this many seconds (crash tests)
+  // > 0: SIGKILL the child as soon as `kill_watch_dir` holds at least this many regular files
+  // (temporaries not counted; polled every 1 ms). A kill point set by progress, not by time,
+  // lands at the same stage however loaded the machine is.
+  int kill_at_files = -1;
+  fs::path kill_watch_dir;
   std::vector<std::string> env;    // extra NAME=VALUE entries
 };
 
@@ -73,6 +78,9 @@ std::map<std::string, std::string> Snapshot(const fs::path& dir,
 
 // Files under `dir` whose name holds ".tmp-" (WriteFileAtomic / EXR temporaries).
 std::vector<std::string> TemporaryFiles(const fs::path& dir);
+
+// The number of regular files under `dir` whose name does not hold ".tmp-" (0 when absent).
+int CountFinishedFiles(const fs::path& dir);
 
 // Bytes of a PNG of `width` x `height` (any size up to 2^31-1) whose IHDR claims that size, with
 // an IDAT of a few bytes: a header that lies about a huge image.
