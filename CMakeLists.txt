@@ -4,6 +4,7 @@ project(viewaug VERSION 0.1.0 LANGUAGES CXX)
 option(VIEWAUG_BUILD_TESTS "Build the GoogleTest suite (registered with ctest)" ON)
 option(VIEWAUG_BUILD_BENCHMARKS "Build the Google Benchmark programs" ON)
 option(VIEWAUG_SANITIZE "Build with -fsanitize=address,undefined" OFF)
+option(VIEWAUG_TSAN "Build with -fsanitize=thread (scripts/test.sh --tsan)" OFF)
 
 set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -29,6 +30,15 @@ if(VIEWAUG_SANITIZE)
   # compile and link time of the sanitized build, which is what CI waits for.
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -O1 -g1)
   add_link_options(-fsanitize=address,undefined)
+endif()
+if(VIEWAUG_TSAN)
+  if(VIEWAUG_SANITIZE)
+    message(FATAL_ERROR "VIEWAUG_TSAN and VIEWAUG_SANITIZE cannot be combined")
+  endif()
+  # As for ASan: -O1 -g1 after the -O3 above. Debian's TBB and OpenCV are not instrumented:
+  # scripts/tsan.supp lists what that makes TSan report inside them.
+  add_compile_options(-fsanitize=thread -fno-omit-frame-pointer -O1 -g1)
+  add_link_options(-fsanitize=thread)
 endif()
 
 include(cmake/Dependencies.cmake)

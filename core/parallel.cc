@@ -5,6 +5,8 @@
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
 
+#include <opencv2/core/utility.hpp>
+
 #include <exception>
 #include <mutex>
 #include <thread>
@@ -13,14 +15,21 @@ namespace viewaug {
 
 struct ThreadScope::Impl {
   std::unique_ptr<tbb::global_control> control;
+  int previous_opencv_threads = 0;
 };
 
 ThreadScope::ThreadScope(int threads) : impl_(std::make_unique<Impl>()) {
   if (threads <= 0) threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   impl_->control = std::make_unique<tbb::global_control>(
       tbb::global_control::max_allowed_parallelism, static_cast<size_t>(threads));
+  // OpenCV keeps a pool of its own (one thread per core by default), which --threads must bound
+  // too. With OpenCV's TBB backend (Debian's build) its workers also count against the
+  // global_control above, so OpenCV calls inside our parallel loops cannot oversubscribe; with
+  // another backend they could use up to `threads` more.
+  impl_->previous_opencv_threads = cv::getNumThreads();
+  cv::setNumThreads(MaxThreads());  // what TBB now allows (the smallest live scope, the cores)
 }
-ThreadScope::~ThreadScope() = default;
+ThreadScope::~ThreadScope() { cv::setNumThreads(impl_->previous_opencv_threads); }
 
 int MaxThreads() {
   const int arena = tbb::this_task_arena::max_concurrency();

@@ -9,7 +9,10 @@
 
 namespace viewaug {
 
-// Limits the number of worker threads while alive. threads <= 0 means all hardware threads.
+// Limits the number of worker threads while alive, TBB's and OpenCV's (cv::setNumThreads to
+// MaxThreads(), put back to its previous value on destruction). threads <= 0 means all
+// hardware threads. Scopes nest (the smallest live limit applies: tbb::global_control) and
+// must be destroyed in reverse order.
 class ThreadScope {
  public:
   explicit ThreadScope(int threads);

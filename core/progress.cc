@@ -26,7 +26,7 @@ Progress::Progress(std::string label, int64_t total, bool quiet, double interval
       tty_(isatty(fileno(stderr)) != 0),
       interval_s_(interval_s),
       start_(std::chrono::steady_clock::now()),
-      last_print_(start_) {}
+      last_print_(start_.time_since_epoch().count()) {}
 
 Progress::~Progress() { Finish(); }
 
@@ -51,12 +51,17 @@ std::string Progress::Format(const std::string& label, int64_t done, int64_t tot
 void Progress::Add(int64_t n) {
   done_ += n;
   if (quiet_) return;
-  const auto now = std::chrono::steady_clock::now();
-  const double since = std::chrono::duration<double>(now - last_print_).count();
-  if (since < (tty_ ? 0.2 : interval_s_)) return;
+  using Clock = std::chrono::steady_clock;
+  const Clock::duration min_gap =
+      std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(tty_ ? 0.2 : interval_s_));
+  const Clock::rep now = Clock::now().time_since_epoch().count();
+  if (now - last_print_.load(std::memory_order_relaxed) < min_gap.count()) return;
   std::unique_lock<std::mutex> lock(mu_, std::try_to_lock);
   if (!lock.owns_lock()) return;
-  last_print_ = now;
+  // Re-checked under the lock: another thread may have printed since the load above, and no
+  // periodic line may follow the final one.
+  if (finished_.load() || now - last_print_.load(std::memory_order_relaxed) < min_gap.count()) return;
+  last_print_.store(now, std::memory_order_relaxed);
   Print(false);
 }
 

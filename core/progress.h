@@ -35,8 +35,10 @@ class Progress {
   std::atomic<int64_t> done_{0};
   std::atomic<bool> finished_{false};
   std::chrono::steady_clock::time_point start_;
-  std::chrono::steady_clock::time_point last_print_;
-  std::mutex mu_;
+  // steady_clock ticks of the last print. Atomic: Add() reads it without the lock (the cheap
+  // early-out of every call) while the thread holding mu_ updates it.
+  std::atomic<std::chrono::steady_clock::rep> last_print_;
+  std::mutex mu_;  // serialises Print()
 };
 
 }  // namespace viewaug

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Installs what is missing, builds, and runs every test through ctest.
-# Usage: scripts/test.sh [--sanitize | --sanitize-ci] [ctest args...]
+# Usage: scripts/test.sh [--sanitize | --sanitize-ci | --tsan] [ctest args...]
 #   --sanitize     build in build-asan with -fsanitize=address,undefined and run the whole suite
 #                  there (for local use: slow, see below)
 #   --sanitize-ci  the same build and suite, less the two tests that train detectors on
@@ -8,6 +8,11 @@
 #                  2380 test-seconds under ASan; their code paths run in the plain suite and in
 #                  the other dpm tests), which is what CI (.ci/run) can afford on 2 cores;
 #                  SANITIZE_CI_EXCLUDE (a ctest -E regex) overrides the list
+#   --tsan         build in build-tsan with -fsanitize=thread and run the tests of the threaded
+#                  code: the pipeline, synthesis and detector tests less the two that train on
+#                  viewbench-cars, plus core's Parallel and Progress (TSAN_TESTS, a ctest -R
+#                  regex, overrides the list; suppressions of uninstrumented TBB / OpenCV in
+#                  scripts/tsan.supp). Not in CI (time)
 # Environment: BUILD_DIR overrides the build folder; SANITIZE_BUILD_TYPE (default RelWithDebInfo;
 # sanitizer builds compile at -O1 -g1, see CMakeLists.txt; set Debug for exact line numbers).
 set -euo pipefail
@@ -15,6 +20,7 @@ root=$(cd "$(dirname "$0")/.." && pwd)
 mode=plain
 if [[ ${1:-} == --sanitize ]]; then mode=sanitize; shift; fi
 if [[ ${1:-} == --sanitize-ci ]]; then mode=sanitize-ci; shift; fi
+if [[ ${1:-} == --tsan ]]; then mode=tsan; shift; fi
 if [[ $mode == plain ]]; then
   # The experiment test opens report.html in headless Chromium.
   "$root/scripts/setup.sh" chromium
@@ -25,6 +31,14 @@ if [[ $mode == plain ]]; then
 fi
 
 "$root/scripts/setup.sh"
+if [[ $mode == tsan ]]; then
+  build=${BUILD_DIR:-$root/build-tsan}
+  BUILD_TYPE=${SANITIZE_BUILD_TYPE:-RelWithDebInfo} "$root/scripts/build.sh" "$build" \
+    -DVIEWAUG_TSAN=ON -DVIEWAUG_BUILD_BENCHMARKS=OFF
+  export TSAN_OPTIONS=${TSAN_OPTIONS:-suppressions=$root/scripts/tsan.supp:halt_on_error=0:exitcode=66:second_deadlock_stack=1}
+  cd "$build"
+  exec ctest --output-on-failure -j"$(nproc)" -R "${TSAN_TESTS:-^(Augment|PasteNegative|NegativeBackground|ViewSampling|Synth|Dpm(Cascade|Convolution|DistanceTransform|EndToEnd|ModelIo|Nms|Scoring|Solver)\.|IsaKernels|Parallel|Progress)}" "$@"
+fi
 build=${BUILD_DIR:-$root/build-asan}
 BUILD_TYPE=${SANITIZE_BUILD_TYPE:-RelWithDebInfo} "$root/scripts/build.sh" "$build" \
   -DVIEWAUG_SANITIZE=ON -DVIEWAUG_BUILD_BENCHMARKS=OFF

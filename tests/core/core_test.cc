@@ -1,10 +1,18 @@
 #include <gtest/gtest.h>
 
+#include <dlfcn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
 #include <atomic>
 #include <filesystem>
+#include <mutex>
 #include <set>
+#include <string>
+#include <thread>
 #include <vector>
 
+#include <opencv2/core/utility.hpp>
 #include <opencv2/imgcodecs.hpp>
 
 #include "core/error.h"
@@ -12,6 +20,30 @@
 #include "core/parallel.h"
 #include "core/progress.h"
 #include "core/rng.h"
+
+// fsync, interposed (the executable's definition wins over libc's) to record what
+// WriteFileAtomic syncs and in which order: the file each descriptor names at the time, and
+// whether the watched final path existed then.
+namespace fsync_log {
+std::mutex mu;
+bool recording = false;
+std::string watch;
+std::vector<std::pair<std::string, bool>> events;
+}  // namespace fsync_log
+
+extern "C" int fsync(int fd) {
+  using Fn = int (*)(int);
+  static const Fn real = reinterpret_cast<Fn>(dlsym(RTLD_NEXT, "fsync"));
+  {
+    std::lock_guard<std::mutex> lock(fsync_log::mu);
+    if (fsync_log::recording) {
+      std::error_code ec;
+      const auto target = std::filesystem::read_symlink("/proc/self/fd/" + std::to_string(fd), ec);
+      fsync_log::events.emplace_back(target.string(), std::filesystem::exists(fsync_log::watch, ec));
+    }
+  }
+  return real(fd);
+}
 
 namespace viewaug {
 namespace {
@@ -91,6 +123,42 @@ TEST(Progress, Format) {
   EXPECT_EQ(Progress::Format("x", 40, 40, 125.0), "x: 40/40 (100%), 0.32/s, 2m5s elapsed");
 }
 
+// Add() from many threads while it prints (its early-out read last_print_ outside the lock:
+// a data race ThreadSanitizer reports; scripts/test.sh --tsan). The count is exact either way.
+// Plain std::threads, not ParallelFor: TSan sees their synchronisation, not uninstrumented TBB's.
+TEST(Progress, ConcurrentAddCountsEveryCall) {
+  Progress p("race", 8000, /*quiet=*/false, /*interval_s=*/0.002);
+  std::vector<std::thread> threads;
+  for (int t = 0; t < 4; ++t)
+    threads.emplace_back([&] {
+      for (int i = 0; i < 2000; ++i) p.Add();
+    });
+  for (auto& t : threads) t.join();
+  EXPECT_EQ(p.done(), 8000);
+  p.Finish();
+}
+
+// --threads bounds OpenCV's pool too, and the previous setting comes back.
+TEST(Parallel, ThreadScopeBoundsOpenCv) {
+  const int before = cv::getNumThreads();
+  {
+    ThreadScope one(1);
+    EXPECT_EQ(cv::getNumThreads(), 1);
+    {
+      ThreadScope two(2);  // the smaller live limit applies, to TBB and OpenCV alike
+      EXPECT_EQ(MaxThreads(), 1);
+      EXPECT_EQ(cv::getNumThreads(), 1);
+    }
+    EXPECT_EQ(cv::getNumThreads(), 1);
+  }
+  EXPECT_EQ(cv::getNumThreads(), before);
+  {
+    ThreadScope two(2);
+    EXPECT_EQ(cv::getNumThreads(), MaxThreads());
+    EXPECT_LE(cv::getNumThreads(), 2);
+  }
+}
+
 class IoTest : public ::testing::Test {
  protected:
   void SetUp() override {
@@ -109,6 +177,81 @@ TEST_F(IoTest, AtomicWriteLeavesNoTemporary) {
   int n = 0;
   for (auto& e : fs::directory_iterator(dir_ / "sub")) (void)e, ++n;
   EXPECT_EQ(n, 1);
+}
+
+// A power cut after the rename must not leave an empty file: the data is synced while the file
+// still has its temporary name, and the folder after the rename.
+TEST_F(IoTest, AtomicWriteSyncsFileThenFolder) {
+  const fs::path target = fs::canonical(dir_) / "synced.txt";
+  {
+    std::lock_guard<std::mutex> lock(fsync_log::mu);
+    fsync_log::events.clear();
+    fsync_log::watch = target.string();
+    fsync_log::recording = true;
+  }
+  WriteFileAtomic(target, "payload");
+  std::vector<std::pair<std::string, bool>> events;
+  {
+    std::lock_guard<std::mutex> lock(fsync_log::mu);
+    fsync_log::recording = false;
+    events = fsync_log::events;
+  }
+  ASSERT_EQ(events.size(), 2u);
+  const std::string tmp_prefix = Str(target.string(), ".tmp-", TemporaryHostName(), "-", ::getpid(), "-");
+  EXPECT_EQ(events[0].first.rfind(tmp_prefix, 0), 0u) << events[0].first;
+  EXPECT_FALSE(events[0].second) << "the file was synced after it was renamed into place";
+  EXPECT_EQ(events[1].first, target.parent_path().string());
+  EXPECT_TRUE(events[1].second) << "the folder was synced before the rename";
+  EXPECT_EQ(ReadFile(target), "payload");
+}
+
+TEST_F(IoTest, TemporaryNameCarriesHostAndPid) {
+  char host[256] = {};
+  ASSERT_EQ(::gethostname(host, sizeof(host) - 1), 0);
+  std::string expected_host(host);
+  for (char& c : expected_host)
+    if (!std::isalnum(static_cast<unsigned char>(c)) && c != '.' && c != '_') c = '_';
+  EXPECT_EQ(TemporaryHostName(), expected_host);
+  const std::string name = TemporaryName(dir_ / "a.png");
+  EXPECT_EQ(name.rfind(Str((dir_ / "a.png").string(), ".tmp-", expected_host, "-", ::getpid(), "-"), 0), 0u) << name;
+  EXPECT_NE(TemporaryName(dir_ / "a.png"), name);
+}
+
+// Only this host's temporaries of dead processes go: a live process (this one) may be writing
+// its own, and another host's PID says nothing about a process on this machine.
+TEST_F(IoTest, RemoveStaleTemporariesKeepsLiveAndForeign) {
+  const pid_t child = ::fork();
+  ASSERT_GE(child, 0);
+  if (child == 0) ::_exit(0);
+  int status = 0;
+  ASSERT_EQ(::waitpid(child, &status, 0), child);  // `child` is now a dead PID
+  const std::string host = TemporaryHostName();
+  fs::create_directories(dir_ / "deep" / "er");
+  const fs::path dead_own = dir_ / "deep" / "er" / Str("x.png.tmp-", host, "-", child, "-3");
+  const fs::path live_own = dir_ / Str("y.png.tmp-", host, "-", ::getpid(), "-0");
+  const fs::path dead_other = dir_ / Str("z.png.tmp-", host, "x-", child, "-0");
+  const fs::path old_form = dir_ / Str("w.png.tmp-", child, "-0");
+  const fs::path plain = dir_ / Str("v-", child, "-0");
+  for (const auto& p : {dead_own, live_own, dead_other, old_form, plain}) WriteFileAtomic(p, "x");
+  EXPECT_EQ(RemoveStaleTemporaries(dir_), 1);
+  EXPECT_FALSE(fs::exists(dead_own));
+  for (const auto& p : {live_own, dead_other, old_form, plain}) EXPECT_TRUE(fs::exists(p)) << p;
+  EXPECT_EQ(RemoveStaleTemporaries(dir_ / "missing"), 0);
+}
+
+// A file larger than an int's range is refused before it is read (it used to be read whole and
+// its size cast to int). A sparse file: no disk space used.
+TEST_F(IoTest, ImageFileAboveIntRangeIsRefused) {
+  const fs::path big = dir_ / "huge.png";
+  WriteFileAtomic(big, "\x89PNG");
+  fs::resize_file(big, static_cast<uintmax_t>(kMaxImageFileBytes) + 1);
+  try {
+    ReadImage(big);
+    FAIL() << "no error";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("huge.png: image file too large (2147483648 bytes"), std::string::npos)
+        << e.what();
+  }
 }
 
 TEST_F(IoTest, MissingFileNamesPath) {
