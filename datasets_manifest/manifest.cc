@@ -313,7 +313,6 @@ void ReadRender(Obj& o, RenderSettings* r) {
   o.Double("envmap_rotation", &r->envmap_rotation);
   o.Int("ao_samples", &r->ao_samples);
   o.Bool("supersample", &r->supersample);
-  o.Bool("background_sphere", &r->background_sphere);
 }
 
 void ReadAlignment(Obj& o, AlignmentOptions* a) {
@@ -419,11 +418,6 @@ void ReadEvaluation(Obj& o, EvaluationOptions* e) {
   o.StringList("test_sets", &e->test_sets);
   o.Double("min_overlap", &e->min_overlap);
   o.Double("rare_elevation", &e->rare_elevation);
-  if (const json* n = o.Get("normalized_ap")) {
-    if (n->is_null()) e->normalized_ap.reset();
-    else if (n->is_number()) e->normalized_ap = n->get<double>();
-    else o.ctx().Error(o.Ptr("normalized_ap"), Str("expected a number or null, got ", TypeName(*n), " (", Shown(*n), ")"));
-  }
 }
 
 void ReadExperiment(Obj& o, ExperimentOptions* x) {
@@ -806,7 +800,7 @@ json ManifestToJson(const Manifest& m) {
   j["sets"] = {{"augment", sets(m.augment_sets)}, {"negatives", sets(m.negative_sets)}};
   const auto& r = m.render;
   j["render"] = {{"envmap", r.envmap}, {"envmap_rotation", r.envmap_rotation}, {"ao_samples", r.ao_samples},
-                 {"supersample", r.supersample}, {"background_sphere", r.background_sphere}};
+                 {"supersample", r.supersample}};
   const auto& a = m.alignment;
   j["alignment"] = {{"source", a.source}, {"database", a.database}, {"lda_stats", a.lda_stats}, {"lda_photos", a.lda_photos},
                     {"samples_per_shape", a.samples_per_shape}, {"vary_view", a.vary_view},
@@ -846,8 +840,7 @@ json ManifestToJson(const Manifest& m) {
                    {"bbox_prediction", d.bbox_prediction}};
   const auto& e = m.evaluation;
   j["evaluation"] = {{"metrics", e.metrics}, {"test_sets", e.test_sets}, {"min_overlap", e.min_overlap},
-                     {"rare_elevation", e.rare_elevation},
-                     {"normalized_ap", e.normalized_ap ? json(*e.normalized_ap) : json(nullptr)}};
+                     {"rare_elevation", e.rare_elevation}};
   const auto& x = m.experiment;
   json rows = json::array();
   for (const auto& row : x.rows)

@@ -79,8 +79,12 @@ std::vector<OptionError> AlignmentOptions::Errors() const {
   if (focal_mm[0] <= 0) r.Fail("focal_mm/0", "focal length must be positive");
   r.Interval("roll", roll, -180, 180, "degrees");
   r.Within("hog_cells", hog_cells, 4, 10000, "cells");
-  r.AtLeast("prune_cells", prune_cells, 0, "HOG cells");
-  r.AtLeast("lda_regularization", lda_regularization, 0);
+  // The coarse stage widens the pruning window from prune_cells while it is at most
+  // kMaxPruneCells (augment/align/align.cc): a larger start would prune every sample.
+  r.Within("prune_cells", prune_cells, 0, kMaxPruneCells, "HOG cells");
+  // Zero leaves the covariance singular (no whitening); LdaWhitener needs a positive ridge.
+  if (!std::isfinite(lda_regularization)) r.Fail("lda_regularization", Str(Num(lda_regularization), " is not a finite number"));
+  else r.Above("lda_regularization", lda_regularization, 0);
   r.OneOf("mask", mask, {"grabcut", "box", "annotation"});
   r.Within("fine_iterations", fine_iterations, 0, 100000);
   r.Within("fine_params_per_move", fine_params_per_move, 1, 10, "of 10 parameters");
@@ -188,7 +192,6 @@ std::vector<OptionError> EvaluationOptions::Errors() const {
   if (test_sets.empty()) r.Fail("test_sets", "must list at least one image set");
   r.Within("min_overlap", min_overlap, 0, 1);
   r.Within("rare_elevation", rare_elevation, -90, 90, "degrees");
-  if (normalized_ap) r.Above("normalized_ap", *normalized_ap, 0);
   return e;
 }
 

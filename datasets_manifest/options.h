@@ -41,9 +41,14 @@ struct RenderSettings : Checkable<RenderSettings> {
   double envmap_rotation = 0.0;   // degrees about +Z
   int ao_samples = 16;            // ambient-occlusion rays per pixel (0 = no AO)
   bool supersample = false;       // 2x2 supersampling
-  bool background_sphere = true;  // large white sphere so p, n, r, L exist everywhere
+  // No background_sphere switch: each synthesis method sets the sphere it needs (guided and
+  // projective render it so p, n, r, L exist everywhere, paper Sec. 3), so it is not an option.
   std::vector<OptionError> Errors() const;
 };
+
+// Largest alignment.prune_cells: the coarse stage retries with a wider window (p -> 2p + 1)
+// while no sample survives, up to this many cells (augment/align/align.cc).
+constexpr double kMaxPruneCells = 64;
 
 // "alignment": 2D-to-3D alignment (paper Sec. 4).
 struct AlignmentOptions : Checkable<AlignmentOptions> {
@@ -61,8 +66,8 @@ struct AlignmentOptions : Checkable<AlignmentOptions> {
   Range focal_mm = {20.0, 200.0};  // focal length range of the samples (mm, 36 mm sensor)
   Range roll = {-10.0, 10.0};      // roll range of the samples (degrees)
   int hog_cells = 150;             // approximate HOG cells of an exemplar template
-  double prune_cells = 1.0;        // drop samples whose box differs by more than this (HOG cells)
-  double lda_regularization = 0.01;  // added to the diagonal of Sigma
+  double prune_cells = 1.0;        // drop samples whose box differs by more than this (HOG cells), in [0, kMaxPruneCells]
+  double lda_regularization = 0.01;  // added to the diagonal of Sigma; > 0
   std::string mask = "grabcut";    // query mask: "grabcut" (from the box), "box", "annotation"
   int fine_iterations = 300;       // simulated annealing iterations (fine)
   int fine_params_per_move = 3;    // parameters changed per move (of 10)
@@ -156,7 +161,6 @@ struct EvaluationOptions : Checkable<EvaluationOptions> {
   std::vector<std::string> test_sets = {"test", "test_rare", "test_common"};
   double min_overlap = 0.5;
   double rare_elevation = 30.0;    // degrees: "rare" = elevation >= this
-  std::optional<double> normalized_ap;  // Hoiem et al.'s N for normalised AP; absent = off
   std::vector<OptionError> Errors() const;
 };
 

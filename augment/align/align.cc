@@ -277,7 +277,7 @@ Alignment AlignObject(const ShapeViewDatabase& db, ShapeLibrary& shapes, const A
   double cpu0 = ProcessCpuSeconds();
   const HogGrid qgrid = ChooseGrid(qbox.w, qbox.h, db.hog_cells, db.max_side);
   std::vector<int> cand;
-  for (double p = options.prune_cells; cand.empty() && p <= 64; p = p * 2 + 1) {
+  for (double p = options.prune_cells; cand.empty() && p <= kMaxPruneCells; p = p * 2 + 1) {
     for (int i : db.Prune(qgrid, p))
       if (query.class_name.empty() || db.shapes[db.samples[i].shape].class_name == query.class_name)
         cand.push_back(i);

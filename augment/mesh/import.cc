@@ -645,6 +645,7 @@ float ParseFloatField(const std::string& value, const std::string& where) {
 
 std::vector<CatalogEntry> ParseCatalog(const std::string& catalog, const std::string& zip_path,
                                        const std::string& text) {
+  const std::string where = zip_path + ":PluginFurnitureCatalog.properties";
   std::map<int, std::map<std::string, std::string>> items;
   for (const auto& [key, value] : ParseProperties(text)) {
     const size_t hash = key.rfind('#');
@@ -652,9 +653,13 @@ std::vector<CatalogEntry> ParseCatalog(const std::string& catalog, const std::st
     const std::string field = key.substr(0, hash), num = key.substr(hash + 1);
     if (num.empty() || !std::all_of(num.begin(), num.end(), [](unsigned char c) { return std::isdigit(c); }))
       continue;
+    // Digits only, so the one failure left is a number beyond int (std::stoi: out_of_range).
+    const size_t first = std::min(num.find_first_not_of('0'), num.size());
+    if (num.size() - first > 9)
+      throw InputError(Str(where, ": key '", key.size() > 60 ? key.substr(0, 60) + "..." : key,
+                           "': entry index out of range (at most 999999999)"));
     items[std::stoi(num)][field] = value;
   }
-  const std::string where = zip_path + ":PluginFurnitureCatalog.properties";
   std::vector<CatalogEntry> out;
   for (const auto& item : items) {
     // Not a structured binding: clang 14 (the fuzz build) cannot capture those in a lambda.

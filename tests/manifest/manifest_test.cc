@@ -97,8 +97,6 @@ TEST(Manifest, FullFillsEveryStruct) {
   EXPECT_DOUBLE_EQ((*m.views.focal_mm)[0], 35);
   EXPECT_EQ(m.composite.mode, "paste-negative");
   EXPECT_EQ(m.detector.parts, 0);
-  ASSERT_TRUE(m.evaluation.normalized_ap.has_value());
-  EXPECT_DOUBLE_EQ(*m.evaluation.normalized_ap, 0.15);
   ASSERT_EQ(m.experiment.rows.size(), 2u);
   EXPECT_TRUE(m.experiment.rows[1].synth);
   EXPECT_EQ(m.experiment.rows[1].synth_from, std::vector<std::string>{"other:train"});
