@@ -10,6 +10,7 @@
 #include "augment/render/flow.h"
 #include "augment/synth/internal.h"
 #include "core/error.h"
+#include "core/isa.h"
 #include "core/parallel.h"
 
 namespace viewaug {
@@ -183,6 +184,48 @@ __attribute__((target("avx2,fma"))) void AccumulateAvx2(const float* const f[kNu
   if (i < end) AccumulateScalar(f, i, end, t, wn, eps, qk, power, 0.0f, acc);
 }
 
+// AccumulateAvx2's arithmetic lane by lane, for the scalar instruction set (core/isa.h): the
+// same operations in the same order (std::fma where it fuses, IEEE sqrt and division, its
+// max), so every instruction set gives the same bits. Requires power > 0.
+void AccumulateLanes8(const float* const f[kNumFeatures], size_t begin, size_t end, const float* t, float wn,
+                      float eps, int qk, int power, Accum* acc) {
+  float lw[8] = {}, l0[8] = {}, l1[8] = {}, l2[8] = {};
+  size_t i = begin;
+  for (; i + 8 <= end; i += 8) {
+    for (int l = 0; l < 8; ++l) {
+      const size_t j = i + l;
+      auto d = [&](int k) { return f[k][j] - t[k]; };
+      float a = d(kP0), b = d(kP1), c = d(kP2);
+      const float dp = std::sqrt(std::fma(a, a, std::fma(b, b, c * c)));
+      const float dot = std::fma(f[kN0][j], t[kN0], std::fma(f[kN1][j], t[kN1], f[kN2][j] * t[kN2]));
+      const float dn = wn - dot;
+      a = d(kR0), b = d(kR1), c = d(kR2);
+      const float e = d(kR3), g = d(kR4);
+      const float dr = std::sqrt(std::fma(a, a, std::fma(b, b, std::fma(c, c, std::fma(e, e, g * g)))));
+      a = d(kL0), b = d(kL1), c = d(kL2);
+      const float dL = std::sqrt(std::fma(a, a, std::fma(b, b, c * c)));
+      a = d(kX), b = d(kY);
+      const float dl = std::sqrt(std::fma(a, a, b * b));
+      const float sum = ((dp + dn) + (dr + dL)) + dl;
+      const float D = eps > sum ? eps : sum;  // _mm256_max_ps(eps, sum), NaN included
+      const float cc = f[qk][j] / D;
+      float cs = cc;
+      for (int k = 1; k < power; ++k) cs = cs * cc;
+      lw[l] = lw[l] + cs;
+      l0[l] = std::fma(cs, f[kC0][j], l0[l]);
+      l1[l] = std::fma(cs, f[kC1][j], l1[l]);
+      l2[l] = std::fma(cs, f[kC2][j], l2[l]);
+    }
+  }
+  for (int l = 0; l < 8; ++l) {
+    acc->w += lw[l];
+    acc->c[0] += l0[l];
+    acc->c[1] += l1[l];
+    acc->c[2] += l2[l];
+  }
+  if (i < end) AccumulateScalar(f, i, end, t, wn, eps, qk, power, 0.0f, acc);
+}
+
 // Largest c over elements [begin, end) (at least `m`).
 float MaxC(const float* const f[kNumFeatures], size_t begin, size_t end, const float* t, float wn, float eps, int qk,
            float m) {
@@ -190,13 +233,6 @@ float MaxC(const float* const f[kNumFeatures], size_t begin, size_t end, const f
   return m;
 }
 
-bool HaveAvx2() {
-  static const bool have = [] {
-    __builtin_cpu_init();  // may run before libgcc's own initialiser
-    return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
-  }();
-  return have;
-}
 
 // c^s can leave the float range: c <= q / eps = 1e4, so c^s overflows for s > 9.6, and small
 // c (grazing q, large D) underflow for large s, making the whole sum 0 (black) or inf / inf
@@ -207,9 +243,12 @@ constexpr double kDirectMaxS = 8.0;
 
 void Accumulate(const float* const f[kNumFeatures], size_t begin, size_t end, const float* t, float wn, float eps,
                 int qk, int power, float sexp, Accum* acc, float scale = 1.0f) {
-  if (power > 0 && scale == 1.0f && HaveAvx2())
-    AccumulateAvx2(f, begin, end, t, wn, eps, qk, power, acc);
-  else
+  if (power > 0 && scale == 1.0f) {
+    if (ActiveIsa() != Isa::kScalar)  // AVX-512 CPUs too: one kernel, the same bits everywhere
+      AccumulateAvx2(f, begin, end, t, wn, eps, qk, power, acc);
+    else
+      AccumulateLanes8(f, begin, end, t, wn, eps, qk, power, acc);
+  } else
     AccumulateScalar(f, begin, end, t, wn, eps, qk, power, sexp, acc, scale);
 }
 
@@ -225,6 +264,23 @@ float MaxC(const Soa& s, size_t begin, size_t end, const float* t, float wn, flo
   for (int k = 0; k < kNumFeatures; ++k) f[k] = s.f(k);
   return MaxC(f, begin, end, t, wn, eps, qk, m);
 }
+
+}  // namespace
+
+namespace synth_internal {
+static_assert(kNumFeatures == kGuidedFeatures, "internal.h's kGuidedFeatures is guided.cc's kNumFeatures");
+std::array<double, 4> GuidedCandidateSums(const std::vector<float>& planes, size_t n, const float* t, float wn,
+                                          float eps, int power) {
+  VA_CHECK(planes.size() == n * kNumFeatures && power >= 1);
+  const float* f[kNumFeatures];
+  for (int k = 0; k < kNumFeatures; ++k) f[k] = planes.data() + k * n;
+  Accum acc;
+  Accumulate(f, 0, n, t, wn, eps, kQ, power, static_cast<float>(power), &acc);
+  return {acc.w, acc.c[0], acc.c[1], acc.c[2]};
+}
+}  // namespace synth_internal
+
+namespace {
 
 // Grid of pixels (stride*i + stride/2, stride*j + stride/2) of a full-resolution Soa.
 Soa Subsample(const Soa& full, int stride) {

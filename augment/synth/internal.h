@@ -3,7 +3,9 @@
 
 #include <opencv2/core.hpp>
 
+#include <array>
 #include <memory>
+#include <vector>
 
 #include "augment/render/flow.h"
 #include "augment/render/gbuffer.h"
@@ -52,6 +54,13 @@ GBuffer RenderGuide(const SynthesisInput& input, const Camera& cam, bool backgro
 // Throws LogicError unless input.Check().
 void RequireValid(const SynthesisInput& input);
 
+// guided.cc's sums of Eq. 1 over n candidates, {sum c^s, sum c^s f1_0, _1, _2} for integer
+// s = power >= 1, whose features are planes[k * n + i] (k < kGuidedFeatures, in guided.cc's
+// Feature order), against target features t (kGuidedFeatures floats), on the active
+// instruction set (core/isa.h). Exposed so that tests can compare the paths bit for bit.
+constexpr int kGuidedFeatures = 24;
+std::array<double, 4> GuidedCandidateSums(const std::vector<float>& planes, size_t n, const float* t, float wn,
+                                          float eps, int power);
 // 255 where m != 0.
 cv::Mat To255(const cv::Mat& m);
 

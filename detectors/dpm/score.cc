@@ -7,6 +7,7 @@
 #include <numeric>
 
 #include "core/error.h"
+#include "core/isa.h"
 #include "core/parallel.h"
 
 #if defined(__x86_64__)
@@ -19,22 +20,62 @@ namespace {
 
 constexpr float kNegInf = -std::numeric_limits<float>::infinity();
 
-// Dot product of n floats with 8 independent partial sums (vectorisable without -ffast-math;
-// the summation order is fixed, so results are reproducible).
-float DotGeneric(const float* a, const float* b, int n) {
-  float acc[8] = {0, 0, 0, 0, 0, 0, 0, 0};
-  int i = 0;
-  for (; i + 8 <= n; i += 8)
-    for (int k = 0; k < 8; ++k) acc[k] += a[i + k] * b[i + k];
-  float s = ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7]));
-  for (; i < n; ++i) s += a[i] * b[i];
-  return s;
+// The arithmetic of a filter response, the same on every instruction set (core/isa.h), so
+// that scores, detections and trained models are the same bits on every CPU. With
+// n = filter.cols * channels floats per filter row and W = 16 lanes when n % 16 == 0, else 8:
+//  - tiled (CorrelateBatch, ScoreFilterAt; n % 8 == 0): lane l (< W) accumulates
+//    acc_l = fma(map_i, filter_i, acc_l) over i = l, l + W, l + 2W, ... < n of every filter
+//    row in turn (one accumulator over the whole filter, from +0), then ReduceLanes<W>;
+//  - by rows (Correlate; CorrelateBatch and ScoreFilterAt when n % 8 != 0): per filter row,
+//    the same lanes over the nW = n - n % W first floats, t = ReduceLanes<W>, then
+//    t = fma(map_i, filter_i, t) for i = nW .. n - 1, and out += t, rows in order.
+// ReduceLanes<16>(v) = ReduceLanes<8>(v_l + v_{l+8}); ReduceLanes<8>(v) with u_l = v_l + v_{l+4}
+// is (u_0 + u_1) + (u_2 + u_3). AVX-512 computes W = 16 in one register, AVX2 in two (lanes
+// 0-7, 8-15), the scalar path lane by lane with std::fma: fma and + are exactly rounded, so
+// every path gives the same bits. Only explicit fma and + appear (no a * b + c that the
+// compiler might contract on one path and not another).
+template <int W>
+inline float ReduceLanes(const float* v) {
+  if constexpr (W == 16) {
+    float s[8];
+    for (int l = 0; l < 8; ++l) s[l] = v[l] + v[l + 8];
+    return ReduceLanes<8>(s);
+  } else {
+    static_assert(W == 8);
+    float u[4];
+    for (int l = 0; l < 4; ++l) u[l] = v[l] + v[l + 4];
+    return (u[0] + u[1]) + (u[2] + u[3]);
+  }
+}
+
+// Scalar path, one output: the tiled arithmetic over `rows` filter rows (map rows `stride`
+// floats apart, filter rows n floats apart).
+template <int W>
+float TileDotScalar(const float* m, size_t stride, const float* f, int rows, int n) {
+  float acc[W] = {};
+  for (int fy = 0; fy < rows; ++fy) {
+    const float* a = m + static_cast<size_t>(fy) * stride;
+    const float* w = f + static_cast<size_t>(fy) * n;
+    for (int i = 0; i < n; i += W)
+      for (int l = 0; l < W; ++l) acc[l] = std::fma(a[i + l], w[i + l], acc[l]);
+  }
+  return ReduceLanes<W>(acc);
+}
+
+// Scalar path of one filter row (the "by rows" arithmetic): the value added to out.
+template <int W>
+float RowDotScalar(const float* a, const float* f, int n) {
+  const int nw = n - n % W;
+  float acc[W] = {};
+  for (int i = 0; i < nw; i += W)
+    for (int l = 0; l < W; ++l) acc[l] = std::fma(a[i + l], f[i + l], acc[l]);
+  float t = ReduceLanes<W>(acc);
+  for (int i = nw; i < n; ++i) t = std::fma(a[i], f[i], t);
+  return t;
 }
 
 #if defined(__x86_64__)
-// One output row with AVX2/FMA: out[x] += dot(row + x * ch, f, n) for x < count. Four output
-// columns at a time share the filter loads. Selected at run time (same machine -> same bytes;
-// the generic path gives slightly different rounding).
+// Horizontal sum of 8 floats in ReduceLanes<8>'s order: lo 4 + hi 4, then two hadds.
 __attribute__((target("avx2,fma"))) inline float hsum(__m256 v) {
   __m128 lo = _mm256_castps256_ps128(v), hi = _mm256_extractf128_ps(v, 1);
   lo = _mm_add_ps(lo, hi);
@@ -42,8 +83,14 @@ __attribute__((target("avx2,fma"))) inline float hsum(__m256 v) {
   lo = _mm_hadd_ps(lo, lo);
   return _mm_cvtss_f32(lo);
 }
-__attribute__((target("avx2,fma"))) void RowDotsAvx2(const float* row, int ch, const float* f,
-                                                     int n, int count, float* out) {
+// ReduceLanes<16> of lanes 0-7 in lo and 8-15 in hi.
+__attribute__((target("avx2,fma"))) inline float hsum16(__m256 lo, __m256 hi) {
+  return hsum(_mm256_add_ps(lo, hi));
+}
+// One filter row against `count` output columns: out[x] += the by-rows value of column x.
+// Four columns at a time share the filter loads. W = 8.
+__attribute__((target("avx2,fma"))) void RowDotsAvx2W8(const float* row, int ch, const float* f,
+                                                       int n, int count, float* out) {
   int x = 0;
   const int n8 = n & ~7;
   for (; x + 4 <= count; x += 4) {
@@ -62,10 +109,10 @@ __attribute__((target("avx2,fma"))) void RowDotsAvx2(const float* row, int ch, c
     }
     float t0 = hsum(s0), t1 = hsum(s1), t2 = hsum(s2), t3 = hsum(s3);
     for (int i = n8; i < n; ++i) {
-      t0 += a0[i] * f[i];
-      t1 += a1[i] * f[i];
-      t2 += a2[i] * f[i];
-      t3 += a3[i] * f[i];
+      t0 = std::fma(a0[i], f[i], t0);
+      t1 = std::fma(a1[i], f[i], t1);
+      t2 = std::fma(a2[i], f[i], t2);
+      t3 = std::fma(a3[i], f[i], t3);
     }
     out[x] += t0;
     out[x + 1] += t1;
@@ -77,16 +124,50 @@ __attribute__((target("avx2,fma"))) void RowDotsAvx2(const float* row, int ch, c
     __m256 s = _mm256_setzero_ps();
     for (int i = 0; i < n8; i += 8) s = _mm256_fmadd_ps(_mm256_loadu_ps(a + i), _mm256_loadu_ps(f + i), s);
     float t = hsum(s);
-    for (int i = n8; i < n; ++i) t += a[i] * f[i];
+    for (int i = n8; i < n; ++i) t = std::fma(a[i], f[i], t);
     out[x] += t;
   }
 }
-// The same with AVX-512 (16 floats a step); used when the CPU has it. n is a multiple of 16
-// for 32-channel maps (every DPM filter), the tail loop covers the rest.
-__attribute__((target("avx512f"))) void RowDotsAvx512(const float* row, int ch, const float* f,
-                                                      int n, int count, float* out) {
+// W = 16 (n % 16 == 0) on AVX2: lanes 0-7 and 8-15 in two registers.
+__attribute__((target("avx2,fma"))) void RowDotsAvx2W16(const float* row, int ch, const float* f,
+                                                        int n, int count, float* out) {
   int x = 0;
-  const int n16 = n & ~15;
+  for (; x + 2 <= count; x += 2) {
+    const float* a0 = row + static_cast<size_t>(x) * ch;
+    const float* a1 = a0 + ch;
+    __m256 l0 = _mm256_setzero_ps(), h0 = _mm256_setzero_ps(), l1 = _mm256_setzero_ps(),
+           h1 = _mm256_setzero_ps();
+    for (int i = 0; i < n; i += 16) {
+      const __m256 wl = _mm256_loadu_ps(f + i), wh = _mm256_loadu_ps(f + i + 8);
+      l0 = _mm256_fmadd_ps(_mm256_loadu_ps(a0 + i), wl, l0);
+      h0 = _mm256_fmadd_ps(_mm256_loadu_ps(a0 + i + 8), wh, h0);
+      l1 = _mm256_fmadd_ps(_mm256_loadu_ps(a1 + i), wl, l1);
+      h1 = _mm256_fmadd_ps(_mm256_loadu_ps(a1 + i + 8), wh, h1);
+    }
+    out[x] += hsum16(l0, h0);
+    out[x + 1] += hsum16(l1, h1);
+  }
+  for (; x < count; ++x) {
+    const float* a = row + static_cast<size_t>(x) * ch;
+    __m256 l = _mm256_setzero_ps(), h = _mm256_setzero_ps();
+    for (int i = 0; i < n; i += 16) {
+      l = _mm256_fmadd_ps(_mm256_loadu_ps(a + i), _mm256_loadu_ps(f + i), l);
+      h = _mm256_fmadd_ps(_mm256_loadu_ps(a + i + 8), _mm256_loadu_ps(f + i + 8), h);
+    }
+    out[x] += hsum16(l, h);
+  }
+}
+// Horizontal sum of 16 floats in ReduceLanes<16>'s order: (lo 8 + hi 8), then hsum (GCC 12's
+// _mm512_reduce_add_ps trips -Wuninitialized, and its order is the header's, not ours).
+__attribute__((target("avx512f"))) inline float Reduce512(__m512 v) {
+  const __m256 lo = _mm512_castps512_ps256(v);
+  const __m256 hi = _mm256_castpd_ps(_mm512_extractf64x4_pd(_mm512_castps_pd(v), 1));
+  return hsum(_mm256_add_ps(lo, hi));
+}
+// W = 16 with AVX-512 (16 floats a step).
+__attribute__((target("avx512f"))) void RowDotsAvx512W16(const float* row, int ch, const float* f,
+                                                         int n, int count, float* out) {
+  int x = 0;
   for (; x + 4 <= count; x += 4) {
     const float* a0 = row + static_cast<size_t>(x) * ch;
     const float* a1 = a0 + ch;
@@ -94,59 +175,33 @@ __attribute__((target("avx512f"))) void RowDotsAvx512(const float* row, int ch, 
     const float* a3 = a2 + ch;
     __m512 s0 = _mm512_setzero_ps(), s1 = _mm512_setzero_ps(), s2 = _mm512_setzero_ps(),
            s3 = _mm512_setzero_ps();
-    for (int i = 0; i < n16; i += 16) {
+    for (int i = 0; i < n; i += 16) {
       const __m512 w = _mm512_loadu_ps(f + i);
       s0 = _mm512_fmadd_ps(_mm512_loadu_ps(a0 + i), w, s0);
       s1 = _mm512_fmadd_ps(_mm512_loadu_ps(a1 + i), w, s1);
       s2 = _mm512_fmadd_ps(_mm512_loadu_ps(a2 + i), w, s2);
       s3 = _mm512_fmadd_ps(_mm512_loadu_ps(a3 + i), w, s3);
     }
-    float t0 = _mm512_reduce_add_ps(s0), t1 = _mm512_reduce_add_ps(s1),
-          t2 = _mm512_reduce_add_ps(s2), t3 = _mm512_reduce_add_ps(s3);
-    for (int i = n16; i < n; ++i) {
-      t0 += a0[i] * f[i];
-      t1 += a1[i] * f[i];
-      t2 += a2[i] * f[i];
-      t3 += a3[i] * f[i];
-    }
-    out[x] += t0;
-    out[x + 1] += t1;
-    out[x + 2] += t2;
-    out[x + 3] += t3;
+    out[x] += Reduce512(s0);
+    out[x + 1] += Reduce512(s1);
+    out[x + 2] += Reduce512(s2);
+    out[x + 3] += Reduce512(s3);
   }
   for (; x < count; ++x) {
     const float* a = row + static_cast<size_t>(x) * ch;
     __m512 s = _mm512_setzero_ps();
-    for (int i = 0; i < n16; i += 16) s = _mm512_fmadd_ps(_mm512_loadu_ps(a + i), _mm512_loadu_ps(f + i), s);
-    float t = _mm512_reduce_add_ps(s);
-    for (int i = n16; i < n; ++i) t += a[i] * f[i];
-    out[x] += t;
+    for (int i = 0; i < n; i += 16) s = _mm512_fmadd_ps(_mm512_loadu_ps(a + i), _mm512_loadu_ps(f + i), s);
+    out[x] += Reduce512(s);
   }
-}
-bool HasAvx512() {
-  static const bool ok = __builtin_cpu_supports("avx512f");
-  return ok;
-}
-bool HasAvx2() {
-  static const bool ok = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
-  return ok;
 }
 #endif
 
-
 // Batched correlation micro-kernels: F filters of one shape against P adjacent output
-// columns of one output row. Each (column, filter) pair keeps one vector accumulator over the
-// whole filter (all rows), reduced once at the end; the P map loads of a step are shared by
-// the F filters and the F filter loads by the P columns (register tiling as in a GEMM kernel).
-// Requires n = filter.cols * channels to be a multiple of the vector width.
+// columns of one output row, in the tiled arithmetic above. Each (column, filter) pair keeps
+// its lane accumulators over the whole filter (all rows), reduced once at the end; the P map
+// loads of a step are shared by the F filters and the F filter loads by the P columns
+// (register tiling as in a GEMM kernel). Requires n % W == 0.
 #if defined(__x86_64__)
-// Horizontal sum of 16 floats: (lo 8 + hi 8), then hsum (GCC 12's _mm512_reduce_add_ps trips
-// -Wuninitialized).
-__attribute__((target("avx512f"))) inline float Reduce512(__m512 v) {
-  const __m256 lo = _mm512_castps512_ps256(v);
-  const __m256 hi = _mm256_castpd_ps(_mm512_extractf64x4_pd(_mm512_castps_pd(v), 1));
-  return hsum(_mm256_add_ps(lo, hi));
-}
 template <int P, int F>
 __attribute__((target("avx512f"))) void TileAvx512(const float* map, size_t stride, int ch,
                                                    const float* const* f, int rows, int n,
@@ -169,6 +224,7 @@ __attribute__((target("avx512f"))) void TileAvx512(const float* map, size_t stri
   for (int p = 0; p < P; ++p)
     for (int k = 0; k < F; ++k) out[k][x + p] = Reduce512(acc[p][k]);
 }
+// W = 8 with AVX2 (also AVX-512's kernel for n % 16 == 8).
 template <int P, int F>
 __attribute__((target("avx2,fma"))) void TileAvx2(const float* map, size_t stride, int ch,
                                                   const float* const* f, int rows, int n,
@@ -191,28 +247,69 @@ __attribute__((target("avx2,fma"))) void TileAvx2(const float* map, size_t strid
   for (int p = 0; p < P; ++p)
     for (int k = 0; k < F; ++k) out[k][x + p] = hsum(acc[p][k]);
 }
-
-// One output row y for F filters: tiles of 4 columns, then single columns.
+// W = 16 with AVX2: each (column, filter) pair keeps lanes 0-7 and 8-15 in two registers, so
+// one column at a time (2 F accumulators; the filter vectors come from memory operands).
 template <int F>
-void BatchRow(bool avx512, const float* map, size_t stride, int ch, const float* const* f,
-              int rows, int n, float* const* out, int count) {
-  int x = 0;
-  if (avx512) {
-    for (; x + 4 <= count; x += 4) TileAvx512<4, F>(map, stride, ch, f, rows, n, out, x);
-    for (; x < count; ++x) TileAvx512<1, F>(map, stride, ch, f, rows, n, out, x);
-  } else {  // 16 ymm registers: 2 x F accumulators + F filter vectors
-    for (; x + 2 <= count; x += 2) TileAvx2<2, F>(map, stride, ch, f, rows, n, out, x);
-    for (; x < count; ++x) TileAvx2<1, F>(map, stride, ch, f, rows, n, out, x);
+__attribute__((target("avx2,fma"))) void TileAvx2W16(const float* map, size_t stride, int ch,
+                                                     const float* const* f, int rows, int n,
+                                                     float* const* out, int x) {
+  __m256 lo[F], hi[F];
+  for (int k = 0; k < F; ++k) lo[k] = hi[k] = _mm256_setzero_ps();
+  for (int fy = 0; fy < rows; ++fy) {
+    const float* m = map + fy * stride + static_cast<size_t>(x) * ch;
+    const size_t fo = static_cast<size_t>(fy) * n;
+    for (int i = 0; i < n; i += 16) {
+      const __m256 al = _mm256_loadu_ps(m + i), ah = _mm256_loadu_ps(m + i + 8);
+      for (int k = 0; k < F; ++k) {
+        lo[k] = _mm256_fmadd_ps(al, _mm256_loadu_ps(f[k] + fo + i), lo[k]);
+        hi[k] = _mm256_fmadd_ps(ah, _mm256_loadu_ps(f[k] + fo + i + 8), hi[k]);
+      }
+    }
   }
+  for (int k = 0; k < F; ++k) out[k][x] = hsum16(lo[k], hi[k]);
 }
 #endif
 
-void RowDots(const float* row, int ch, const float* f, int n, int count, float* out) {
+// One output row for F filters in the tiled arithmetic, on instruction set `isa`.
+// Requires n % 8 == 0.
+template <int F>
+void BatchRow(Isa isa, const float* map, size_t stride, int ch, const float* const* f, int rows, int n,
+              float* const* out, int count) {
+  int x = 0;
 #if defined(__x86_64__)
-  if (HasAvx512()) return RowDotsAvx512(row, ch, f, n, count, out);
-  if (HasAvx2()) return RowDotsAvx2(row, ch, f, n, count, out);
+  if (n % 16 == 0 && isa == Isa::kAvx512) {
+    for (; x + 4 <= count; x += 4) TileAvx512<4, F>(map, stride, ch, f, rows, n, out, x);
+    for (; x < count; ++x) TileAvx512<1, F>(map, stride, ch, f, rows, n, out, x);
+    return;
+  }
+  if (n % 16 == 0 && isa == Isa::kAvx2) {
+    for (; x < count; ++x) TileAvx2W16<F>(map, stride, ch, f, rows, n, out, x);
+    return;
+  }
+  if (n % 16 != 0 && isa != Isa::kScalar) {  // 16 ymm registers: 2 x F accumulators + F filter vectors
+    for (; x + 2 <= count; x += 2) TileAvx2<2, F>(map, stride, ch, f, rows, n, out, x);
+    for (; x < count; ++x) TileAvx2<1, F>(map, stride, ch, f, rows, n, out, x);
+    return;
+  }
 #endif
-  for (int x = 0; x < count; ++x) out[x] += DotGeneric(row + static_cast<size_t>(x) * ch, f, n);
+  for (; x < count; ++x) {
+    const float* m = map + static_cast<size_t>(x) * ch;
+    for (int k = 0; k < F; ++k)
+      out[k][x] = n % 16 == 0 ? TileDotScalar<16>(m, stride, f[k], rows, n) : TileDotScalar<8>(m, stride, f[k], rows, n);
+  }
+}
+
+// out[x] += the by-rows value of one filter row at column x, for x < count.
+void RowDots(Isa isa, const float* row, int ch, const float* f, int n, int count, float* out) {
+#if defined(__x86_64__)
+  if (n % 16 == 0 && isa == Isa::kAvx512) return RowDotsAvx512W16(row, ch, f, n, count, out);
+  if (n % 16 == 0 && isa == Isa::kAvx2) return RowDotsAvx2W16(row, ch, f, n, count, out);
+  if (n % 16 != 0 && isa != Isa::kScalar) return RowDotsAvx2W8(row, ch, f, n, count, out);
+#endif
+  for (int x = 0; x < count; ++x) {
+    const float* a = row + static_cast<size_t>(x) * ch;
+    out[x] += n % 16 == 0 ? RowDotScalar<16>(a, f, n) : RowDotScalar<8>(a, f, n);
+  }
 }
 
 // 1-D generalised distance transform, max form: d[p] = max_q f[q] - (a (q - p) + b (q - p)^2),
@@ -326,7 +423,7 @@ __attribute__((target("avx2"))) double RangeAvx2(const float* v, size_t n) {
 #endif
 double Range(const float* v, size_t n) {
 #if defined(__x86_64__)
-  if (HasAvx2()) return RangeAvx2(v, n);
+  if (ActiveIsa() != Isa::kScalar) return RangeAvx2(v, n);  // min and max are exact: same value
 #endif
   const auto [lo, hi] = std::minmax_element(v, v + n);
   return static_cast<double>(*hi) - *lo;
@@ -394,7 +491,8 @@ __attribute__((target("avx512f"))) void WindowPassAvx512(const double* src, int 
 void WindowPass(const double* src, int n, int lanes, double a, double b, int r, int p0, int step,
                 int count, double* best, int* arg) {
 #if defined(__x86_64__)
-  if (HasAvx512()) return WindowPassAvx512(src, n, lanes, a, b, r, p0, step, count, best, arg);
+  // The same scalar operations in every lane (subtract, compare): the same bits either way.
+  if (ActiveIsa() == Isa::kAvx512) return WindowPassAvx512(src, n, lanes, a, b, r, p0, step, count, best, arg);
 #endif
   if (arg)
     WindowPassBody<true>(src, n, lanes, a, b, r, p0, step, count, best, arg);
@@ -520,9 +618,10 @@ ScoreMap Correlate(const FhogMap& map, const FhogMap& filter) {
   out.v.assign(static_cast<size_t>(out.rows) * out.cols, 0.f);
   const int ch = map.channels;
   const int n = filter.cols * ch;
+  const Isa isa = ActiveIsa();
   for (int y = 0; y < out.rows; ++y)
     for (int fy = 0; fy < filter.rows; ++fy)
-      RowDots(map.cell(y + fy, 0), ch, filter.cell(fy, 0), n, out.cols, &out.v[static_cast<size_t>(y) * out.cols]);
+      RowDots(isa, map.cell(y + fy, 0), ch, filter.cell(fy, 0), n, out.cols, &out.v[static_cast<size_t>(y) * out.cols]);
   return out;
 }
 
@@ -543,9 +642,8 @@ void CorrelateBatch(const FhogMap& map, const std::vector<const FhogMap*>& filte
     o.v.assign(static_cast<size_t>(rows) * cols, 0.f);
   }
   const int ch = map.channels, n = f0.cols * ch;
-#if defined(__x86_64__)
-  const bool avx512 = HasAvx512() && n % 16 == 0;
-  if (avx512 || (HasAvx2() && n % 8 == 0)) {
+  if (n % 8 == 0) {
+    const Isa isa = ActiveIsa();
     const size_t stride = map.row_stride();
     const int nf = static_cast<int>(filters.size());
     for (int k0 = 0; k0 < nf; k0 += 4) {
@@ -557,16 +655,15 @@ void CorrelateBatch(const FhogMap& map, const std::vector<const FhogMap*>& filte
         for (int k = 0; k < m; ++k) o[k] = &(*out)[k0 + k].v[static_cast<size_t>(y) * cols];
         const float* row = map.cell(y, 0);
         switch (m) {
-          case 4: BatchRow<4>(avx512, row, stride, ch, f, f0.rows, n, o, cols); break;
-          case 3: BatchRow<3>(avx512, row, stride, ch, f, f0.rows, n, o, cols); break;
-          case 2: BatchRow<2>(avx512, row, stride, ch, f, f0.rows, n, o, cols); break;
-          default: BatchRow<1>(avx512, row, stride, ch, f, f0.rows, n, o, cols); break;
+          case 4: BatchRow<4>(isa, row, stride, ch, f, f0.rows, n, o, cols); break;
+          case 3: BatchRow<3>(isa, row, stride, ch, f, f0.rows, n, o, cols); break;
+          case 2: BatchRow<2>(isa, row, stride, ch, f, f0.rows, n, o, cols); break;
+          default: BatchRow<1>(isa, row, stride, ch, f, f0.rows, n, o, cols); break;
         }
       }
     }
     return;
   }
-#endif
   for (size_t k = 0; k < filters.size(); ++k) (*out)[k] = Correlate(map, *filters[k]);
 }
 
@@ -574,23 +671,18 @@ float ScoreFilterAt(const FhogMap& map, const FhogMap& filter, int r, int c) {
   VA_CHECK(map.channels == filter.channels && r >= 0 && c >= 0 && r + filter.rows <= map.rows &&
            c + filter.cols <= map.cols && !filter.empty());
   const int ch = map.channels, n = filter.cols * ch;
+  const Isa isa = ActiveIsa();
   float v = 0.f;
-#if defined(__x86_64__)
-  // CorrelateBatch's kernels with one column and one filter (the per-column arithmetic of its
-  // wider tiles is the same: one accumulator over all filter rows, reduced once).
-  const bool avx512 = HasAvx512() && n % 16 == 0;
-  if (avx512 || (HasAvx2() && n % 8 == 0)) {
+  if (n % 8 == 0) {
+    // CorrelateBatch's kernels with one column and one filter (the per-column arithmetic of its
+    // wider tiles is the same: the tiled arithmetic).
     const float* f[1] = {filter.data.data()};
     float* o[1] = {&v};
-    if (avx512)
-      TileAvx512<1, 1>(map.cell(r, c), map.row_stride(), ch, f, filter.rows, n, o, 0);
-    else
-      TileAvx2<1, 1>(map.cell(r, c), map.row_stride(), ch, f, filter.rows, n, o, 0);
+    BatchRow<1>(isa, map.cell(r, c), map.row_stride(), ch, f, filter.rows, n, o, 1);
     return v;
   }
-#endif
   // CorrelateBatch falls back to Correlate: rows added in order to 0.
-  for (int fy = 0; fy < filter.rows; ++fy) RowDots(map.cell(r + fy, c), ch, filter.cell(fy, 0), n, 1, &v);
+  for (int fy = 0; fy < filter.rows; ++fy) RowDots(isa, map.cell(r + fy, c), ch, filter.cell(fy, 0), n, 1, &v);
   return v;
 }
 

@@ -3,6 +3,8 @@
 // matching, masked metrics, determinism across thread counts and identity views, and the guided
 // fixes (sRGB averaging, per-class disoccluded samples, large-s range).
 #include <cmath>
+#include <iostream>
+#include <optional>
 #include <filesystem>
 #include <memory>
 
@@ -13,6 +15,7 @@
 #include "augment/render/preview.h"
 #include "augment/synth/guided.h"
 #include "augment/synth/histogram.h"
+#include "augment/synth/internal.h"
 #include "augment/synth/metrics.h"
 #include "augment/synth/projective.h"
 #include "augment/synth/reflectance_map.h"
@@ -21,6 +24,7 @@
 #include "core/color.h"
 #include "core/error.h"
 #include "core/io.h"
+#include "core/isa.h"
 #include "core/parallel.h"
 #include "core/rng.h"
 #include "tests/testing/testutil.h"
@@ -61,7 +65,9 @@ Camera View(double azimuth, double elevation, int size) {
 cv::Mat Photo(const RenderScene& scene, const Camera& cam, bool forest = true) {
   RenderOptions o;
   o.photo = true;
-  o.envmap = forest && std::filesystem::exists(kEnv) ? kEnv : "";
+  // No silent fallback to the white sky: the forest cases would then test something else.
+  if (forest && !std::filesystem::exists(kEnv)) ADD_FAILURE() << kEnv << " is absent (blender-data, scripts/setup.sh)";
+  o.envmap = forest ? kEnv : "";
   o.ao_samples = 8;
   const GBuffer g = Render(scene, cam, o);
   cv::Mat bg(cam.height, cam.width, CV_8UC3);
@@ -376,6 +382,53 @@ TEST(SynthDeterminism, OneAndTwoThreadsGiveIdenticalBytes) {
     }
     EXPECT_EQ(cv::norm(one.image, two.image, cv::NORM_INF), 0.0) << method;
     EXPECT_EQ(cv::norm(one.mask, two.mask, cv::NORM_INF), 0.0) << method;
+  }
+}
+
+// The same bits on every instruction set (core/isa.h): guided's candidate sums forced to each
+// path this CPU has (a path it lacks is skipped with a message), on random features whose count
+// is not a multiple of 8 (the vector tail), and whole syntheses.
+TEST(SynthDeterminism, EveryInstructionSetGivesTheSameBits) {
+  std::vector<Isa> isas;
+  for (Isa isa : {Isa::kAvx512, Isa::kAvx2, Isa::kScalar}) {
+    if (IsaSupported(isa)) isas.push_back(isa);
+    else std::cout << "[ isa ] skipping " << IsaName(isa) << ": this CPU lacks it\n";
+  }
+  struct Restore {
+    ~Restore() { SetIsaOverride(std::nullopt); }
+  } restore;
+  Rng rng(77);
+  const size_t n = 1003;
+  std::vector<float> planes(n * synth_internal::kGuidedFeatures), t(synth_internal::kGuidedFeatures);
+  for (float& v : planes) v = static_cast<float>(rng.Uniform(-1, 1));
+  for (size_t i = 0; i < n; ++i) planes[16 * n + i] = static_cast<float>(rng.Uniform(0, 1));  // q >= 0
+  for (float& v : t) v = static_cast<float>(rng.Uniform(-1, 1));
+  Fixture f = Make(0, 60, 96, 20);
+  std::vector<std::string> ref;
+  for (Isa isa : isas) {
+    SCOPED_TRACE(IsaName(isa));
+    SetIsaOverride(isa);
+    std::vector<std::string> got;
+    for (int power = 1; power <= 5; ++power) {
+      const auto sums = synth_internal::GuidedCandidateSums(planes, n, t.data(), 0.7f, 1e-4f, power);
+      EXPECT_TRUE(std::isfinite(sums[0]) && sums[0] > 0) << sums[0];
+      got.emplace_back(reinterpret_cast<const char*>(sums.data()), sizeof sums);
+    }
+    for (double s : {3.0, 2.5}) {
+      SynthesisOptions opt;
+      opt.method = "guided";
+      opt.guided.s = s;
+      const SynthesisResult r = Synthesize(f.input, opt);
+      got.emplace_back(reinterpret_cast<const char*>(r.image.data), r.image.total() * r.image.elemSize());
+    }
+    if (ref.empty()) {
+      ref = got;
+      continue;
+    }
+    ASSERT_EQ(got.size(), ref.size());
+    for (size_t k = 0; k < got.size(); ++k)
+      EXPECT_TRUE(got[k] == ref[k]) << (k < 5 ? Str("candidate sums, power ", k + 1) : Str("guided image ", k - 5))
+                                    << " differ from " << IsaName(isas[0]);
   }
 }
 

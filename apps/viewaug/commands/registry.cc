@@ -2,6 +2,8 @@
 #include <iostream>
 
 #include "apps/viewaug/commands/commands.h"
+#include "core/error.h"
+#include "core/isa.h"
 
 namespace viewaug::cli {
 
@@ -51,7 +53,15 @@ int Main(int argc, char** argv) {
     return 0;
   }
   for (const auto& c : Commands()) {
-    if (c.name == name) return c.run(Args(argv + 2, argv + argc));
+    if (c.name != name) continue;
+    // A bad VIEWAUG_ISA fails here, in one line, rather than inside the first kernel.
+    try {
+      ActiveIsa();
+    } catch (const InputError& e) {
+      std::cerr << "viewaug: " << e.what() << "\n";
+      return 1;
+    }
+    return c.run(Args(argv + 2, argv + argc));
   }
   std::cerr << "viewaug: unknown command '" << name << "'\n\n";
   PrintUsage(std::cerr);
