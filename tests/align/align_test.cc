@@ -159,6 +159,8 @@ TEST(Features, GridFollowsAspectAndCellCount) {
   EXPECT_EQ(t.rows, 30);  // clamped
 }
 
+constexpr const char* kForestEnvmap = "/usr/share/blender/datafiles/studiolights/world/forest.exr";  // blender-data
+
 // Everything the recovery test needs, built once (small: one shape, few samples, ~60 cells).
 struct SmallSetup {
   AlignmentOptions align;
@@ -188,8 +190,7 @@ const SmallSetup& SharedSetup() {
     bo.render_size = 160;
     bo.max_side = 14;
     bo.ao_samples = 2;
-    out->envmap = "/usr/share/blender/datafiles/studiolights/world/forest.exr";
-    if (!std::filesystem::exists(out->envmap)) out->envmap.clear();
+    out->envmap = kForestEnvmap;  // HaveData() requires it: no silent fallback to no envmap
     bo.envmap = out->envmap;
     out->db = BuildShapeViewDatabase({{"car", "sh3d:Scopia/peugeot-308", 4}}, out->align, bo, img, msk, 7);
     return out;
@@ -199,11 +200,11 @@ const SmallSetup& SharedSetup() {
 
 bool HaveData() {
   return std::filesystem::exists("/usr/share/sweethome3d/furniture/Scopia.sh3f") &&
-         DefaultLdaPhotos().size() >= 5;
+         std::filesystem::exists(kForestEnvmap) && DefaultLdaPhotos().size() >= 5;
 }
 
 TEST(ShapeViewDatabase, SamplesCoverTheRequestedElevationsAndRoundTrip) {
-  if (!HaveData()) GTEST_SKIP() << "needs sweethome3d-furniture and opencv-doc";
+  if (!HaveData()) GTEST_SKIP() << "needs sweethome3d-furniture, blender-data and opencv-doc (scripts/setup.sh)";
   const SmallSetup& s = SharedSetup();
   ASSERT_EQ(s.db.samples.size(), 96u);
   int below = 0;
@@ -227,7 +228,7 @@ TEST(ShapeViewDatabase, SamplesCoverTheRequestedElevationsAndRoundTrip) {
 }
 
 TEST(AlignObject, RecoversAKnownPoseOverAPhoto) {
-  if (!HaveData()) GTEST_SKIP() << "needs sweethome3d-furniture and opencv-doc";
+  if (!HaveData()) GTEST_SKIP() << "needs sweethome3d-furniture, blender-data and opencv-doc (scripts/setup.sh)";
   const SmallSetup& s = SharedSetup();
   // The query: the database shape at a known pose, photo-mode render over a real photo.
   Mesh mesh = LoadMesh("sh3d:Scopia/peugeot-308");

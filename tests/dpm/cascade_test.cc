@@ -28,17 +28,14 @@ namespace {
 
 namespace fs = std::filesystem;
 
+constexpr const char* kFruits = "/usr/share/doc/opencv-doc/examples/data/fruits.jpg";  // opencv-doc
+
+// fruits.jpg at w x h; empty when it is absent or unreadable (callers skip and say so: a noise
+// image in its place would change what the test checks without a word).
 cv::Mat Photo(int w, int h) {
-  const char* photo = "/usr/share/doc/opencv-doc/examples/data/fruits.jpg";
   cv::Mat img;
-  if (fs::exists(photo)) img = cv::imread(photo, cv::IMREAD_COLOR);
-  if (img.empty()) {
-    img.create(h, w, CV_8UC3);
-    cv::RNG rng(3);
-    rng.fill(img, cv::RNG::UNIFORM, 0, 256);
-    cv::GaussianBlur(img, img, cv::Size(0, 0), 1.5);
-  }
-  cv::resize(img, img, cv::Size(w, h), 0, 0, cv::INTER_AREA);
+  if (fs::exists(kFruits)) img = cv::imread(kFruits, cv::IMREAD_COLOR);
+  if (!img.empty()) cv::resize(img, img, cv::Size(w, h), 0, 0, cv::INTER_AREA);
   return img;
 }
 
@@ -94,7 +91,9 @@ TEST(DpmCascade, ScoreFilterAtEqualsBatchedCorrelation) {
 TEST(DpmCascade, FhogValuesWithinTheBounds) {
   // part_upper relies on these bounds: every value of a real pyramid is below them.
   const DpmModel m = RandomModel(1, 1);
-  const FhogPyramid pyr = BuildDpmPyramid(Photo(200, 150), m);
+  const cv::Mat photo = Photo(200, 150);
+  if (photo.empty()) GTEST_SKIP() << kFruits << " is absent or unreadable (opencv-doc, scripts/setup.sh)";
+  const FhogPyramid pyr = BuildDpmPyramid(photo, m);
   std::vector<float> mx(kFhogChannels + 1, 0.f);
   for (const FhogLevel& l : pyr.levels)
     for (size_t i = 0; i < l.map.data.size(); ++i) {
@@ -113,6 +112,7 @@ TEST(DpmCascade, WithoutPruningEqualsTheExactDetector) {
   // Both second passes: dense exact scoring (every hypothesis survives the PCA stages here)
   // and the branch-and-bound part search (dense_share 0).
   const cv::Mat img = Photo(160, 120);
+  if (img.empty()) GTEST_SKIP() << kFruits << " is absent or unreadable (opencv-doc, scripts/setup.sh)";
   for (int dense_share : {16, 0})
   for (int parts : {0, 3, 8}) {
     const DpmModel m = RandomModel(20 + parts, parts);

@@ -465,11 +465,11 @@ TEST(DpmScoring, FastPathMatchesReference) {
   EXPECT_GT(ExpectFastScoringMatchesReference(m8, noise), 1000u);
   EXPECT_GT(ExpectFastScoringMatchesReference(m3, noise), 1000u);
   const char* photo = "/usr/share/doc/opencv-doc/examples/data/fruits.jpg";
-  if (fs::exists(photo)) {
-    cv::Mat img = cv::imread(photo, cv::IMREAD_COLOR), small;
-    cv::resize(img, small, cv::Size(180, 135), 0, 0, cv::INTER_AREA);
-    EXPECT_GT(ExpectFastScoringMatchesReference(m8, small), 1000u);
-  }
+  const cv::Mat img = fs::exists(photo) ? cv::imread(photo, cv::IMREAD_COLOR) : cv::Mat();
+  if (img.empty()) GTEST_SKIP() << "noise checked; " << photo << " is absent or unreadable (opencv-doc, scripts/setup.sh)";
+  cv::Mat small;
+  cv::resize(img, small, cv::Size(180, 135), 0, 0, cv::INTER_AREA);
+  EXPECT_GT(ExpectFastScoringMatchesReference(m8, small), 1000u);
 }
 
 // ComponentScoreUpperBound bounds every placement's score (on noise, where FHOG cells reach

@@ -167,9 +167,13 @@ TEST(FhogVsDlib, OtherCellSizes) {
 TEST(FhogVsDlib, Photos) {
   WorstDiffReport report;
   int used = 0;
-  for (const char* name : {"baboon.jpg", "fruits.jpg", "building.jpg", "messi5.jpg", "lena.jpg"}) {
+  std::string missing;
+  for (const char* name : {"baboon.jpg", "fruits.jpg", "building.jpg", "messi5.jpg"}) {
     const cv::Mat photo = LoadPhoto(name);
-    if (photo.empty()) continue;
+    if (photo.empty()) {
+      missing += Str(" ", name);
+      continue;
+    }
     ++used;
     cv::Mat grey;
     cv::cvtColor(photo, grey, cv::COLOR_BGR2GRAY);
@@ -182,6 +186,7 @@ TEST(FhogVsDlib, Photos) {
     ExpectMatchesDlib(photo(crop), 4, Str(name, " colour crop cs 4"));
   }
   if (used == 0) GTEST_SKIP() << "no photos in " << kPhotoDir << " (package opencv-doc)";
+  EXPECT_EQ(missing, "") << "photos of opencv-doc absent or unreadable in " << kPhotoDir;
 }
 
 TEST(Fhog, ShapeAndEmpty) {
@@ -282,9 +287,13 @@ TEST(FhogFlip, VerticalGradientTieIsTheDocumentedException) {
 // of mirroring the cells without permuting the orientation channels.
 TEST(FhogFlip, ApproximateOnPhotos) {
   int used = 0;
+  std::string missing;
   for (const char* name : {"fruits.jpg", "baboon.jpg", "building.jpg"}) {
     const cv::Mat photo = LoadPhoto(name);
-    if (photo.empty()) continue;
+    if (photo.empty()) {
+      missing += Str(" ", name);
+      continue;
+    }
     ++used;
     const cv::Mat img = photo(cv::Rect(0, 0, photo.cols / 8 * 8, photo.rows));
     cv::Mat flipped;
@@ -316,7 +325,8 @@ TEST(FhogFlip, ApproximateOnPhotos) {
     cv::flip(f, ff, 1);
     EXPECT_LE(MaxDiff(FlipFhog(ComputeFhog(f)), ComputeFhog(ff)), 1e-4) << name;
   }
-  if (used == 0) GTEST_SKIP() << "no photos in " << kPhotoDir;
+  if (used == 0) GTEST_SKIP() << "no photos in " << kPhotoDir << " (package opencv-doc)";
+  EXPECT_EQ(missing, "") << "photos of opencv-doc absent or unreadable in " << kPhotoDir;
 }
 
 TEST(FhogPyramid, LevelsScalesAndContents) {

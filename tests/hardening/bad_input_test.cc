@@ -272,13 +272,15 @@ TEST(BadInput, MeshWithoutFaces) {
   TempDir dir("mesh_nofaces");
   const fs::path obj = dir / "points.obj";
   WriteFileAtomic(obj, "v 0 0 0\nv 1 0 0\nv 0 1 0\n");
-  ExpectCleanFailure(RunViewaug({"inspect-mesh", obj.string()}), obj.string(), "");
+  // assimp refuses all three ("No output meshes", "There are no valid faces", "No meshes
+  // remaining" in assimp 5.2); viewaug's wording around its reason is what is checked.
+  ExpectCleanFailure(RunViewaug({"inspect-mesh", obj.string()}), obj.string(), ": cannot import (");
   const fs::path off = dir / "empty.off";
   WriteFileAtomic(off, "OFF\n3 0 0\n0 0 0\n1 0 0\n0 1 0\n");
-  ExpectCleanFailure(RunViewaug({"inspect-mesh", off.string()}), off.string(), "");
+  ExpectCleanFailure(RunViewaug({"inspect-mesh", off.string()}), off.string(), ": cannot import (");
   const fs::path lines = dir / "lines.obj";
   WriteFileAtomic(lines, "v 0 0 0\nv 1 0 0\nv 0 1 0\nl 1 2\nl 2 3\n");
-  ExpectCleanFailure(RunViewaug({"inspect-mesh", lines.string()}), lines.string(), "");
+  ExpectCleanFailure(RunViewaug({"inspect-mesh", lines.string()}), lines.string(), ": cannot import (");
 }
 
 // Found by the fuzzers: assimp trusts an OFF header's counts and a short file (or a NUL byte,
@@ -331,6 +333,46 @@ TEST(BadInput, ZipThatIsNotACatalog) {
                                         "id#1=x\nname#1=Car\nmodel#1=/car/car.obj\nwidth#1=100\n"}}));
   ExpectCleanFailure(RunViewaug({"inspect-mesh", "sh3d:Dangling/car", "--sh3d-dir", dir.path().string()}),
                      "sh3d:Dangling/car", "does not contain it");
+}
+
+// An entry index beyond int (std::stoi threw out_of_range: "internal error").
+TEST(BadInput, CatalogIndexOutOfRange) {
+  TempDir dir("zip_index");
+  const fs::path cat = dir / "Long.sh3f";
+  WriteFileAtomic(cat, StoredZip({{"PluginFurnitureCatalog.properties",
+                                   "id#99999999999999999999=x\nmodel#99999999999999999999=/a/a.obj\n"},
+                                  {"a/a.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n"}}));
+  ExpectCleanFailure(RunViewaug({"inspect-mesh", "--list", cat.string()}), cat.string() + ":PluginFurnitureCatalog.properties",
+                     "key 'id#99999999999999999999': entry index out of range");
+  // Leading zeros do not count: #0000000001 is entry 1.
+  const fs::path zeros = dir / "Zeros.sh3f";
+  WriteFileAtomic(zeros, StoredZip({{"PluginFurnitureCatalog.properties", "id#0000000000001=x\nmodel#0000000000001=/a/a.obj\n"},
+                                    {"a/a.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n"}}));
+  ExpectSuccess(RunViewaug({"inspect-mesh", "--list", zeros.string()}));
+}
+
+// Option values the manifest loader used to accept and a later stage tripped over: the run
+// ended in an "internal error" (singular covariance) or "no samples for class" (pruning loop
+// skipped). `validate` names the file and the JSON pointer.
+TEST(BadInput, ManifestOptionsOutOfRange) {
+  TempDir dir("options");
+  struct Case {
+    std::string section, key, value, message;
+  };
+  for (const Case& c : {Case{"alignment", "lda_regularization", "0", "0 must be greater than 0"},
+                        Case{"alignment", "lda_regularization", "-1e-3", "-0.001 must be greater than 0"},
+                        Case{"alignment", "prune_cells", "65", "65 is above 64 (HOG cells)"}}) {
+    const fs::path m = dir / Str(c.key, "_", c.value, ".json");
+    WriteFileAtomic(m, Str(R"({"datasets": [{"name": "tiny", "root": ")", VIEWAUG_TEST_DATA, R"(/voc_tiny"}],
+  "classes": [{"name": "car", "models": [")", VIEWAUG_TEST_DATA, R"(/meshes/cube.obj"]}],
+  ")", c.section, R"(": {")", c.key, R"(": )", c.value, "}}\n"));
+    // validate prints its problems on stdout, one a line, and exits 2.
+    const RunResult r = RunViewaug({"validate", m.string()});
+    ExpectNoSanitizerReport(r);
+    ASSERT_TRUE(r.exited) << r.Describe();
+    EXPECT_EQ(r.exit_code, 2) << r.Describe();
+    EXPECT_EQ(r.out, Str(m.string(), ":/", c.section, "/", c.key, ": ", c.message, "\n")) << r.Describe();
+  }
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -419,10 +461,9 @@ TEST(BadInput, ReadOnlyOutputFolder) {
     fs::permissions(out, fs::perms::owner_read | fs::perms::owner_exec);
   }
   WriteAugmentManifest(dir / "m.json", root, "train", out);
-  ExpectCleanFailure(RunViewaug({"augment", (dir / "m.json").string(), "-q"}), out.string(), "");
-  const std::string line = LastLine(RunViewaug({"augment", (dir / "m.json").string(), "-q"}).err);
-  EXPECT_TRUE(line.find("Read-only file system") != std::string::npos || line.find("Permission denied") != std::string::npos)
-      << line;
+  // Root meets the read-only tmpfs, anyone else the missing write permission.
+  ExpectCleanFailure(RunViewaug({"augment", (dir / "m.json").string(), "-q"}), out.string(),
+                     mounted ? "Read-only file system" : "Permission denied");
   ExpectCleanFailure(RunViewaug({"detect", "--model", "/nonexistent.dpm", "--voc", root.string(), "--set", "train",
                                  "--out", (out / "dets.txt").string(), "--quiet"}),
                      "/nonexistent.dpm", "not found");

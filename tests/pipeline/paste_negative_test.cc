@@ -1,10 +1,14 @@
 // composite.mode "paste-negative": each synthesized view is pasted over a crop of a negative
 // image picked by the view's seed. Checked against independently computed ground truth: the
 // box against a fresh full-resolution render of the model at the annotated viewpoint, the
-// pixels away from the object against the negative crop recomputed from the seed.
+// pixels away from the object against the best-matching crop of the named negative, found by
+// template matching over the documented scale range (not by calling NegativeBackground).
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
 #include <cstdio>
+#include <map>
 #include <set>
 
 #include <nlohmann/json.hpp>
@@ -63,6 +67,52 @@ class PasteNegativeTest : public ::testing::Test {
 };
 fs::path PasteNegativeTest::root_;
 
+// The w x h crop (at any offset) of `negative` scaled by s in [s0, 1.4 s0], s0 the smallest
+// scale covering w x h (augment.h's contract for paste-negative), that best matches `image`
+// where `where` is set: template matching (squared difference) over 41 scales, then 41 finer
+// ones around the best. rms: per-channel RMS difference there.
+struct Crop {
+  cv::Mat image;
+  double rms = 1e300;
+};
+Crop CropAt(const cv::Mat& negative, double s, const cv::Mat& image, const cv::Mat& where) {
+  const int w = image.cols, h = image.rows;
+  const cv::Size size(std::max(w, static_cast<int>(std::lround(negative.cols * s))),
+                      std::max(h, static_cast<int>(std::lround(negative.rows * s))));
+  cv::Mat big;
+  cv::resize(negative, big, size, 0, 0, s < 1 ? cv::INTER_AREA : cv::INTER_LINEAR);
+  cv::Mat fb, fi, fw, score;
+  big.convertTo(fb, CV_32F);
+  image.convertTo(fi, CV_32F);
+  where.convertTo(fw, CV_32F, 1.0 / 255);
+  cv::matchTemplate(fb, fi, score, cv::TM_SQDIFF, fw);
+  double lo = 0;
+  cv::Point at;
+  cv::minMaxLoc(score, &lo, nullptr, &at);
+  Crop c;
+  c.image = big(cv::Rect(at.x, at.y, w, h)).clone();
+  c.rms = std::sqrt(std::max(0.0, lo) / (3.0 * cv::countNonZero(where)));
+  return c;
+}
+Crop BestCrop(const cv::Mat& negative, const cv::Mat& image, const cv::Mat& where) {
+  const double s0 = std::max(static_cast<double>(image.cols) / negative.cols,
+                             static_cast<double>(image.rows) / negative.rows);
+  Crop best;
+  double best_s = s0;
+  for (int k = 0; k <= 40; ++k) {
+    const double s = s0 * (1 + 0.4 * k / 40);
+    Crop c = CropAt(negative, s, image, where);
+    if (c.rms < best.rms) best = std::move(c), best_s = s;
+  }
+  const double step = s0 * 0.4 / 40;
+  for (int k = -20; k <= 20; ++k) {
+    const double s = std::clamp(best_s + step * k / 20, s0, 1.4 * s0);
+    Crop c = CropAt(negative, s, image, where);
+    if (c.rms < best.rms) best = std::move(c);
+  }
+  return best;
+}
+
 double MeanAbsDiff(const cv::Mat& a, const cv::Mat& b, const cv::Mat& where) {
   cv::Mat d;
   cv::absdiff(a, b, d);
@@ -90,12 +140,6 @@ TEST_F(PasteNegativeTest, PastesTheViewOverANegativeWithABoxTightToItsMask) {
     const std::string neg_id = p["background"].at("image");
     used.insert(neg_id);
 
-    // The negative and its crop, recomputed from the view's seed as documented.
-    Rng rng(DeriveSeed(p.at("seed").get<uint64_t>(), "paste-negative"));
-    const ImageRecord& neg = negs.images[rng.UniformInt(negs.images.size())];
-    EXPECT_EQ(neg.id, neg_id) << "the negative is not the one the seed picks";
-    const cv::Mat bg = NegativeBackground(negs.ImagePath(neg), r.width, r.height, rng);
-
     // The object's mask at the annotated viewpoint, rendered afresh at full resolution.
     ASSERT_EQ(r.objects.size(), 1u);
     const Object& o = r.objects[0];
@@ -118,14 +162,22 @@ TEST_F(PasteNegativeTest, PastesTheViewOverANegativeWithABoxTightToItsMask) {
     EXPECT_NEAR(o.box.ymax, mb.y + mb.height, 1.0);
     EXPECT_FALSE(o.truncated);
 
-    // Away from the object (the box grown by 3 sigma of the soft edge + 2 px) the image is the
-    // negative crop up to JPEG error; on the object it is not.
+    // Away from the object (the box grown by 3 sigma of the soft edge + 2 px) the image is a
+    // crop of the named negative scaled as documented, up to JPEG error; on the object it is
+    // not. The crop is found by search, not recomputed by the code under test.
     const cv::Mat image = ReadImage(out / "JPEGImages" / r.filename);
     cv::Mat far(image.size(), CV_8U, cv::Scalar(255));
     const int grow = 7;
     const cv::Rect near_box = cv::Rect(mb.x - grow, mb.y - grow, mb.width + 2 * grow, mb.height + 2 * grow) &
                               cv::Rect(0, 0, image.cols, image.rows);
     far(near_box).setTo(0);
+    std::map<std::string, Crop> best;
+    for (const auto& neg : negs.images) best[neg.id] = BestCrop(ReadImage(negs.ImagePath(neg)), image, far);
+    ASSERT_TRUE(best.count(neg_id)) << neg_id << " is not a negative of the set";
+    const cv::Mat bg = best[neg_id].image;
+    for (const auto& [id, c] : best)
+      if (id != neg_id && c.rms < 50)  // identical negatives would match equally: not the case here
+        EXPECT_GT(c.rms, 3 * best[neg_id].rms) << "negative " << id << " matches as well as the named " << neg_id;
     cv::Mat inner;
     cv::erode(g.mask * 255, inner, cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(7, 7)));
     ASSERT_GT(cv::countNonZero(far), 1000);

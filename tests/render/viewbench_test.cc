@@ -33,6 +33,7 @@ std::vector<std::string> FirstIds(const std::string& set, size_t n) {
 
 struct Checked {
   int images = 0;
+  int skipped = 0;  // models whose catalog is not installed
 };
 
 void CheckImage(const std::string& id, Checked* checked) {
@@ -56,12 +57,21 @@ void CheckImage(const std::string& id, Checked* checked) {
   std::istringstream st(obj.child("shape").child("stretch").text().as_string());
   Eigen::Vector3f stretch;
   st >> stretch.x() >> stretch.y() >> stretch.z();
+  // Only a catalog that is not installed is a reason to skip the image; any error of the
+  // loader with the catalog present is a failure (a loader regression must not read as a skip).
+  if (model.rfind("sh3d:", 0) == 0) {
+    const std::string catalog = model.substr(5, model.find('/') - 5);
+    if (!fs::is_regular_file(CatalogPath(catalog))) {
+      std::cerr << id << ": skipped, " << CatalogPath(catalog) << " is not installed\n";
+      ++checked->skipped;
+      return;
+    }
+  }
   Mesh mesh;
   try {
     mesh = LoadMesh(model);
   } catch (const InputError& e) {
-    std::cerr << id << ": skipped, " << e.what() << "\n";  // catalog not installed
-    return;
+    FAIL() << id << ": " << model << " does not load: " << e.what();
   }
   mesh.Stretch(stretch);
   RenderScene scene(std::move(mesh));
@@ -114,8 +124,12 @@ void CheckImage(const std::string& id, Checked* checked) {
 TEST(RenderViewbench, MasksLineUpWithThePhotos) {
   if (!fs::exists(kRoot / "Annotations")) GTEST_SKIP() << kRoot << " is absent";
   Checked checked;
-  for (const char* set : {"train_side", "test_pos"})
-    for (const std::string& id : FirstIds(set, 4)) CheckImage(id, &checked);
+  for (const char* set : {"train_side", "test_pos"}) {
+    const std::vector<std::string> ids = FirstIds(set, 4);
+    ASSERT_EQ(ids.size(), 4u) << kRoot << ": image set " << set << " missing or short";
+    for (const std::string& id : ids) CheckImage(id, &checked);
+  }
+  ASSERT_EQ(checked.images + checked.skipped, 8) << "an image failed before its check";
   if (checked.images == 0) GTEST_SKIP() << "none of the photographed models' catalogs is installed";
   EXPECT_GE(checked.images, 4);
 }
