@@ -1,18 +1,27 @@
-// 2D-to-3D alignment on viewbench-cars (paper Sec. 6.3 protocol on our stand-in benchmark):
-// CAD database = the benchmark's 7 models; alignment sees the photo and the box only. Over
-// train_side and the first ALIGN_BENCH_TEST_POS images of test_pos, for each method
+// 2D-to-3D alignment on the viewbench sets (paper Sec. 6.3 protocol on our stand-in benchmarks):
+// CAD database = each class's models (viewbench-cars' 7 cars; viewbench-multi's 8 chairs);
+// alignment sees the photo, the box and the class only. Over the objects of ALIGN_BENCH_SETS
+// (default train_side,test_pos on viewbench-cars, train,test_pos elsewhere; test_pos limited to
+// its first ALIGN_BENCH_TEST_POS images) of the classes ALIGN_BENCH_CLASSES (default car) that
+// are neither occluded, truncated nor difficult (ALIGN_BENCH_ALL_OBJECTS=1: every object), for
+// each method
 //   nn (nearest luminance FHOG sample), lda (luminance LDA only), coarse (luminance + mask LDA),
 //   fine (simulated annealing), part (per-part annealing)
 // it prints mean mask IoU vs SegmentationObject, median azimuth error and the share within 30
 // degrees, median elevation error and seconds per object, and the paper's two other metrics
 // against each annotation's ground-truth alignment (<shape> stretched, <viewpoint> camera; see
-// augment/align/metrics.h): normal-aware IoU and the novel-view similarity. Emitted as counters
-// align_iou_<stage>, align_niou_<stage>, align_novel_view_<stage>, align_az_median_deg_<stage>,
-// align_az_within30_<stage>, align_el_median_deg_<stage>, align_<stage>_s (plus
-// align_iou_query_<stage>: IoU against the query mask the method sees).
+// augment/align/metrics.h): normal-aware IoU and the novel-view similarity. One table over all
+// objects, one per set and class, and (several sets) one per class over the sets. Emitted as
+// counters align_[GROUP_]iou_<stage>, align_[GROUP_]niou_<stage>, align_[GROUP_]novel_view_<stage>,
+// align_[GROUP_]az_median_deg_<stage>, align_[GROUP_]az_within30_<stage>,
+// align_[GROUP_]el_median_deg_<stage>, align_[GROUP_]<stage>_s, align_[GROUP_]total_s (coarse +
+// fine + part), plus align_[GROUP_]iou_query_<stage>: IoU against the query mask the method sees;
+// GROUP = SET_CLASS or CLASS (no prefix: all objects).
 //
 // Environment: ALIGN_BENCH_ROOT (the benchmark folder, default SHARED/benchmarks/viewbench-cars),
-// ALIGN_BENCH_SAMPLES (shape-view samples per shape, default 128),
+// ALIGN_BENCH_SETS, ALIGN_BENCH_CLASSES (comma-separated), ALIGN_BENCH_IMAGES (first images
+// per set other than test_pos, default all), ALIGN_BENCH_SAMPLES (shape-view samples per shape,
+// default 128),
 // ALIGN_BENCH_CELLS (HOG cells per template, default 150), ALIGN_BENCH_TEST_POS (default 30),
 // ALIGN_BENCH_CACHE (folder for the LDA statistics and the database, default
 // /tmp/viewaug-align-bench; delete it to rebuild), ALIGN_BENCH_MASK (grabcut | box),
@@ -29,6 +38,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <functional>
 #include <map>
 
 #include <benchmark/benchmark.h>
@@ -69,16 +79,94 @@ double Median(std::vector<double> v) {
   return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
 }
 
+// The CAD database of each class (viewbench-cars' 7 cars; viewbench-multi's README adds 8 chairs).
+std::vector<std::string> CadModels(const std::string& cls) {
+  if (cls == "car")
+    return {"sh3d:Scopia/peugeot-308", "sh3d:Scopia/seat_leon", "sh3d:Scopia/suv", "sh3d:Scopia/smart-car",
+            "sh3d:Scopia/chevrolet", "sh3d:KatorLegaz/VW-new-beetle", "sh3d:KatorLegaz/concept-sedan-01v1"};
+  if (cls == "chair")
+    return {"sh3d:Scopia/chair", "sh3d:Scopia/chair3", "sh3d:Scopia/chair4", "sh3d:Scopia/office_chair",
+            "sh3d:BlendSwap-CC-0/chair", "sh3d:BlendSwap-CC-0/chair2", "sh3d:BlendSwap-CC-BY/kitchenChair",
+            "sh3d:KatorLegaz/dining-chair"};
+  throw InputError(Str("align_bench: no CAD list for class '", cls, "'"));
+}
+
+std::vector<std::string> Split(const std::string& s) {
+  std::vector<std::string> out;
+  std::string cur;
+  for (char c : s + ",") {
+    if (c == ',') {
+      if (!cur.empty()) out.push_back(cur);
+      cur.clear();
+    } else {
+      cur += c;
+    }
+  }
+  return out;
+}
+
+// One object's figures for one stage.
+struct Row {
+  std::string set, cls, stage;
+  double iou, qiou, niou, nv, az, el, secs, cpu;
+};
+
+// Prints one table (every stage) over the rows that pass `keep` and sets its counters with
+// `prefix` (e.g. "align_" or "align_train_side_car_").
+void Report(benchmark::State& state, const std::vector<Row>& rows, const std::vector<std::string>& names,
+            const std::string& title, const std::string& prefix, const std::function<bool(const Row&)>& keep) {
+  std::map<std::string, std::vector<const Row*>> by;
+  for (const Row& r : rows)
+    if (keep(r)) by[r.stage].push_back(&r);
+  if (by.empty()) return;
+  std::printf("\n%s: %zu objects\n", title.c_str(), by.begin()->second.size());
+  std::printf("%-7s %9s %9s %9s %9s %10s %7s %10s %10s %10s\n", "stage", "mean IoU", "IoU(qry)", "n-IoU",
+              "novel-v", "median az", "az<=30", "median el", "s/object", "cpu s/obj");
+  double total_s = 0;
+  for (const auto& n : names) {
+    if (!by.count(n)) continue;
+    std::vector<double> iou, qiou, niou, nv, az, el, secs, cpu;
+    for (const Row* r : by[n]) {
+      iou.push_back(r->iou), qiou.push_back(r->qiou), niou.push_back(r->niou), nv.push_back(r->nv);
+      az.push_back(r->az), el.push_back(r->el), secs.push_back(r->secs), cpu.push_back(r->cpu);
+    }
+    double within = 0;
+    for (double v : az) within += v <= 30;
+    within /= az.size();
+    std::printf("%-7s %9.3f %9.3f %9.3f %9.3f %10.1f %6.0f%% %10.1f %10.3f %10.3f\n", n.c_str(), Mean(iou),
+                Mean(qiou), Mean(niou), Mean(nv), Median(az), 100 * within, Median(el), Mean(secs), Mean(cpu));
+    if (n == "coarse" || n == "fine" || n == "part") total_s += Mean(secs);
+    state.counters[prefix + n + "_cpu_s"] = Mean(cpu);
+    state.counters[prefix + "iou_" + n] = Mean(iou);
+    state.counters[prefix + "iou_query_" + n] = Mean(qiou);
+    state.counters[prefix + "niou_" + n] = Mean(niou);
+    state.counters[prefix + "novel_view_" + n] = Mean(nv);
+    state.counters[prefix + "az_median_deg_" + n] = Median(az);
+    state.counters[prefix + "az_within30_" + n] = within;
+    state.counters[prefix + "el_median_deg_" + n] = Median(el);
+    state.counters[prefix + n + "_s"] = Mean(secs);
+  }
+  std::printf("coarse + fine + part: %.3f s/object\n", total_s);
+  state.counters[prefix + "total_s"] = total_s;
+  state.counters[prefix + "objects"] = static_cast<double>(by.begin()->second.size());
+}
+
 void BM_AlignViewbench(benchmark::State& state) {
   const std::filesystem::path root =
       EnvStr("ALIGN_BENCH_ROOT", (std::filesystem::path(VIEWAUG_SHARED_DIR) / "benchmarks/viewbench-cars").string());
   if (!std::filesystem::exists(root / "Annotations")) {
-    state.SkipWithError("viewbench-cars not found");
+    state.SkipWithError("benchmark folder not found (ALIGN_BENCH_ROOT)");
     return;
   }
+  const bool cars_layout = std::filesystem::exists(root / "ImageSets/Main/train_side.txt");
+  const std::vector<std::string> classes = Split(EnvStr("ALIGN_BENCH_CLASSES", "car"));
+  const std::vector<std::string> sets =
+      Split(EnvStr("ALIGN_BENCH_SETS", cars_layout ? "train_side,test_pos" : "train,test_pos"));
   const int samples = EnvInt("ALIGN_BENCH_SAMPLES", 128);
   const int cells = EnvInt("ALIGN_BENCH_CELLS", 150);
   const int test_pos = EnvInt("ALIGN_BENCH_TEST_POS", 30);
+  const int max_images = EnvInt("ALIGN_BENCH_IMAGES", 1 << 30);
+  const bool all_objects = EnvInt("ALIGN_BENCH_ALL_OBJECTS", 0) != 0;
   const std::filesystem::path cache = EnvStr("ALIGN_BENCH_CACHE", "/tmp/viewaug-align-bench");
   std::filesystem::create_directories(cache);
   AlignmentOptions align;
@@ -105,7 +193,13 @@ void BM_AlignViewbench(benchmark::State& state) {
       stats.mask = LearnMaskStats(lo);
       SaveLdaStats(stats_path, stats);
     }
-    const std::string db_path = (cache / ("shapeview_" + std::to_string(cells) + "_" + std::to_string(samples) + ".db")).string();
+    std::string cls_key;
+    for (const auto& c : classes) cls_key += (cls_key.empty() ? "" : "+") + c;
+    // The cars-only file keeps its old name, so existing caches stay valid.
+    const std::string db_path =
+        (cache / ("shapeview_" + (cls_key == "car" ? std::string() : cls_key + "_") + std::to_string(cells) + "_" +
+                  std::to_string(samples) + ".db"))
+            .string();
     ShapeViewDatabase db;
     if (std::filesystem::exists(db_path)) {
       db = LoadShapeViewDatabase(db_path);
@@ -114,10 +208,8 @@ void BM_AlignViewbench(benchmark::State& state) {
       DatabaseBuildOptions bo;
       bo.envmap = env;
       std::vector<ShapeViewShape> shapes;
-      for (const char* m : {"sh3d:Scopia/peugeot-308", "sh3d:Scopia/seat_leon", "sh3d:Scopia/suv",
-                            "sh3d:Scopia/smart-car", "sh3d:Scopia/chevrolet", "sh3d:KatorLegaz/VW-new-beetle",
-                            "sh3d:KatorLegaz/concept-sedan-01v1"})
-        shapes.push_back({"car", m, 8});
+      for (const auto& c : classes)
+        for (const auto& m : CadModels(c)) shapes.push_back({c, m, 8});
       db = BuildShapeViewDatabase(shapes, align, bo, img, msk, 1);
       SaveShapeViewDatabase(db_path, db);
     }
@@ -129,41 +221,56 @@ void BM_AlignViewbench(benchmark::State& state) {
     struct Query {
       const VocDataset* ds;
       int image;
+      int object;
     };
-    const VocDataset side = LoadVocDataset(root, "train_side");
-    const VocDataset test = LoadVocDataset(root, "test_pos");
+    std::vector<VocDataset> datasets;
+    datasets.reserve(sets.size());
+    for (const auto& set : sets) datasets.push_back(LoadVocDataset(root, set));
     std::vector<Query> queries;
-    for (int i = 0; i < static_cast<int>(side.images.size()); ++i) queries.push_back({&side, i});
-    for (int i = 0; i < std::min<int>(test_pos, test.images.size()); ++i) queries.push_back({&test, i});
+    for (const VocDataset& ds : datasets) {
+      const int n = std::min<int>(ds.set == "test_pos" ? test_pos : max_images, ds.images.size());
+      for (int i = 0; i < n; ++i)
+        for (int k = 0; k < static_cast<int>(ds.images[i].objects.size()); ++k) {
+          const Object& o = ds.images[i].objects[k];
+          if (std::find(classes.begin(), classes.end(), o.name) == classes.end()) continue;
+          if (!all_objects && (o.occluded || o.truncated || o.difficult)) continue;
+          if (!o.viewpoint || !o.shape) continue;
+          queries.push_back({&ds, i, k});
+        }
+    }
 
     const std::vector<std::string> names = {"nn", "lda", "coarse", "fine", "part"};
-    std::map<std::string, std::vector<double>> iou, qiou, niou, nvd, az, el, secs, cpu;
+    std::vector<Row> rows;
     std::vector<double> mask_iou, mask_s;
     const std::string out_dir = EnvStr("ALIGN_BENCH_OUT", "");
     std::ofstream csv;
     if (!out_dir.empty()) {
       std::filesystem::create_directories(out_dir);
       csv.open(std::filesystem::path(out_dir) / "objects.csv");
-      csv << "set,image,stage,iou,iou_query,normal_iou,novel_view,az_err,el_err,score,start_score,seconds\n";
+      csv << "set,image,object,class,stage,iou,iou_query,normal_iou,novel_view,az_err,el_err,score,start_score,"
+             "seconds,azimuth,elevation,truth_azimuth,truth_elevation\n";
     }
     std::map<std::string, std::shared_ptr<const Mesh>> truth_meshes;
+    std::map<std::string, cv::Mat> seg_cache;
     for (const Query& qr : queries) {
       const ImageRecord& rec = qr.ds->images[qr.image];
+      const Object& obj = rec.objects[qr.object];
       AlignQuery q;
       q.photo = ReadImage(qr.ds->ImagePath(rec));
-      q.box = rec.objects[0].box;
+      q.box = obj.box;
       q.image_id = rec.id;
-      q.class_name = "car";
+      q.object_index = qr.object;
+      q.class_name = obj.name;
       AlignStages st;
       st.baselines = true;
       const Alignment a = AlignObject(db, lib, q, align, 1, st, env, cost);
-      const cv::Mat gt = ReadIndexMask(qr.ds->SegmentationPath(rec.id)) == 1;
+      const cv::Mat gt = ReadIndexMask(qr.ds->SegmentationPath(rec.id)) == qr.object + 1;
       const cv::Mat qmask = QueryMask(q.photo, q.box, align.mask);
       mask_iou.push_back(MaskIoU(qmask, gt));
       mask_s.push_back(a.mask_seconds);
-      const ViewParams& truth = *rec.objects[0].viewpoint;
+      const ViewParams& truth = *obj.viewpoint;
       // The ground-truth alignment: the photographed model, stretched, seen from <viewpoint>.
-      const ShapeRef& ref = *rec.objects[0].shape;
+      const ShapeRef& ref = *obj.shape;
       auto& tm = truth_meshes[ref.model];
       if (!tm) tm = std::make_shared<const Mesh>(LoadMesh(ref.model));
       PlacedShape truth_shape;
@@ -180,29 +287,35 @@ void BM_AlignViewbench(benchmark::State& state) {
       for (const auto& s : a.stages) {
         const auto mesh = lib.Get(s.shape);
         const AlignedRender ar = RenderAlignment(*mesh, s.camera, s.scale, s.parts, out_dir.empty() ? cv::Mat() : q.photo);
-        iou[s.name].push_back(MaskIoU(ar.mask, gt));
-        qiou[s.name].push_back(MaskIoU(ar.mask, qmask));
+        Row r;
+        r.set = qr.ds->set;
+        r.cls = obj.name;
+        r.stage = s.name;
+        r.iou = MaskIoU(ar.mask, gt);
+        r.qiou = MaskIoU(ar.mask, qmask);
         const Eigen::Vector3d centre = s.scale.cwiseProduct(mesh->Bounds().Center().cast<double>());
         const ViewParams v = ViewFromCamera(s.camera, centre);
-        az[s.name].push_back(AzimuthErrorDeg(v.azimuth, truth.azimuth));
-        el[s.name].push_back(std::abs(v.elevation - truth.elevation));
-        secs[s.name].push_back(s.seconds);
-        cpu[s.name].push_back(s.cpu_seconds);
+        r.az = AzimuthErrorDeg(v.azimuth, truth.azimuth);
+        r.el = std::abs(v.elevation - truth.elevation);
+        r.secs = s.seconds;
+        r.cpu = s.cpu_seconds;
         PlacedShape found;
         found.mesh = mesh.get();
         found.camera = s.camera;
         found.scale = s.scale;
         found.parts = s.parts;
         const AlignmentScores sc = CompareAlignments(truth_shape, found, q.photo);
-        niou[s.name].push_back(sc.normal_iou);
-        nvd[s.name].push_back(sc.novel_view);
+        r.niou = sc.normal_iou;
+        r.nv = sc.novel_view;
+        rows.push_back(r);
         if (csv.is_open())
-          csv << qr.ds->set << "," << rec.id << "," << s.name << "," << iou[s.name].back() << ","
-              << qiou[s.name].back() << "," << sc.normal_iou << "," << sc.novel_view << "," << az[s.name].back()
-              << "," << el[s.name].back() << "," << s.score << "," << s.start_score << "," << s.seconds << "\n";
+          csv << r.set << "," << rec.id << "," << qr.object << "," << r.cls << "," << s.name << "," << r.iou << ","
+              << r.qiou << "," << r.niou << "," << r.nv << "," << r.az << "," << r.el << "," << s.score << ","
+              << s.start_score << "," << s.seconds << "," << v.azimuth << "," << v.elevation << "," << truth.azimuth
+              << "," << truth.elevation << std::endl;
         if (!out_dir.empty() && s.name != "nn" && s.name != "lda") {
           cv::Mat o = ar.overlay.clone();
-          cv::putText(o, Str(s.name, " IoU ", cv::format("%.3f", iou[s.name].back())), {8, 24}, cv::FONT_HERSHEY_SIMPLEX, 0.7,
+          cv::putText(o, Str(s.name, " IoU ", cv::format("%.3f", r.iou)), {8, 24}, cv::FONT_HERSHEY_SIMPLEX, 0.7,
                       {0, 255, 255}, 2);
           tiles.push_back(o);
         }
@@ -211,35 +324,28 @@ void BM_AlignViewbench(benchmark::State& state) {
         for (auto& t : tiles) cv::resize(t, t, cv::Size(q.photo.cols / 2 * 2 * 3 / 4, q.photo.rows / 2 * 2 * 3 / 4));
         cv::Mat row;
         cv::hconcat(tiles, row);
-        WriteImage((std::filesystem::path(out_dir) / (qr.ds->set + "_" + rec.id + ".png")).string(), row);
+        WriteImage((std::filesystem::path(out_dir) / (qr.ds->set + "_" + rec.id + "_" + std::to_string(qr.object) +
+                                                       ".png"))
+                       .string(),
+                   row);
       }
     }
-    std::printf("%zu objects (train_side %zu + test_pos %d); query mask (%s) mean IoU %.3f, %.3f s/object\n",
-                queries.size(), side.images.size(), std::min<int>(test_pos, test.images.size()),
-                align.mask.c_str(), Mean(mask_iou), Mean(mask_s));
-    std::printf("cost: %s FHOG terms, pixel mask term weight %g, border weight %g; render_size %d\n",
-                cost.normalize ? "normalised" : "raw", cost.mask_iou_weight, cost.border_weight, align.render_size);
-    std::printf("%-7s %9s %9s %9s %9s %10s %7s %10s %10s %10s\n", "stage", "mean IoU", "IoU(qry)", "n-IoU",
-                "novel-v", "median az", "az<=30", "median el", "s/object", "cpu s/obj");
-    for (const auto& n : names) {
-      double m = 0, within = 0, s = 0;
-      for (double v : iou[n]) m += v;
-      for (double v : az[n]) within += v <= 30;
-      for (double v : secs[n]) s += v;
-      const double k = std::max<size_t>(1, iou[n].size());
-      std::printf("%-7s %9.3f %9.3f %9.3f %9.3f %10.1f %6.0f%% %10.1f %10.3f %10.3f\n", n.c_str(), m / k,
-                  Mean(qiou[n]), Mean(niou[n]), Mean(nvd[n]), Median(az[n]), 100 * within / k, Median(el[n]), s / k,
-                  Mean(cpu[n]));
-      state.counters["align_" + n + "_cpu_s"] = Mean(cpu[n]);
-      state.counters["align_iou_" + n] = m / k;
-      state.counters["align_iou_query_" + n] = Mean(qiou[n]);
-      state.counters["align_niou_" + n] = Mean(niou[n]);
-      state.counters["align_novel_view_" + n] = Mean(nvd[n]);
-      state.counters["align_az_median_deg_" + n] = Median(az[n]);
-      state.counters["align_az_within30_" + n] = within / k;
-      state.counters["align_el_median_deg_" + n] = Median(el[n]);
-      state.counters["align_" + n + "_s"] = s / k;
-    }
+    std::printf("%zu objects (%s; classes %s%s); query mask (%s) mean IoU %.3f, %.3f s/object\n", queries.size(),
+                EnvStr("ALIGN_BENCH_SETS", cars_layout ? "train_side,test_pos" : "train,test_pos").c_str(),
+                cls_key.c_str(), all_objects ? ", all objects" : ", non-occluded non-truncated", align.mask.c_str(),
+                Mean(mask_iou), Mean(mask_s));
+    std::printf("cost: %s FHOG terms, pixel mask term weight %g, border weight %g, prior %g; render_size %d\n",
+                cost.normalize ? "normalised" : "raw", cost.mask_iou_weight, cost.border_weight, cost.prior_weight,
+                align.render_size);
+    Report(state, rows, names, "all", "align_", [](const Row&) { return true; });
+    for (const auto& set : sets)
+      for (const auto& c : classes)
+        Report(state, rows, names, set + " " + c, "align_" + set + "_" + c + "_",
+               [&](const Row& r) { return r.set == set && r.cls == c; });
+    // The acceptance pools train and test_pos per class on viewbench-multi.
+    if (sets.size() > 1)
+      for (const auto& c : classes)
+        Report(state, rows, names, "all sets " + c, "align_" + c + "_", [&](const Row& r) { return r.cls == c; });
     state.counters["align_objects"] = static_cast<double>(queries.size());
   }
 }

@@ -95,8 +95,30 @@ Eigen::Matrix4d PartMatrix(const Eigen::Vector3d& centre, const std::vector<doub
   return m;
 }
 
+// Squared FHOG distance weighted per cell (w: rows * cols weights in [0, 1]), divided by the
+// weighted number of values; 0 when every weight is 0.
+double WeightedMeanSquaredDistance(const FhogMap& a, const FhogMap& b, const std::vector<double>& w) {
+  VA_CHECK(a.rows == b.rows && a.cols == b.cols && a.channels == b.channels &&
+           w.size() == static_cast<size_t>(a.rows) * a.cols);
+  double s = 0, n = 0;
+  for (size_t c = 0; c < w.size(); ++c) {
+    if (w[c] <= 0) continue;
+    const float* pa = a.data.data() + c * a.channels;
+    const float* pb = b.data.data() + c * b.channels;
+    double sc = 0;
+    for (int k = 0; k < a.channels; ++k) {
+      const double d = static_cast<double>(pa[k]) - pb[k];
+      sc += d * d;
+    }
+    s += w[c] * sc;
+    n += w[c] * a.channels;
+  }
+  return n > 0 ? s / n : 0.0;
+}
+
 // Cost of a render against the query features (Sec. 4.2.2: luminance + mask HOG distance,
-// equal weights; see align.h and AlignCostOptions).
+// equal weights; see align.h and AlignCostOptions). Pixels marked in `ignore` (the query's
+// exclude mask and, beyond truncated box sides, the outside of the photo) take part in no term.
 struct RenderCost {
   const RenderScene* scene = nullptr;
   PixelBox window;
@@ -107,12 +129,59 @@ struct RenderCost {
   double w_iou = 0;
   double w_border = 0;
   cv::Mat q_cover;               // CV_8U 0/1 query mask at the render's resolution (w_iou > 0)
+  BoxSides truncated;            // ring sides not counted
+  cv::Mat ignore;                // CV_8U 0/1 at the render's resolution; empty = nothing ignored
+  std::vector<double> cell_w;    // FHOG cell weights (empty = all 1, the unweighted distance)
   RenderOptions ro;
 
-  void Init(const cv::Mat& qlum, const cv::Mat& qmask_img, const PixelBox& qbox, const AlignCostOptions& co) {
+  int Width() const { return (grid.cols + 2) * cell; }
+  int Height() const { return (grid.rows + 2) * cell; }
+
+  // exclude: CV_8U photo-size or empty. photo_w x photo_h: the photo's size.
+  void Init(const cv::Mat& qlum, const cv::Mat& qmask_img, const PixelBox& qbox, const AlignCostOptions& co,
+            const cv::Mat& exclude, const BoxSides& trunc) {
+    truncated = trunc;
+    const int w = Width(), h = Height();
+    if (!exclude.empty() || trunc.Any()) {
+      // Nearest photo pixel of each render pixel (the window's sampling, features.h).
+      ignore = cv::Mat(h, w, CV_8UC1, cv::Scalar(0));
+      const double sx = window.w / w, sy = window.h / h;
+      const int W = qlum.cols, H = qlum.rows;
+      for (int v = 0; v < h; ++v) {
+        const double y = window.y0 + (v + 0.5) * sy - 0.5;
+        for (int u = 0; u < w; ++u) {
+          const double x = window.x0 + (u + 0.5) * sx - 0.5;
+          const bool out = (trunc.left && x < -0.5) || (trunc.right && x > W - 0.5) ||
+                           (trunc.top && y < -0.5) || (trunc.bottom && y > H - 0.5);
+          bool ex = false;
+          if (!exclude.empty()) {
+            const int px = std::clamp(static_cast<int>(std::lround(x)), 0, W - 1);
+            const int py = std::clamp(static_cast<int>(std::lround(y)), 0, H - 1);
+            ex = exclude.at<uint8_t>(py, px) != 0;
+          }
+          ignore.at<uint8_t>(v, u) = out || ex;
+        }
+      }
+      if (cv::countNonZero(ignore) == 0) {
+        ignore.release();
+      } else {
+        // A FHOG cell reads gradients up to about one cell beyond its own pixels (bilinear
+        // binning, block normalisation): weigh it by the share of its pixels that are at least
+        // one cell away from every ignored pixel.
+        cv::Mat far;
+        cv::dilate(ignore, far, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(2 * cell + 1, 2 * cell + 1)));
+        cell_w.assign(static_cast<size_t>(grid.rows) * grid.cols, 0.0);
+        for (int r = 0; r < grid.rows; ++r)
+          for (int c = 0; c < grid.cols; ++c) {
+            const cv::Rect rc((c + 1) * cell, (r + 1) * cell, cell, cell);
+            cell_w[r * grid.cols + c] = 1.0 - static_cast<double>(cv::countNonZero(far(rc))) / rc.area();
+          }
+      }
+    }
     q_lum = BoxFeatures(qlum, qbox, grid, cell);
     q_mask = BoxFeatures(qmask_img, qbox, grid, cell);
-    auto energy = [](const FhogMap& m) {
+    auto energy = [&](const FhogMap& m) {
+      if (!cell_w.empty()) return WeightedMeanSquaredDistance(m, FhogMap(m.rows, m.cols, m.channels), cell_w);
       double e = 0;
       for (float v : m.data) e += static_cast<double>(v) * v;
       return m.data.empty() ? 0.0 : e / m.data.size();
@@ -125,26 +194,49 @@ struct RenderCost {
     w_border = co.border_weight;
     if (w_iou > 0) q_cover = SampleWindow(qmask_img, window, grid, cell) > 127.0f;
   }
+  double Distance(const FhogMap& a, const FhogMap& b) const {
+    return cell_w.empty() ? MeanSquaredDistance(a, b) : WeightedMeanSquaredDistance(a, b, cell_w);
+  }
   double operator()(const Camera& photo_cam) const {
-    const int w = (grid.cols + 2) * cell, h = (grid.rows + 2) * cell;
+    const int w = Width(), h = Height();
     const GBuffer g = Render(*scene, WindowCamera(photo_cam, window, w, h), ro);
     const FhogMap lum = ComputeFhog(RenderLuminance(g.radiance, g.mask), cell);
     const FhogMap msk = ComputeFhog(MaskImage(g.mask), cell);
-    double c = w_lum * MeanSquaredDistance(lum, q_lum) + w_mask * MeanSquaredDistance(msk, q_mask);
-    if (w_border > 0) {
+    double c = w_lum * Distance(lum, q_lum) + w_mask * Distance(msk, q_mask);
+    const bool plain = ignore.empty() && !truncated.Any();
+    if (w_border > 0 && plain) {
       // Covered share of the window's outer pixel ring: the silhouette reaches beyond the box
       // grown by one cell, which the window cannot see (coarse pruning rejects such samples too).
       int64_t on = 0;
       for (int x = 0; x < w; ++x) on += (g.mask.at<uint8_t>(0, x) != 0) + (g.mask.at<uint8_t>(h - 1, x) != 0);
       for (int y = 1; y + 1 < h; ++y) on += (g.mask.at<uint8_t>(y, 0) != 0) + (g.mask.at<uint8_t>(y, w - 1) != 0);
       c += w_border * static_cast<double>(on) / (2 * (w + h) - 4);
+    } else if (w_border > 0) {
+      // The same share over the ring pixels that count: not on a truncated side, not ignored.
+      int64_t on = 0, n = 0;
+      auto at = [&](int x, int y) {
+        if (!ignore.empty() && ignore.at<uint8_t>(y, x)) return;
+        ++n;
+        on += g.mask.at<uint8_t>(y, x) != 0;
+      };
+      if (!truncated.top)
+        for (int x = 0; x < w; ++x) at(x, 0);
+      if (!truncated.bottom)
+        for (int x = 0; x < w; ++x) at(x, h - 1);
+      if (!truncated.left)
+        for (int y = 1; y + 1 < h; ++y) at(0, y);
+      if (!truncated.right)
+        for (int y = 1; y + 1 < h; ++y) at(w - 1, y);
+      if (n > 0) c += w_border * static_cast<double>(on) / n;
     }
     if (w_iou > 0) {
       int64_t inter = 0, uni = 0;
       for (int y = 0; y < h; ++y) {
         const uint8_t* a = g.mask.ptr<uint8_t>(y);
         const uint8_t* b = q_cover.ptr<uint8_t>(y);
+        const uint8_t* ig = ignore.empty() ? nullptr : ignore.ptr<uint8_t>(y);
         for (int x = 0; x < w; ++x) {
+          if (ig && ig[x]) continue;
           const bool ra = a[x] != 0, rb = b[x] != 0;
           inter += ra && rb;
           uni += ra || rb;
@@ -186,7 +278,18 @@ const StageResult* Alignment::Stage(const std::string& name) const {
   return nullptr;
 }
 
-cv::Mat QueryMask(const cv::Mat& photo, const Box& box, const std::string& method) {
+BoxSides BorderSides(const Box& box, int width, int height, double tolerance_px) {
+  BoxSides s;
+  s.left = box.xmin - 1 <= tolerance_px;
+  s.top = box.ymin - 1 <= tolerance_px;
+  s.right = box.xmax >= width - tolerance_px;
+  s.bottom = box.ymax >= height - tolerance_px;
+  return s;
+}
+
+cv::Mat QueryMask(const cv::Mat& photo, const Box& box, const std::string& method, const cv::Mat& exclude) {
+  const bool excl = !exclude.empty();
+  if (excl) VA_CHECK(exclude.size() == photo.size() && exclude.type() == CV_8UC1, "exclude must be CV_8U photo-size");
   cv::Mat mask(photo.size(), CV_8UC1, cv::Scalar(0));
   const cv::Rect r(cv::Point(std::max(0, static_cast<int>(std::lround(box.xmin - 1))),
                              std::max(0, static_cast<int>(std::lround(box.ymin - 1)))),
@@ -194,6 +297,7 @@ cv::Mat QueryMask(const cv::Mat& photo, const Box& box, const std::string& metho
                              std::min(photo.rows, static_cast<int>(std::lround(box.ymax)))));
   if (r.width <= 0 || r.height <= 0) throw InputError("query box is outside the photo");
   mask(r).setTo(1);
+  if (excl) mask.setTo(0, exclude);
   if (method == "box") return mask;
   VA_CHECK(method == "grabcut", "unknown mask method ", method);
   // Work on the box grown by 10% (context for the background model), downscaled.
@@ -209,7 +313,20 @@ cv::Mat QueryMask(const cv::Mat& photo, const Box& box, const std::string& metho
   if (inner.width < 4 || inner.height < 4) return mask;
   cv::Mat gc, bgd, fgd;
   cv::setRNGSeed(12345);  // grabCut's GMM init uses OpenCV's RNG (kmeans): keep it repeatable
-  cv::grabCut(crop, gc, inner, bgd, fgd, 5, cv::GC_INIT_WITH_RECT);
+  if (!excl) {
+    cv::grabCut(crop, gc, inner, bgd, fgd, 5, cv::GC_INIT_WITH_RECT);
+  } else {
+    // What GC_INIT_WITH_RECT sets up (probable foreground inside the box, sure background
+    // outside), with the excluded pixels as sure background: the foreground colour model then
+    // never learns an occluder's colours.
+    gc = cv::Mat(crop.size(), CV_8UC1, cv::Scalar(cv::GC_BGD));
+    gc(inner).setTo(cv::GC_PR_FGD);
+    cv::Mat ex;
+    cv::resize(exclude(roi), ex, crop.size(), 0, 0, cv::INTER_NEAREST);
+    gc.setTo(cv::GC_BGD, ex);
+    if (cv::countNonZero(gc == cv::GC_PR_FGD) < 16) return mask;
+    cv::grabCut(crop, gc, inner, bgd, fgd, 5, cv::GC_INIT_WITH_MASK);
+  }
   cv::Mat fg = (gc == cv::GC_FGD) | (gc == cv::GC_PR_FGD);
   cv::Mat full;
   cv::resize(fg, full, roi.size(), 0, 0, cv::INTER_LINEAR);
@@ -217,8 +334,9 @@ cv::Mat QueryMask(const cv::Mat& photo, const Box& box, const std::string& metho
   cv::Mat sub = out(roi);
   sub.setTo(1, full > 127);
   cv::Mat clipped;
-  cv::bitwise_and(out, mask, clipped);  // never outside the box
-  if (cv::countNonZero(clipped) < 0.15 * r.area()) return mask;
+  cv::bitwise_and(out, mask, clipped);  // never outside the box (nor on excluded pixels)
+  const int visible = excl ? cv::countNonZero(mask) : r.area();
+  if (cv::countNonZero(clipped) < 0.15 * visible) return mask;
   return clipped;
 }
 
@@ -234,6 +352,62 @@ std::shared_ptr<const Mesh> ShapeLibrary::Get(int shape) {
     slot = m;
   }
   return slot;
+}
+
+namespace {
+
+// The query's mask (options.mask), cleared on query.exclude. Throws InputError for a missing or
+// malformed mask or exclude.
+cv::Mat MakeQueryMask(const AlignQuery& query, const AlignmentOptions& options) {
+  const cv::Size size = query.photo.size();
+  if (!query.exclude.empty() && (query.exclude.size() != size || query.exclude.type() != CV_8UC1))
+    throw InputError(Str(query.image_id, " object ", query.object_index, ": exclude mask must be CV_8U ",
+                         size.width, "x", size.height, " (the photo's size)"));
+  if (options.mask == "annotation") {
+    if (query.mask.empty())
+      throw InputError(Str(query.image_id, ": alignment mask \"annotation\" needs a mask"));
+    if (query.mask.size() != size || query.mask.type() != CV_8UC1)
+      throw InputError(Str(query.image_id, " object ", query.object_index, ": mask must be CV_8U ", size.width,
+                           "x", size.height, " (the photo's size)"));
+    cv::Mat m = query.mask != 0;
+    if (!query.exclude.empty()) m.setTo(0, query.exclude);
+    return m;
+  }
+  return QueryMask(query.photo, query.box, options.mask, query.exclude);
+}
+
+void SetUpCost(RenderCost* cost, const RenderScene& scene, const AlignQuery& query, const cv::Mat& qlum,
+               const cv::Mat& qmask_img, const PixelBox& qbox, const HogGrid& qgrid,
+               const AlignmentOptions& options, const AlignCostOptions& cost_options, const std::string& envmap) {
+  cost->scene = &scene;
+  cost->window = FeatureWindow(qbox, qgrid);
+  cost->grid = qgrid;
+  cost->cell = std::max(4, options.render_size / (std::max(qgrid.cols, qgrid.rows) + 2));
+  cost->Init(qlum, qmask_img, qbox, cost_options, query.exclude, query.truncated);
+  cost->ro.ao_samples = 0;
+  cost->ro.geometry = false;  // the cost reads radiance and mask only
+  cost->ro.envmap = envmap;
+}
+
+}  // namespace
+
+double AlignmentCost(const Mesh& mesh, const Camera& camera, const Eigen::Vector3d& scale,
+                     const std::vector<Eigen::Matrix4d>& parts, const AlignQuery& query,
+                     const ShapeViewDatabase& db, const AlignmentOptions& options, const std::string& envmap,
+                     const AlignCostOptions& cost_options) {
+  VA_CHECK(query.photo.type() == CV_8UC3, "photo must be BGR 8-bit");
+  const PixelBox qbox = ToPixelBox(query.box);
+  const cv::Mat qmask = MakeQueryMask(query, options);
+  const HogGrid qgrid = ChooseGrid(qbox.w, qbox.h, db.hog_cells, db.max_side);
+  RenderScene scene(mesh);
+  SceneTransforms tr;
+  tr.scale = scale;
+  if (static_cast<int>(parts.size()) == scene.num_parts()) tr.parts = parts;
+  scene.SetTransforms(tr);
+  RenderCost cost;
+  SetUpCost(&cost, scene, query, PhotoLuminance(query.photo), MaskImage(qmask), qbox, qgrid, options,
+            cost_options, envmap);
+  return cost(camera);
 }
 
 Alignment AlignObject(const ShapeViewDatabase& db, ShapeLibrary& shapes, const AlignQuery& query,
@@ -260,14 +434,7 @@ Alignment AlignObject(const ShapeViewDatabase& db, ShapeLibrary& shapes, const A
 
   // Query mask.
   auto t0 = Clock::now();
-  cv::Mat qmask;
-  if (options.mask == "annotation") {
-    if (query.mask.empty())
-      throw InputError(Str(query.image_id, ": alignment mask \"annotation\" needs a mask"));
-    qmask = query.mask != 0;
-  } else {
-    qmask = QueryMask(query.photo, query.box, options.mask);
-  }
+  const cv::Mat qmask = MakeQueryMask(query, options);
   const cv::Mat qlum = PhotoLuminance(query.photo);
   const cv::Mat qmask_img = MaskImage(qmask);
   out.mask_seconds = Since(t0);
@@ -329,14 +496,7 @@ Alignment AlignObject(const ShapeViewDatabase& db, ShapeLibrary& shapes, const A
     const auto mesh = shapes.Get(cur.shape);
     RenderScene scene(*mesh);
     RenderCost cost;
-    cost.scene = &scene;
-    cost.window = FeatureWindow(qbox, qgrid);
-    cost.grid = qgrid;
-    cost.cell = std::max(4, options.render_size / (std::max(qgrid.cols, qgrid.rows) + 2));
-    cost.Init(qlum, qmask_img, qbox, cost_options);
-    cost.ro.ao_samples = 0;
-    cost.ro.geometry = false;  // the cost reads radiance and mask only
-    cost.ro.envmap = envmap;
+    SetUpCost(&cost, scene, query, qlum, qmask_img, qbox, qgrid, options, cost_options, envmap);
     Rng rng(DeriveSeed(seed, query.image_id, query.object_index));
     const Eigen::Vector3d o0 = mesh->Bounds().Center().cast<double>();
     AnnealOptions ao;

@@ -27,6 +27,9 @@
 //     rotation (3), translation (3) and log scale (3) about the part's centre for
 //     part_iterations iterations, clamped to small perturbations (kPartLimits); the camera
 //     stays fixed. A pass keeps its result only if it lowers the cost.
+// Occluded and truncated objects (AlignQuery::exclude, ::truncated): the query mask never claims
+// excluded pixels, and every cost term above skips them (and, beyond a truncated box side, the
+// outside of the photo), so only the visible part is matched.
 // Baselines (for benchmarks): "nn" = pruned sample nearest in raw luminance FHOG (L2), "lda" =
 // best calibrated luminance LDA score alone.
 #pragma once
@@ -94,11 +97,34 @@ struct AlignStages {
   bool part = true;
 };
 
+// Sides of a box (e.g. those on the image border past which the object continues).
+struct BoxSides {
+  bool left = false, top = false, right = false, bottom = false;
+  bool Any() const { return left || top || right || bottom; }
+};
+
+// The sides of `box` (VOC, 1-based inclusive) within tolerance_px of the border of a
+// width x height photo. A caller that knows the object is truncated (VOC <truncated>) passes
+// these as AlignQuery::truncated; a box that merely touches the border need not be truncated.
+BoxSides BorderSides(const Box& box, int width, int height, double tolerance_px = 1.0);
+
 struct AlignQuery {
   cv::Mat photo;           // BGR 8-bit
-  Box box;                 // VOC box of the object
+  Box box;                 // VOC box of the object (tight to its visible pixels)
   cv::Mat mask;            // optional CV_8U photo-size foreground mask (used when options.mask
                            // is "annotation"; required then)
+  // Occlusion (optional; empty = none, today's behaviour): CV_8U photo-size, non-zero = pixels
+  // that are not this object's (other annotated instances, known occluders). The query mask
+  // never claims them (GrabCut takes them as sure background, a given mask is cleared there),
+  // and the fine and per-part costs ignore them: FHOG cells within one cell of such a pixel,
+  // and such pixels in the pixel-IoU and box-ring terms, count neither as object nor as
+  // background, so a render that covers them is not penalised.
+  cv::Mat exclude;
+  // Truncation (default none, today's behaviour): box sides on the image border past which the
+  // object continues (see BorderSides). Such a side is no silhouette edge: the box-ring term
+  // does not count it, and window pixels beyond it (outside the photo) are ignored like
+  // `exclude`, so the render may extend past the border there.
+  BoxSides truncated;
   std::string image_id;
   int object_index = 0;
   std::string class_name;  // restricts the database to this class ("" = all shapes)
@@ -132,8 +158,21 @@ struct PartLimits {
 // Foreground mask (CV_8U 0/1, photo size) from a box: "box" fills it; "grabcut" runs
 // cv::grabCut (5 iterations, initialised with the box) on the box grown by 10%, downscaled so
 // its longest side is at most 240 px, and falls back to the box when GrabCut keeps less than
-// 15% of it.
-cv::Mat QueryMask(const cv::Mat& photo, const Box& box, const std::string& method);
+// 15% of it. `exclude` (optional, CV_8U photo size, non-zero = not this object's): GrabCut
+// starts with those pixels as sure background, the result (and the box fallback) is 0 there,
+// and the 15% is of the box's pixels outside `exclude`. Without it the result is unchanged.
+cv::Mat QueryMask(const cv::Mat& photo, const Box& box, const std::string& method,
+                  const cv::Mat& exclude = cv::Mat());
+
+// The fine/part annealing cost (see the header comment and AlignCostOptions) of `mesh` placed
+// by camera (photo size), scale and parts (empty = identity), against the query: its box,
+// exclude and truncated sides, and its mask (options.mask: "annotation" reads query.mask,
+// else QueryMask). The grid is the one AlignObject uses for this box. For tests and
+// diagnostics: AlignObject's fine and part stages minimise exactly this value.
+double AlignmentCost(const Mesh& mesh, const Camera& camera, const Eigen::Vector3d& scale,
+                     const std::vector<Eigen::Matrix4d>& parts, const AlignQuery& query,
+                     const ShapeViewDatabase& db, const AlignmentOptions& options,
+                     const std::string& envmap = "", const AlignCostOptions& cost = {});
 
 // Meshes of the database shapes with their part segmentation (K = shape.parts), loaded once.
 // Thread-safe.

@@ -305,6 +305,164 @@ TEST(AlignObject, RecoversAKnownPoseOverAPhoto) {
   EXPECT_NE(why.find("prior_weight"), std::string::npos);
 }
 
+TEST(QueryMask, NeverClaimsExcludedPixels) {
+  cv::Mat photo(120, 160, CV_8UC3, cv::Scalar(40, 90, 30));
+  cv::rectangle(photo, cv::Rect(40, 30, 80, 60), cv::Scalar(200, 200, 220), cv::FILLED);  // the object
+  cv::Mat exclude(photo.size(), CV_8UC1, cv::Scalar(0));
+  exclude(cv::Rect(90, 20, 50, 80)).setTo(255);  // another instance over its right part
+  const Box box{41, 31, 120, 90};
+  for (const std::string method : {"box", "grabcut"}) {
+    const cv::Mat plain = QueryMask(photo, box, method);
+    const cv::Mat m = QueryMask(photo, box, method, exclude);
+    EXPECT_EQ(cv::countNonZero(m & exclude), 0) << method;
+    EXPECT_GT(cv::countNonZero(plain & exclude), 0) << method;
+    // Outside the excluded part the object is still found: the box's left 50 columns.
+    EXPECT_GE(cv::countNonZero(m(cv::Rect(40, 30, 50, 60))), 0.9 * 50 * 60) << method;
+  }
+  const cv::Mat bad(10, 10, CV_8UC1, cv::Scalar(0));
+  EXPECT_ANY_THROW(QueryMask(photo, box, "box", bad));
+}
+
+TEST(BorderSides, FindsTheSidesOnTheImageBorder) {
+  const BoxSides a = BorderSides({1, 30, 80, 120}, 160, 120);
+  EXPECT_TRUE(a.left);
+  EXPECT_FALSE(a.top);
+  EXPECT_FALSE(a.right);
+  EXPECT_TRUE(a.bottom);
+  const BoxSides b = BorderSides({5, 5, 150, 100}, 160, 120);
+  EXPECT_FALSE(b.Any());
+}
+
+// An occluded and truncated query: a car rendered over a photo, its left end cut by the image
+// border, its right part hidden behind a grey slab (standing in for another instance).
+struct OccludedScene {
+  ViewParams truth{40.0, 18.0, 2.4, 50.0, 0.0, 0.3, 0.0};  // shift_x 0.3: centre at x = 0.2 W
+  Camera camera;
+  cv::Mat full_mask;  // the whole car's silhouette in the photo
+  cv::Mat clean;      // the photo without the slab
+  cv::Mat photo;      // with the slab
+  cv::Mat exclude;    // the slab
+  cv::Mat visible;    // full_mask minus the slab
+  Box box;            // tight to the visible pixels
+  OccludedScene(const std::string& model, const std::string& envmap) {
+    Mesh mesh = LoadMesh(model);
+    RenderScene scene(mesh);
+    const Eigen::Vector3d centre = scene.WorldBounds().Center().cast<double>();
+    camera = CameraFromView(truth, centre, 400, 300);
+    RenderOptions ro;
+    ro.photo = true;
+    ro.envmap = envmap;
+    ro.ao_samples = 4;
+    const GBuffer g = Render(scene, camera, ro);
+    cv::Mat bg = ReadImage(DefaultLdaPhotos()[1]);
+    cv::resize(bg, bg, cv::Size(400, 300));
+    clean = CompositeOverPhoto(g, bg, 1.0);
+    full_mask = g.mask != 0;
+    const PixelBox fb = MaskBox(full_mask);
+    exclude = cv::Mat(clean.size(), CV_8UC1, cv::Scalar(0));
+    const int x0 = static_cast<int>(fb.x0 + 0.7 * fb.w);
+    const cv::Rect slab(cv::Point(x0, static_cast<int>(fb.y0 + 0.25 * fb.h)), cv::Point(400, 300));
+    exclude(slab).setTo(255);
+    photo = clean.clone();
+    photo(slab).setTo(cv::Scalar(120, 125, 130));
+    visible = full_mask & ~exclude;
+    const PixelBox vb = MaskBox(visible);
+    box = {vb.x0 + 1, vb.y0 + 1, vb.x0 + vb.w, vb.y0 + vb.h};
+  }
+  // IoU of a render with the truth over the visible part of the photo (not the slab).
+  double VisibleIoU(const cv::Mat& render_mask) const { return MaskIoU(render_mask & ~exclude, visible); }
+};
+
+TEST(AlignmentCost, IgnoresExcludedPixelsAndTheOutsideOfTruncatedSides) {
+  if (!HaveData()) GTEST_SKIP() << "needs sweethome3d-furniture and opencv-doc";
+  const SmallSetup& s = SharedSetup();
+  const OccludedScene o("sh3d:Scopia/peugeot-308", s.envmap);
+  ASSERT_TRUE(BorderSides(o.box, 400, 300).left);  // the car is cut by the left border
+  ASSERT_FALSE(BorderSides(o.box, 400, 300).right);
+  const Mesh mesh = LoadMesh("sh3d:Scopia/peugeot-308");
+  AlignmentOptions ao = s.align;
+  ao.mask = "annotation";  // the query mask is the visible silhouette, as annotated
+  auto cost = [&](const cv::Mat& photo, const cv::Mat& mask, const cv::Mat& exclude, const BoxSides& trunc,
+                  const Camera& cam) {
+    AlignQuery q;
+    q.photo = photo;
+    q.box = o.box;
+    q.mask = mask;
+    q.exclude = exclude;
+    q.truncated = trunc;
+    q.image_id = "occluded";
+    return AlignmentCost(mesh, cam, Eigen::Vector3d::Ones(), {}, q, s.db, ao, s.envmap);
+  };
+  BoxSides left;
+  left.left = true;
+  // The true pose covers the slab, where the visible mask says "not object": penalised without
+  // the exclude mask, not with it. With it, the slab's content does not matter: the occluded
+  // photo with the visible mask costs what the clean photo with the whole silhouette costs.
+  const double plain = cost(o.photo, o.visible, cv::Mat(), left, o.camera);
+  const double with = cost(o.photo, o.visible, o.exclude, left, o.camera);
+  const double clean = cost(o.clean, o.full_mask, o.exclude, left, o.camera);
+  std::printf("true pose: cost %.4f without exclude, %.4f with, %.4f on the clean photo\n", plain, with, clean);
+  EXPECT_LT(with, plain - 0.1);
+  EXPECT_NEAR(with, clean, 0.1 * (plain - with));
+  // The true pose extends past the left border: without the truncation flag the box ring there
+  // counts against it.
+  const double untruncated = cost(o.photo, o.visible, o.exclude, BoxSides(), o.camera);
+  std::printf("true pose with the exclude mask: cost %.4f with the left side truncated, %.4f without\n", with,
+              untruncated);
+  EXPECT_LT(with, untruncated);
+  // A wrong pose still costs more than the true one with both.
+  Camera turned = CameraFromView({o.truth.azimuth + 40, o.truth.elevation, o.truth.distance, o.truth.focal_mm, 0,
+                                  o.truth.shift_x, 0},
+                                 Eigen::Vector3d(RenderScene(mesh).WorldBounds().Center().cast<double>()), 400, 300);
+  EXPECT_GT(cost(o.photo, o.visible, o.exclude, left, turned), with);
+  AlignQuery bad;
+  bad.photo = o.photo;
+  bad.box = o.box;
+  bad.mask = o.visible;
+  bad.exclude = cv::Mat(10, 10, CV_8UC1, cv::Scalar(0));
+  EXPECT_THROW(AlignmentCost(mesh, o.camera, Eigen::Vector3d::Ones(), {}, bad, s.db, ao), InputError);
+}
+
+TEST(AlignObject, AnOccludedTruncatedQueryOfAnotherShapeAlignsOnItsVisiblePart) {
+  if (!HaveData()) GTEST_SKIP() << "needs sweethome3d-furniture and opencv-doc";
+  const SmallSetup& s = SharedSetup();
+  // seat_leon is not in the database (peugeot-308 only): within-class alignment, not the pose
+  // recovery of a known shape.
+  const OccludedScene o("sh3d:Scopia/seat_leon", s.envmap);
+  ShapeLibrary lib(&s.db);
+  AlignQuery q;
+  q.photo = o.photo;
+  q.box = o.box;
+  q.image_id = "occluded";
+  q.class_name = "car";
+  const Alignment plain = AlignObject(s.db, lib, q, s.align, 1, {}, s.envmap);
+  q.exclude = o.exclude;
+  q.truncated = BorderSides(o.box, 400, 300);
+  const Alignment aware = AlignObject(s.db, lib, q, s.align, 1, {}, s.envmap);
+  auto report = [&](const Alignment& a, const char* what, double* iou, double* az) {
+    for (const auto& st : a.stages) {
+      const cv::Mat m = RenderAlignment(*lib.Get(st.shape), st.camera, st.scale, st.parts, cv::Mat()).mask;
+      const Eigen::Vector3d c = st.scale.cwiseProduct(lib.Get(st.shape)->Bounds().Center().cast<double>());
+      const ViewParams v = ViewFromCamera(st.camera, c);
+      *iou = o.VisibleIoU(m);
+      *az = AzimuthErrorDeg(v.azimuth, o.truth.azimuth);
+      std::printf("%s %s: visible IoU %.3f, azimuth error %.1f, elevation %.1f (truth %.1f)\n", what,
+                  st.name.c_str(), *iou, *az, v.elevation, o.truth.elevation);
+    }
+  };
+  double iou_plain, az_plain, iou_aware, az_aware;
+  report(plain, "without", &iou_plain, &az_plain);
+  report(aware, "with exclude + truncation", &iou_aware, &az_aware);
+  EXPECT_GE(iou_aware, iou_plain - 0.01);
+  EXPECT_LE(az_aware, std::max(az_plain, 10.0));
+  EXPECT_GE(iou_aware, 0.8);
+  EXPECT_LT(az_aware, 20.0);
+  // The result never claims the excluded slab in its query mask, and is deterministic.
+  const Alignment again = AlignObject(s.db, lib, q, s.align, 1, {}, s.envmap);
+  EXPECT_EQ(again.camera.R, aware.camera.R);
+  EXPECT_EQ(again.parts, aware.parts);
+}
+
 TEST(AlignJson, MalformedInputIsAnInputError) {
   EXPECT_THROW(AlignmentResultFromJson(nlohmann::json::parse(R"({"format": "viewaug-alignment"})"), "x.json"),
                InputError);
