@@ -3,7 +3,8 @@
 // alignment sees the photo, the box and the class only. Over the objects of ALIGN_BENCH_SETS
 // (default train_side,test_pos on viewbench-cars, train,test_pos elsewhere; test_pos limited to
 // its first ALIGN_BENCH_TEST_POS images) of the classes ALIGN_BENCH_CLASSES (default car) that
-// are neither occluded, truncated nor difficult (ALIGN_BENCH_ALL_OBJECTS=1: every object), for
+// are neither occluded, truncated nor difficult (ALIGN_BENCH_ALL_OBJECTS=1: every object, the
+// default on viewbench-cars), for
 // each method
 //   nn (nearest luminance FHOG sample), lda (luminance LDA only), coarse (luminance + mask LDA),
 //   fine (simulated annealing), part (per-part annealing)
@@ -27,7 +28,9 @@
 // /tmp/viewaug-align-bench; delete it to rebuild), ALIGN_BENCH_MASK (grabcut | box),
 // ALIGN_BENCH_RENDER_SIZE (AlignmentOptions::render_size, the annealing renders' longest side;
 // unset = its default), ALIGN_BENCH_NORMALIZE (0 | 1), ALIGN_BENCH_MASK_IOU, ALIGN_BENCH_BORDER and ALIGN_BENCH_PRIOR (weights): the
-// annealing cost (AlignCostOptions; unset = its defaults), ALIGN_BENCH_OUT (folder: per object
+// annealing cost (AlignCostOptions; unset = its defaults), ALIGN_BENCH_FLIP (0 | 1),
+// ALIGN_BENCH_FLIP_TOL, _ITER, _CHROMA, _LUM (the front/rear check, AlignCostOptions::flip_*),
+// ALIGN_BENCH_OUT (folder: per object
 // a PNG with the photo, the query mask and each stage's overlay, and objects.csv with every
 // object's figures per stage).
 // Objects are aligned one after another (each stage's renders use both cores), so the seconds are
@@ -135,7 +138,7 @@ void Report(benchmark::State& state, const std::vector<Row>& rows, const std::ve
     within /= az.size();
     std::printf("%-7s %9.3f %9.3f %9.3f %9.3f %10.1f %6.0f%% %10.1f %10.3f %10.3f\n", n.c_str(), Mean(iou),
                 Mean(qiou), Mean(niou), Mean(nv), Median(az), 100 * within, Median(el), Mean(secs), Mean(cpu));
-    if (n == "coarse" || n == "fine" || n == "part") total_s += Mean(secs);
+    if (n == "coarse" || n == "fine" || n == "flip" || n == "part") total_s += Mean(secs);
     state.counters[prefix + n + "_cpu_s"] = Mean(cpu);
     state.counters[prefix + "iou_" + n] = Mean(iou);
     state.counters[prefix + "iou_query_" + n] = Mean(qiou);
@@ -166,7 +169,8 @@ void BM_AlignViewbench(benchmark::State& state) {
   const int cells = EnvInt("ALIGN_BENCH_CELLS", 150);
   const int test_pos = EnvInt("ALIGN_BENCH_TEST_POS", 30);
   const int max_images = EnvInt("ALIGN_BENCH_IMAGES", 1 << 30);
-  const bool all_objects = EnvInt("ALIGN_BENCH_ALL_OBJECTS", 0) != 0;
+  // viewbench-cars: every object (the 26 + 200); elsewhere the non-occluded, non-truncated ones.
+  const bool all_objects = EnvInt("ALIGN_BENCH_ALL_OBJECTS", cars_layout ? 1 : 0) != 0;
   const std::filesystem::path cache = EnvStr("ALIGN_BENCH_CACHE", "/tmp/viewaug-align-bench");
   std::filesystem::create_directories(cache);
   AlignmentOptions align;
@@ -179,6 +183,11 @@ void BM_AlignViewbench(benchmark::State& state) {
   cost.mask_iou_weight = std::atof(EnvStr("ALIGN_BENCH_MASK_IOU", std::to_string(cost.mask_iou_weight)).c_str());
   cost.border_weight = std::atof(EnvStr("ALIGN_BENCH_BORDER", std::to_string(cost.border_weight)).c_str());
   cost.prior_weight = std::atof(EnvStr("ALIGN_BENCH_PRIOR", std::to_string(cost.prior_weight)).c_str());
+  cost.flip_check = EnvInt("ALIGN_BENCH_FLIP", cost.flip_check) != 0;
+  cost.flip_tolerance = std::atof(EnvStr("ALIGN_BENCH_FLIP_TOL", std::to_string(cost.flip_tolerance)).c_str());
+  cost.flip_iterations = EnvInt("ALIGN_BENCH_FLIP_ITER", cost.flip_iterations);
+  cost.flip_chroma = std::atof(EnvStr("ALIGN_BENCH_FLIP_CHROMA", std::to_string(cost.flip_chroma)).c_str());
+  cost.flip_luminance = std::atof(EnvStr("ALIGN_BENCH_FLIP_LUM", std::to_string(cost.flip_luminance)).c_str());
   const std::string envmap = "/usr/share/blender/datafiles/studiolights/world/forest.exr";
   const std::string env = std::filesystem::exists(envmap) ? envmap : "";
   for (auto _ : state) {
@@ -239,7 +248,7 @@ void BM_AlignViewbench(benchmark::State& state) {
         }
     }
 
-    const std::vector<std::string> names = {"nn", "lda", "coarse", "fine", "part"};
+    const std::vector<std::string> names = {"nn", "lda", "coarse", "fine", "flip", "part"};
     std::vector<Row> rows;
     std::vector<double> mask_iou, mask_s;
     const std::string out_dir = EnvStr("ALIGN_BENCH_OUT", "");
@@ -248,7 +257,7 @@ void BM_AlignViewbench(benchmark::State& state) {
       std::filesystem::create_directories(out_dir);
       csv.open(std::filesystem::path(out_dir) / "objects.csv");
       csv << "set,image,object,class,stage,iou,iou_query,normal_iou,novel_view,az_err,el_err,score,start_score,"
-             "seconds,azimuth,elevation,truth_azimuth,truth_elevation\n";
+             "seconds,azimuth,elevation,truth_azimuth,truth_elevation,alt_score,appearance,alt_appearance\n";
     }
     std::map<std::string, std::shared_ptr<const Mesh>> truth_meshes;
     std::map<std::string, cv::Mat> seg_cache;
@@ -312,7 +321,8 @@ void BM_AlignViewbench(benchmark::State& state) {
           csv << r.set << "," << rec.id << "," << qr.object << "," << r.cls << "," << s.name << "," << r.iou << ","
               << r.qiou << "," << r.niou << "," << r.nv << "," << r.az << "," << r.el << "," << s.score << ","
               << s.start_score << "," << s.seconds << "," << v.azimuth << "," << v.elevation << "," << truth.azimuth
-              << "," << truth.elevation << std::endl;
+              << "," << truth.elevation << "," << s.alt_score << "," << s.appearance << "," << s.alt_appearance
+              << std::endl;
         if (!out_dir.empty() && s.name != "nn" && s.name != "lda") {
           cv::Mat o = ar.overlay.clone();
           cv::putText(o, Str(s.name, " IoU ", cv::format("%.3f", r.iou)), {8, 24}, cv::FONT_HERSHEY_SIMPLEX, 0.7,
@@ -337,6 +347,9 @@ void BM_AlignViewbench(benchmark::State& state) {
     std::printf("cost: %s FHOG terms, pixel mask term weight %g, border weight %g, prior %g; render_size %d\n",
                 cost.normalize ? "normalised" : "raw", cost.mask_iou_weight, cost.border_weight, cost.prior_weight,
                 align.render_size);
+    if (cost.flip_check)
+      std::printf("flip check: tolerance %g, %d iterations, chroma %g, luminance %g\n", cost.flip_tolerance,
+                  cost.flip_iterations, cost.flip_chroma, cost.flip_luminance);
     Report(state, rows, names, "all", "align_", [](const Row&) { return true; });
     for (const auto& set : sets)
       for (const auto& c : classes)

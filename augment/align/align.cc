@@ -10,6 +10,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "augment/align/anneal.h"
+#include "augment/align/cues.h"
 #include "augment/mesh/import.h"
 #include "augment/mesh/parts.h"
 #include "augment/render/gbuffer.h"
@@ -66,12 +67,14 @@ Eigen::Matrix3d RotationFromVector(double x, double y, double z) {
 
 // Fine-alignment state (10 parameters, see align.h) about a base camera.
 struct FineBase {
-  Camera camera;        // the coarse photo camera
+  Camera camera;        // the start photo camera (the coarse one)
   Eigen::Vector3d o0;   // the unscaled shape's box centre (object frame)
-  Eigen::Vector3d T0;   // that centre in camera coordinates
+  Eigen::Vector3d T0;   // the stretched centre s0 o0 in camera coordinates
+  Eigen::Vector3d s0 = Eigen::Vector3d::Ones();  // the start stretch
 };
-FineBase MakeFineBase(const Camera& c, const Eigen::Vector3d& o0) {
-  return {c, o0, c.ToCamera(o0)};
+FineBase MakeFineBase(const Camera& c, const Eigen::Vector3d& o0,
+                      const Eigen::Vector3d& s0 = Eigen::Vector3d::Ones()) {
+  return {c, o0, c.ToCamera(s0.cwiseProduct(o0)), s0};
 }
 Camera FineCamera(const FineBase& b, const std::vector<double>& x, Eigen::Vector3d* scale) {
   Camera c = b.camera;
@@ -80,7 +83,7 @@ Camera FineCamera(const FineBase& b, const std::vector<double>& x, Eigen::Vector
   const Eigen::Vector3d T((b.T0.x() / b.T0.z() + x[3]) * tz, (b.T0.y() / b.T0.z() + x[4]) * tz, tz);
   c.fx = b.camera.fx * std::exp(x[6]);
   c.fy = b.camera.fy * std::exp(x[6]);
-  *scale = Eigen::Vector3d(std::exp(x[7]), std::exp(x[8]), std::exp(x[9]));
+  *scale = b.s0.cwiseProduct(Eigen::Vector3d(std::exp(x[7]), std::exp(x[8]), std::exp(x[9])));
   c.t = T - c.R * scale->cwiseProduct(b.o0);
   return c;
 }
@@ -267,6 +270,18 @@ bool AlignCostOptions::Check(std::string* why) const {
   }
   if (!(border_weight >= 0) || !std::isfinite(border_weight)) {
     if (why) *why = Str("AlignCostOptions.border_weight: ", border_weight, " must be >= 0");
+    return false;
+  }
+  if (!(flip_tolerance >= 0) || !std::isfinite(flip_tolerance)) {
+    if (why) *why = Str("AlignCostOptions.flip_tolerance: ", flip_tolerance, " must be >= 0");
+    return false;
+  }
+  if (flip_iterations < 0) {
+    if (why) *why = Str("AlignCostOptions.flip_iterations: ", flip_iterations, " must be >= 0");
+    return false;
+  }
+  if (!(flip_chroma >= 0) || !(flip_luminance >= 0) || !std::isfinite(flip_chroma + flip_luminance)) {
+    if (why) *why = "AlignCostOptions.flip_chroma, flip_luminance: must be >= 0";
     return false;
   }
   return true;
@@ -502,15 +517,18 @@ Alignment AlignObject(const ShapeViewDatabase& db, ShapeLibrary& shapes, const A
     AnnealOptions ao;
     ao.params_per_move = options.fine_params_per_move;
 
-    if (stages.fine) {
-      const FineBase base = MakeFineBase(cur.camera, o0);
-      const std::vector<double> x0(10, 0.0);
-      const std::vector<double> step = {0.12, 0.12, 0.12, 0.03, 0.03, 0.05, 0.25, 0.06, 0.06, 0.06};
-      const std::vector<double> lo = {-0.8, -0.8, -0.8, -0.3, -0.3, -0.5, -1.2, -0.3, -0.3, -0.3};
-      const std::vector<double> hi = {0.8, 0.8, 0.8, 0.3, 0.3, 0.5, 1.2, 0.3, 0.3, 0.3};
-      ao.iterations = options.fine_iterations;
+    const std::vector<double> fine_step = {0.12, 0.12, 0.12, 0.03, 0.03, 0.05, 0.25, 0.06, 0.06, 0.06};
+    const std::vector<double> fine_lo = {-0.8, -0.8, -0.8, -0.3, -0.3, -0.5, -1.2, -0.3, -0.3, -0.3};
+    const std::vector<double> fine_hi = {0.8, 0.8, 0.8, 0.3, 0.3, 0.5, 1.2, 0.3, 0.3, 0.3};
+    // Anneals the 10 fine parameters from (camera, stretch) for `iterations`; returns the best
+    // state with its render cost (without the prior) and the start's cost.
+    auto anneal_fine = [&](const Camera& start, const Eigen::Vector3d& s0, int iterations, Camera* cam,
+                           Eigen::Vector3d* scale, double* start_cost) {
+      const FineBase base = MakeFineBase(start, o0, s0);
+      AnnealOptions fo = ao;
+      fo.iterations = iterations;
       const AnnealResult res = Anneal(
-          x0, step, lo, hi,
+          std::vector<double>(10, 0.0), fine_step, fine_lo, fine_hi,
           [&](const std::vector<double>& x) {
             Eigen::Vector3d s;
             const Camera c = FineCamera(base, x, &s);
@@ -518,22 +536,73 @@ Alignment AlignObject(const ShapeViewDatabase& db, ShapeLibrary& shapes, const A
             tr.scale = s;
             scene.SetTransforms(tr);
             double prior = 0;
-            for (size_t i = 0; i < x.size(); ++i) prior += (x[i] / hi[i]) * (x[i] / hi[i]);
+            for (size_t i = 0; i < x.size(); ++i) prior += (x[i] / fine_hi[i]) * (x[i] / fine_hi[i]);
             return cost(c) + cost_options.prior_weight * prior;
           },
-          ao, &rng);
+          fo, &rng);
+      *cam = FineCamera(base, res.best, scale);
+      *start_cost = res.initial_cost;
+      // Render costs, without the prior (zero at the start): so the part stage starts from
+      // exactly this score, and score <= start_score still holds.
+      if (cost_options.prior_weight == 0) return res.best_cost;
+      SceneTransforms tr;
+      tr.scale = *scale;
+      scene.SetTransforms(tr);
+      return cost(*cam);
+    };
+
+    if (stages.fine) {
       cur.name = "fine";
-      cur.camera = FineCamera(base, res.best, &cur.scale);
-      // The stage's scores are render costs, without the prior (zero at the start): so the part
-      // stage starts from exactly fine's score, and score <= start_score still holds.
-      cur.score = res.best_cost;
-      if (cost_options.prior_weight > 0) {
+      cur.score = anneal_fine(cur.camera, Eigen::Vector3d::Ones(), options.fine_iterations, &cur.camera, &cur.scale,
+                              &cur.start_score);
+      cur.seconds = Since(t0);
+      cur.cpu_seconds = ProcessCpuSeconds() - cpu0;
+      out.stages.push_back(cur);
+    }
+
+    if (stages.fine && cost_options.flip_check) {
+      // Front/rear (issue 22): the fine result turned by 180 degrees about its vertical axis has
+      // nearly the same silhouette when seen from the side; keep the one whose appearance
+      // (cues.h) matches the photo better, if its fine cost is not much worse.
+      t0 = Clock::now();
+      cpu0 = ProcessCpuSeconds();
+      const Eigen::Vector3d centre = cur.scale.cwiseProduct(o0);
+      StageResult alt = cur;
+      alt.camera = TurnedCamera(cur.camera, centre);
+      double alt_start = 0;
+      if (cost_options.flip_iterations > 0) {
+        alt.score = anneal_fine(alt.camera, cur.scale, cost_options.flip_iterations, &alt.camera, &alt.scale,
+                                &alt_start);
+      } else {
         SceneTransforms tr;
-        tr.scale = cur.scale;
+        tr.scale = alt.scale;
         scene.SetTransforms(tr);
-        cur.score = cost(cur.camera);
+        alt.score = cost(alt.camera);
       }
-      cur.start_score = res.initial_cost;
+      const cv::Mat photo_window = SampleWindowColour(query.photo, cost.window, cost.Width(), cost.Height());
+      AppearanceWeights aw;
+      aw.chroma = cost_options.flip_chroma;
+      aw.luminance = cost_options.flip_luminance;
+      auto appearance = [&](const Camera& c, const Eigen::Vector3d& s) {
+        SceneTransforms tr;
+        tr.scale = s;
+        scene.SetTransforms(tr);
+        const GBuffer g = Render(scene, WindowCamera(c, cost.window, cost.Width(), cost.Height()), cost.ro);
+        cv::Mat valid = g.mask & cost.q_cover;
+        if (!cost.ignore.empty()) valid.setTo(0, cost.ignore);
+        return AppearanceDistance(photo_window, g.radiance, valid, cost.cell, aw);
+      };
+      const double a_cur = appearance(cur.camera, cur.scale), a_alt = appearance(alt.camera, alt.scale);
+      const double start = cur.score;
+      cur.alt_score = alt.score;
+      cur.appearance = a_cur;
+      cur.alt_appearance = a_alt;
+      alt.alt_score = cur.score;
+      alt.appearance = a_alt;
+      alt.alt_appearance = a_cur;
+      if (alt.score <= cur.score * (1 + cost_options.flip_tolerance) && a_alt < a_cur) cur = alt;
+      cur.name = "flip";
+      cur.start_score = start;
       cur.seconds = Since(t0);
       cur.cpu_seconds = ProcessCpuSeconds() - cpu0;
       out.stages.push_back(cur);
@@ -551,7 +620,7 @@ Alignment AlignObject(const ShapeViewDatabase& db, ShapeLibrary& shapes, const A
       tr.parts = mats;
       scene.SetTransforms(tr);
       // After fine the start state is fine's best, whose cost is known (renders are deterministic).
-      double current = stages.fine ? cur.score : cost(cur.camera);
+      double current = stages.fine ? cur.score : cost(cur.camera);  // (after flip too: its render cost)
       cur.start_score = current;
       const PartLimits lim;
       const std::vector<double> step = {0.03, 0.03, 0.03, 0.01, 0.01, 0.01, 0.03, 0.03, 0.03};

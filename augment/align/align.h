@@ -54,7 +54,7 @@ namespace viewaug {
 
 // The result of one stage.
 struct StageResult {
-  std::string name;                   // "nn", "lda", "coarse", "fine", "part"
+  std::string name;                   // "nn", "lda", "coarse", "fine", "flip", "part"
   int shape = -1;                     // index into the database's shapes
   int sample = -1;                    // database sample (detection stages), else the coarse one
   Camera camera;                      // photo camera (photo size), object at identity
@@ -64,7 +64,9 @@ struct StageResult {
   double start_score = 0;             // annealing stages: the cost of the stage's start state
   double seconds = 0;                 // wall time of the stage
   double cpu_seconds = 0;             // process CPU time during the stage (all threads; a per-object
-                                      // figure only when objects are aligned one at a time)
+                                      // figure only when objects are aligned one at a time)  // "flip" stage only (diagnostics, not in the JSON): the turned hypothesis's fine cost and the
+  // appearance distances (cues.h) of the fine result and of the turned one.
+  double alt_score = 0, appearance = 0, alt_appearance = 0;
 };
 
 struct Alignment {
@@ -145,6 +147,16 @@ struct AlignCostOptions {
   // p = 0, 0.03, 0.1, 0.3 keep fine's azimuth within 30 degrees for 172, 175, 178, 181 objects
   // (coarse 180) at mean IoU 0.898, 0.900, 0.898, 0.899.
   double prior_weight = 0.3;
+  // Front/rear check (issue 22), a "flip" stage between fine and part: the fine result turned
+  // by 180 degrees about the object's vertical axis (after flip_iterations fine iterations of
+  // its own) replaces it when its fine cost is at most (1 + flip_tolerance) times fine's and its
+  // appearance distance (cues.h: chroma and standardised luminance per cell, weights
+  // flip_chroma, flip_luminance) to the photo is lower.
+  bool flip_check = false;
+  double flip_tolerance = 0.1;
+  int flip_iterations = 0;
+  double flip_chroma = 1.0;
+  double flip_luminance = 1.0;
   bool Check(std::string* why) const;
 };
 

@@ -7,6 +7,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "augment/align/anneal.h"
+#include "augment/align/cues.h"
 #include "augment/align/metrics.h"
 #include "augment/mesh/import.h"
 #include "augment/render/gbuffer.h"
@@ -297,9 +298,21 @@ TEST(AlignObject, RecoversAKnownPoseOverAPhoto) {
   EXPECT_EQ(d.Stage("fine")->camera.t, d.Stage("coarse")->camera.t);
   EXPECT_DOUBLE_EQ(d.Stage("fine")->score, d.Stage("fine")->start_score);
   EXPECT_NE(a.Stage("fine")->camera.R, a.Stage("coarse")->camera.R);
+  // The front/rear check keeps a right alignment, and runs between fine and part.
+  AlignCostOptions flip;
+  flip.flip_check = true;
+  const Alignment f = AlignObject(s.db, lib, q, s.align, 1, st, s.envmap, flip);
+  ASSERT_NE(f.Stage("flip"), nullptr);
+  EXPECT_LT(AzimuthErrorDeg(f.view.azimuth, truth.azimuth), 10.0);
+  EXPECT_DOUBLE_EQ(f.Stage("flip")->start_score, f.Stage("fine")->score);
+  EXPECT_DOUBLE_EQ(f.Stage("part")->start_score, f.Stage("flip")->score);
   std::string why;
   AlignCostOptions bad;
   EXPECT_TRUE(bad.Check(&why));
+  bad.flip_iterations = -1;
+  EXPECT_FALSE(bad.Check(&why));
+  EXPECT_NE(why.find("flip_iterations"), std::string::npos);
+  bad = AlignCostOptions();
   bad.prior_weight = -1;
   EXPECT_FALSE(bad.Check(&why));
   EXPECT_NE(why.find("prior_weight"), std::string::npos);
@@ -461,6 +474,67 @@ TEST(AlignObject, AnOccludedTruncatedQueryOfAnotherShapeAlignsOnItsVisiblePart) 
   const Alignment again = AlignObject(s.db, lib, q, s.align, 1, {}, s.envmap);
   EXPECT_EQ(again.camera.R, aware.camera.R);
   EXPECT_EQ(again.parts, aware.parts);
+}
+
+TEST(TurnedCamera, SeesTheObjectFromTheOppositeAzimuth) {
+  const Eigen::Vector3d centre(0.02, -0.01, 0.3);
+  const ViewParams v{70.0, 12.0, 3.0, 50.0, 4.0, 0.05, -0.02};
+  const Camera c = CameraFromView(v, centre, 500, 375);
+  const Camera t = TurnedCamera(c, centre);
+  const ViewParams w = ViewFromCamera(t, centre);
+  EXPECT_NEAR(w.azimuth, 250.0, 1e-6);
+  EXPECT_NEAR(w.elevation, v.elevation, 1e-6);
+  EXPECT_NEAR(w.distance, v.distance, 1e-6);
+  EXPECT_NEAR(w.roll, v.roll, 1e-6);
+  // The centre stays where it was in the image, and a point on the front goes to the rear.
+  EXPECT_NEAR((t.ToCamera(centre) - c.ToCamera(centre)).norm(), 0.0, 1e-9);
+  const Eigen::Vector3d front = centre + Eigen::Vector3d(0, -0.5, 0), rear = centre + Eigen::Vector3d(0, 0.5, 0);
+  EXPECT_NEAR((t.ToCamera(front) - c.ToCamera(rear)).norm(), 0.0, 1e-9);
+}
+
+// A 64 x 32 "car": grey body, a red rear light at one end, a dark window band.
+cv::Mat ToyRadiance(bool light_left) {
+  cv::Mat r(32, 64, CV_32FC3, cv::Scalar(0.3f, 0.3f, 0.3f));
+  r(cv::Rect(light_left ? 0 : 56, 8, 8, 8)).setTo(cv::Scalar(0.6f, 0.05f, 0.05f));  // RGB
+  r(cv::Rect(16, 0, 32, 8)).setTo(cv::Scalar(0.05f, 0.05f, 0.06f));
+  return r;
+}
+// The photo of such a car: sRGB BGR 0..255, body colour `body` (linear RGB).
+cv::Mat ToyPhoto(bool light_left, const cv::Vec3f& body) {
+  cv::Mat r = ToyRadiance(light_left), out(r.size(), CV_32FC3);
+  for (int y = 0; y < r.rows; ++y)
+    for (int x = 0; x < r.cols; ++x) {
+      cv::Vec3f v = r.at<cv::Vec3f>(y, x);
+      if (v == cv::Vec3f(0.3f, 0.3f, 0.3f)) v = body;
+      for (int k = 0; k < 3; ++k) out.at<cv::Vec3f>(y, x)[2 - k] = 255.0f * LinearToSrgb(v[k]);
+    }
+  return out;
+}
+
+TEST(AppearanceDistance, TellsWhichEndTheLightIsAtDespiteAnotherPaint) {
+  const cv::Mat valid(32, 64, CV_8UC1, cv::Scalar(1));
+  const AppearanceWeights w;
+  // The render at mean luminance 0.35 would need exposure; the toy's is about 0.25, so a gain
+  // applies to the render alone: the same scene still matches exactly in chroma, and luminance
+  // (standardised) is invariant to the gain except for sRGB's curve.
+  const double same = AppearanceDistance(ToyPhoto(true, {0.3f, 0.3f, 0.3f}), ToyRadiance(true), valid, 8, w);
+  const double mirrored = AppearanceDistance(ToyPhoto(false, {0.3f, 0.3f, 0.3f}), ToyRadiance(true), valid, 8, w);
+  const double repainted = AppearanceDistance(ToyPhoto(true, {0.1f, 0.15f, 0.4f}), ToyRadiance(true), valid, 8, w);
+  const double repainted_mirrored =
+      AppearanceDistance(ToyPhoto(false, {0.1f, 0.15f, 0.4f}), ToyRadiance(true), valid, 8, w);
+  std::printf("appearance distance: same %.4f, mirrored %.4f, repainted %.4f, repainted mirrored %.4f\n", same,
+              mirrored, repainted, repainted_mirrored);
+  EXPECT_LT(same, 0.1 * mirrored);
+  EXPECT_LT(repainted, repainted_mirrored);
+  // Only valid pixels count: with the two light cells invalid, the ends look alike.
+  cv::Mat no_ends = valid.clone();
+  no_ends(cv::Rect(0, 8, 8, 8)).setTo(0);
+  no_ends(cv::Rect(56, 8, 8, 8)).setTo(0);
+  EXPECT_NEAR(AppearanceDistance(ToyPhoto(false, {0.3f, 0.3f, 0.3f}), ToyRadiance(true), no_ends, 8, w),
+              AppearanceDistance(ToyPhoto(true, {0.3f, 0.3f, 0.3f}), ToyRadiance(true), no_ends, 8, w), 1e-9);
+  EXPECT_EQ(AppearanceDistance(ToyPhoto(true, {0.3f, 0.3f, 0.3f}), ToyRadiance(true),
+                               cv::Mat(32, 64, CV_8UC1, cv::Scalar(0)), 8, w),
+            0.0);
 }
 
 TEST(AlignJson, MalformedInputIsAnInputError) {
