@@ -151,7 +151,10 @@ struct AlignCostOptions {
   // by 180 degrees about the object's vertical axis (after flip_iterations fine iterations of
   // its own) replaces it when its fine cost is at most (1 + flip_tolerance) times fine's and its
   // appearance distance (cues.h: chroma and standardised luminance per cell, weights
-  // flip_chroma, flip_luminance) to the photo is lower.
+  // flip_chroma, flip_luminance) to the photo is lower. Off: on viewbench-cars train_side (align_bench,
+  // ALIGN_BENCH_FLIP_TOL=1000 so that appearance alone decides, first 12-13 cars) chroma alone
+  // turned 4 fine results (1 right, 3 wrong), luminance alone 8 (1 right, 7 wrong), both 9 of
+  // 13 (1 right, 8 wrong); with tolerance 0.1 both turned 2 of 24 (1 right, 1 wrong).
   bool flip_check = false;
   double flip_tolerance = 0.1;
   int flip_iterations = 0;
