@@ -327,7 +327,12 @@ Aligner PaperAligner(const Manifest& m) {
   return [db, library, envmap, options, seed](const AlignRequest& req) {
     AlignQuery q;
     q.photo = req.photo;
-    q.box = req.record.objects.at(req.object_index).box;
+    const Object& ob = req.record.objects.at(req.object_index);
+    q.box = ob.box;
+    // Only the visible part is matched: other instances' pixels are not this object's, and a
+    // box side on the border of a truncated object is no silhouette edge.
+    q.exclude = req.exclude;
+    if (ob.truncated) q.truncated = BorderSides(ob.box, req.photo.cols, req.photo.rows);
     q.image_id = req.record.id;
     q.object_index = req.object_index;
     q.class_name = req.cls.name;
