@@ -10,6 +10,7 @@ find_package(assimp REQUIRED)                   # target: assimp::assimp
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)     # target: Eigen3::Eigen
 find_package(CLI11 REQUIRED)                    # target: CLI11::CLI11
 find_package(pugixml REQUIRED)                  # target: pugixml::pugixml
+find_package(ZLIB REQUIRED)                     # target: ZLIB::ZLIB (palette PNG index masks)
 find_package(libzip REQUIRED)                   # target: libzip::zip (needs zipcmp/zipmerge/ziptool installed)
 pkg_check_modules(MATIO REQUIRED IMPORTED_TARGET matio)   # no CMake config on Debian
 if(VIEWAUG_BUILD_TESTS)

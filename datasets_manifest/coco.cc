@@ -6,6 +6,7 @@
 
 #include "core/error.h"
 #include "core/io.h"
+#include "datasets_manifest/coco_rle.h"
 
 namespace viewaug {
 
@@ -42,12 +43,18 @@ nlohmann::json CocoFromRecords(const std::vector<ImageRecord>& records,
   for (size_t i = 0; i < records.size(); ++i) {
     const ImageRecord& r = records[i];
     const int64_t image_id = static_cast<int64_t>(i) + 1;
+    cv::Mat mask;
+    if (options.instance_masks) {
+      mask = options.instance_masks(r);
+      CheckIndexMask(mask, r);
+    }
     images.push_back({{"id", image_id},
                       {"file_name", r.filename},
                       {"width", r.width},
                       {"height", r.height},
                       {"voc_id", r.id}});
-    for (const Object& o : r.objects) {
+    for (size_t k = 0; k < r.objects.size(); ++k) {
+      const Object& o = r.objects[k];
       if (o.difficult && options.skip_difficult) continue;
       const auto it = category.find(o.name);
       if (it == category.end())
@@ -67,6 +74,15 @@ nlohmann::json CocoFromRecords(const std::vector<ImageRecord>& records,
                           {"difficult", o.difficult ? 1 : 0},
                           {"occluded", o.occluded ? 1 : 0},
                           {"pose", o.pose}};
+      if (!mask.empty() && k < 254) {  // 255 is void: objects past the 254th have no index
+        // Index k + 1 is the k-th object in the record's order, whatever is skipped here.
+        const cv::Mat inst = InstanceMask(mask, static_cast<int>(k) + 1);
+        if (cv::countNonZero(inst) > 0) {
+          const CocoRle rle = EncodeRle(inst);
+          a["segmentation"] = RleToJson(rle, options.compressed_rle);
+          a["area"] = static_cast<double>(rle.Area());
+        }
+      }
       if (o.viewpoint) {
         const ViewParams& v = *o.viewpoint;
         a["viewpoint"] = {{"azimuth", v.azimuth},   {"elevation", v.elevation},

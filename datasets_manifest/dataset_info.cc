@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <iomanip>
+#include <map>
 #include <set>
 #include <sstream>
 
@@ -70,14 +71,28 @@ SizeStats ComputeSizeStats(std::vector<double> v) {
   return s;
 }
 
+int64_t DatasetInfo::Count(const std::string& cls, int elevation_bin, int azimuth_bin) const {
+  const auto it = classes.find(cls);
+  if (it == classes.end()) return 0;
+  return it->second
+      .histogram[static_cast<size_t>(elevation_bin) * options.AzimuthBins() + azimuth_bin];
+}
+
 DatasetInfo ComputeDatasetInfo(const std::vector<ImageRecord>& images,
-                               const DatasetInfoOptions& options) {
+                               const DatasetInfoOptions& options,
+                               const std::vector<std::string>& class_names) {
   std::string why;
   if (!options.Check(&why)) throw InputError(why);
   DatasetInfo info;
   info.options = options;
-  info.histogram.assign(static_cast<size_t>(options.AzimuthBins()) * options.ElevationBins(), 0);
+  const size_t bins = static_cast<size_t>(options.AzimuthBins()) * options.ElevationBins();
+  info.histogram.assign(bins, 0);
+  for (const auto& name : class_names) info.classes[name];
   std::vector<double> widths, heights, areas;
+  struct Sizes {
+    std::vector<double> w, h, a;
+  };
+  std::map<std::string, Sizes> class_sizes;
   for (const ImageRecord& r : images) {
     ++info.images;
     if (!r.objects.empty()) ++info.images_with_objects;
@@ -85,6 +100,7 @@ DatasetInfo ComputeDatasetInfo(const std::vector<ImageRecord>& images,
     for (const Object& o : r.objects) {
       ++info.objects;
       ClassInfo& c = info.classes[o.name];
+      if (c.histogram.empty()) c.histogram.assign(bins, 0);
       ++c.objects;
       if (in_image.insert(o.name).second) ++c.images;
       info.truncated += o.truncated;
@@ -96,15 +112,22 @@ DatasetInfo ComputeDatasetInfo(const std::vector<ImageRecord>& images,
       widths.push_back(o.box.Width());
       heights.push_back(o.box.Height());
       areas.push_back(o.box.Area());
+      Sizes& cs = class_sizes[o.name];
+      cs.w.push_back(o.box.Width());
+      cs.h.push_back(o.box.Height());
+      cs.a.push_back(o.box.Area());
       if (o.viewpoint) {
         ++info.with_viewpoint;
         ++c.with_viewpoint;
         const int e = options.ElevationBin(o.viewpoint->elevation);
         if (e < 0) {
           ++info.outside_range;
+          ++c.outside_range;
         } else {
-          ++info.histogram[static_cast<size_t>(e) * options.AzimuthBins() +
-                           options.AzimuthBin(o.viewpoint->azimuth)];
+          const size_t bin = static_cast<size_t>(e) * options.AzimuthBins() +
+                             options.AzimuthBin(o.viewpoint->azimuth);
+          ++info.histogram[bin];
+          ++c.histogram[bin];
         }
       }
     }
@@ -112,6 +135,13 @@ DatasetInfo ComputeDatasetInfo(const std::vector<ImageRecord>& images,
   info.width = ComputeSizeStats(std::move(widths));
   info.height = ComputeSizeStats(std::move(heights));
   info.area = ComputeSizeStats(std::move(areas));
+  for (auto& [name, c] : info.classes) {
+    if (c.histogram.empty()) c.histogram.assign(bins, 0);  // listed classes without objects
+    Sizes& cs = class_sizes[name];
+    c.width = ComputeSizeStats(std::move(cs.w));
+    c.height = ComputeSizeStats(std::move(cs.h));
+    c.area = ComputeSizeStats(std::move(cs.a));
+  }
   return info;
 }
 
@@ -127,20 +157,36 @@ nlohmann::json StatsJson(const SizeStats& s) {
 
 nlohmann::json DatasetInfoJson(const DatasetInfo& info) {
   const DatasetInfoOptions& o = info.options;
+  auto counts_json = [&](const std::vector<int64_t>& hist) {
+    nlohmann::json rows = nlohmann::json::array();
+    for (int e = 0; e < o.ElevationBins(); ++e) {
+      nlohmann::json row = nlohmann::json::array();
+      for (int a = 0; a < o.AzimuthBins(); ++a)
+        row.push_back(hist[static_cast<size_t>(e) * o.AzimuthBins() + a]);
+      rows.push_back(std::move(row));
+    }
+    return rows;
+  };
   nlohmann::json classes = nlohmann::json::object();
   for (const auto& [name, c] : info.classes)
-    classes[name] = {{"objects", c.objects},     {"images", c.images},
-                     {"difficult", c.difficult}, {"truncated", c.truncated},
-                     {"occluded", c.occluded},   {"with_viewpoint", c.with_viewpoint}};
-  nlohmann::json az = nlohmann::json::array(), el = nlohmann::json::array(),
-                 counts = nlohmann::json::array();
+    classes[name] = {{"objects", c.objects},
+                     {"images", c.images},
+                     {"difficult", c.difficult},
+                     {"truncated", c.truncated},
+                     {"occluded", c.occluded},
+                     {"with_viewpoint", c.with_viewpoint},
+                     {"difficult_share", c.DifficultShare()},
+                     {"truncated_share", c.TruncatedShare()},
+                     {"occluded_share", c.OccludedShare()},
+                     {"box",
+                      {{"width", StatsJson(c.width)},
+                       {"height", StatsJson(c.height)},
+                       {"area", StatsJson(c.area)}}},
+                     {"viewpoint_histogram",
+                      {{"counts", counts_json(c.histogram)}, {"outside_range", c.outside_range}}}};
+  nlohmann::json az = nlohmann::json::array(), el = nlohmann::json::array();
   for (int a = 0; a < o.AzimuthBins(); ++a) az.push_back(AzimuthLabel(o, a));
-  for (int e = 0; e < o.ElevationBins(); ++e) {
-    el.push_back(ElevationLower(o, e));
-    nlohmann::json row = nlohmann::json::array();
-    for (int a = 0; a < o.AzimuthBins(); ++a) row.push_back(info.Count(e, a));
-    counts.push_back(std::move(row));
-  }
+  for (int e = 0; e < o.ElevationBins(); ++e) el.push_back(ElevationLower(o, e));
   return {{"root", info.root},
           {"set", info.set},
           {"images", info.images},
@@ -163,7 +209,7 @@ nlohmann::json DatasetInfoJson(const DatasetInfo& info) {
             {"elevation_max", o.elevation_max},
             {"azimuth_bins", std::move(az)},
             {"elevation_bins", std::move(el)},
-            {"counts", std::move(counts)},
+            {"counts", counts_json(info.histogram)},
             {"outside_range", info.outside_range}}}};
 }
 
@@ -175,13 +221,22 @@ std::string DatasetInfoText(const DatasetInfo& info) {
   s << "objects: " << info.objects << " (truncated " << info.truncated << ", difficult "
     << info.difficult << ", occluded " << info.occluded << ", with viewpoint "
     << info.with_viewpoint << ")\n\n";
+  // Counts, then the shares of the class's objects in percent.
+  auto pct = [](double share) {
+    std::ostringstream p;
+    p << std::fixed << std::setprecision(1) << 100.0 * share << "%";
+    return p.str();
+  };
   s << std::left << std::setw(16) << "class" << std::right << std::setw(9) << "objects"
     << std::setw(9) << "images" << std::setw(11) << "difficult" << std::setw(11) << "truncated"
-    << std::setw(10) << "occluded" << std::setw(11) << "viewpoint" << "\n";
+    << std::setw(10) << "occluded" << std::setw(11) << "viewpoint" << std::setw(8) << "diff%"
+    << std::setw(8) << "trunc%" << std::setw(8) << "occl%" << "\n";
   for (const auto& [name, c] : info.classes)
     s << std::left << std::setw(16) << name << std::right << std::setw(9) << c.objects
       << std::setw(9) << c.images << std::setw(11) << c.difficult << std::setw(11) << c.truncated
-      << std::setw(10) << c.occluded << std::setw(11) << c.with_viewpoint << "\n";
+      << std::setw(10) << c.occluded << std::setw(11) << c.with_viewpoint << std::setw(8)
+      << pct(c.DifficultShare()) << std::setw(8) << pct(c.TruncatedShare()) << std::setw(8)
+      << pct(c.OccludedShare()) << "\n";
   auto stats = [&](const char* name, const SizeStats& st) {
     s << name << ": min " << FormatNumber(st.min) << ", median " << FormatNumber(st.median)
       << ", max " << FormatNumber(st.max) << "\n";
@@ -194,38 +249,67 @@ std::string DatasetInfoText(const DatasetInfo& info) {
     s << "\nno object has a viewpoint\n";
     return s.str();
   }
+  // One table (non-empty elevation rows only) per histogram.
+  auto table = [&](const std::vector<int64_t>& hist) {
+    auto count = [&](int e, int a) { return hist[static_cast<size_t>(e) * o.AzimuthBins() + a]; };
+    s << std::setw(8) << "el\\az";
+    for (int a = 0; a < o.AzimuthBins(); ++a) s << std::setw(6) << FormatNumber(AzimuthLabel(o, a));
+    s << "\n";
+    for (int e = o.ElevationBins() - 1; e >= 0; --e) {
+      int64_t row = 0;
+      for (int a = 0; a < o.AzimuthBins(); ++a) row += count(e, a);
+      if (row == 0) continue;
+      s << std::setw(8) << FormatNumber(ElevationLower(o, e));
+      for (int a = 0; a < o.AzimuthBins(); ++a) s << std::setw(6) << count(e, a);
+      s << "\n";
+    }
+  };
   s << "\nviewpoints: azimuth bins of " << FormatNumber(o.azimuth_bin_deg) << " deg"
     << (o.azimuth_centered ? " centred on" : " starting at") << " the column label; elevation"
     << " bins of " << FormatNumber(o.elevation_bin_deg) << " deg from the row label up";
   if (info.outside_range) s << "; " << info.outside_range << " outside the elevation range";
-  s << "\n" << std::setw(8) << "el\\az";
-  for (int a = 0; a < o.AzimuthBins(); ++a) s << std::setw(6) << FormatNumber(AzimuthLabel(o, a));
   s << "\n";
-  for (int e = o.ElevationBins() - 1; e >= 0; --e) {
-    int64_t row = 0;
-    for (int a = 0; a < o.AzimuthBins(); ++a) row += info.Count(e, a);
-    if (row == 0) continue;
-    s << std::setw(8) << FormatNumber(ElevationLower(o, e));
-    for (int a = 0; a < o.AzimuthBins(); ++a) s << std::setw(6) << info.Count(e, a);
-    s << "\n";
+  table(info.histogram);
+  int with_views = 0;
+  for (const auto& [name, c] : info.classes) with_views += c.with_viewpoint > 0;
+  if (with_views > 1 || (with_views == 1 && info.classes.size() > 1)) {
+    for (const auto& [name, c] : info.classes) {
+      if (c.with_viewpoint == 0) continue;
+      s << "\nviewpoints of class " << name << ": " << c.with_viewpoint << " of " << c.objects
+        << " objects";
+      if (c.outside_range) s << "; " << c.outside_range << " outside the elevation range";
+      s << "\n";
+      table(c.histogram);
+    }
   }
   return s.str();
 }
 
-cv::Mat PlotViewpointHistogram(const DatasetInfo& info) {
+cv::Mat PlotViewpointHistogram(const DatasetInfo& info, const std::string& cls) {
   const DatasetInfoOptions& o = info.options;
   const int na = o.AzimuthBins();
+  const ClassInfo* ci = nullptr;
+  if (!cls.empty()) {
+    const auto it = info.classes.find(cls);
+    VA_CHECK(it != info.classes.end(), "PlotViewpointHistogram: no class '", cls, "'");
+    ci = &it->second;
+  }
+  const std::vector<int64_t>& hist = ci ? ci->histogram : info.histogram;
+  const int64_t with_viewpoint = ci ? ci->with_viewpoint : info.with_viewpoint;
+  const int64_t outside_range = ci ? ci->outside_range : info.outside_range;
+  const int64_t objects = ci ? ci->objects : info.objects;
+  auto count_at = [&](int e, int a) { return hist[static_cast<size_t>(e) * na + a]; };
   int e_lo = 0, e_hi = o.ElevationBins() - 1;
   int64_t max_count = 0;
-  if (info.with_viewpoint > info.outside_range) {
+  if (with_viewpoint > outside_range) {
     e_lo = o.ElevationBins();
     e_hi = -1;
     for (int e = 0; e < o.ElevationBins(); ++e)
       for (int a = 0; a < na; ++a)
-        if (info.Count(e, a) > 0) {
+        if (count_at(e, a) > 0) {
           e_lo = std::min(e_lo, e);
           e_hi = std::max(e_hi, e);
-          max_count = std::max(max_count, info.Count(e, a));
+          max_count = std::max(max_count, count_at(e, a));
         }
   }
   const int rows = e_hi - e_lo + 1;
@@ -253,7 +337,7 @@ cv::Mat PlotViewpointHistogram(const DatasetInfo& info) {
   for (int r = 0; r < rows; ++r) {
     const int e = e_hi - r;  // top row = highest elevation
     for (int a = 0; a < na; ++a) {
-      const int64_t c = info.Count(e, a);
+      const int64_t c = count_at(e, a);
       const cv::Rect cell(left + a * cw, top + r * ch, cw, ch);
       const cv::Vec3b col = c > 0 ? color_of(c) : cv::Vec3b(235, 235, 235);
       cv::rectangle(img, cell, cv::Scalar(col[0], col[1], col[2]), cv::FILLED);
@@ -295,8 +379,9 @@ cv::Mat PlotViewpointHistogram(const DatasetInfo& info) {
     const int x = 20, y = std::max(0, top + gh / 2 - rot.rows / 2);
     if (y + rot.rows <= img.rows) rot.copyTo(img(cv::Rect(x, y, rot.cols, rot.rows)));
   }
-  const std::string title = Str("viewpoints of ", info.set.empty() ? "dataset" : "set " + info.set,
-                                ": ", info.with_viewpoint, " of ", info.objects, " objects");
+  const std::string title = Str(ci ? cls + " viewpoints of " : "viewpoints of ",
+                                info.set.empty() ? "dataset" : "set " + info.set, ": ",
+                                with_viewpoint, " of ", objects, " objects");
   text_centered(img, title, {img.cols / 2, 22}, 0.6, black, 1);
   text_centered(img,
                 Str("cells: ", FormatNumber(o.azimuth_bin_deg), " x ",

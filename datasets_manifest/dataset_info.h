@@ -49,6 +49,14 @@ SizeStats ComputeSizeStats(std::vector<double> values);
 
 struct ClassInfo {
   int64_t objects = 0, images = 0, difficult = 0, truncated = 0, occluded = 0, with_viewpoint = 0;
+  int64_t outside_range = 0;   // viewpoints outside the elevation range
+  SizeStats width, height, area;  // of this class's boxes
+  // The class's own viewpoint histogram, laid out as DatasetInfo::histogram.
+  std::vector<int64_t> histogram;
+  // Shares of the class's objects (0 when it has none).
+  double OccludedShare() const { return objects ? double(occluded) / objects : 0.0; }
+  double TruncatedShare() const { return objects ? double(truncated) / objects : 0.0; }
+  double DifficultShare() const { return objects ? double(difficult) / objects : 0.0; }
 };
 
 struct DatasetInfo {
@@ -56,7 +64,9 @@ struct DatasetInfo {
   DatasetInfoOptions options;
   int64_t images = 0, images_with_objects = 0, objects = 0;
   int64_t truncated = 0, difficult = 0, occluded = 0, with_viewpoint = 0, outside_range = 0;
-  std::map<std::string, ClassInfo> classes;  // by name (sorted)
+  // By name (sorted): every class found in the records, plus (with zero counts) every name
+  // passed to ComputeDatasetInfo's `classes`.
+  std::map<std::string, ClassInfo> classes;
   SizeStats width, height, area;             // of all boxes, in pixels (VOC +1 convention)
   // histogram[e * AzimuthBins() + a]: objects with a viewpoint in elevation bin e (0 = lowest)
   // and azimuth bin a.
@@ -64,24 +74,32 @@ struct DatasetInfo {
   int64_t Count(int elevation_bin, int azimuth_bin) const {
     return histogram[static_cast<size_t>(elevation_bin) * options.AzimuthBins() + azimuth_bin];
   }
+  // The same for one class's histogram; 0 for a class not in `classes`.
+  int64_t Count(const std::string& cls, int elevation_bin, int azimuth_bin) const;
 };
 
-// Throws InputError when options.Check fails.
+// Throws InputError when options.Check fails. `classes` (optional, e.g. the manifest's class
+// list) are reported even when they have no object.
 DatasetInfo ComputeDatasetInfo(const std::vector<ImageRecord>& images,
-                               const DatasetInfoOptions& options = {});
+                               const DatasetInfoOptions& options = {},
+                               const std::vector<std::string>& classes = {});
 
 // Machine-readable form: {root, set, images, images_with_objects, objects, truncated,
 // difficult, occluded, with_viewpoint, classes: {NAME: {objects, images, difficult, truncated,
-// occluded, with_viewpoint}}, box: {width|height|area: {min, median, max}}, viewpoint_histogram:
-// {azimuth_bin_deg, azimuth_centered, elevation_bin_deg, elevation_min, elevation_max,
-// azimuth_bins: [bin centres (centred) or starts], elevation_bins: [lower edges],
-// counts: [[per azimuth bin] per elevation bin, lowest first], outside_range}}.
+// occluded, with_viewpoint, difficult_share, truncated_share, occluded_share,
+// box: {...}, viewpoint_histogram: {counts, outside_range}}}, box: {width|height|area: {min,
+// median, max}}, viewpoint_histogram: {azimuth_bin_deg, azimuth_centered, elevation_bin_deg,
+// elevation_min, elevation_max, azimuth_bins: [bin centres (centred) or starts],
+// elevation_bins: [lower edges], counts: [[per azimuth bin] per elevation bin, lowest first],
+// outside_range}}. A class's counts use the bins of the top-level histogram.
 nlohmann::json DatasetInfoJson(const DatasetInfo& info);
-// Human-readable report (counts, class table, box sizes, histogram as a table).
+// Human-readable report (counts, class table with shares, box sizes, the histogram as a table
+// for all objects and, when there are several classes, for each class).
 std::string DatasetInfoText(const DatasetInfo& info);
-// A BGR heatmap of the histogram: azimuth along x, elevation along y (up), the count printed in
-// every non-empty cell, labelled axes and a colour bar. Rows are trimmed to the span of
-// non-empty elevation bins (all rows when there are no viewpoints).
-cv::Mat PlotViewpointHistogram(const DatasetInfo& info);
+// A BGR heatmap of the histogram of all objects (cls empty, the default) or of one class:
+// azimuth along x, elevation along y (up), the count printed in every non-empty cell,
+// labelled axes and a colour bar. Rows are trimmed to the span of non-empty elevation bins
+// (all rows when there are no viewpoints). Requires cls empty or in info.classes.
+cv::Mat PlotViewpointHistogram(const DatasetInfo& info, const std::string& cls = "");
 
 }  // namespace viewaug

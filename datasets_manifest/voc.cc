@@ -10,6 +10,7 @@
 
 #include <opencv2/imgcodecs.hpp>
 #include <pugixml.hpp>
+#include <zlib.h>
 
 #include "core/error.h"
 #include "core/io.h"
@@ -418,14 +419,37 @@ VocDataset LoadVocDataset(const fs::path& root, const std::string& set,
 void WriteVocDataset(const fs::path& root, const std::string& set,
                      const std::vector<ImageRecord>& records,
                      const std::vector<std::string>& classes, const VocWriteOptions& options) {
-  std::vector<std::string> ids;
+  std::vector<std::string> ids, segmented_ids;
   ids.reserve(records.size());
   for (const auto& r : records) {
-    WriteVocAnnotation(root / "Annotations" / (r.id + ".xml"), r, options);
+    if (options.instance_masks) {
+      const cv::Mat mask = options.instance_masks(r);
+      CheckIndexMask(mask, r);
+      ImageRecord copy = r;
+      copy.segmented = !mask.empty();
+      if (copy.segmented) {
+        // Everything that can fail before any file is written; masks before the XML, so an
+        // interrupted write never leaves <segmented>1 without its PNGs.
+        const cv::Mat class_mask =
+            options.write_class_masks ? ClassMaskFromInstances(mask, r, classes) : cv::Mat();
+        WriteIndexMask(root / "SegmentationObject" / (r.id + ".png"), mask);
+        if (!class_mask.empty())
+          WriteIndexMask(root / "SegmentationClass" / (r.id + ".png"), class_mask);
+        segmented_ids.push_back(r.id);
+      }
+      WriteVocAnnotation(root / "Annotations" / (r.id + ".xml"), copy, options);
+    } else {
+      WriteVocAnnotation(root / "Annotations" / (r.id + ".xml"), r, options);
+    }
     ids.push_back(r.id);
   }
   WriteImageSet(root, set, ids);
   for (const auto& cls : classes) WriteClassImageSet(root, cls, set, ClassLabels(records, cls));
+  if (options.instance_masks) {
+    std::string text;
+    for (const auto& id : segmented_ids) text += id + "\n";
+    WriteFileAtomic(root / "ImageSets" / "Segmentation" / (set + ".txt"), text);
+  }
 }
 
 // ---------------------------------------------------------------------------------------
@@ -512,6 +536,107 @@ cv::Mat ReadIndexMask(const fs::path& png) {
   cv::Mat red;
   cv::extractChannel(img, red, 2);  // BGR: index is in R
   return red;
+}
+
+cv::Vec3b VocColor(int index) {
+  VA_CHECK(index >= 0 && index <= 255, "palette index ", index);
+  // VOClabelcolormap.m: bit j of the index's bit triples goes to bit 7 - j of R, G, B.
+  int r = 0, g = 0, b = 0, c = index;
+  for (int j = 0; j < 8; ++j) {
+    r |= ((c >> 0) & 1) << (7 - j);
+    g |= ((c >> 1) & 1) << (7 - j);
+    b |= ((c >> 2) & 1) << (7 - j);
+    c >>= 3;
+  }
+  return cv::Vec3b(uint8_t(r), uint8_t(g), uint8_t(b));
+}
+
+std::string EncodeIndexMaskPng(const cv::Mat& m) {
+  VA_CHECK(m.type() == CV_8UC1 && !m.empty(), "WriteIndexMask needs a non-empty CV_8UC1 mask");
+  auto be32 = [](uint32_t v) {
+    return std::string{char(v >> 24), char(v >> 16), char(v >> 8), char(v)};
+  };
+  auto chunk = [&](const char* type, const std::string& data) {
+    const std::string td = std::string(type, 4) + data;
+    const uint32_t crc = Crc32(reinterpret_cast<const unsigned char*>(td.data()), td.size()) ^
+                         0xffffffffu;
+    return be32(uint32_t(data.size())) + td + be32(crc);
+  };
+  // IHDR: width, height, bit depth 8, colour type 3 (palette), deflate, filter 0, no interlace.
+  const std::string ihdr =
+      be32(uint32_t(m.cols)) + be32(uint32_t(m.rows)) + std::string("\x08\x03\x00\x00\x00", 5);
+  std::string plte;
+  for (int i = 0; i < 256; ++i) {
+    const cv::Vec3b c = VocColor(i);
+    plte += {char(c[0]), char(c[1]), char(c[2])};
+  }
+  // Scanlines with filter type 0 (none): index masks are flat, deflate alone packs them well.
+  std::string raw;
+  raw.reserve(size_t(m.rows) * (m.cols + 1));
+  for (int y = 0; y < m.rows; ++y) {
+    raw += '\0';
+    raw.append(reinterpret_cast<const char*>(m.ptr<uint8_t>(y)), size_t(m.cols));
+  }
+  uLongf zlen = compressBound(uLong(raw.size()));
+  std::string z(zlen, '\0');
+  const int rc = compress2(reinterpret_cast<Bytef*>(z.data()), &zlen,
+                           reinterpret_cast<const Bytef*>(raw.data()), uLong(raw.size()), 9);
+  VA_CHECK(rc == Z_OK, "zlib compress2 failed (", rc, ")");
+  z.resize(zlen);
+  return std::string("\x89PNG\r\n\x1a\n", 8) + chunk("IHDR", ihdr) + chunk("PLTE", plte) +
+         chunk("IDAT", z) + chunk("IEND", "");
+}
+
+void WriteIndexMask(const fs::path& png, const cv::Mat& index_mask) {
+  WriteFileAtomic(png, EncodeIndexMaskPng(index_mask));
+}
+
+void CheckIndexMask(const cv::Mat& mask, const ImageRecord& r) {
+  if (mask.empty()) return;
+  if (mask.type() != CV_8UC1)
+    throw InputError(Str("image ", r.id, ": index mask is not 8-bit single-channel (CV_8UC1)"));
+  if (mask.cols != r.width || mask.rows != r.height)
+    throw InputError(Str("image ", r.id, ": index mask is ", mask.cols, " x ", mask.rows,
+                         ", the image ", r.width, " x ", r.height));
+  const int n = static_cast<int>(r.objects.size());
+  for (int y = 0; y < mask.rows; ++y) {
+    const uint8_t* p = mask.ptr<uint8_t>(y);
+    for (int x = 0; x < mask.cols; ++x)
+      if (p[x] > n && p[x] != 255)
+        throw InputError(Str("image ", r.id, ": index mask value ", int(p[x]), " at (x ", x,
+                             ", y ", y, ") is not 0, 255 or an object (1..", n, ")"));
+  }
+}
+
+InstanceMaskFn SegmentationObjectMasks(const fs::path& root) {
+  return [root](const ImageRecord& r) -> cv::Mat {
+    const fs::path png = root / "SegmentationObject" / (r.id + ".png");
+    std::error_code ec;
+    if (!fs::is_regular_file(png, ec)) return {};
+    return ReadIndexMask(png);
+  };
+}
+
+cv::Mat ClassMaskFromInstances(const cv::Mat& index_mask, const ImageRecord& r,
+                               const std::vector<std::string>& classes) {
+  VA_CHECK(index_mask.type() == CV_8UC1, "index mask must be CV_8UC1");
+  VA_CHECK(classes.size() <= 254, "more than 254 classes cannot be a class index mask");
+  std::array<uint8_t, 256> lut{};
+  for (int v = 0; v < 256; ++v) lut[v] = uint8_t(v == 255 ? 255 : 0);
+  for (size_t k = 0; k < r.objects.size() && k < 254; ++k) {
+    const auto it = std::find(classes.begin(), classes.end(), r.objects[k].name);
+    if (it == classes.end())
+      throw InputError(Str("image ", r.id, ": object ", k + 1, " class '", r.objects[k].name,
+                           "' is not in the class list of the class masks"));
+    lut[k + 1] = uint8_t(1 + (it - classes.begin()));
+  }
+  cv::Mat out(index_mask.size(), CV_8UC1);
+  for (int y = 0; y < index_mask.rows; ++y) {
+    const uint8_t* p = index_mask.ptr<uint8_t>(y);
+    uint8_t* q = out.ptr<uint8_t>(y);
+    for (int x = 0; x < index_mask.cols; ++x) q[x] = lut[p[x]];
+  }
+  return out;
 }
 
 cv::Mat InstanceMask(const cv::Mat& index_mask, int index) {

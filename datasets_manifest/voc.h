@@ -11,6 +11,7 @@
 #pragma once
 
 #include <filesystem>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -47,9 +48,33 @@ ImageRecord ReadVocAnnotation(const fs::path& xml, const VocReadOptions& options
 ImageRecord ParseVocAnnotation(const std::string& xml_text, const std::string& source,
                                const std::string& id, const VocReadOptions& options = {});
 
+// An image's instance index mask, as VOC's SegmentationObject: CV_8UC1 of record.height x
+// record.width, value k (1-based) = the k-th object of record.objects, 0 = background,
+// 255 = void (unlabelled border or "don't care"); an empty Mat = no mask for that image.
+// Writers call it once per record, in record order, from the calling thread.
+using InstanceMaskFn = std::function<cv::Mat(const ImageRecord&)>;
+
+// Throws InputError "image ID: index mask ..." unless `mask` is CV_8UC1 of the record's
+// size with every value in {0, 1..record.objects.size(), 255}. An empty mask passes.
+void CheckIndexMask(const cv::Mat& mask, const ImageRecord& record);
+
+// An InstanceMaskFn reading ROOT/SegmentationObject/<id>.png (ReadIndexMask) when that file
+// exists, else returning an empty Mat. The masks are not checked here (the writers do).
+InstanceMaskFn SegmentationObjectMasks(const fs::path& root);
+
 struct VocWriteOptions {
   std::string folder = "VOC";          // <folder>
   std::string database = "viewaug";    // <source><database>
+  // WriteVocDataset only: each image's instance mask (see InstanceMaskFn). Default: none, and
+  // every record's <segmented> is written as it is. When set, a record whose mask is not
+  // empty gets SegmentationObject/<id>.png (WriteIndexMask), SegmentationClass/<id>.png
+  // (when write_class_masks) and <segmented>1; one without gets <segmented>0; the ids with
+  // masks are listed in ImageSets/Segmentation/<set>.txt.
+  InstanceMaskFn instance_masks;
+  // With instance_masks: also write SegmentationClass/<id>.png, pixel = 1 + the position of
+  // the object's class in WriteVocDataset's `classes` (VOC: 1 aeroplane ... 20 tvmonitor),
+  // 0 and 255 kept. Default true.
+  bool write_class_masks = true;
   bool Check(std::string* why) const { return true; }
 };
 
@@ -122,7 +147,9 @@ VocDataset LoadVocDataset(const fs::path& root, const std::string& set,
                           const VocLoadOptions& options = {});
 
 // Writes a whole dataset: Annotations/<id>.xml for each record, ImageSets/Main/<set>.txt and
-// <cls>_<set>.txt for each class in `classes` (ClassLabels). Images are not copied.
+// <cls>_<set>.txt for each class in `classes` (ClassLabels), and the masks of
+// options.instance_masks (see VocWriteOptions). Images are not copied. Throws InputError for
+// a mask that fails CheckIndexMask, or (class masks) an object class not in `classes`.
 void WriteVocDataset(const fs::path& root, const std::string& set,
                      const std::vector<ImageRecord>& records,
                      const std::vector<std::string>& classes,
@@ -137,6 +164,22 @@ void WriteVocDataset(const fs::path& root, const std::string& set,
 // grayscale PNGs are returned as they are. Throws InputError for a file that is not a PNG, a
 // corrupt PNG, or a colour (RGB) PNG.
 cv::Mat ReadIndexMask(const fs::path& png);
+
+// Writes `index_mask` (CV_8UC1, any values) atomically as an 8-bit palette PNG with the VOC
+// colormap (VocColor: 0 black, 1 (128, 0, 0), 2 (0, 128, 0), ..., 255 = void (224, 224, 192)),
+// as VOC's SegmentationObject/ and SegmentationClass/ files, so that ReadIndexMask returns
+// the same indices. The bytes depend on the mask only (fixed zlib level, no time chunk).
+void WriteIndexMask(const fs::path& png, const cv::Mat& index_mask);
+// The PNG file bytes WriteIndexMask writes.
+std::string EncodeIndexMaskPng(const cv::Mat& index_mask);
+// The VOC colormap colour (R, G, B) of a palette index (VOCdevkit VOClabelcolormap.m).
+cv::Vec3b VocColor(int index);
+
+// A class index mask from an instance index mask: instance k -> 1 + position of
+// record.objects[k - 1].name in `classes`; 0 and 255 kept. Requires CheckIndexMask to pass;
+// throws InputError for a class not in `classes`.
+cv::Mat ClassMaskFromInstances(const cv::Mat& index_mask, const ImageRecord& record,
+                               const std::vector<std::string>& classes);
 
 // The binary mask (255 inside, 0 outside) of instance `index` (>= 1) of an index mask.
 cv::Mat InstanceMask(const cv::Mat& index_mask, int index);

@@ -135,5 +135,49 @@ TEST(Yolo, WritesLabelsClassesAndYaml) {
   EXPECT_THROW(WriteYolo(dir.path(), Records(), o), InputError);
 }
 
+
+// Two classes, given in a non-sorted order, plus a listed class without objects: each line
+// carries its object's position in the list, and data.yaml / classes.txt list all three.
+TEST(Yolo, TwoClassesEachLineUsesItsClassIndex) {
+  ImageRecord r;
+  r.id = "m1";
+  r.filename = "m1.jpg";
+  r.width = 100;
+  r.height = 50;
+  const std::vector<std::pair<std::string, Box>> objects = {
+      {"chair", {1, 1, 10, 10}}, {"car", {11, 1, 20, 10}}, {"chair", {21, 1, 30, 10}},
+      {"car", {31, 11, 40, 50}}};
+  for (const auto& [name, box] : objects) {
+    Object o;
+    o.name = name;
+    o.box = box;
+    r.objects.push_back(o);
+  }
+  YoloOptions o;
+  o.classes = {"sofa", "car", "chair"};  // sofa 0 (no object), car 1, chair 2
+  test::TempDir dir;
+  WriteYolo(dir.path(), {r}, o);
+  // Hand-computed: chair 1..10 -> cx 5 / 100, cy 5 / 50, w 0.1, h 0.2; car 11..20 -> cx 0.15;
+  // chair 21..30 -> cx 0.25; car x 31..40, y 11..50 -> cx 0.35, cy 30 / 50, h 40 / 50.
+  EXPECT_EQ(ReadFile(dir.path() / "labels/m1.txt"),
+            "2 0.05 0.1 0.1 0.2\n"
+            "1 0.15 0.1 0.1 0.2\n"
+            "2 0.25 0.1 0.1 0.2\n"
+            "1 0.35 0.6 0.1 0.8\n");
+  EXPECT_EQ(ReadFile(dir.path() / "classes.txt"), "sofa\ncar\nchair\n");
+  const std::string yaml = ReadFile(dir.path() / "data.yaml");
+  EXPECT_NE(yaml.find("nc: 3\nnames:\n  0: \"sofa\"\n  1: \"car\"\n  2: \"chair\"\n"),
+            std::string::npos)
+      << yaml;
+  // Without a list: sorted names, car 0, chair 1.
+  test::TempDir dir2;
+  WriteYolo(dir2.path(), {r});
+  EXPECT_EQ(ReadFile(dir2.path() / "labels/m1.txt"),
+            "1 0.05 0.1 0.1 0.2\n"
+            "0 0.15 0.1 0.1 0.2\n"
+            "1 0.25 0.1 0.1 0.2\n"
+            "0 0.35 0.6 0.1 0.8\n");
+}
+
 }  // namespace
 }  // namespace viewaug

@@ -2,6 +2,9 @@
 
 #include <cmath>
 #include <fstream>
+#include <map>
+#include <optional>
+#include <set>
 #include <sstream>
 
 #include <gtest/gtest.h>
@@ -217,6 +220,180 @@ TEST(DatasetInfoViewbench, CountsMatchAnIndependentScan) {
       for (const auto& c : row) got.push_back(c.get<int64_t>());
     EXPECT_EQ(got, hist);
   }
+}
+
+// Two classes and a listed class without objects, counted by hand.
+std::vector<ImageRecord> TwoClasses() {
+  auto obj = [](const std::string& name, double w, bool occl, bool trunc, bool diff,
+                std::optional<std::pair<double, double>> az_el) {
+    Object o;
+    o.name = name;
+    o.box = {1, 1, w, 10};
+    o.occluded = occl;
+    o.truncated = trunc;
+    o.difficult = diff;
+    if (az_el) o.viewpoint = ViewParams{az_el->first, az_el->second, 3, 50, 0, 0, 0};
+    return o;
+  };
+  ImageRecord a, b, c, d;
+  a.id = "a", b.id = "b", c.id = "c", d.id = "d";
+  for (ImageRecord* r : {&a, &b, &c, &d}) {
+    r->filename = r->id + ".jpg";
+    r->width = 100;
+    r->height = 50;
+  }
+  a.objects = {obj("car", 10, true, false, false, {{0, 5}}),
+               obj("car", 20, false, true, false, {{90, 5}}),
+               obj("chair", 5, false, false, true, {{180, 25}})};
+  b.objects = {obj("chair", 7, true, true, false, {{270, 15}}),
+               obj("chair", 9, false, false, false, std::nullopt)};
+  c.objects = {obj("car", 30, true, false, true, {{350, -3}})};
+  return {a, b, c, d};
+}
+
+TEST(DatasetInfo, PerClassCountsSharesAndHistograms) {
+  const DatasetInfo info = ComputeDatasetInfo(TwoClasses(), {}, {"car", "chair", "sofa"});
+  ASSERT_EQ(info.classes.size(), 3u);
+  const ClassInfo& car = info.classes.at("car");
+  EXPECT_EQ(car.objects, 3);
+  EXPECT_EQ(car.images, 2);
+  EXPECT_EQ(car.occluded, 2);
+  EXPECT_EQ(car.truncated, 1);
+  EXPECT_EQ(car.difficult, 1);
+  EXPECT_EQ(car.with_viewpoint, 3);
+  EXPECT_DOUBLE_EQ(car.OccludedShare(), 2.0 / 3.0);
+  EXPECT_DOUBLE_EQ(car.TruncatedShare(), 1.0 / 3.0);
+  EXPECT_EQ(car.width.median, 20);
+  // Centred 30-degree azimuth bins, 10-degree elevation bins from -90: (0, 5) and (350, -3)
+  // fall in azimuth bin 0, elevation bins 9 and 8; (90, 5) in azimuth bin 3.
+  EXPECT_EQ(info.Count("car", 9, 0), 1);
+  EXPECT_EQ(info.Count("car", 8, 0), 1);
+  EXPECT_EQ(info.Count("car", 9, 3), 1);
+  const ClassInfo& chair = info.classes.at("chair");
+  EXPECT_EQ(chair.objects, 3);
+  EXPECT_EQ(chair.images, 2);
+  EXPECT_EQ(chair.occluded, 1);
+  EXPECT_EQ(chair.truncated, 1);
+  EXPECT_EQ(chair.difficult, 1);
+  EXPECT_EQ(chair.with_viewpoint, 2);
+  EXPECT_EQ(chair.width.median, 7);
+  EXPECT_EQ(info.Count("chair", 11, 6), 1);  // (180, 25)
+  EXPECT_EQ(info.Count("chair", 10, 9), 1);  // (270, 15)
+  for (const auto& [name, c] : info.classes) {
+    int64_t total = 0;
+    for (int64_t n : c.histogram) total += n;
+    EXPECT_EQ(total, c.with_viewpoint - c.outside_range) << name;
+  }
+  // The overall histogram is the sum of the classes'.
+  for (size_t i = 0; i < info.histogram.size(); ++i)
+    EXPECT_EQ(info.histogram[i], car.histogram[i] + chair.histogram[i]);
+  const ClassInfo& sofa = info.classes.at("sofa");
+  EXPECT_EQ(sofa.objects, 0);
+  EXPECT_EQ(sofa.OccludedShare(), 0.0);
+  EXPECT_EQ(sofa.histogram.size(), info.histogram.size());
+
+  const nlohmann::json j = DatasetInfoJson(info);
+  EXPECT_EQ(j["classes"]["car"]["occluded_share"], 2.0 / 3.0);
+  EXPECT_EQ(j["classes"]["chair"]["difficult_share"], 1.0 / 3.0);
+  EXPECT_EQ(j["classes"]["chair"]["viewpoint_histogram"]["counts"][11][6], 1);
+  EXPECT_EQ(j["classes"]["car"]["viewpoint_histogram"]["counts"][8][0], 1);
+  EXPECT_EQ(j["classes"]["car"]["box"]["width"]["max"], 30.0);
+  EXPECT_EQ(j["classes"]["sofa"]["objects"], 0);
+  const std::string text = DatasetInfoText(info);
+  EXPECT_NE(text.find("viewpoints of class car: 3 of 3 objects"), std::string::npos) << text;
+  EXPECT_NE(text.find("viewpoints of class chair: 2 of 3 objects"), std::string::npos) << text;
+  EXPECT_NE(text.find("66.7%"), std::string::npos) << text;
+  EXPECT_EQ(PlotViewpointHistogram(info, "chair").type(), CV_8UC3);
+  EXPECT_EQ(PlotViewpointHistogram(info, "sofa").type(), CV_8UC3);
+}
+
+TEST(DatasetInfoCli, PerClassPlots) {
+  test::TempDir dir;
+  WriteVocDataset(dir.path(), "all", TwoClasses(), {"car", "chair"});
+  std::string out;
+  const fs::path png = dir.path() / "views.png";
+  ASSERT_EQ(RunCli({"--voc", dir.path().string(), "--set", "all", "--plot", png.string()}, &out), 0);
+  EXPECT_FALSE(cv::imread(png.string()).empty());
+  EXPECT_FALSE(cv::imread((dir.path() / "views_car.png").string()).empty());
+  EXPECT_FALSE(cv::imread((dir.path() / "views_chair.png").string()).empty());
+  EXPECT_NE(out.find("views_chair.png"), std::string::npos) << out;
+}
+
+// viewbench-multi: per-class counts, flag shares and histograms against a plain text scan of
+// every XML, object block by object block.
+TEST(DatasetInfoViewbench, MultiPerClassCountsMatchAnIndependentScan) {
+  const fs::path root = fs::path(VIEWAUG_SHARED_DIR) / "benchmarks/viewbench-multi";
+  if (!fs::exists(root / "ImageSets/Main")) GTEST_SKIP() << root << " is absent";
+  auto tag = [](const std::string& text, const std::string& name) -> std::string {
+    const size_t p = text.find("<" + name + ">");
+    if (p == std::string::npos) return "";
+    const size_t b = p + name.size() + 2;
+    return text.substr(b, text.find("</" + name + ">", b) - b);
+  };
+  int64_t all_objects = 0;
+  for (const std::string set : {"train", "test", "test_rare", "test_common", "train_neg"}) {
+    SCOPED_TRACE(set);
+    struct Expected {
+      int64_t objects = 0, images = 0, occluded = 0, truncated = 0, difficult = 0;
+      std::vector<int64_t> hist = std::vector<int64_t>(12 * 18, 0);
+    };
+    std::map<std::string, Expected> expected;
+    std::ifstream in(root / "ImageSets/Main" / (set + ".txt"));
+    std::string line;
+    while (std::getline(in, line)) {
+      if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
+      const std::string id = line.substr(0, line.find_first_of(" \t\r"));
+      const std::string xml = ReadFile(root / "Annotations" / (id + ".xml"));
+      std::set<std::string> seen;
+      for (size_t p = xml.find("<object>"); p != std::string::npos; p = xml.find("<object>", p + 1)) {
+        const std::string block = xml.substr(p, xml.find("</object>", p) - p);
+        const std::string name = tag(block, "name");
+        Expected& e = expected[name];
+        ++e.objects;
+        if (seen.insert(name).second) ++e.images;
+        e.occluded += tag(block, "occluded") == "1";
+        e.truncated += tag(block, "truncated") == "1";
+        e.difficult += tag(block, "difficult") == "1";
+        const std::string az = tag(block, "azimuth"), el = tag(block, "elevation");
+        if (!az.empty()) {
+          const double a = std::stod(az), l = std::stod(el);
+          const int ab = static_cast<int>(std::floor(std::fmod(a + 15.0 + 720.0, 360.0) / 30.0)) % 12;
+          const int eb = std::min(17, static_cast<int>(std::floor((l + 90.0) / 10.0)));
+          ++e.hist[eb * 12 + ab];
+        }
+      }
+    }
+    std::string out;
+    ASSERT_EQ(RunCli({"--voc", root.string(), "--set", set, "--json"}, &out), 0);
+    const nlohmann::json j = nlohmann::json::parse(out);
+    EXPECT_EQ(j["classes"].size(), expected.size());
+    for (const auto& [name, e] : expected) {
+      SCOPED_TRACE(name);
+      const nlohmann::json& c = j["classes"][name];
+      EXPECT_EQ(c["objects"], e.objects);
+      EXPECT_EQ(c["images"], e.images);
+      EXPECT_EQ(c["occluded"], e.occluded);
+      EXPECT_EQ(c["truncated"], e.truncated);
+      EXPECT_EQ(c["difficult"], e.difficult);
+      EXPECT_DOUBLE_EQ(c["occluded_share"].get<double>(), double(e.occluded) / e.objects);
+      std::vector<int64_t> got;
+      for (const auto& row : c["viewpoint_histogram"]["counts"])
+        for (const auto& n : row) got.push_back(n.get<int64_t>());
+      EXPECT_EQ(got, e.hist);
+      if (set == "test") all_objects += e.objects;
+    }
+    // The class image sets agree: images with a non-difficult object of the class.
+    for (const auto& [name, e] : expected) {
+      int64_t positives = 0, present = 0;
+      for (const auto& l : ReadClassImageSet(root, name, set)) {
+        positives += l.label == 1;
+        present += l.label >= 0;
+      }
+      EXPECT_EQ(present, e.images) << name;
+      EXPECT_LE(positives, e.images) << name;
+    }
+  }
+  EXPECT_GT(all_objects, 0);
 }
 
 }  // namespace

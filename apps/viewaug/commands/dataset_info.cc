@@ -1,5 +1,7 @@
 // viewaug dataset-info --voc ROOT --set NAME [--json] [--plot PNG]: counts, box sizes and the
-// azimuth x elevation histogram of a VOC-layout set (datasets_manifest/dataset_info.h).
+// azimuth x elevation histogram of a VOC-layout set, overall and per class
+// (datasets_manifest/dataset_info.h). With several classes, --plot X.png also writes one
+// heatmap per class, X_<class>.png beside it.
 #include <iostream>
 
 #include "apps/viewaug/commands/cli_util.h"
@@ -21,7 +23,9 @@ int RunDatasetInfo(const Args& args) {
   app.add_option("--voc", root, "Dataset root (holding Annotations/, ImageSets/Main/)")->required();
   app.add_option("--set", set, "Image set name (ImageSets/Main/NAME.txt)")->required();
   app.add_flag("--json", json, "Print machine-readable JSON instead of text");
-  app.add_option("--plot", plot, "Write the azimuth x elevation heatmap to this PNG");
+  app.add_option("--plot", plot,
+                 "Write the azimuth x elevation heatmap to this PNG (and, with several classes, "
+                 "one per class to PNG's stem + _CLASS.png)");
   app.add_option("--azimuth-bin", opt.azimuth_bin_deg, "Azimuth bin width in degrees (divides 360)")
       ->capture_default_str();
   app.add_flag("--azimuth-bins-from-zero", from_zero,
@@ -56,6 +60,14 @@ int RunDatasetInfo(const Args& args) {
     if (!plot.empty()) {
       WriteImage(plot, PlotViewpointHistogram(info));
       if (!json) std::cout << "wrote " << plot << "\n";
+      if (info.classes.size() > 1) {
+        const fs::path p(plot);
+        for (const auto& [name, c] : info.classes) {
+          const fs::path out = p.parent_path() / (p.stem().string() + "_" + name + p.extension().string());
+          WriteImage(out, PlotViewpointHistogram(info, name));
+          if (!json) std::cout << "wrote " << out.string() << "\n";
+        }
+      }
     }
     return 0;
   });
