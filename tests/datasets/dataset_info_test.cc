@@ -214,7 +214,9 @@ TEST(DatasetInfoViewbench, CountsMatchAnIndependentScan) {
     EXPECT_EQ(j["objects"], objects);
     EXPECT_EQ(j["difficult"], difficult);
     EXPECT_EQ(j["truncated"], truncated);
-    if (objects > 0) EXPECT_EQ(j["classes"]["car"]["images"], positives);
+    if (objects > 0) {
+      EXPECT_EQ(j["classes"]["car"]["images"], positives);
+    }
     std::vector<int64_t> got;
     for (const auto& row : j["viewpoint_histogram"]["counts"])
       for (const auto& c : row) got.push_back(c.get<int64_t>());

@@ -113,7 +113,7 @@ TEST(CocoRle, MalformedJsonIsInputError) {
            {R"({"counts": [1, 2], "size": [-1, 3]})", "is not [height, width]"},
            {R"({"counts": [1, 2], "size": [2, 2]})", "counts sum to 3, not height * width = 4"},
            {R"({"counts": [1, -2], "size": [1, 1]})", "counts[1] -2 is not a non-negative"},
-           {R"({"counts": "0~", "size": [1, 1]})", "holds the character '~'"},
+           {R"({"counts": "0~", "size": [1, 1]})", "hold the character '~'"},
            {R"({"counts": "T", "size": [1, 1]})", "end inside a number"},
            {R"({"counts": "0O", "size": [1, 1]})", "is -1 (not a run length)"},
            {R"({"counts": 3, "size": [1, 1]})", "neither a list nor a string"}}) {
