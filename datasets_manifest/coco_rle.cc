@@ -123,9 +123,11 @@ CocoRle RleFromJson(const nlohmann::json& j, const std::string& where) {
   auto non_negative_int = [](const nlohmann::json& v) {
     return v.is_number_unsigned() || (v.is_number_integer() && v.get<int64_t>() >= 0);
   };
-  if (!size.is_array() || size.size() != 2 || !non_negative_int(size[0]) ||
-      !non_negative_int(size[1]) || size[0].get<int64_t>() > (1 << 30) ||
-      size[1].get<int64_t>() > (1 << 30))
+  // A side above 2^30 px is no image: refused before anything is sized from it.
+  auto side = [&](const nlohmann::json& v) {
+    return non_negative_int(v) && v.get<uint64_t>() <= (uint64_t(1) << 30);
+  };
+  if (!size.is_array() || size.size() != 2 || !side(size[0]) || !side(size[1]))
     throw InputError(Str(where, ": RLE \"size\" ", size.dump(),
                          " is not [height, width] (non-negative integers)"));
   CocoRle rle;

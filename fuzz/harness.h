@@ -91,6 +91,41 @@ inline void Voc(const std::string& bytes) {
 }  // namespace viewaug::fuzz
 #endif
 
+#if defined(VIEWAUG_FUZZ_ALL) || defined(VIEWAUG_FUZZ_VOC)
+#include <opencv2/core.hpp>
+
+#include "datasets_manifest/coco_rle.h"
+namespace viewaug::fuzz {
+// Instance masks. First byte even: the rest is a COCO RLE JSON object (list or compressed
+// counts); what parses must decode (when at most 2^22 pixels) and re-encode to the same
+// mask. Odd: the rest is an index mask PNG; what reads must write and read back the same.
+inline void Rle(const std::string& bytes) {
+  if (bytes.empty()) return;
+  const std::string rest = bytes.substr(1);
+  try {
+    if (static_cast<uint8_t>(bytes[0]) % 2 == 0) {
+      const nlohmann::json j = nlohmann::json::parse(rest, nullptr, /*allow_exceptions=*/false);
+      if (j.is_discarded()) return;
+      const CocoRle rle = RleFromJson(j, "fuzz.json");
+      if (int64_t(rle.height) * rle.width > (int64_t(1) << 22)) return;
+      const cv::Mat m = DecodeRle(rle);
+      VA_CHECK(EncodeRle(m).Area() == rle.Area(), "RLE area changes on re-encoding");
+      VA_CHECK(m.empty() || cv::countNonZero(DecodeRle(EncodeRle(m)) != m) == 0,
+               "RLE round trip differs");
+      (void)RleFromJson(RleToJson(rle, true), "compressed");
+    } else {
+      const cv::Mat m = ReadIndexMask(WriteScratch("mask.png", rest));
+      if (m.empty()) return;
+      WriteScratch("back.png", EncodeIndexMaskPng(m));
+      VA_CHECK(cv::countNonZero(ReadIndexMask(ScratchDir() / "back.png") != m) == 0,
+               "index mask PNG round trip differs");
+    }
+  } catch (const InputError&) {
+  }
+}
+}  // namespace viewaug::fuzz
+#endif
+
 #if defined(VIEWAUG_FUZZ_ALL) || defined(VIEWAUG_FUZZ_MESH)
 #include "augment/mesh/import.h"
 namespace viewaug::fuzz {

@@ -3,7 +3,7 @@
 # and runs each for SECONDS, starting from the seed corpus fuzz/corpus/<target>/.
 # Usage:
 #   scripts/fuzz.sh install            installs clang + libclang-rt-14-dev (not needed by the normal build)
-#   scripts/fuzz.sh SECONDS [TARGET..] builds, then runs every target (or the named ones: manifest voc
+#   scripts/fuzz.sh SECONDS [TARGET..] builds, then runs every target (or the named ones: manifest voc rle
 #                                      obj off sh3f exr dpm_model comp3) for SECONDS each
 # Environment: JOBS (build jobs, default 2), FUZZ_BUILD (default ROOT/build-fuzz).
 # The working corpus (seeds + what the fuzzer adds) is FUZZ_BUILD/corpus/<target>; crashes,
@@ -11,7 +11,7 @@
 # script exit 1. Keep each crasher as a regression test in tests/hardening/.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
-all_targets=(manifest voc obj off sh3f exr dpm_model comp3)
+all_targets=(manifest voc rle obj off sh3f exr dpm_model comp3)
 
 if [[ ${1:-} == install ]]; then
   exec "$root/scripts/setup.sh" clang libclang-rt-14-dev
