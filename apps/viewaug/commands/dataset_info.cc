@@ -14,7 +14,8 @@
 namespace viewaug::cli {
 
 int RunDatasetInfo(const Args& args) {
-  CLI::App app{"Counts, box sizes and the viewpoint histogram of a PASCAL VOC layout set",
+  CLI::App app{"Counts, flag shares, box sizes and the viewpoint histogram of a PASCAL VOC layout "
+               "set, overall and per class",
                "viewaug dataset-info"};
   std::string root, set, plot;
   bool json = false, check_images = false, no_bounds = false, from_zero = false;
@@ -63,7 +64,8 @@ int RunDatasetInfo(const Args& args) {
       if (info.classes.size() > 1) {
         const fs::path p(plot);
         for (const auto& [name, c] : info.classes) {
-          const fs::path out = p.parent_path() / (p.stem().string() + "_" + name + p.extension().string());
+          const fs::path out =
+              p.parent_path() / (p.stem().string() + "_" + name + p.extension().string());
           WriteImage(out, PlotViewpointHistogram(info, name));
           if (!json) std::cout << "wrote " << out.string() << "\n";
         }

@@ -8,7 +8,7 @@ namespace viewaug::cli {
 const std::vector<Command>& Commands() {
   static const std::vector<Command> kCommands = {
       {"validate", "Check manifests: exit 0, or 2 with one line per problem", RunValidate},
-      {"dataset-info", "Counts, box sizes and the azimuth x elevation histogram of a VOC set (--json, --plot)", RunDatasetInfo},
+      {"dataset-info", "Counts, flag shares, box sizes and the azimuth x elevation histogram of a VOC set, overall and per class (--json, --plot)", RunDatasetInfo},
       {"inspect-mesh", "Describe a mesh or list a Sweet Home 3D catalog: triangles, materials, bounds, parts", RunInspectMesh},
       {"render", "Render a model's G-buffer (EXR) and PNG previews in the viewbench view convention", RunRender},
       {"synthesize", "Novel view of a photographed object from its aligned model (guided, reflectance maps, baselines)", RunSynthesize},
