@@ -366,10 +366,6 @@ bool AugmentRunOptions::Check(std::string* why) const {
 
 namespace {
 
-// An instance index mask as SegmentationObject/<id>.png: 8-bit grayscale of the indices (which
-// ReadIndexMask reads as they are).
-void WriteIndexPng(const fs::path& path, const cv::Mat& index) { WriteImage(path, index); }
-
 std::string HexKey(const json& j) {
   char b[17];
   std::snprintf(b, sizeof b, "%016llx", static_cast<unsigned long long>(HashString(j.dump())));
@@ -721,7 +717,7 @@ AugmentSummary RunAugmentation(const Manifest& m, const AugmentRunOptions& o, Al
         rec.objects.push_back(obj);
         for (const auto& other : cv.others.objects) rec.objects.push_back(other);
         WriteImage(out / "JPEGImages" / rec.filename, cv.image, m.composite.jpeg_quality);
-        WriteIndexPng(out / "SegmentationObject" / (sid + ".png"),
+        WriteIndexMask(out / "SegmentationObject" / (sid + ".png"),
                       SyntheticIndexMask(r.mask, cv.others, p.masks.segmented));
         WriteVocAnnotation(out / "Annotations" / (sid + ".xml"), rec);
         json pj = {{"id", sid}, {"dataset", w.dataset->name}, {"set", w.set}, {"source_image", w.record.id},
@@ -836,6 +832,21 @@ void FinalizeAugmentation(const Manifest& m, const fs::path& out) {
     if (f == "coco") {
       CocoOptions co;
       co.classes = classes;
+      // Instance masks: the synthetic images' and the originals' copied SegmentationObject
+      // PNGs. A source mask that does not fit its annotation is left out (box only), with a warning.
+      co.instance_masks = [&out](const ImageRecord& r) -> cv::Mat {
+        const fs::path png = out / "SegmentationObject" / (r.id + ".png");
+        std::error_code ec;
+        if (!fs::exists(png, ec)) return {};
+        try {
+          cv::Mat mask = ReadIndexMask(png);
+          CheckIndexMask(mask, r);
+          return mask;
+        } catch (const InputError& e) {
+          LogWarning(png.string(), ": not used for coco.json segmentation (", e.what(), ")");
+          return {};
+        }
+      };
       WriteCoco(out / "coco.json", all, co);
     }
     if (f == "yolo") {

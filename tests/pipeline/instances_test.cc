@@ -16,6 +16,7 @@
 #include "core/io.h"
 #include "core/log.h"
 #include "core/parallel.h"
+#include "datasets_manifest/coco_rle.h"
 #include "datasets_manifest/voc.h"
 
 namespace viewaug {
@@ -310,6 +311,24 @@ TEST_F(MultiInstanceAugment, EveryInstanceKeepsItsAnnotation) {
   ASSERT_EQ(coco["categories"].size(), 2u);
   EXPECT_EQ(coco["categories"][1]["name"], "chair");
   RecordProperty("dropped_instances", dropped);
+  // Every annotation of a synthetic image carries its instance mask as RLE: it decodes to the
+  // SegmentationObject pixels of its index exactly, and area is their count.
+  std::map<int, std::string> image_ids;
+  for (const auto& im : coco["images"]) image_ids[im["id"].get<int>()] = im["voc_id"].get<std::string>();
+  std::map<std::string, int> next_index;
+  int decoded = 0;
+  for (const auto& a : coco["annotations"]) {
+    const std::string id = image_ids.at(a["image_id"].get<int>());
+    const int k = ++next_index[id];
+    if (id.find("_o") == std::string::npos) continue;  // an original
+    ASSERT_TRUE(a["segmentation"].is_object()) << id;
+    const cv::Mat rle = DecodeRle(RleFromJson(a["segmentation"], id));
+    const cv::Mat expected = ReadIndexMask(out / "SegmentationObject" / (id + ".png")) == k;
+    EXPECT_EQ(cv::countNonZero(rle != expected), 0) << id << " object " << k;
+    EXPECT_EQ(a["area"].get<double>(), cv::countNonZero(expected)) << id;
+    ++decoded;
+  }
+  EXPECT_GT(decoded, images);
 }
 
 TEST_F(MultiInstanceAugment, SameBytesForThreadsShardsAndResume) {
