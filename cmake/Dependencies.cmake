@@ -12,6 +12,7 @@ find_package(CLI11 REQUIRED)                    # target: CLI11::CLI11
 find_package(pugixml REQUIRED)                  # target: pugixml::pugixml
 find_package(libzip REQUIRED)                   # target: libzip::zip (needs zipcmp/zipmerge/ziptool installed)
 pkg_check_modules(MATIO REQUIRED IMPORTED_TARGET matio)   # no CMake config on Debian
+find_package(ZLIB REQUIRED)                     # target: ZLIB::ZLIB (checks .mat files matio reads leniently)
 if(VIEWAUG_BUILD_TESTS)
   find_package(GTest REQUIRED)
 endif()

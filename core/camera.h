@@ -8,6 +8,23 @@
 // corner of the image, y down; pixel (i, j) covers [i, i+1) x [j, j+1), so its centre is (i+.5, j+.5).
 //
 // Camera coordinates follow OpenCV: x right, y down, z forward (depth > 0 in front).
+//
+// Pascal3D+ viewpoints (datasets_manifest/pascal3d.h: Pascal3dToView, ViewToPascal3d).
+// Pascal3D+ (project_3d.m) stores azimuth a, elevation e (degrees), distance d (CAD units),
+// focal and viewport (pixel focal length = focal * viewport), principal point (px, py) in
+// MATLAB's 1-based pixel coordinates (pixel centres at integers) and an in-plane rotation theta
+// (degrees, turning the picture). Its camera sits at d (cos e sin a, -cos e cos a, sin e) about
+// the CAD origin, +Z up: our placement with the same angles. For a W x H image and CAD models
+// whose longest side is L CAD units (1 for models normalised as ours):
+//   azimuth = a mod 360          elevation = e             distance = d / L
+//   roll    = -theta             focal_mm  = focal * viewport * 36 / W
+//   shift_x = (W/2 - (px - 0.5)) / W                      shift_y = ((py - 0.5) - H/2) / W
+// and the inverse (written with focal = 1):
+//   a = azimuth   e = elevation   d = distance * L   theta = -roll   focal = 1
+//   viewport = focal_mm * W / 36   px = W/2 - shift_x W + 0.5   py = H/2 + shift_y W + 0.5
+// The one thing that does not map is the target: Pascal3D+ looks at the CAD origin, we at the
+// centre of the model's bounding box; they agree for models centred on their box (as
+// viewbench-multi's records assume).
 #pragma once
 
 #include <Eigen/Core>

@@ -186,3 +186,22 @@ inline void Comp3(const std::string& bytes) {
 }
 }  // namespace viewaug::fuzz
 #endif
+
+#if defined(VIEWAUG_FUZZ_ALL) || defined(VIEWAUG_FUZZ_PASCAL3D)
+#include "datasets_manifest/pascal3d.h"
+namespace viewaug::fuzz {
+// A Pascal3D+ .mat record (matio): what reads must convert to an ImageRecord, and write and
+// read back to the same number of objects.
+inline void Pascal3d(const std::string& bytes) {
+  const auto path = WriteScratch("record.mat", bytes);
+  try {
+    const Pascal3dRecord r = ReadPascal3dRecord(path);
+    (void)Pascal3dToImageRecord(r);
+    const auto again = ScratchDir() / "again.mat";
+    WritePascal3dRecord(again, r);
+    VA_CHECK(ReadPascal3dRecord(again).objects.size() == r.objects.size(), "pascal3d round trip differs");
+  } catch (const InputError&) {
+  }
+}
+}  // namespace viewaug::fuzz
+#endif

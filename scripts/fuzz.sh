@@ -4,14 +4,14 @@
 # Usage:
 #   scripts/fuzz.sh install            installs clang + libclang-rt-14-dev (not needed by the normal build)
 #   scripts/fuzz.sh SECONDS [TARGET..] builds, then runs every target (or the named ones: manifest voc
-#                                      obj off sh3f exr dpm_model comp3) for SECONDS each
+#                                      pascal3d obj off sh3f exr dpm_model comp3) for SECONDS each
 # Environment: JOBS (build jobs, default 2), FUZZ_BUILD (default ROOT/build-fuzz).
 # The working corpus (seeds + what the fuzzer adds) is FUZZ_BUILD/corpus/<target>; crashes,
 # leaks, timeouts and out-of-memory inputs go to FUZZ_BUILD/artifacts/<target>/ and make the
 # script exit 1. Keep each crasher as a regression test in tests/hardening/.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
-all_targets=(manifest voc obj off sh3f exr dpm_model comp3)
+all_targets=(manifest voc pascal3d obj off sh3f exr dpm_model comp3)
 
 if [[ ${1:-} == install ]]; then
   exec "$root/scripts/setup.sh" clang libclang-rt-14-dev

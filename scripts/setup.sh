@@ -6,7 +6,7 @@ set -euo pipefail
 # Build tools and libraries.
 PKGS=(build-essential cmake pkg-config ccache
       libopencv-dev libembree-dev libopenexr-dev libtbb-dev nlohmann-json3-dev libassimp-dev
-      libeigen3-dev libcli11-dev libpugixml-dev libzip-dev zipcmp zipmerge ziptool libmatio-dev
+      libeigen3-dev libcli11-dev libpugixml-dev libzip-dev zipcmp zipmerge ziptool libmatio-dev zlib1g-dev
       libgtest-dev libgmock-dev libbenchmark-dev libdlib-dev)
 # Data: CAD models, light probes, natural photos for negatives/backgrounds/whitening statistics.
 PKGS+=(sweethome3d-furniture blender-data opencv-doc)

@@ -20,7 +20,8 @@ namespace fs = std::filesystem;
 const std::map<std::string, std::function<void(const std::string&)>>& Harnesses() {
   static const std::map<std::string, std::function<void(const std::string&)>> h = {
       {"manifest", Manifest}, {"voc", Voc},   {"obj", Obj},           {"off", Off},
-      {"sh3f", Sh3f},         {"exr", Exr},   {"dpm_model", DpmModelFile}, {"comp3", Comp3}};
+      {"sh3f", Sh3f},         {"exr", Exr},   {"dpm_model", DpmModelFile}, {"comp3", Comp3},
+      {"pascal3d", Pascal3d}};
   return h;
 }
 
