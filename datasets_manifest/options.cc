@@ -156,7 +156,7 @@ std::vector<OptionError> OutputOptions::Errors() const {
   if (formats.empty()) r.Fail("formats", "must list at least one format");
   std::set<std::string> seen;
   for (size_t i = 0; i < formats.size(); ++i) {
-    r.OneOf(Str("formats/", i), formats[i], {"voc", "coco", "yolo"});
+    r.OneOf(Str("formats/", i), formats[i], {"voc", "coco", "yolo", "pascal3d"});
     if (!seen.insert(formats[i]).second) r.Fail(Str("formats/", i), Str("\"", formats[i], "\" is listed twice"));
   }
   if (synth_set.empty() || synth_set.find_first_of("/\\ ") != std::string::npos)

@@ -127,7 +127,7 @@ struct CompositeOptions : Checkable<CompositeOptions> {
 // "output": where and how results are written.
 struct OutputOptions : Checkable<OutputOptions> {
   std::string dir = "viewaug-out";          // relative to the manifest's folder
-  std::vector<std::string> formats = {"voc"};  // any of voc, coco, yolo
+  std::vector<std::string> formats = {"voc"};  // any of voc, coco, yolo, pascal3d (PASCAL3D/Annotations/<cls>_pascal/*.mat)
   bool provenance = true;                   // one JSON per synthetic image
   bool contact_sheet = true;                // a PNG of a sample of the output
   std::string synth_set = "synth";          // name of the synthesized image set

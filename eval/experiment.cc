@@ -16,6 +16,7 @@
 #include "core/parallel.h"
 #include "core/progress.h"
 #include "datasets_manifest/dataset_info.h"
+#include "datasets_manifest/dataset_loader.h"
 #include "datasets_manifest/voc.h"
 #include "detectors/dpm/model.h"
 #include "detectors/dpm/score.h"
@@ -71,7 +72,7 @@ std::vector<RowImage> CollectRowImages(const Manifest& m, const fs::path& augmen
   std::set<std::string> seen;
   for (const auto& t : row.train) {
     const SetRef ref = m.ParseSetRef(t);
-    const VocDataset ds = LoadVocDataset(m.Dataset(ref.dataset).root, ref.set);
+    const VocDataset ds = LoadDataset(m.Dataset(ref.dataset), ref.set, DatasetLoadOptionsFor(m));
     for (const auto& r : ds.images)
       if (seen.insert(r.id).second) out.push_back({ds.ImagePath(r), r, false});
   }
@@ -106,7 +107,7 @@ cv::Mat SourceViewGallery(const Manifest& m, const fs::path& augmented, const Ex
   std::vector<Group> groups;
   for (const auto& t : row.SynthSources()) {
     const SetRef ref = m.ParseSetRef(t);
-    const VocDataset src = LoadVocDataset(m.Dataset(ref.dataset).root, ref.set);
+    const VocDataset src = LoadDataset(m.Dataset(ref.dataset), ref.set, DatasetLoadOptionsFor(m));
     const VocDataset aug = LoadVocDataset(augmented, ref.set + "+" + m.output.synth_set);
     std::map<std::string, std::vector<std::pair<ImageRecord, fs::path>>> views;  // source image id -> views
     for (const auto& r : aug.images) {
@@ -205,7 +206,7 @@ std::vector<ExperimentResultRow> RunExperiment(const Manifest& m, const fs::path
   // Negatives for training.
   std::vector<DpmTrainImage> negatives;
   for (const auto& ref : m.negative_sets) {
-    const VocDataset ds = LoadVocDataset(m.Dataset(ref.dataset).root, ref.set);
+    const VocDataset ds = LoadDataset(m.Dataset(ref.dataset), ref.set, DatasetLoadOptionsFor(m));
     for (const auto& r : ds.images) {
       bool has = false;
       for (const auto& ob : r.objects) has |= ob.name == cls;
@@ -219,7 +220,7 @@ std::vector<ExperimentResultRow> RunExperiment(const Manifest& m, const fs::path
   std::map<std::string, std::pair<fs::path, ImageRecord>> test_images;
   for (const auto& t : m.evaluation.test_sets) {
     const SetRef ref = m.ParseSetRef(t);
-    tests.push_back(LoadVocDataset(m.Dataset(ref.dataset).root, ref.set));
+    tests.push_back(LoadDataset(m.Dataset(ref.dataset), ref.set, DatasetLoadOptionsFor(m)));
     for (const auto& r : tests.back().images) test_images.emplace(r.id, std::make_pair(tests.back().ImagePath(r), r));
   }
 

@@ -25,6 +25,7 @@
 #include "core/parallel.h"
 #include "core/progress.h"
 #include "core/rng.h"
+#include "datasets_manifest/dataset_loader.h"
 #include "datasets_manifest/voc.h"
 
 namespace viewaug {
@@ -126,7 +127,7 @@ std::vector<PilotSet> BuildPilotSets(const Manifest& m, const fs::path& out, con
   std::set<std::string> seen;
   for (const auto& t : m.experiment.rows[0].train) {
     const SetRef ref = m.ParseSetRef(t);
-    const VocDataset ds = LoadVocDataset(m.Dataset(ref.dataset).root, ref.set);
+    const VocDataset ds = LoadDataset(m.Dataset(ref.dataset), ref.set, DatasetLoadOptionsFor(m));
     for (const auto& r : ds.images) {
       bool has = false;
       for (const auto& ob : r.objects) has |= ob.name == cls.name && !ob.difficult;

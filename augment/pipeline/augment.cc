@@ -30,6 +30,8 @@
 #include "core/progress.h"
 #include "core/rng.h"
 #include "datasets_manifest/coco.h"
+#include "datasets_manifest/dataset_loader.h"
+#include "datasets_manifest/pascal3d.h"
 #include "datasets_manifest/voc.h"
 #include "datasets_manifest/yolo.h"
 
@@ -186,9 +188,9 @@ fs::path EnsureDataset(const Manifest& m, const DatasetSpec& d) {
     GenerateOptions g;
     g.seed = m.seed;
     GenerateBenchmark(*d.generate, d.root, g);
-  } else if (d.format != "voc") {
+  } else if (d.format != "voc" && d.format != "pascal3d") {
     throw InputError(Str(m.file.string(), ": dataset \"", d.name, "\": format ", d.format,
-                         " is not yet supported by augment (use voc)"));
+                         " is not supported by augment (use voc or pascal3d)"));
   }
   return d.root;
 }
@@ -381,7 +383,7 @@ AugmentSummary RunAugmentation(const Manifest& m, const AugmentRunOptions& o, Al
   for (const auto& ref : m.augment_sets) {
     const DatasetSpec& d = m.Dataset(ref.dataset);
     const fs::path root = EnsureDataset(m, d);
-    VocDataset ds = LoadVocDataset(root, ref.set);
+    VocDataset ds = LoadDataset(d, ref.set, DatasetLoadOptionsFor(m));
     // An empty set is a mistake in the manifest (or the dataset), not "nothing to do".
     if (ds.images.empty())
       throw InputError(Str((root / "ImageSets" / "Main" / (ref.set + ".txt")).string(), ": image set '", ref.set,
@@ -412,7 +414,7 @@ AugmentSummary RunAugmentation(const Manifest& m, const AugmentRunOptions& o, Al
     for (const auto& ref : m.negative_sets) {
       const DatasetSpec& d = m.Dataset(ref.dataset);
       const fs::path root = ensured.insert(d.name).second ? EnsureDataset(m, d) : d.root;
-      const VocDataset ds = LoadVocDataset(root, ref.set);
+      const VocDataset ds = LoadDataset(d, ref.set, DatasetLoadOptionsFor(m));
       for (const auto& rec : ds.images)
         if (listed.insert(Str(d.name, "/", rec.id)).second) negatives.push_back({d.name, rec.id, ds.ImagePath(rec)});
     }
@@ -598,7 +600,7 @@ void FinalizeAugmentation(const Manifest& m, const fs::path& out) {
   std::set<std::string> in_all(synth_ids.begin(), synth_ids.end());
   for (const auto& ref : m.augment_sets) {
     const DatasetSpec& d = m.Dataset(ref.dataset);
-    const VocDataset ds = LoadVocDataset(d.root, ref.set);
+    const VocDataset ds = LoadDataset(d, ref.set, DatasetLoadOptionsFor(m));
     std::vector<ImageRecord> merged;
     for (const auto& rec : ds.images) {
       // Originals are copied so the output is a self-contained dataset.
@@ -622,6 +624,7 @@ void FinalizeAugmentation(const Manifest& m, const fs::path& out) {
   std::sort(all.begin(), all.end(), [](const ImageRecord& a, const ImageRecord& b) { return a.id < b.id; });
   for (const auto& f : m.output.formats) {
     if (f == "coco") WriteCoco(out / "coco.json", all);
+    if (f == "pascal3d") WritePascal3dRecords(out / "PASCAL3D", all, classes);
     if (f == "yolo") {
       // YOLO tools find labels/<id>.txt beside images/<id>.jpg: link the images there.
       for (const auto& r : all) {

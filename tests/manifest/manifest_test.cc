@@ -135,6 +135,18 @@ TEST(ManifestExamples, ViewbenchCarsIsValid) {
   EXPECT_TRUE(problems.empty()) << problems[0];
 }
 
+TEST(ManifestExamples, ViewbenchMultiPascal3dIsValid) {
+  const fs::path example = kSource / "datasets_manifest" / "examples" / "viewbench-multi-pascal3d.json";
+  if (!fs::exists(kSource / ".." / "shared" / "benchmarks" / "viewbench-multi" / "PASCAL3D"))
+    GTEST_SKIP() << "checkout is not beside shared/ (or viewbench-multi has no PASCAL3D folder)";
+  Manifest m;
+  const auto problems = ValidateManifest(example, &m);
+  ASSERT_TRUE(problems.empty()) << problems[0];
+  EXPECT_EQ(m.datasets[0].format, "pascal3d");
+  EXPECT_EQ(m.alignment.source, "annotation");
+  EXPECT_EQ(m.output.formats.back(), "pascal3d");
+}
+
 TEST(ManifestExamples, Voc2007Pascal3dIsValidOnItsLayout) {
   // Builds the folder layout the example expects in a temporary folder, then validates it there.
   const fs::path dir = fs::temp_directory_path() / Str("viewaug_p3d_", ::getpid());

@@ -15,6 +15,7 @@
 #include "core/io.h"
 #include "core/parallel.h"
 #include "core/rng.h"
+#include "datasets_manifest/dataset_loader.h"
 #include "datasets_manifest/manifest.h"
 #include "datasets_manifest/voc.h"
 
@@ -60,7 +61,7 @@ int RunAlign(const Args& args) {
     std::vector<Item> items;
     for (const auto& ref : sets) {
       const DatasetSpec& spec = m.Dataset(ref.dataset);
-      datasets.push_back(std::make_unique<VocDataset>(LoadVocDataset(spec.root, ref.set)));
+      datasets.push_back(std::make_unique<VocDataset>(LoadDataset(spec, ref.set, DatasetLoadOptionsFor(m))));
       const VocDataset& ds = *datasets.back();
       int count = 0;
       for (int i = 0; i < static_cast<int>(ds.images.size()); ++i) {

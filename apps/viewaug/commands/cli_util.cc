@@ -4,6 +4,7 @@
 
 #include "core/error.h"
 #include "core/log.h"
+#include "datasets_manifest/dataset_loader.h"
 
 namespace viewaug::cli {
 
@@ -44,6 +45,20 @@ void AddCommonOptions(CLI::App& app, CommonOptions* o) {
 void ApplyCommonOptions(const CommonOptions& o) {
   if (o.quiet) SetLogLevel(LogLevel::kError);
   if (o.verbose) SetLogLevel(LogLevel::kDebug);
+}
+
+VocDataset LoadCliDataset(const std::string& voc_root, const std::string& pascal3d_root,
+                          const std::string& set, const VocLoadOptions& options) {
+  DatasetSpec d;
+  d.name = voc_root;
+  d.root = voc_root;
+  if (!pascal3d_root.empty()) {
+    d.format = "pascal3d";
+    d.pascal3d = pascal3d_root;
+  }
+  DatasetLoadOptions o;
+  o.voc = options;
+  return LoadDataset(d, set, o);
 }
 
 }  // namespace viewaug::cli

@@ -8,6 +8,7 @@
 #include <CLI/CLI.hpp>
 
 #include "apps/viewaug/commands/commands.h"
+#include "datasets_manifest/voc.h"
 
 namespace viewaug::cli {
 
@@ -24,5 +25,11 @@ struct CommonOptions {
 };
 void AddCommonOptions(CLI::App& app, CommonOptions* options);
 void ApplyCommonOptions(const CommonOptions& options);
+
+// Image set `set` of the VOC root `voc_root`; with a non-empty `pascal3d_root` (--pascal3d) as
+// a Pascal3D+ dataset: the viewpoints of every class folder's records are attached
+// (datasets_manifest/dataset_loader.h), and unmatched records are reported as a warning.
+VocDataset LoadCliDataset(const std::string& voc_root, const std::string& pascal3d_root,
+                          const std::string& set, const VocLoadOptions& options = {});
 
 }  // namespace viewaug::cli

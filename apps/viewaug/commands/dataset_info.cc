@@ -1,4 +1,4 @@
-// viewaug dataset-info --voc ROOT --set NAME [--json] [--plot PNG]: counts, box sizes and the
+// viewaug dataset-info --voc ROOT --set NAME [--pascal3d P3D] [--json] [--plot PNG]: counts, box sizes and the
 // azimuth x elevation histogram of a VOC-layout set (datasets_manifest/dataset_info.h).
 #include <iostream>
 
@@ -14,12 +14,14 @@ namespace viewaug::cli {
 int RunDatasetInfo(const Args& args) {
   CLI::App app{"Counts, box sizes and the viewpoint histogram of a PASCAL VOC layout set",
                "viewaug dataset-info"};
-  std::string root, set, plot;
+  std::string root, pascal3d, set, plot;
   bool json = false, check_images = false, no_bounds = false, from_zero = false;
   DatasetInfoOptions opt;
   CommonOptions common;
   app.add_option("--voc", root, "Dataset root (holding Annotations/, ImageSets/Main/)")->required();
   app.add_option("--set", set, "Image set name (ImageSets/Main/NAME.txt)")->required();
+  app.add_option("--pascal3d", pascal3d,
+                 "Pascal3D+ root: viewpoints from its Annotations/<class>_pascal/<id>.mat records");
   app.add_flag("--json", json, "Print machine-readable JSON instead of text");
   app.add_option("--plot", plot, "Write the azimuth x elevation heatmap to this PNG");
   app.add_option("--azimuth-bin", opt.azimuth_bin_deg, "Azimuth bin width in degrees (divides 360)")
@@ -44,7 +46,7 @@ int RunDatasetInfo(const Args& args) {
     VocLoadOptions load;
     load.check_images = check_images;
     load.read.check_box_bounds = !no_bounds;
-    const VocDataset ds = LoadVocDataset(root, set, load);
+    const VocDataset ds = LoadCliDataset(root, pascal3d, set, load);
     DatasetInfo info = ComputeDatasetInfo(ds.images, opt);
     info.root = root;
     info.set = set;

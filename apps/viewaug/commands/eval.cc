@@ -53,7 +53,7 @@ int RunEval(const Args& args) {
                "on a viewpoint subset (images whose objects of the class all pass the "
                "elevation/azimuth filter, plus every image without the class).",
                "viewaug eval");
-  std::string root, set, cls, dets_path, metric_name = "voc07", plot_path;
+  std::string root, pascal3d, set, cls, dets_path, metric_name = "voc07", plot_path;
   double normalized = 0.0, min_overlap = 0.5;
   std::optional<double> elevation_min, elevation_max;
   int azimuth_bins = 0;
@@ -61,6 +61,8 @@ int RunEval(const Args& args) {
   CommonOptions common;
   app.add_option("--voc", root, "VOC root (holds Annotations/, ImageSets/Main/)")->required();
   app.add_option("--set", set, "Image set: ImageSets/Main/SET.txt")->required();
+  app.add_option("--pascal3d", pascal3d,
+                 "Pascal3D+ root: the subsets' viewpoints from its Annotations/<class>_pascal records");
   app.add_option("--class", cls, "Class name, e.g. car")->required();
   app.add_option("--dets", dets_path, "Detections of the class, comp3 format")->required();
   app.add_option("--metric", metric_name,
@@ -104,7 +106,7 @@ int RunEval(const Args& args) {
     if (!filter.Check(&why)) throw InputError(Str("--elevation-min/--elevation-max: ", why));
     const bool subset = elevation_min.has_value() || elevation_max.has_value();
 
-    const VocDataset voc = LoadVocDataset(root, set);
+    const VocDataset voc = LoadCliDataset(root, pascal3d, set);
     const std::vector<eval::Detection> dets = eval::ReadComp3(dets_path);
     LogInfo("eval: ", voc.images.size(), " images in ", set, ", ", dets.size(), " detections");
 
