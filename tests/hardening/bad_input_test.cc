@@ -11,11 +11,13 @@
 #include <cctype>
 #include <cstring>
 
+#include <matio.h>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 
 #include "core/error.h"
 #include "core/io.h"
+#include "datasets_manifest/pascal3d.h"
 #include "datasets_manifest/voc.h"
 #include "detectors/dpm/model.h"
 #include "tests/hardening/hardening_util.h"
@@ -251,6 +253,102 @@ TEST(BadInput, EmptyImageSet) {
                                  (dir / "m.dpm").string(), "--quiet"}),
                      set_file, "is empty");
 }
+
+// ---------------------------------------------------------------------------------------------
+// Pascal3D+ records (.mat files read with matio)
+
+// How a record is broken. Written field by field with matio (our writer only writes valid types).
+enum class MatBreak { kTruncated, kCorruptByte, kClassNumber, kBboxText, kViewpointNumber, kNoBbox, kNoDistance, kNanAzimuth, kNanPx };
+
+struct BadMat {
+  const char* name;
+  MatBreak how;
+  const char* problem;
+};
+
+matvar_t* MatText(const std::string& t) {
+  size_t dims[2] = {1, t.size()};
+  // UTF-8: matio 1.5.23 garbles compressed structs with UINT8 text fields.
+  return Mat_VarCreate(nullptr, MAT_C_CHAR, MAT_T_UTF8, 2, dims, const_cast<char*>(t.data()), 0);
+}
+matvar_t* MatNum(std::vector<double> v) {
+  size_t dims[2] = {1, v.size()};
+  return Mat_VarCreate(nullptr, MAT_C_DOUBLE, MAT_T_DOUBLE, 2, dims, v.data(), 0);
+}
+matvar_t* MatStruct(const char* name, const std::vector<std::pair<const char*, matvar_t*>>& fields) {
+  std::vector<const char*> names;
+  for (const auto& f : fields) names.push_back(f.first);
+  names.push_back(nullptr);
+  size_t dims[2] = {1, 1};
+  matvar_t* s = Mat_VarCreateStruct2(name, 2, dims, names.data());
+  for (const auto& f : fields) Mat_VarSetStructFieldByName(s, f.first, 0, f.second);
+  return s;
+}
+
+// The record of CarRecord's image (96x72, one car at [20 20 70 55], azimuth 30, elevation 20), broken as asked.
+void WriteBrokenRecord(const fs::path& path, MatBreak how) {
+  const double nan = std::nan("");
+  std::vector<std::pair<const char*, matvar_t*>> vp = {
+      {"azimuth", MatNum({how == MatBreak::kNanAzimuth ? nan : 30})}, {"elevation", MatNum({20})},
+      {"focal", MatNum({1})}, {"viewport", MatNum({100})}, {"px", MatNum({how == MatBreak::kNanPx ? nan : 45})},
+      {"py", MatNum({38})}, {"theta", MatNum({0})}};
+  if (how != MatBreak::kNoDistance) vp.push_back({"distance", MatNum({3})});
+  std::vector<std::pair<const char*, matvar_t*>> obj = {
+      {"class", how == MatBreak::kClassNumber ? MatNum({7}) : MatText("car")},
+      {"viewpoint", how == MatBreak::kViewpointNumber ? MatNum({30, 20, 3}) : MatStruct(nullptr, vp)},
+      {"cad_index", MatNum({1})}, {"truncated", MatNum({0})}};
+  if (how != MatBreak::kNoBbox) obj.push_back({"bbox", how == MatBreak::kBboxText ? MatText("20 20 70 55") : MatNum({20, 20, 70, 55})});
+  matvar_t* record = MatStruct("record", {{"filename", MatText("bad.jpg")},
+                                          {"size", MatStruct(nullptr, {{"width", MatNum({96})}, {"height", MatNum({72})}})},
+                                          {"objects", MatStruct(nullptr, obj)}});
+  fs::create_directories(path.parent_path());
+  mat_t* mat = Mat_CreateVer(path.c_str(), nullptr, MAT_FT_MAT5);
+  ASSERT_NE(mat, nullptr);
+  ASSERT_EQ(Mat_VarWrite(mat, record, MAT_COMPRESSION_ZLIB), 0);
+  Mat_VarFree(record);
+  Mat_Close(mat);
+  std::string bytes = ReadFile(path);
+  if (how == MatBreak::kTruncated) WriteFileAtomic(path, bytes.substr(0, bytes.size() - 40));
+  if (how == MatBreak::kCorruptByte) {
+    bytes[bytes.size() / 2] ^= 0x55;
+    WriteFileAtomic(path, bytes);
+  }
+}
+
+class BadPascal3dRecord : public ::testing::TestWithParam<BadMat> {};
+
+TEST_P(BadPascal3dRecord, DatasetInfoAndAugmentNameTheMatFile) {
+  const BadMat& b = GetParam();
+  TempDir dir(std::string("p3d_") + b.name);
+  const fs::path root = dir / "voc", p3d = dir / "p3d";
+  const std::vector<ImageRecord> records = {CarRecord("good", 96, 72, {20, 20, 70, 55}),
+                                            CarRecord("bad", 96, 72, {20, 20, 70, 55})};
+  WriteTinyVoc(root, "train", records);
+  WritePascal3dRecords(p3d, {records[0]}, {"car"});
+  const fs::path mat = p3d / "Annotations" / "car_pascal" / "bad.mat";
+  WriteBrokenRecord(mat, b.how);
+  ExpectCleanFailure(RunViewaug({"dataset-info", "--voc", root.string(), "--set", "train", "--pascal3d", p3d.string()}),
+                     mat.string(), b.problem);
+  WriteAugmentManifest(dir / "m.json", root, "train", dir / "out");
+  nlohmann::json m = nlohmann::json::parse(ReadFile(dir / "m.json"));
+  m["datasets"][0]["format"] = "pascal3d";
+  m["datasets"][0]["pascal3d"] = p3d.string();
+  WriteFileAtomic(dir / "m.json", m.dump(2));
+  ExpectCleanFailure(RunViewaug({"augment", (dir / "m.json").string(), "-q"}), mat.string(), b.problem);
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    Records, BadPascal3dRecord,
+    ::testing::Values(BadMat{"truncated", MatBreak::kTruncated, "truncated or corrupt MAT file"},
+                      BadMat{"corrupt_byte", MatBreak::kCorruptByte, "compressed data is corrupt"},
+                      BadMat{"class_number", MatBreak::kClassNumber, "record.objects(1): field 'class' is not text"},
+                      BadMat{"bbox_text", MatBreak::kBboxText, "record.objects(1): field 'bbox' is not numeric"},
+                      BadMat{"viewpoint_number", MatBreak::kViewpointNumber, "field 'viewpoint' is not a 1x1 struct"},
+                      BadMat{"no_bbox", MatBreak::kNoBbox, "record.objects(1): field 'bbox' is missing or empty"},
+                      BadMat{"no_distance", MatBreak::kNoDistance, "viewpoint: field 'distance' is missing or empty"},
+                      BadMat{"nan_azimuth", MatBreak::kNanAzimuth, "viewpoint: field 'azimuth' is not finite"},
+                      BadMat{"nan_px", MatBreak::kNanPx, "viewpoint: field 'px' is not finite"}),
+    [](const auto& info) { return std::string(info.param.name); });
 
 // ---------------------------------------------------------------------------------------------
 // Meshes and catalogs
