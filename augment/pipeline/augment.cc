@@ -31,6 +31,8 @@
 #include "core/progress.h"
 #include "core/rng.h"
 #include "datasets_manifest/coco.h"
+#include "datasets_manifest/dataset_loader.h"
+#include "datasets_manifest/pascal3d.h"
 #include "datasets_manifest/voc.h"
 #include "datasets_manifest/yolo.h"
 
@@ -187,9 +189,9 @@ fs::path EnsureDataset(const Manifest& m, const DatasetSpec& d) {
     GenerateOptions g;
     g.seed = m.seed;
     GenerateBenchmark(*d.generate, d.root, g);
-  } else if (d.format != "voc") {
+  } else if (d.format != "voc" && d.format != "pascal3d") {
     throw InputError(Str(m.file.string(), ": dataset \"", d.name, "\": format ", d.format,
-                         " is not yet supported by augment (use voc)"));
+                         " is not supported by augment (use voc or pascal3d)"));
   }
   return d.root;
 }
@@ -209,8 +211,8 @@ std::vector<Negative> ListNegatives(const Manifest& m) {
   std::set<std::string> listed;
   for (const auto& ref : m.negative_sets) {
     const DatasetSpec& d = m.Dataset(ref.dataset);
-    const fs::path root = ensured.insert(d.name).second ? EnsureDataset(m, d) : d.root;
-    const VocDataset ds = LoadVocDataset(root, ref.set);
+    if (ensured.insert(d.name).second) EnsureDataset(m, d);
+    const VocDataset ds = LoadDataset(d, ref.set, DatasetLoadOptionsFor(m));
     for (const auto& rec : ds.images)
       if (listed.insert(Str(d.name, "/", rec.id)).second) negatives.push_back({d.name, rec.id, ds.ImagePath(rec)});
   }
@@ -560,7 +562,7 @@ AugmentSummary RunAugmentation(const Manifest& m, const AugmentRunOptions& o, Al
   for (const auto& ref : m.augment_sets) {
     const DatasetSpec& d = m.Dataset(ref.dataset);
     const fs::path root = EnsureDataset(m, d);
-    VocDataset ds = LoadVocDataset(root, ref.set);
+    VocDataset ds = LoadDataset(d, ref.set, DatasetLoadOptionsFor(m));
     // An empty set is a mistake in the manifest (or the dataset), not "nothing to do".
     if (ds.images.empty())
       throw InputError(Str((root / "ImageSets" / "Main" / (ref.set + ".txt")).string(), ": image set '", ref.set,
@@ -793,7 +795,7 @@ void FinalizeAugmentation(const Manifest& m, const fs::path& out) {
   note_classes(synth_records);
   std::vector<VocDataset> sources;
   for (const auto& ref : m.augment_sets) {
-    sources.push_back(LoadVocDataset(m.Dataset(ref.dataset).root, ref.set));
+    sources.push_back(LoadDataset(m.Dataset(ref.dataset), ref.set, DatasetLoadOptionsFor(m)));
     note_classes(sources.back().images);
   }
   classes.insert(classes.end(), extra.begin(), extra.end());
@@ -849,6 +851,7 @@ void FinalizeAugmentation(const Manifest& m, const fs::path& out) {
       };
       WriteCoco(out / "coco.json", all, co);
     }
+    if (f == "pascal3d") WritePascal3dRecords(out / "PASCAL3D", all, classes);
     if (f == "yolo") {
       // YOLO tools find labels/<id>.txt beside images/<id>.jpg: link the images there.
       for (const auto& r : all) {
