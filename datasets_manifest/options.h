@@ -143,9 +143,9 @@ struct CompositeOptions : Checkable<CompositeOptions> {
 // in sets.augment that passes these rules).
 struct SourceOptions : Checkable<SourceOptions> {
   bool skip_difficult = true;  // VOC-difficult objects are never sources
-  // Minimum visible share of a source object: with an instance mask, its mask pixels over the
-  // in-frame pixels of its aligned model's render; without one, 1 for objects not marked
-  // occluded and occluded_share for occluded ones.
+  // Minimum visible share of a source object: 1 for objects not marked occluded; for occluded
+  // ones, with an instance mask, its mask pixels over the in-frame pixels of its aligned model's
+  // render (at most 1), without one, occluded_share.
   double min_visible = 0.7;
   double occluded_share = 0.5;  // visible share assumed for an <occluded> object without a mask
   bool truncated = false;       // also synthesize from objects cut by the image border

@@ -298,7 +298,9 @@ Aligner AnnotationAligner(MeshCache* cache) {
         mesh = cache->Get(obj.shape->model);
         a.shape = obj.shape->model;
         a.transforms.scale = obj.shape->stretch;
-      } catch (const InputError&) {
+      } catch (const InputError& e) {
+        LogWarning(rec.id, ": object ", k, "'s <shape> ", obj.shape->model, " does not load (", e.what(),
+                   "); using the class's first model ", cls.models.at(0));
         mesh.reset();
       }
     }
@@ -402,6 +404,18 @@ std::string ViewsKey(const Manifest& m, const std::string& alignment_key, const 
                  {"synthesis", mj.at("synthesis")}, {"views", mj.at("views")}, {"composite", mj.at("composite")},
                  {"sources", mj.at("sources")}, {"negatives", mj.at("sets").value("negatives", json::array())},
                  {"seed", m.seed}});
+}
+
+// Removes the views first, first + 1, ... of object k of image `id` (up to the first missing one).
+void RemoveViewsFrom(const fs::path& out, const std::string& id, int k, int first) {
+  for (int v = first;; ++v) {
+    const std::string sid = SyntheticId(id, k, v);
+    std::error_code ec;
+    if (!fs::remove(out / "provenance" / (sid + ".json"), ec)) break;
+    for (const fs::path f : {out / "JPEGImages" / (sid + ".jpg"), out / "Annotations" / (sid + ".xml"),
+                             out / "SegmentationObject" / (sid + ".png")})
+      fs::remove(f, ec);
+  }
 }
 
 // A view is done when its provenance (written last) exists and was made with `key`.
@@ -609,6 +623,7 @@ AugmentSummary RunAugmentation(const Manifest& m, const AugmentRunOptions& o, Al
                 {"reason", reason}};
       e.update(extra);
       WriteFileAtomic(out / "excluded" / (key + ".json"), e.dump(2) + "\n");
+      RemoveViewsFrom(out, w.record.id, w.object, 0);  // made by a run when it was a source
       ++excluded;
       progress.Add(m.views.count);
     };
@@ -620,7 +635,7 @@ AugmentSummary RunAugmentation(const Manifest& m, const AugmentRunOptions& o, Al
     try {
       PreparedObject p = PrepareObject(m, w, out, aligner, db_key, &cache, &times, &clock, &stage);
       ++aligned;
-      if (p.masks.segmented || source_obj.occluded) {
+      if (source_obj.occluded) {
         const double share = SourceVisibleShare(p.masks, w.object, source_obj,
                                                 p.masks.segmented ? SourceRenderMask(&p) : cv::Mat(), m.sources);
         if (share < m.sources.min_visible) {
@@ -628,18 +643,17 @@ AugmentSummary RunAugmentation(const Manifest& m, const AugmentRunOptions& o, Al
           return;
         }
       }
+      {
+        // A source now: what an earlier run with other options or inputs said of it is stale.
+        std::error_code ec;
+        fs::remove(out / "excluded" / (key + ".json"), ec);
+        fs::remove(out / "skipped" / (key + ".json"), ec);
+      }
       const ObjectAlignment& a = p.alignment;
       Rng view_rng(DeriveSeed(m.seed, w.record.id, w.object, -1));
       const auto views = SampleViews(m.views, a.view, histogram, view_rng);
       // Views past the count (left by a run with a larger views.count) are no longer part of the output.
-      for (int v = static_cast<int>(views.size());; ++v) {
-        const std::string sid = SyntheticId(w.record.id, w.object, v);
-        std::error_code ec;
-        if (!fs::remove(out / "provenance" / (sid + ".json"), ec)) break;
-        for (const fs::path f : {out / "JPEGImages" / (sid + ".jpg"), out / "Annotations" / (sid + ".xml"),
-                                 out / "SegmentationObject" / (sid + ".png")})
-          fs::remove(f, ec);
-      }
+      RemoveViewsFrom(out, w.record.id, w.object, static_cast<int>(views.size()));
       cv::Mat inpainted;  // the photo without the object, made on first use
       int64_t inpaint_kept = 0;
       SynthesisCache synth_cache;  // source render, linear photo, reflectance maps: once per object

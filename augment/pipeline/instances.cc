@@ -56,12 +56,13 @@ std::string SourceExclusion(const Object& o, const SourceOptions& s) {
 
 double SourceVisibleShare(const InstanceMasks& masks, int k, const Object& o, const cv::Mat& render,
                           const SourceOptions& s) {
-  if (!masks.segmented) return o.occluded ? s.occluded_share : 1.0;
+  if (!o.occluded) return 1.0;  // the annotator saw the whole object
+  if (!masks.segmented) return s.occluded_share;
   const int total = cv::countNonZero(render);
   if (total == 0) return 0.0;
-  cv::Mat both;
-  cv::bitwise_and(masks.masks.at(k), render, both);
-  return static_cast<double>(cv::countNonZero(both)) / total;
+  // Areas, not overlap: a slightly misaligned render must not read as occlusion (thin chair
+  // legs and backs lose most of their overlap to a pixel of misalignment).
+  return std::min(1.0, static_cast<double>(cv::countNonZero(masks.masks.at(k))) / total);
 }
 
 cv::Mat SourceInpaintRegion(const InstanceMasks& masks, int k, const cv::Mat& render, int dilate_px,

@@ -45,10 +45,10 @@ cv::Mat OtherInstancesMask(const InstanceMasks& masks, int k);
 // Returns "" when it may, else the reason ("difficult", "truncated", "occluded").
 std::string SourceExclusion(const Object& object, const SourceOptions& options);
 
-// The visible share of a source object once aligned: with segmentation masks,
-// |mask_k AND render| / |render| (render = the aligned model's silhouette in the photo, which
-// has no occluders; a misalignment lowers the share too); without, 1 or
-// options.occluded_share for <occluded> objects. 0 when the render is empty.
+// The visible share of a source object once aligned: 1 for objects not marked <occluded>;
+// for occluded ones, with segmentation masks, min(1, |mask_k| / |render|) (render = the aligned
+// model's silhouette in the photo, which has no occluders; 0 when it is empty), without,
+// options.occluded_share.
 double SourceVisibleShare(const InstanceMasks& masks, int k, const Object& object, const cv::Mat& render_mask255,
                           const SourceOptions& options);
 

@@ -167,8 +167,15 @@ TEST(Instances, SourceVisibleShare) {
   const std::vector<Rect> r = {{0, 0, 50, 40}};
   ImageRecord rec = ThreeObjects(r);
   SourceOptions s;
-  // The render covers 50 x 80; the mask is its top half: share 0.5.
+  // Not marked occluded: fully visible whatever the render.
+  EXPECT_EQ(SourceVisibleShare(Masks(r), 0, rec.objects[0], RectMask({0, 0, 50, 80}), s), 1.0);
+  // Occluded: the render covers 50 x 80, the mask 50 x 40: share 0.5, even when the render is
+  // shifted off the mask (areas, not overlap); at most 1.
+  rec.objects[0].occluded = true;
   EXPECT_NEAR(SourceVisibleShare(Masks(r), 0, rec.objects[0], RectMask({0, 0, 50, 80}), s), 0.5, 1e-12);
+  EXPECT_NEAR(SourceVisibleShare(Masks(r), 0, rec.objects[0], RectMask({50, 0, 100, 80}), s), 0.5, 1e-12);
+  EXPECT_EQ(SourceVisibleShare(Masks(r), 0, rec.objects[0], RectMask({0, 0, 10, 10}), s), 1.0);
+  rec.objects[0].occluded = false;
   InstanceMasks boxes = Masks(r);
   boxes.segmented = false;
   EXPECT_EQ(SourceVisibleShare(boxes, 0, rec.objects[0], {}, s), 1.0);
