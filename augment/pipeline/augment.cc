@@ -758,7 +758,7 @@ AugmentSummary RunAugmentation(const Manifest& m, const AugmentRunOptions& o, Al
                       {"error", kind}, {"reason", e.what()}};
       WriteFileAtomic(out / "skipped" / (key + ".json"), s.dump(2) + "\n");
       std::lock_guard<std::mutex> lock(mu);
-      summary.problems.push_back(Str("skipped ", key, " (", stage, ", ", kind, "): ", e.what()));
+      summary.problems.push_back(Str("skipped ", key, ": ", e.what(), " [stage ", stage, ", ", kind, " error]"));
       progress.Add(m.views.count);
     }
   });
@@ -944,7 +944,25 @@ void MergeShards(const std::vector<fs::path>& shards, const fs::path& out) {
   json j = json::parse(manifest_text);
   j["output"]["dir"] = ".";
   WriteFileAtomic(out / "manifest.json", j.dump(2) + "\n");
-  const Manifest m = LoadManifest(out / "manifest.json");
+  // Only the augment run's own sections matter here: the effective manifest spells out the
+  // default experiment rows, whose sets (train_side, ...) this dataset may not have.
+  json for_load = j;
+  for_load.erase("experiment");
+  const fs::path tmp = out / ".merge-manifest.json";
+  WriteFileAtomic(tmp, for_load.dump(2) + "\n");
+  ManifestLoadOptions lo;
+  lo.check_files = false;
+  Manifest m;
+  try {
+    m = LoadManifest(tmp, lo);
+  } catch (...) {
+    std::error_code ec;
+    fs::remove(tmp, ec);
+    throw;
+  }
+  fs::remove(tmp);
+  m.file = out / "manifest.json";
+  m.dir = out;
   FinalizeAugmentation(m, out);
 }
 

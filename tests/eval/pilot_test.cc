@@ -105,8 +105,8 @@ TEST_F(Pilot, RowsHaveTheRightCounts) {
   EXPECT_LT(side, ren);
   EXPECT_LT(ren, res);
   EXPECT_EQ(pilot.find("Side+synth"), std::string::npos) << pilot;
-  EXPECT_TRUE(fs::exists(Out() / "models" / "Rendered_N1.dpm"));
-  EXPECT_TRUE(fs::exists(Out() / "models" / "Resynthesized_N1.dpm"));
+  EXPECT_TRUE(fs::exists(Out() / "models" / "car" / "Rendered_N1.dpm"));
+  EXPECT_TRUE(fs::exists(Out() / "models" / "car" / "Resynthesized_N1.dpm"));
 }
 
 // Boxes against a fresh render of each aligned model (the augment run's alignment: no pilot/align
