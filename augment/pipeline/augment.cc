@@ -379,8 +379,15 @@ std::string HexKey(const json& j) {
 // What an object's alignment depends on (its cache key, stored in align/<key>.json): the
 // alignment options, the class's CAD list and parts, the photo's bytes, the object's annotation
 // (box, and viewpoint/shape for "annotation"), the seed and the shape-view database's bytes.
-std::string AlignmentKey(const Manifest& m, const Work& w, const std::string& photo_bytes, const std::string& db_key) {
-  const json mj = ManifestToJson(m);
+// What every cache key of one run shares, computed once per run: the effective manifest and
+// the shape-view database's hash.
+struct RunKeys {
+  json manifest;              // ManifestToJson
+  std::string db = "none";    // "align": hash of the database's bytes
+};
+
+std::string AlignmentKey(const Manifest& m, const RunKeys& keys, const Work& w, const std::string& photo_bytes) {
+  const json& mj = keys.manifest;
   const Object& ob = w.record.objects[w.object];
   json obj = {{"name", ob.name}, {"box", {ob.box.xmin, ob.box.ymin, ob.box.xmax, ob.box.ymax}}};
   if (ob.viewpoint) obj["viewpoint"] = ViewJson(*ob.viewpoint);
@@ -393,13 +400,14 @@ std::string AlignmentKey(const Manifest& m, const Work& w, const std::string& ph
                  {"size", {w.record.width, w.record.height}},
                  {"object", obj},
                  {"seed", m.seed},
-                 {"database", db_key}});
+                 {"database", keys.db}});
 }
 
 // What the views of an aligned object depend on besides their alignment (stored in each view's
 // provenance: a view is reused only when its key matches).
-std::string ViewsKey(const Manifest& m, const std::string& alignment_key, const std::string& masks_key) {
-  const json mj = ManifestToJson(m);
+std::string ViewsKey(const Manifest& m, const RunKeys& keys, const std::string& alignment_key,
+                     const std::string& masks_key) {
+  const json& mj = keys.manifest;
   return HexKey({{"alignment", alignment_key}, {"masks", masks_key}, {"render", mj.at("render")},
                  {"synthesis", mj.at("synthesis")}, {"views", mj.at("views")}, {"composite", mj.at("composite")},
                  {"sources", mj.at("sources")}, {"negatives", mj.at("sets").value("negatives", json::array())},
@@ -458,7 +466,7 @@ struct StageTimes {
 // Stage 1: the photo, its instance masks and the object's alignment (cached in align/).
 // Throws InputError when the object cannot be a source.
 PreparedObject PrepareObject(const Manifest& m, const Work& w, const fs::path& out, const Aligner& aligner,
-                             const std::string& db_key, MeshCache* cache, StageTimes* times, StageClock* clock,
+                             const RunKeys& keys, MeshCache* cache, StageTimes* times, StageClock* clock,
                              std::string* stage) {
   auto t0 = StageClock::Clock::now();
   PreparedObject p;
@@ -478,7 +486,7 @@ PreparedObject PrepareObject(const Manifest& m, const Work& w, const fs::path& o
     throw InputError(Str(w.record.id, ": object ", w.object, " box ", box.Width(), "x", box.Height(),
                          " is smaller than alignment.min_box_px ", m.alignment.min_box_px));
   p.align_file = out / "align" / (ObjectKey(w.record.id, w.object) + ".json");
-  const std::string key = AlignmentKey(m, w, photo_bytes, db_key);
+  const std::string key = AlignmentKey(m, keys, w, photo_bytes);
   bool have = false;
   if (fs::exists(p.align_file, ec)) {
     // Reused only when made from the same inputs; a corrupt or stale file is recomputed.
@@ -504,7 +512,7 @@ PreparedObject PrepareObject(const Manifest& m, const Work& w, const fs::path& o
     j["cache_key"] = key;
     WriteFileAtomic(p.align_file, j.dump(2) + "\n");
   }
-  p.views_key = ViewsKey(m, key, masks_key);
+  p.views_key = ViewsKey(m, keys, key, masks_key);
   *stage = "scene";
   const ObjectAlignment& a = p.alignment;
   Mesh mesh = *cache->Get(a.shape);
@@ -594,12 +602,13 @@ AugmentSummary RunAugmentation(const Manifest& m, const AugmentRunOptions& o, Al
   }
   const ViewHistogram histogram = BinViews(source_views, m.views);
   const std::vector<Negative> negatives = ListNegatives(m);
-  // The database's bytes are part of every "align" alignment's cache key.
-  std::string db_key = "none";
+  // The manifest and the database's bytes are part of every cache key (once per run, not per object).
+  RunKeys keys;
+  keys.manifest = ManifestToJson(m);
   if (m.alignment.source == "align") {
     std::error_code ec;
     const fs::path db = AlignDatabasePath(m);
-    if (fs::exists(db, ec)) db_key = Str(HashString(ReadFile(db)));
+    if (fs::exists(db, ec)) keys.db = Str(HashString(ReadFile(db)));
   }
   std::vector<size_t> mine;
   for (size_t i = 0; i < work.size(); ++i)
@@ -633,7 +642,7 @@ AugmentSummary RunAugmentation(const Manifest& m, const AugmentRunOptions& o, Al
     }
     std::string stage = "read";
     try {
-      PreparedObject p = PrepareObject(m, w, out, aligner, db_key, &cache, &times, &clock, &stage);
+      PreparedObject p = PrepareObject(m, w, out, aligner, keys, &cache, &times, &clock, &stage);
       ++aligned;
       if (source_obj.occluded) {
         const double share = SourceVisibleShare(p.masks, w.object, source_obj,
