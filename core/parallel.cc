@@ -7,6 +7,8 @@
 
 #include <opencv2/core/utility.hpp>
 
+#include <algorithm>
+#include <condition_variable>
 #include <exception>
 #include <mutex>
 #include <thread>
@@ -72,6 +74,35 @@ void ParallelFor(int64_t begin, int64_t end, const std::function<void(int64_t)>&
         for (int64_t i = lo; i < hi; ++i) fn(i);
       },
       grain);
+}
+
+struct MemoryBudget::Impl {
+  size_t budget, held = 0, peak = 0;
+  mutable std::mutex mutex;
+  std::condition_variable freed;
+};
+
+MemoryBudget::MemoryBudget(size_t bytes) : impl_(std::make_unique<Impl>()) { impl_->budget = bytes; }
+MemoryBudget::~MemoryBudget() = default;
+
+void MemoryBudget::Acquire(size_t bytes) {
+  std::unique_lock<std::mutex> lock(impl_->mutex);
+  impl_->freed.wait(lock, [&] { return impl_->held == 0 || impl_->held + bytes <= impl_->budget; });
+  impl_->held += bytes;
+  impl_->peak = std::max(impl_->peak, impl_->held);
+}
+
+void MemoryBudget::Release(size_t bytes) {
+  {
+    std::lock_guard<std::mutex> lock(impl_->mutex);
+    impl_->held -= std::min(bytes, impl_->held);
+  }
+  impl_->freed.notify_all();
+}
+
+size_t MemoryBudget::peak() const {
+  std::lock_guard<std::mutex> lock(impl_->mutex);
+  return impl_->peak;
 }
 
 }  // namespace viewaug

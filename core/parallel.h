@@ -3,6 +3,7 @@
 // ThreadScope; with one thread every loop runs inline on the caller, in order.
 #pragma once
 
+#include <cstddef>
 #include <cstdint>
 #include <functional>
 #include <memory>
@@ -37,5 +38,36 @@ void ParallelFor(int64_t begin, int64_t end, const std::function<void(int64_t)>&
 // Like ParallelFor but hands out half-open ranges [lo, hi): cheaper for tiny bodies.
 void ParallelForRange(int64_t begin, int64_t end,
                       const std::function<void(int64_t lo, int64_t hi)>& fn, int64_t grain = 1);
+
+// A budget of bytes shared by the tasks of a parallel loop, so that the loop's peak memory does
+// not grow with the thread count. Acquire(b) blocks until b bytes fit beside those held (a request
+// above the whole budget is granted alone, when nothing else is held); Release gives them back.
+// Requires: each task acquires at most one reservation at a time (no nesting), so holders always
+// finish and waiters always wake.
+class MemoryBudget {
+ public:
+  explicit MemoryBudget(size_t bytes);
+  ~MemoryBudget();
+  void Acquire(size_t bytes);
+  void Release(size_t bytes);
+  size_t peak() const;  // the most bytes held at once so far
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+// Holds a reservation for its lifetime.
+class MemoryReservation {
+ public:
+  MemoryReservation(MemoryBudget* budget, size_t bytes) : budget_(budget), bytes_(bytes) { budget_->Acquire(bytes_); }
+  ~MemoryReservation() { budget_->Release(bytes_); }
+  MemoryReservation(const MemoryReservation&) = delete;
+  MemoryReservation& operator=(const MemoryReservation&) = delete;
+
+ private:
+  MemoryBudget* budget_;
+  size_t bytes_;
+};
 
 }  // namespace viewaug

@@ -6,6 +6,7 @@
 
 #include <cmath>
 #include <cstdint>
+#include <string>
 #include <string_view>
 
 namespace viewaug {
@@ -23,6 +24,15 @@ inline uint64_t HashString(std::string_view s) {
   uint64_t h = 0xcbf29ce484222325ull;
   for (unsigned char c : s) h = (h ^ c) * 0x100000001b3ull;
   return Mix64(h);
+}
+
+// HashString as 16 lower-case hex digits: the cache keys stored in provenance and key files.
+inline std::string HexHash(std::string_view s) {
+  static const char* kDigits = "0123456789abcdef";
+  uint64_t h = HashString(s);
+  std::string out(16, '0');
+  for (int i = 15; i >= 0; --i, h >>= 4) out[i] = kDigits[h & 15];
+  return out;
 }
 
 // Seed for one item: (base seed, image id, object index, view index). Ensures: the same

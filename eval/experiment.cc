@@ -16,6 +16,8 @@
 #include "core/log.h"
 #include "core/parallel.h"
 #include "core/progress.h"
+#include "core/rng.h"
+#include "core/stopwatch.h"
 #include "datasets_manifest/dataset_info.h"
 #include "datasets_manifest/dataset_loader.h"
 #include "datasets_manifest/voc.h"
@@ -327,6 +329,57 @@ std::vector<eval::Detection> DetectAll(const DpmModel& model, const std::vector<
   return dets;
 }
 
+// A timing.json entry: `what` with the stopwatch's wall and CPU seconds.
+json Timed(const Stopwatch& sw, json what, const json& extra = json::object()) {
+  what.update(extra);
+  what["wall_s"] = std::round(sw.WallSeconds() * 1000) / 1000;
+  what["cpu_s"] = std::round(sw.CpuSeconds() * 1000) / 1000;
+  return what;
+}
+
+// Hashes of the files a model or a detection pass reads, each file read once per run.
+class FileHashes {
+ public:
+  const std::string& Of(const fs::path& p) {
+    auto it = hashes_.find(p.string());
+    if (it == hashes_.end()) it = hashes_.emplace(p.string(), HexHash(ReadFile(p))).first;
+    return it->second;
+  }
+
+ private:
+  std::map<std::string, std::string> hashes_;
+};
+
+json TrainImagesJson(const std::vector<DpmTrainImage>& images, FileHashes* files) {
+  json a = json::array();
+  for (const auto& im : images) {
+    json boxes = json::array();
+    for (const Box& b : im.boxes) boxes.push_back({b.xmin, b.ymin, b.xmax, b.ymax});
+    a.push_back({im.id, files->Of(im.path), boxes});
+  }
+  return a;
+}
+
+// A stored result is reused only when the key file beside it holds `key` (written after the result).
+bool KeyMatches(const fs::path& result, const std::string& key) {
+  std::error_code ec;
+  const fs::path kf = result.string() + ".key";
+  if (!fs::exists(result, ec) || !fs::exists(kf, ec)) return false;
+  try {
+    return ReadFile(kf) == key + "\n";
+  } catch (const std::exception&) {
+    return false;
+  }
+}
+
+void WriteKey(const fs::path& result, const std::string& key) { WriteFileAtomic(result.string() + ".key", key + "\n"); }
+
+// Why a stored result is not reused (for the log), or "" when there is none.
+std::string StaleReason(const fs::path& result) {
+  std::error_code ec;
+  return fs::exists(result, ec) ? "its inputs changed since it was made (or its .key file is missing)" : "";
+}
+
 }  // namespace
 
 std::vector<ExperimentResultRow> RunExperiment(const Manifest& m, const fs::path& out,
@@ -337,6 +390,9 @@ std::vector<ExperimentResultRow> RunExperiment(const Manifest& m, const fs::path
   bool any_synth = false;
   for (const auto& r : m.experiment.rows) any_synth |= r.synth;
   fs::path augmented;
+  // timing.json: wall and CPU seconds of every stage (reused stages are listed with "reused").
+  json timing = json::array();
+  const Stopwatch total;
   if (any_synth) {
     Manifest am = m;
     am.output.dir = (out / "augment").string();
@@ -347,8 +403,10 @@ std::vector<ExperimentResultRow> RunExperiment(const Manifest& m, const fs::path
             am.alignment.source, ")");
     AugmentRunOptions ao;
     ao.quiet = o.quiet;
+    const Stopwatch sw;
     RunAugmentation(am, ao);
     augmented = am.OutputDir();
+    timing.push_back(Timed(sw, {{"stage", "augment"}, {"per_stage", "augment/timing.json"}}));
   }
 
   // Test sets and the union of their images (detected once per model).
@@ -361,6 +419,11 @@ std::vector<ExperimentResultRow> RunExperiment(const Manifest& m, const fs::path
   }
   std::vector<std::pair<fs::path, std::string>> test_list;
   for (const auto& [id, pr] : test_images) test_list.push_back({pr.first, id});
+  const json mj = ManifestToJson(m);
+  FileHashes files;
+  json test_files = json::array();
+  for (const auto& [path, id] : test_list) test_files.push_back({id, files.Of(path)});
+  const std::string test_key = HexHash(test_files.dump());
 
   // experiment.pilot: the rows of Table 1 (eval/pilot.h), trained on the pilot sets (all synthetic).
   std::vector<ExperimentRow> train_rows = m.experiment.rows;
@@ -409,11 +472,19 @@ std::vector<ExperimentResultRow> RunExperiment(const Manifest& m, const fs::path
         const std::string tag = Str(Slug(cls), "/", Slug(row.name), "_N", n);
         const std::string label = Str(cls, " ", row.name, " N=", n);
         const fs::path model_file = out / "models" / (tag + ".dpm");
+        // Cache keys: a model on everything its training reads; its detections on the model and the test images.
+        const std::string model_key = HexHash(json({{"detector", mj.at("detector")}, {"components", n}, {"class", cls},
+                                                    {"seed", m.seed}, {"positives", TrainImagesJson(t.positives, &files)},
+                                                    {"negatives", TrainImagesJson(row_negatives, &files)}}).dump());
         DpmModel model;
-        std::error_code ec;
-        if (fs::exists(model_file, ec)) {
+        const json what = {{"class", cls}, {"row", row.name}, {"components", n}};
+        Stopwatch sw;
+        if (KeyMatches(model_file, model_key)) {
           model = ReadDpmModel(model_file.string());
+          timing.push_back(Timed(sw, what, json({{"stage", "train"}, {"reused", true}})));
         } else {
+          if (const std::string why = StaleReason(model_file); !why.empty())
+            LogInfo("experiment: retraining ", label, ": ", why);
           DetectorOptions det = m.detector;
           det.components = n;
           DpmTrainOptions to = DpmTrainOptions::FromDetectorOptions(det);
@@ -423,16 +494,30 @@ std::vector<ExperimentResultRow> RunExperiment(const Manifest& m, const fs::path
           model = TrainDpm(t.positives, row_negatives, to, cls);
           fs::create_directories(model_file.parent_path());
           WriteDpmModel(model_file.string(), model);
+          WriteKey(model_file, model_key);
+          timing.push_back(Timed(sw, what, json({{"stage", "train"}, {"reused", false},
+                                                        {"positive_images", t.positives.size()},
+                                                        {"negative_images", row_negatives.size()}})));
         }
         const fs::path dets_file = out / "detections" / (tag + ".txt");
+        const std::string dets_key = HexHash(json({{"model", HexHash(ReadFile(model_file))}, {"tests", test_key},
+                                                   {"nms_overlap", m.detector.nms_overlap}}).dump());
         std::vector<eval::Detection> dets;
-        if (fs::exists(dets_file, ec)) {
+        sw.Restart();
+        const bool dets_reused = KeyMatches(dets_file, dets_key);
+        if (dets_reused) {
           dets = eval::ReadComp3(dets_file);
         } else {
+          if (const std::string why = StaleReason(dets_file); !why.empty())
+            LogInfo("experiment: detecting again with ", label, ": ", why);
           dets = DetectAll(model, test_list, m.detector.nms_overlap, label, o.quiet);
           fs::create_directories(dets_file.parent_path());
           eval::WriteComp3(dets_file, dets);
+          WriteKey(dets_file, dets_key);
         }
+        timing.push_back(Timed(sw, what, json({{"stage", "detect"}, {"reused", dets_reused},
+                                                      {"images", test_list.size()}})));
+        sw.Restart();
         for (size_t ti = 0; ti < tests.size(); ++ti) {
           const auto gt = eval::GroundTruthForClass(tests[ti].images, cls);
           for (const auto& metric_name : m.evaluation.metrics) {
@@ -446,6 +531,7 @@ std::vector<ExperimentResultRow> RunExperiment(const Manifest& m, const fs::path
             LogInfo("experiment: ", label, " ", m.evaluation.test_sets[ti], " ", metric_name, " AP ", Fmt(r.ap));
           }
         }
+        timing.push_back(Timed(sw, what, json({{"stage", "evaluate"}})));
       }
     }
   }
@@ -517,6 +603,8 @@ std::vector<ExperimentResultRow> RunExperiment(const Manifest& m, const fs::path
   }
   html += "</body></html>\n";
   WriteFileAtomic(out / "report.html", html);
+  timing.push_back(Timed(total, {{"stage", "total"}}));
+  WriteFileAtomic(out / "timing.json", json({{"threads", MaxThreads()}, {"stages", timing}}).dump(2) + "\n");
   return shown;
 }
 

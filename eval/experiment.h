@@ -4,8 +4,10 @@
 // row on the augmented dataset's <set>+synth), detect on the test sets, and report VOC AP for
 // each test set and metric. Writes DIR/results.json, results.md (tables in the layout of the
 // paper's Tables 2 and 3, with #views real / synth), report.html (tables, PR curves per subset,
-// viewpoint histograms of the training sets, a gallery of synthesized views), and keeps the
-// models and detections so a rerun reuses finished stages.
+// viewpoint histograms of the training sets, a gallery of synthesized views), timing.json (wall
+// and CPU seconds of augment, each model's training, each detection pass and evaluation), and
+// keeps the models and detections, each with a .key file of what it was made from, so a rerun
+// reuses the finished stages whose inputs did not change.
 #pragma once
 
 #include <filesystem>

@@ -16,6 +16,7 @@
 #include "augment/render/gbuffer.h"
 #include "augment/render/preview.h"
 #include "augment/render/scene.h"
+#include "core/camera_json.h"
 #include "core/error.h"
 #include "core/io.h"
 #include "core/rng.h"
@@ -705,53 +706,22 @@ double MaskIoU(const cv::Mat& a, const cv::Mat& b) {
 // ---- JSON ----
 namespace {
 using nlohmann::json;
-json CameraJson(const Camera& c) {
-  json R = json::array();
-  for (int i = 0; i < 3; ++i)
-    for (int j = 0; j < 3; ++j) R.push_back(c.R(i, j));
-  return {{"width", c.width}, {"height", c.height}, {"fx", c.fx}, {"fy", c.fy}, {"cx", c.cx},
-          {"cy", c.cy}, {"R", R}, {"t", {c.t.x(), c.t.y(), c.t.z()}}};
-}
 json MatricesJson(const std::vector<Eigen::Matrix4d>& ms) {
   json a = json::array();
   for (const auto& m : ms) {
-    json v = json::array();
-    for (int i = 0; i < 4; ++i)
-      for (int j = 0; j < 4; ++j) v.push_back(m(i, j));
-    a.push_back(v);
+    a.push_back(Matrix4ToJson(m));
   }
   return a;
 }
 json StageJson(const StageResult& s) {
-  return {{"name", s.name}, {"shape", s.shape}, {"sample", s.sample}, {"camera", CameraJson(s.camera)},
+  return {{"name", s.name}, {"shape", s.shape}, {"sample", s.sample}, {"camera", CameraToJson(s.camera)},
           {"scale", {s.scale.x(), s.scale.y(), s.scale.z()}}, {"parts", MatricesJson(s.parts)},
           {"score", s.score}, {"seconds", s.seconds}};
-}
-Camera CameraFrom(const json& j) {
-  Camera c;
-  c.width = j.at("width").get<int>();
-  c.height = j.at("height").get<int>();
-  c.fx = j.at("fx").get<double>();
-  c.fy = j.at("fy").get<double>();
-  c.cx = j.at("cx").get<double>();
-  c.cy = j.at("cy").get<double>();
-  const auto& R = j.at("R");
-  if (R.size() != 9 || j.at("t").size() != 3) throw std::invalid_argument("camera R/t size");
-  for (int i = 0; i < 9; ++i) c.R(i / 3, i % 3) = R[i].get<double>();
-  for (int i = 0; i < 3; ++i) c.t[i] = j.at("t")[i].get<double>();
-  return c;
-}
-Eigen::Vector3d Vec3From(const json& j) {
-  if (j.size() != 3) throw std::invalid_argument("expected 3 numbers");
-  return {j[0].get<double>(), j[1].get<double>(), j[2].get<double>()};
 }
 std::vector<Eigen::Matrix4d> MatricesFrom(const json& j) {
   std::vector<Eigen::Matrix4d> out;
   for (const auto& v : j) {
-    if (v.size() != 16) throw std::invalid_argument("part matrix needs 16 numbers");
-    Eigen::Matrix4d m;
-    for (int i = 0; i < 16; ++i) m(i / 4, i % 4) = v[i].get<double>();
-    out.push_back(m);
+    out.push_back(Matrix4FromJson(v));
   }
   return out;
 }
@@ -769,11 +739,8 @@ nlohmann::json AlignmentResultToJson(const Alignment& a) {
           {"width", a.width},
           {"height", a.height},
           {"shape", a.shape_spec},
-          {"camera", CameraJson(a.camera)},
-          {"view",
-           {{"azimuth", a.view.azimuth}, {"elevation", a.view.elevation}, {"distance", a.view.distance},
-            {"focal_mm", a.view.focal_mm}, {"roll", a.view.roll}, {"shift_x", a.view.shift_x},
-            {"shift_y", a.view.shift_y}}},
+          {"camera", CameraToJson(a.camera)},
+          {"view", ViewToJson(a.view)},
           {"scale", {a.scale.x(), a.scale.y(), a.scale.z()}},
           {"parts", MatricesJson(a.parts)},
           {"mask_seconds", a.mask_seconds},
@@ -795,12 +762,9 @@ Alignment AlignmentResultFromJson(const nlohmann::json& j, const std::string& wh
     a.width = j.at("width").get<int>();
     a.height = j.at("height").get<int>();
     a.shape_spec = j.at("shape").get<std::string>();
-    a.camera = CameraFrom(j.at("camera"));
-    const auto& v = j.at("view");
-    a.view = {v.at("azimuth").get<double>(), v.at("elevation").get<double>(), v.at("distance").get<double>(),
-              v.at("focal_mm").get<double>(), v.at("roll").get<double>(), v.at("shift_x").get<double>(),
-              v.at("shift_y").get<double>()};
-    a.scale = Vec3From(j.at("scale"));
+    a.camera = CameraFromJson(j.at("camera"));
+    a.view = ViewFromJson(j.at("view"));
+    a.scale = Vec3FromJson(j.at("scale"));
     a.parts = MatricesFrom(j.at("parts"));
     a.mask_seconds = j.at("mask_seconds").get<double>();
     for (const auto& s : j.at("stages")) {
@@ -808,8 +772,8 @@ Alignment AlignmentResultFromJson(const nlohmann::json& j, const std::string& wh
       r.name = s.at("name").get<std::string>();
       r.shape = s.at("shape").get<int>();
       r.sample = s.at("sample").get<int>();
-      r.camera = CameraFrom(s.at("camera"));
-      r.scale = Vec3From(s.at("scale"));
+      r.camera = CameraFromJson(s.at("camera"));
+      r.scale = Vec3FromJson(s.at("scale"));
       r.parts = MatricesFrom(s.at("parts"));
       r.score = s.at("score").get<double>();
       r.seconds = s.at("seconds").get<double>();

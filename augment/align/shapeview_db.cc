@@ -6,10 +6,10 @@
 #include <map>
 #include <memory>
 
-#include "augment/align/binary_io.h"
 #include "augment/mesh/import.h"
 #include "augment/render/gbuffer.h"
 #include "augment/render/scene.h"
+#include "core/binary_io.h"
 #include "core/error.h"
 #include "core/io.h"
 #include "core/log.h"
@@ -30,6 +30,7 @@ bool DatabaseBuildOptions::Check(std::string* why) const {
     return fail("elevation must be a range within [-90, 90]");
   if (!(target_radius >= 0 && target_radius <= 1)) return fail("target_radius must be in [0, 1]");
   if (ao_samples < 0) return fail("ao_samples must be >= 0");
+  if (factor_memory_mb < 1) return fail("factor_memory_mb must be >= 1");
   return true;
 }
 
@@ -187,14 +188,29 @@ ShapeViewDatabase BuildShapeViewDatabase(const std::vector<ShapeViewShape>& shap
     mask_maps[k] = BoxFeatures(MaskImage(g.mask), out.box, out.grid, build.cell_size);
     valid[k] = 1;
   });
-  // Exemplars, one template size at a time: one Cholesky factor per size and statistics, freed
-  // before the next (a factor of 150 cells is 173 MB; there are tens of sizes).
+  // Exemplars, one template size per task: one Cholesky factor per size and statistics, freed
+  // before the next (a factor of 150 cells is 173 MB; there are tens of sizes). The budget bounds
+  // the factors alive at once, so the peak does not grow with the thread count; largest first,
+  // so that the big ones do not end up alone at the tail.
   std::map<HogGrid, std::vector<int64_t>> by_grid;
   for (size_t k = 0; k < samples.size(); ++k)
     if (valid[k]) by_grid[samples[k].grid].push_back(static_cast<int64_t>(k));
   std::vector<std::vector<int64_t>> groups;
-  for (auto& [g, ks] : by_grid) groups.push_back(std::move(ks));
-  ParallelFor(0, static_cast<int64_t>(groups.size()), [&](int64_t gi) {
+  std::vector<HogGrid> grids;
+  for (auto& [g, ks] : by_grid) {
+    groups.push_back(std::move(ks));
+    grids.push_back(g);
+  }
+  std::vector<size_t> order(groups.size());
+  for (size_t i = 0; i < order.size(); ++i) order[i] = i;
+  std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) {
+    return grids[a].rows * grids[a].cols > grids[b].rows * grids[b].cols;
+  });
+  MemoryBudget budget(static_cast<size_t>(build.factor_memory_mb) << 20);
+  ParallelFor(0, static_cast<int64_t>(groups.size()), [&](int64_t oi) {
+    const size_t gi = order[oi];
+    const MemoryReservation hold(&budget, std::max(image_lda.BatchBytes(grids[gi].rows, grids[gi].cols),
+                                                    mask_lda.BatchBytes(grids[gi].rows, grids[gi].cols)));
     std::vector<const FhogMap*> lum, msk;
     for (int64_t k : groups[gi]) {
       lum.push_back(&samples[k].luminance);

@@ -43,6 +43,10 @@ struct DatabaseBuildOptions {
   int ao_samples = 8;             // ambient-occlusion rays per pixel
   std::string envmap;             // "" = white sky
   double envmap_rotation = 0.0;   // base rotation (degrees); random on top when vary_envmap
+  // Bound on the LDA covariances held at once (MB), whatever the thread count: each template size
+  // factors one dense Sigma of (cells x 31)^2 doubles (173 MB for 150 cells). Sizes above the
+  // bound are factored alone. Does not change the database.
+  int factor_memory_mb = 1024;
   bool Check(std::string* why) const;
 };
 

@@ -24,6 +24,7 @@
 #include "augment/pipeline/view_sampling.h"
 #include "augment/render/gbuffer.h"
 #include "augment/synth/synth.h"
+#include "core/camera_json.h"
 #include "core/error.h"
 #include "core/io.h"
 #include "core/log.h"
@@ -41,35 +42,6 @@ namespace viewaug {
 using nlohmann::json;
 
 namespace {
-
-json ViewJson(const ViewParams& v) {
-  return {{"azimuth", v.azimuth}, {"elevation", v.elevation}, {"distance", v.distance},
-          {"focal_mm", v.focal_mm}, {"roll", v.roll}, {"shift_x", v.shift_x}, {"shift_y", v.shift_y}};
-}
-ViewParams ViewFrom(const json& j) {
-  ViewParams v;
-  v.azimuth = j.at("azimuth");
-  v.elevation = j.at("elevation");
-  v.distance = j.at("distance");
-  v.focal_mm = j.at("focal_mm");
-  v.roll = j.at("roll");
-  v.shift_x = j.value("shift_x", 0.0);
-  v.shift_y = j.value("shift_y", 0.0);
-  return v;
-}
-json MatrixJson(const Eigen::Matrix4d& m) {
-  json a = json::array();
-  for (int r = 0; r < 4; ++r)
-    for (int c = 0; c < 4; ++c) a.push_back(m(r, c));
-  return a;
-}
-Eigen::Matrix4d MatrixFrom(const json& a) {
-  Eigen::Matrix4d m;
-  if (!a.is_array() || a.size() != 16) throw InputError("a 4x4 matrix needs 16 numbers");
-  for (int r = 0; r < 4; ++r)
-    for (int c = 0; c < 4; ++c) m(r, c) = a[r * 4 + c].get<double>();
-  return m;
-}
 
 std::string ObjectKey(const std::string& id, int k) { return Str(id, "_", k); }
 
@@ -242,16 +214,13 @@ std::string SyntheticId(const std::string& id, int object_index, int view_index)
 
 json AlignmentToJson(const ObjectAlignment& a) {
   json parts = json::array();
-  for (const auto& p : a.transforms.parts) parts.push_back(MatrixJson(p));
-  const Camera& c = a.camera;
+  for (const auto& p : a.transforms.parts) parts.push_back(Matrix4ToJson(p));
   return {{"shape", a.shape},
-          {"camera", {{"width", c.width}, {"height", c.height}, {"fx", c.fx}, {"fy", c.fy}, {"cx", c.cx}, {"cy", c.cy},
-                      {"R", {c.R(0, 0), c.R(0, 1), c.R(0, 2), c.R(1, 0), c.R(1, 1), c.R(1, 2), c.R(2, 0), c.R(2, 1), c.R(2, 2)}},
-                      {"t", {c.t.x(), c.t.y(), c.t.z()}}}},
-          {"view", ViewJson(a.view)},
-          {"target", {a.target.x(), a.target.y(), a.target.z()}},
-          {"model", MatrixJson(a.transforms.model)},
-          {"scale", {a.transforms.scale.x(), a.transforms.scale.y(), a.transforms.scale.z()}},
+          {"camera", CameraToJson(a.camera)},
+          {"view", ViewToJson(a.view)},
+          {"target", Vec3ToJson(a.target)},
+          {"model", Matrix4ToJson(a.transforms.model)},
+          {"scale", Vec3ToJson(a.transforms.scale)},
           {"parts", parts},
           {"parts_k", a.parts_k},
           {"details", a.details}};
@@ -261,24 +230,16 @@ ObjectAlignment AlignmentFromJson(const json& j, const std::string& source) {
   try {
     ObjectAlignment a;
     a.shape = j.at("shape");
-    const auto& c = j.at("camera");
-    a.camera.width = c.at("width");
-    a.camera.height = c.at("height");
-    a.camera.fx = c.at("fx");
-    a.camera.fy = c.at("fy");
-    a.camera.cx = c.at("cx");
-    a.camera.cy = c.at("cy");
-    for (int i = 0; i < 9; ++i) a.camera.R(i / 3, i % 3) = c.at("R").at(i);
-    for (int i = 0; i < 3; ++i) a.camera.t[i] = c.at("t").at(i);
-    a.view = ViewFrom(j.at("view"));
-    for (int i = 0; i < 3; ++i) a.target[i] = j.at("target").at(i);
-    a.transforms.model = MatrixFrom(j.at("model"));
-    for (int i = 0; i < 3; ++i) a.transforms.scale[i] = j.at("scale").at(i);
-    for (const auto& p : j.at("parts")) a.transforms.parts.push_back(MatrixFrom(p));
+    a.camera = CameraFromJson(j.at("camera"));
+    a.view = ViewFromJson(j.at("view"));
+    a.target = Vec3FromJson(j.at("target"));
+    a.transforms.model = Matrix4FromJson(j.at("model"));
+    a.transforms.scale = Vec3FromJson(j.at("scale"));
+    for (const auto& p : j.at("parts")) a.transforms.parts.push_back(Matrix4FromJson(p));
     a.parts_k = j.value("parts_k", 0);
     a.details = j.value("details", json::object());
     return a;
-  } catch (const json::exception& e) {
+  } catch (const std::exception& e) {  // json's, and the readers' invalid_argument
     throw InputError(Str(source, ": not an alignment (", e.what(), ")"));
   }
 }
@@ -370,11 +331,7 @@ bool AugmentRunOptions::Check(std::string* why) const {
 
 namespace {
 
-std::string HexKey(const json& j) {
-  char b[17];
-  std::snprintf(b, sizeof b, "%016llx", static_cast<unsigned long long>(HashString(j.dump())));
-  return b;
-}
+std::string HexKey(const json& j) { return HexHash(j.dump()); }
 
 // What an object's alignment depends on (its cache key, stored in align/<key>.json): the
 // alignment options, the class's CAD list and parts, the photo's bytes, the object's annotation
@@ -390,7 +347,7 @@ std::string AlignmentKey(const Manifest& m, const RunKeys& keys, const Work& w, 
   const json& mj = keys.manifest;
   const Object& ob = w.record.objects[w.object];
   json obj = {{"name", ob.name}, {"box", {ob.box.xmin, ob.box.ymin, ob.box.xmax, ob.box.ymax}}};
-  if (ob.viewpoint) obj["viewpoint"] = ViewJson(*ob.viewpoint);
+  if (ob.viewpoint) obj["viewpoint"] = ViewToJson(*ob.viewpoint);
   if (ob.shape)
     obj["shape"] = {{"model", ob.shape->model}, {"stretch", {ob.shape->stretch.x(), ob.shape->stretch.y(), ob.shape->stretch.z()}}};
   return HexKey({{"alignment", mj.at("alignment")},
@@ -746,7 +703,7 @@ AugmentSummary RunAugmentation(const Manifest& m, const AugmentRunOptions& o, Al
                       SyntheticIndexMask(r.mask, cv.others, p.masks.segmented));
         WriteVocAnnotation(out / "Annotations" / (sid + ".xml"), rec);
         json pj = {{"id", sid}, {"dataset", w.dataset->name}, {"set", w.set}, {"source_image", w.record.id},
-                   {"object", w.object}, {"class", w.cls->name}, {"shape", a.shape}, {"view", ViewJson(tv)},
+                   {"object", w.object}, {"class", w.cls->name}, {"shape", a.shape}, {"view", ViewToJson(tv)},
                    {"method", m.synthesis.method}, {"composite", cv.composite},
                    {"seed", seed}, {"manifest_seed", m.seed}, {"key", p.views_key}};
         if (!cv.background.is_null()) pj["background"] = cv.background;

@@ -50,7 +50,7 @@ enum Feature {
   kX, kY,                     // w_l * pixel centre / max(W, H)
   kQ,                         // sampling quality q on object pixels (0 on the background)
   kQB,                        // sampling quality q on background pixels (0 on the object)
-  kC0, kC1, kC2,              // f1, linear RGB (source only)
+  kC0, kC1, kC2,              // f1, the photo's sRGB-encoded RGB in [0, 1] (source only)
   kU0, kU1, kU2,              // unweighted normalised position (SynthesisInput::disocclude_object)
   kNumFeatures
 };

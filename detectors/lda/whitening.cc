@@ -6,6 +6,7 @@
 
 #include <opencv2/imgproc.hpp>
 
+#include "core/binary_io.h"
 #include "core/error.h"
 #include "core/io.h"
 #include "core/parallel.h"
@@ -141,8 +142,8 @@ void CheckTemplate(const WhiteningStats& st, const FhogMap& d) {
                          st.max_offset, "x", st.channels, ")"));
 }
 
-LdaExemplar TrainWithFactor(const WhiteningStats& st, const Eigen::LLT<Eigen::MatrixXd>& llt,
-                            const FhogMap& d) {
+template <typename Llt>
+LdaExemplar TrainWithFactor(const WhiteningStats& st, const Llt& llt, const FhogMap& d) {
   const int K = d.channels, n = d.rows * d.cols;
   Eigen::VectorXd dm(n * K), mu_full(n * K);
   for (int i = 0; i < n; ++i) {
@@ -178,7 +179,9 @@ std::vector<LdaExemplar> LdaWhitener::TrainBatch(const std::vector<const FhogMap
     CheckTemplate(stats_, *d);
     VA_CHECK(d->rows == ds[0]->rows && d->cols == ds[0]->cols, "TrainBatch needs one template size");
   }
-  Eigen::LLT<Eigen::MatrixXd> llt(BuildSigma(stats_, ds[0]->rows, ds[0]->cols, lambda_));
+  // Factorised in place: one n^2 matrix at the peak, not Sigma and a copy (same arithmetic, same bits).
+  Eigen::MatrixXd sigma = BuildSigma(stats_, ds[0]->rows, ds[0]->cols, lambda_);
+  Eigen::LLT<Eigen::Ref<Eigen::MatrixXd>> llt(sigma);
   VA_CHECK(llt.info() == Eigen::Success, "Sigma is not positive definite; raise lambda");
   for (const FhogMap* d : ds) out.push_back(TrainWithFactor(stats_, llt, *d));
   return out;
@@ -301,55 +304,24 @@ WhiteningStats LearnMaskStats(const LdaLearnOptions& o) {
 namespace {
 constexpr char kMagic[] = "VIEWAUG-LDA\n";
 
-template <typename T>
-void Put(std::string* out, const T& v) {
-  out->append(reinterpret_cast<const char*>(&v), sizeof(T));
-}
-void PutStats(std::string* out, const WhiteningStats& s) {
-  Put<int32_t>(out, s.channels);
-  Put<int32_t>(out, s.max_offset);
-  Put<int64_t>(out, s.num_cells);
-  Put<uint32_t>(out, static_cast<uint32_t>(s.description.size()));
-  out->append(s.description);
-  out->append(reinterpret_cast<const char*>(s.mu.data()), sizeof(double) * s.mu.size());
-  for (const auto& g : s.gamma)
-    out->append(reinterpret_cast<const char*>(g.data()), sizeof(double) * g.size());
+void PutStats(BinaryWriter& w, const WhiteningStats& s) {
+  w.Put<int32_t>(s.channels);
+  w.Put<int32_t>(s.max_offset);
+  w.Put<int64_t>(s.num_cells);
+  w.PutString(s.description);
+  w.PutDoubles(s.mu.data(), s.mu.size());
+  for (const auto& g : s.gamma) w.PutDoubles(g.data(), g.size());
 }
 
-struct Reader {
-  const std::string& data;
-  const std::string& path;
-  size_t pos = 0;
-  void Need(size_t n) {
-    if (pos + n > data.size()) throw InputError(Str(path, ": truncated LDA statistics file"));
-  }
-  template <typename T>
-  T Get() {
-    Need(sizeof(T));
-    T v;
-    std::memcpy(&v, data.data() + pos, sizeof(T));
-    pos += sizeof(T);
-    return v;
-  }
-  void GetDoubles(double* dst, size_t n) {
-    Need(n * sizeof(double));
-    std::memcpy(dst, data.data() + pos, n * sizeof(double));
-    pos += n * sizeof(double);
-  }
-};
-
-WhiteningStats GetStats(Reader& r) {
+WhiteningStats GetStats(BinaryReader& r) {
   WhiteningStats s;
   s.channels = r.Get<int32_t>();
   s.max_offset = r.Get<int32_t>();
   s.num_cells = r.Get<int64_t>();
   if (s.channels != kFhogChannels || s.max_offset < 1 || s.max_offset > 64)
-    throw InputError(Str(r.path, ": bad LDA statistics header (channels ", s.channels,
+    throw InputError(Str(r.path(), ": bad LDA statistics header (channels ", s.channels,
                          ", max_offset ", s.max_offset, ")"));
-  const uint32_t len = r.Get<uint32_t>();
-  r.Need(len);
-  s.description = r.data.substr(r.pos, len);
-  r.pos += len;
+  s.description = r.GetString();
   s.mu.resize(s.channels);
   r.GetDoubles(s.mu.data(), s.channels);
   s.gamma.resize(static_cast<size_t>(s.max_offset) * (2 * s.max_offset - 1));
@@ -362,11 +334,12 @@ WhiteningStats GetStats(Reader& r) {
 }  // namespace
 
 void SaveLdaStats(const std::string& path, const LdaStats& stats) {
-  std::string out(kMagic);
-  Put<uint32_t>(&out, kLdaStatsVersion);
-  PutStats(&out, stats.image);
-  PutStats(&out, stats.mask);
-  WriteFileAtomic(path, out);
+  BinaryWriter w;
+  w.PutBytes(kMagic, std::strlen(kMagic));
+  w.Put<uint32_t>(kLdaStatsVersion);
+  PutStats(w, stats.image);
+  PutStats(w, stats.mask);
+  WriteFileAtomic(path, w.data());
 }
 
 LdaStats LoadLdaStats(const std::string& path) {
@@ -374,7 +347,7 @@ LdaStats LoadLdaStats(const std::string& path) {
   const size_t m = std::strlen(kMagic);
   if (data.compare(0, m, kMagic) != 0)
     throw InputError(Str(path, ": not a viewaug LDA statistics file"));
-  Reader r{data, path, m};
+  BinaryReader r(data, path, m, "LDA statistics file");
   const uint32_t version = r.Get<uint32_t>();
   if (version != kLdaStatsVersion)
     throw InputError(Str(path, ": LDA statistics version ", version, ", expected ",
@@ -382,7 +355,7 @@ LdaStats LoadLdaStats(const std::string& path) {
   LdaStats s;
   s.image = GetStats(r);
   s.mask = GetStats(r);
-  if (r.pos != data.size()) throw InputError(Str(path, ": trailing bytes after LDA statistics"));
+  if (!r.AtEnd()) throw InputError(Str(path, ": trailing bytes after LDA statistics"));
   return s;
 }
 

@@ -102,8 +102,13 @@ class LdaWhitener {
   const Eigen::LLT<Eigen::MatrixXd>& Factor(int rows, int cols) const;
   // Trains templates that all have the same size with one factorisation that is NOT cached
   // (for building many exemplars of many sizes without keeping every factor in memory).
-  // Same results as Train on each.
+  // Same results as Train on each. Peak memory: one Sigma, BatchBytes(rows, cols) (factorised in place).
   std::vector<LdaExemplar> TrainBatch(const std::vector<const FhogMap*>& ds) const;
+  // Bytes of Sigma for a template of rows x cols cells: (rows cols channels)^2 doubles.
+  size_t BatchBytes(int rows, int cols) const {
+    const size_t n = static_cast<size_t>(rows) * cols * stats_.channels;
+    return n * n * sizeof(double);
+  }
 
  private:
   struct Entry {

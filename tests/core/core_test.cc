@@ -5,6 +5,7 @@
 #include <unistd.h>
 
 #include <atomic>
+#include <chrono>
 #include <filesystem>
 #include <mutex>
 #include <set>
@@ -136,6 +137,38 @@ TEST(Progress, ConcurrentAddCountsEveryCall) {
   for (auto& t : threads) t.join();
   EXPECT_EQ(p.done(), 8000);
   p.Finish();
+}
+
+// Eight threads share a budget of 5: what they hold at once never exceeds it, and a request
+// above the whole budget (7) runs alone. Plain threads: real concurrency on any core count.
+TEST(MemoryBudget, HeldBytesNeverExceedTheBudget) {
+  MemoryBudget budget(5);
+  std::atomic<int> held{0};
+  std::atomic<int> worst{0};
+  std::atomic<bool> big_alone{true};
+  const std::vector<int> sizes = {3, 3, 3, 3, 2, 2, 7, 1};
+  std::vector<std::thread> threads;
+  for (int size : sizes)
+    threads.emplace_back([&, size] {
+      for (int round = 0; round < 20; ++round) {
+        const MemoryReservation r(&budget, size);
+        const int now = held += size;
+        if (size <= 5) {
+          int w = worst.load();
+          while (now > w && !worst.compare_exchange_weak(w, now)) {
+          }
+        } else if (now != size) {
+          big_alone = false;
+        }
+        std::this_thread::sleep_for(std::chrono::microseconds(200));
+        held -= size;
+      }
+    });
+  for (auto& t : threads) t.join();
+  EXPECT_LE(worst.load(), 5);
+  EXPECT_TRUE(big_alone.load());
+  EXPECT_EQ(budget.peak(), 7u);  // the big request, alone
+  EXPECT_EQ(held.load(), 0);
 }
 
 // --threads bounds OpenCV's pool too, and the previous setting comes back.

@@ -18,6 +18,7 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "core/io.h"
@@ -213,6 +214,55 @@ TEST_F(Experiment, RerunReusesStagesAndGivesTheSameResults) {
   ASSERT_EQ(Shell(Command(), &log), 0) << log;
   EXPECT_EQ(fs::last_write_time(model), before);
   EXPECT_EQ(ReadFile(dir_ / "out" / "results.json"), first_results_);
+  // timing.json of the rerun: both rows' training and detection, reused; augment and the total timed.
+  const json timing = json::parse(ReadFile(dir_ / "out" / "timing.json"));
+  std::map<std::string, int> reused, stages;
+  for (const auto& st : timing.at("stages")) {
+    stages[st.at("stage").get<std::string>()]++;
+    EXPECT_GE(st.at("wall_s").get<double>(), 0.0);
+    EXPECT_GE(st.at("cpu_s").get<double>(), 0.0);
+    if (st.contains("reused") && st.at("reused").get<bool>()) reused[st.at("stage").get<std::string>()]++;
+  }
+  EXPECT_EQ(stages["augment"], 1);
+  EXPECT_EQ(stages["total"], 1);
+  EXPECT_EQ(stages["train"], 2);
+  EXPECT_EQ(reused["train"], 2);
+  EXPECT_EQ(reused["detect"], 2);
+  EXPECT_EQ(stages["evaluate"], 2);
+}
+
+// Models and detections are keyed on what they read: a synthetic training image changed on disk
+// retrains the synthetic row's model and detects with it again; the real-only row is reused.
+TEST_F(Experiment, ChangedTrainingImageRetrainsOnlyTheRowThatReadsIt) {
+  const fs::path side = dir_ / "out" / "models" / "car" / "Side_N1.dpm";
+  const fs::path synth = dir_ / "out" / "models" / "car" / "Side_synth_N1.dpm";
+  const fs::path synth_dets = dir_ / "out" / "detections" / "car" / "Side_synth_N1.txt";
+  ASSERT_TRUE(fs::exists(side) && fs::exists(synth) && fs::exists(synth_dets));
+  fs::path view;
+  for (const auto& e : fs::directory_iterator(dir_ / "out" / "augment" / "JPEGImages"))  // a synthetic view
+    if (e.path().stem().string().find("_v") != std::string::npos && (view.empty() || e.path() < view)) view = e.path();
+  ASSERT_FALSE(view.empty());
+  cv::Mat img = cv::imread(view.string());
+  ASSERT_FALSE(img.empty());
+  cv::rectangle(img, {0, 0}, {img.cols / 3, img.rows / 3}, cv::Scalar(0, 0, 255), cv::FILLED);
+  ASSERT_TRUE(cv::imwrite(view.string(), img));
+  const std::string side_bytes = ReadFile(side), synth_key = ReadFile(synth.string() + ".key");
+  const std::string dets_key = ReadFile(synth_dets.string() + ".key");
+  // Not --quiet: the reasons for retraining are info lines.
+  const std::string loud = std::string(VIEWAUG_BINARY) + " experiment " + (dir_ / "m.json").string() + " --out " +
+                           (dir_ / "out").string() + " 2>&1";
+  std::string log;
+  ASSERT_EQ(Shell(loud, &log), 0) << log;
+  EXPECT_NE(log.find("retraining car Side+synth N=1"), std::string::npos) << log;
+  EXPECT_EQ(log.find("retraining car Side N=1"), std::string::npos) << log;
+  EXPECT_EQ(ReadFile(side), side_bytes);
+  EXPECT_NE(ReadFile(synth.string() + ".key"), synth_key);
+  EXPECT_NE(ReadFile(synth_dets.string() + ".key"), dets_key);
+  // A model whose key file is gone is not trusted either.
+  fs::remove(side.string() + ".key");
+  ASSERT_EQ(Shell(loud, &log), 0) << log;
+  EXPECT_NE(log.find("retraining car Side N=1"), std::string::npos) << log;
+  EXPECT_EQ(log.find("retraining car Side+synth N=1"), std::string::npos) << log;
 }
 
 // Headless Chromium loads a page that frames report.html and writes what it found into its own

@@ -293,6 +293,9 @@ void WriteBrokenRecord(const fs::path& path, MatBreak how) {
       {"focal", MatNum({1})}, {"viewport", MatNum({100})}, {"px", MatNum({how == MatBreak::kNanPx ? nan : 45})},
       {"py", MatNum({38})}, {"theta", MatNum({0})}};
   if (how != MatBreak::kNoDistance) vp.push_back({"distance", MatNum({3})});
+  if (how == MatBreak::kViewpointNumber) {  // the struct is not built: its fields are ours to free
+    for (auto& f : vp) Mat_VarFree(f.second);
+  }
   std::vector<std::pair<const char*, matvar_t*>> obj = {
       {"class", how == MatBreak::kClassNumber ? MatNum({7}) : MatText("car")},
       {"viewpoint", how == MatBreak::kViewpointNumber ? MatNum({30, 20, 3}) : MatStruct(nullptr, vp)},

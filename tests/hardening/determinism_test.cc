@@ -46,7 +46,8 @@ void WriteSmallLdaStats(const fs::path& path, const std::string& photo) {
   SaveLdaStats(path.string(), stats);
 }
 
-TEST(Determinism, BuildDbSameBytesForOneAndTwoThreads) {
+// Also with a 1 MB --factor-memory-mb, which lets one template size factor at a time.
+TEST(Determinism, BuildDbSameBytesForOneAndTwoThreadsAndAnyMemoryBound) {
   const fs::path photo = "/usr/share/doc/opencv-doc/examples/data/baboon.jpg";
   if (!fs::exists(photo)) GTEST_SKIP() << "needs opencv-doc's example photos (scripts/setup.sh)";
   TempDir dir("det_builddb");
@@ -66,7 +67,14 @@ TEST(Determinism, BuildDbSameBytesForOneAndTwoThreads) {
     ExpectRan(RunViewaug({"build-db", (dir / "m.json").string(), "--threads", std::to_string(t), "--quiet", "--out",
                           (o / "shapeview.db").string()}));
   }
+  {
+    const fs::path o = dir / "t2_1mb";
+    fs::create_directories(o);
+    ExpectRan(RunViewaug({"build-db", (dir / "m.json").string(), "--threads", "2", "--factor-memory-mb", "1",
+                          "--quiet", "--out", (o / "shapeview.db").string()}));
+  }
   ExpectSameFiles(dir / "t1", dir / "t2");
+  ExpectSameFiles(dir / "t1", dir / "t2_1mb");
   EXPECT_GT(fs::file_size(dir / "t1" / "shapeview.db"), 1000u);
 }
 

@@ -1,4 +1,4 @@
-// viewaug build-db MANIFEST [--out FILE] [--lda-stats FILE] [--samples N]
+// viewaug build-db MANIFEST [--out FILE] [--lda-stats FILE] [--samples N] [--factor-memory-mb MB]
 // The off-line phase of 2D-to-3D alignment (paper Sec. 4.1): learns (or loads) the whitening
 // statistics, then renders samples_per_shape shape-view samples of every CAD model of every
 // class and trains their calibrated LDA exemplars (augment/align/shapeview_db.h).
@@ -20,6 +20,7 @@ int RunBuildDb(const Args& args) {
                "viewaug build-db"};
   std::string manifest_path, out, stats_path;
   int samples = 0;
+  int factor_mb = DatabaseBuildOptions().factor_memory_mb;
   CommonOptions common;
   app.add_option("manifest", manifest_path, "Manifest (JSON)")->required();
   app.add_option("--out", out, "Database file (default: alignment.database or OUTPUT/shapeview.db)");
@@ -27,6 +28,10 @@ int RunBuildDb(const Args& args) {
                  "Whitening statistics file, learned and written when missing (default: "
                  "alignment.lda_stats or OUTPUT/lda_stats.bin)");
   app.add_option("--samples", samples, "Override alignment.samples_per_shape");
+  app.add_option("--factor-memory-mb", factor_mb,
+                 "Bound on the LDA covariances factored at once, whatever --threads (MB; the "
+                 "database does not depend on it)")
+      ->capture_default_str();
   AddCommonOptions(app, &common);
   return RunApp(app, args, [&] {
     ApplyCommonOptions(common);
@@ -44,6 +49,7 @@ int RunBuildDb(const Args& args) {
       for (const auto& model : c.models) shapes.push_back({c.name, model, c.parts});
     if (shapes.empty()) throw InputError(Str(manifest_path, ": no CAD models in classes[].models"));
     DatabaseBuildOptions bo = AlignBuildOptions(m);
+    bo.factor_memory_mb = factor_mb;
     if (!common.quiet)
       std::cout << "rendering " << align.samples_per_shape << " samples of each of " << shapes.size()
                 << " shapes\n";

@@ -1,5 +1,6 @@
-// viewaug demo [--out DIR]: the embedded default. Runs, on data from Debian packages only, the
-// stages of the pipeline that exist so far, and names the ones that do not yet.
+// viewaug demo [--out DIR]: the embedded default. On data from Debian packages only: generates a
+// small rare-viewpoint car benchmark, describes it, renders the CAD library from a rare view, and
+// runs the experiment of the embedded manifest (augment, train, detect, VOC AP).
 #include <chrono>
 #include <iostream>
 

@@ -1,10 +1,11 @@
-// Little-endian binary serialisation helpers for the alignment's database files (the machine's
-// native layout; all supported platforms are little-endian).
+// Binary serialisation for the toolkit's own files (shape-view database, LDA statistics): the
+// machine's native layout, little-endian on every supported platform.
 #pragma once
 
 #include <cstdint>
 #include <cstring>
 #include <string>
+#include <utility>
 
 #include "core/error.h"
 
@@ -29,11 +30,12 @@ class BinaryWriter {
   std::string data_;
 };
 
-// Reads from `data`; every read past the end throws InputError("PATH: truncated file").
+// Reads from `data` (which must outlive the reader); every read past the end throws
+// InputError("PATH: truncated WHAT").
 class BinaryReader {
  public:
-  BinaryReader(const std::string& data, std::string path, size_t pos = 0)
-      : data_(data), path_(std::move(path)), pos_(pos) {}
+  BinaryReader(const std::string& data, std::string path, size_t pos = 0, std::string what = "file")
+      : data_(data), path_(std::move(path)), what_(std::move(what)), pos_(pos) {}
   template <typename T>
   T Get() {
     T v;
@@ -41,7 +43,7 @@ class BinaryReader {
     return v;
   }
   void GetBytes(void* p, size_t n) {
-    if (n > data_.size() - pos_) throw InputError(path_ + ": truncated file");
+    if (n > data_.size() - pos_) throw InputError(path_ + ": truncated " + what_);
     std::memcpy(p, data_.data() + pos_, n);
     pos_ += n;
   }
@@ -49,16 +51,17 @@ class BinaryReader {
   void GetFloats(float* p, size_t n) { GetBytes(p, n * sizeof(float)); }
   std::string GetString() {
     const uint32_t n = Get<uint32_t>();
-    if (n > data_.size() - pos_) throw InputError(path_ + ": truncated file");
+    if (n > data_.size() - pos_) throw InputError(path_ + ": truncated " + what_);
     std::string s = data_.substr(pos_, n);
     pos_ += n;
     return s;
   }
   bool AtEnd() const { return pos_ == data_.size(); }
+  const std::string& path() const { return path_; }
 
  private:
   const std::string& data_;
-  std::string path_;
+  std::string path_, what_;
   size_t pos_;
 };
 
