@@ -3,11 +3,18 @@
 # Usage: scripts/test.sh [--sanitize | --sanitize-ci | --tsan] [ctest args...]
 #   --sanitize     build in build-asan with -fsanitize=address,undefined and run the whole suite
 #                  there (for local use: slow, see below)
-#   --sanitize-ci  the same build and suite, less the two tests that train detectors on
-#                  viewbench-cars (DpmCascadeViewbench.*, DpmViewbench.*: 750 of the suite's
-#                  2380 test-seconds under ASan; their code paths run in the plain suite and in
-#                  the other dpm tests), which is what CI (.ci/run) can afford on 2 cores;
-#                  SANITIZE_CI_EXCLUDE (a ctest -E regex) overrides the list
+#   --sanitize-ci  the same build and suite less the end-to-end repeats, which is what CI
+#                  (.ci/run) can afford on 2 cores (the whole sanitized suite took 19 min of
+#                  CI's 58 at e608f47's parent): the two tests that train detectors on
+#                  viewbench-cars, the Slurm array, crash-resume and thread-count determinism
+#                  runs (the same code as single runs, twice or more), and all but one or two
+#                  tests of each fixture that reruns a whole experiment, pilot, alignment or
+#                  augmentation (ResultsHoldEveryRowTestAndCount, RerunReuses..., RowsHaveTheRightCounts,
+#                  ThrowingObjectsDoNotCostTheOthers, AlignsEveryObject..., AnOccludedTruncatedQuery...,
+#                  EveryInstanceKeepsItsAnnotation, NoDarkRing..., SameBytesForAnyThreadCountAndRerun
+#                  stay). Every library function these cover runs sanitized in the tests that stay;
+#                  the plain suite runs them all. SANITIZE_CI_EXCLUDE (a ctest -E regex) overrides
+#                  the list
 #   --tsan         build in build-tsan with -fsanitize=thread and run the tests of the threaded
 #                  code: the pipeline, synthesis and detector tests less the two that train on
 #                  viewbench-cars, plus core's Parallel and Progress (TSAN_TESTS, a ctest -R
@@ -50,4 +57,9 @@ cd "$build"
 if [[ $mode == sanitize ]]; then
   exec ctest --output-on-failure -j"$(nproc)" "$@"
 fi
-exec ctest --output-on-failure -j"$(nproc)" -E "${SANITIZE_CI_EXCLUDE:-^(DpmCascadeViewbench|DpmViewbench)\.}" "$@"
+ci_exclude='^(DpmCascadeViewbench|DpmViewbench|Slurm|CrashResume|Determinism)\.'
+ci_exclude+='|^Experiment\.(EveryApMatches|ReportImagesExist|GalleryShows|ReportOpensInChromium|ChangedTrainingImage)'
+ci_exclude+='|^Pilot\.(ImagesExist|RerunAndFreshBuild)|^ReliabilityTest\.(CorruptCached|ChangedInputs)'
+ci_exclude+='|^AugmentAlignTest\.(SameBytes|MissingDatabase)|^AlignObject\.RecoversAKnownPose'
+ci_exclude+='|^MultiInstanceAugment\.SameBytes|^PasteNegativeTest\.PastesTheView'
+exec ctest --output-on-failure -j"$(nproc)" -E "${SANITIZE_CI_EXCLUDE:-$ci_exclude}" "$@"
