@@ -3,18 +3,17 @@
 # Usage: scripts/test.sh [--sanitize | --sanitize-ci | --tsan] [ctest args...]
 #   --sanitize     build in build-asan with -fsanitize=address,undefined and run the whole suite
 #                  there (for local use: slow, see below)
-#   --sanitize-ci  the same build and suite less the end-to-end repeats, which is what CI
-#                  (.ci/run) can afford on 2 cores (the whole sanitized suite took 19 min of
-#                  CI's 58 at e608f47's parent): the two tests that train detectors on
-#                  viewbench-cars, the Slurm array, crash-resume and thread-count determinism
-#                  runs (the same code as single runs, twice or more), and all but one or two
-#                  tests of each fixture that reruns a whole experiment, pilot, alignment or
-#                  augmentation (ResultsHoldEveryRowTestAndCount, RerunReuses..., RowsHaveTheRightCounts,
-#                  ThrowingObjectsDoNotCostTheOthers, AlignsEveryObject..., AnOccludedTruncatedQuery...,
-#                  EveryInstanceKeepsItsAnnotation, NoDarkRing..., SameBytesForAnyThreadCountAndRerun
-#                  stay). Every library function these cover runs sanitized in the tests that stay;
-#                  the plain suite runs them all. SANITIZE_CI_EXCLUDE (a ctest -E regex) overrides
-#                  the list
+#   --sanitize-ci  the same build and suite less what CI (.ci/run) cannot afford on 2 cores
+#                  (the whole sanitized suite took 19 of CI's 58 min at d4646d8): the two tests
+#                  that train detectors on viewbench-cars; the Slurm array, crash-resume and
+#                  thread-count determinism runs (the same code as single runs, repeated); all
+#                  but one or two tests of each fixture that reruns a whole experiment, pilot,
+#                  alignment or augmentation; and the alignment, database, silhouette and DPM
+#                  end-to-end tests, 20-26x slower sanitized (110-240 s each). Every library
+#                  function they reach runs sanitized in a test that stays (AugmentAlignTest.
+#                  AlignsEveryObject... builds a database, aligns, synthesizes; Experiment.
+#                  ResultsHold... trains and detects); the plain suite runs them all.
+#                  SANITIZE_CI_EXCLUDE (a ctest -E regex) overrides the list
 #   --tsan         build in build-tsan with -fsanitize=thread and run the tests of the threaded
 #                  code: the pipeline, synthesis and detector tests less the two that train on
 #                  viewbench-cars, plus core's Parallel and Progress (TSAN_TESTS, a ctest -R
@@ -62,4 +61,7 @@ ci_exclude+='|^Experiment\.(EveryApMatches|ReportImagesExist|GalleryShows|Report
 ci_exclude+='|^Pilot\.(ImagesExist|RerunAndFreshBuild)|^ReliabilityTest\.(CorruptCached|ChangedInputs)'
 ci_exclude+='|^AugmentAlignTest\.(SameBytes|MissingDatabase)|^AlignObject\.RecoversAKnownPose'
 ci_exclude+='|^MultiInstanceAugment\.SameBytes|^PasteNegativeTest\.PastesTheView'
+# 20x-26x slower sanitized (alignment, database, silhouettes: 110-240 s each); their code runs
+# sanitized in AugmentAlignTest.AlignsEveryObject..., which builds a database and aligns.
+ci_exclude+='|^AlignObject\.|^ShapeViewDatabase\.|^Pascal3dSilhouettes\.|^AlignmentCost\.|^DpmEndToEnd\.'
 exec ctest --output-on-failure -j"$(nproc)" -E "${SANITIZE_CI_EXCLUDE:-$ci_exclude}" "$@"
