@@ -3,13 +3,22 @@
 # each figure name to a number (medians over repetitions), plus the machine's core count.
 # Usage: scripts/bench.sh [OUTPUT_JSON]   (default: bench.json at the repository root)
 # Environment: BENCH_FILTER (regex passed as --benchmark_filter), BENCH_REPETITIONS (default 5),
-# BENCH_EXPERIMENTS (whole-loop figures, see below).
+# BENCH_EXPERIMENTS (whole-loop figures, see below), BENCH_MICRO=0 (skip the benchmark programs:
+# only the whole-loop figures are measured, and they update OUTPUT_JSON's other figures instead
+# of replacing them), BENCH_BUILD=DIR (use that existing build as it is instead of building
+# build-release; its build type goes in bench.json as "build_type").
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 out=${1:-$root/bench.json}
 "$root/scripts/setup.sh"
-build=$root/build-release
-BUILD_TYPE=Release "$root/scripts/build.sh" "$build" -DVIEWAUG_BUILD_TESTS=OFF
+if [[ -n ${BENCH_BUILD:-} ]]; then
+  build=$(cd "$BENCH_BUILD" && pwd)
+  build_type=$(sed -n 's/^CMAKE_BUILD_TYPE:[A-Z]*=//p' "$build/CMakeCache.txt")
+else
+  build=$root/build-release
+  build_type=Release
+  BUILD_TYPE=Release "$root/scripts/build.sh" "$build" -DVIEWAUG_BUILD_TESTS=OFF
+fi
 raw=$(mktemp -d)
 trap 'rm -rf "$raw"' EXIT
 reps=${BENCH_REPETITIONS:-5}
@@ -17,7 +26,9 @@ reps=${BENCH_REPETITIONS:-5}
 # on a reduced set unless asked otherwise.
 export ALIGN_BENCH_SAMPLES=${ALIGN_BENCH_SAMPLES:-64}
 export ALIGN_BENCH_TEST_POS=${ALIGN_BENCH_TEST_POS:-10}
+micro=${BENCH_MICRO:-1}
 for bin in "$build"/benchmarks/*_bench; do
+  [[ $micro == 1 ]] || break
   [[ -x $bin ]] || continue
   name=$(basename "$bin")
   echo "[bench] $name" >&2
@@ -59,10 +70,12 @@ PY
 done
 # Collect: for each benchmark's median aggregate, every user counter named like a figure
 # (lower-case with underscores) becomes a bench.json entry.
-python3 - "$raw" "$out" <<'PY'
+python3 - "$raw" "$out" "$micro" "$build_type" <<'PY'
 import json, os, sys, glob
-raw, out = sys.argv[1], sys.argv[2]
+raw, out, micro, build_type = sys.argv[1], sys.argv[2], sys.argv[3], sys.argv[4]
 figures = {}
+if micro != "1" and os.path.exists(out):  # whole-loop figures only: keep the others
+    figures = json.load(open(out))
 for f in sorted(glob.glob(os.path.join(raw, "*.json"))):
     text = open(f).read()
     if not text.strip():  # no benchmark of this program matched BENCH_FILTER
@@ -77,6 +90,7 @@ for f in sorted(glob.glob(os.path.join(raw, "*.json"))):
                     "family_index", "per_family_instance_index", "threads"):
                 figures[k] = v
 figures["cores"] = os.cpu_count()
+figures["build_type"] = build_type
 json.dump(dict(sorted(figures.items())), open(out, "w"), indent=2)
 print(f"[bench] wrote {out} ({len(figures)} figures)", file=sys.stderr)
 PY

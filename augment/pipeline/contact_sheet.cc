@@ -38,10 +38,14 @@ cv::Mat MakeContactSheet(const std::vector<ImageRecord>& records, const std::vec
         cv::rectangle(t, p0, p1, obj.difficult ? cv::Scalar(0, 200, 255) : cv::Scalar(0, 255, 0), 1);
       }
       if (o.draw_labels && obj.viewpoint) {
+        // At the object's own box (inside its lower-left corner, kept in the thumbnail), so that
+        // each instance of a multi-object image shows its own view.
         const std::string label = Str(static_cast<int>(std::lround(obj.viewpoint->azimuth)), "/",
                                       static_cast<int>(std::lround(obj.viewpoint->elevation)));
-        cv::putText(t, label, cv::Point(4, t.rows - 6), cv::FONT_HERSHEY_SIMPLEX, 0.4, cv::Scalar(0, 0, 0), 3);
-        cv::putText(t, label, cv::Point(4, t.rows - 6), cv::FONT_HERSHEY_SIMPLEX, 0.4, cv::Scalar(255, 255, 255), 1);
+        const cv::Point at(std::clamp(static_cast<int>((obj.box.xmin - 1) * s) + 2, 2, std::max(2, t.cols - 40)),
+                           std::clamp(static_cast<int>(obj.box.ymax * s) - 4, 12, std::max(12, t.rows - 4)));
+        cv::putText(t, label, at, cv::FONT_HERSHEY_SIMPLEX, 0.4, cv::Scalar(0, 0, 0), 3);
+        cv::putText(t, label, at, cv::FONT_HERSHEY_SIMPLEX, 0.4, cv::Scalar(255, 255, 255), 1);
       }
     }
     if (o.draw_labels) {

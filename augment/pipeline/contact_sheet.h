@@ -15,7 +15,7 @@ struct ContactSheetOptions {
   int columns = 6;
   int thumb_width = 200;  // pixels; height follows each image's aspect ratio (rows align to the tallest)
   bool draw_boxes = true;
-  bool draw_labels = true;  // image id and, when present, the object's azimuth / elevation
+  bool draw_labels = true;  // image id and, at each object's box, its azimuth / elevation when known
 };
 
 // Tiles the images of `records` (read from images_dir/filename) into one BGR image, row-major.
