@@ -53,6 +53,7 @@ add_subdirectory(datasets_manifest)
 add_subdirectory(detectors)
 add_subdirectory(eval)
 add_subdirectory(augment)
+add_subdirectory(experiment)
 add_subdirectory(apps/viewaug)
 
 if(VIEWAUG_BUILD_TESTS)

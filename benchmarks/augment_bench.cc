@@ -30,7 +30,7 @@
 #include <benchmark/benchmark.h>
 #include <nlohmann/json.hpp>
 
-#include "augment/align/align_setup.h"
+#include "augment/pipeline/align_setup.h"
 #include "augment/align/shapeview_db.h"
 #include "augment/pipeline/augment.h"
 #include "core/io.h"

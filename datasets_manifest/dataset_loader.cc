@@ -21,12 +21,6 @@ bool DatasetLoadOptions::Check(std::string* why) const {
   return true;
 }
 
-DatasetLoadOptions DatasetLoadOptionsFor(const Manifest& m) {
-  DatasetLoadOptions o;
-  for (const auto& c : m.classes) o.classes.push_back(c.name);
-  return o;
-}
-
 fs::path Pascal3dCadPath(const fs::path& root, const std::string& cls, int index) {
   char name[32];
   std::snprintf(name, sizeof name, "%02d.off", index);

@@ -20,7 +20,7 @@
 #include <string>
 #include <vector>
 
-#include "datasets_manifest/manifest.h"
+#include "datasets_manifest/dataset_spec.h"
 #include "datasets_manifest/pascal3d.h"
 #include "datasets_manifest/voc.h"
 
@@ -39,10 +39,6 @@ struct DatasetLoadOptions {
   bool warn_unmatched = true;
   bool Check(std::string* why) const;
 };
-
-// The options a manifest implies: its classes (so a class without a Pascal3D+ folder is an
-// error, not a silent lack of viewpoints).
-DatasetLoadOptions DatasetLoadOptionsFor(const Manifest& m);
 
 struct DatasetLoadReport {
   int records = 0;          // .mat files read

@@ -562,9 +562,6 @@ SetRef Manifest::ParseSetRef(const std::string& text) const {
   return {text.substr(0, colon), text.substr(colon + 1)};
 }
 
-std::vector<std::string> GeneratedSetNames() {
-  return {"train_side", "train_full", "train_neg", "test_pos", "test_neg", "test", "test_rare", "test_common"};
-}
 
 std::vector<std::string> ValidateManifest(const fs::path& path, Manifest* out,
                                           const ManifestLoadOptions& options) {
@@ -864,6 +861,12 @@ json ManifestToJson(const Manifest& m) {
     rows.push_back({{"name", row.name}, {"train", row.train}, {"synth", row.synth}, {"synth_from", row.synth_from}});
   j["experiment"] = {{"components", x.components}, {"rows", rows}, {"pilot", x.pilot}};
   return j;
+}
+
+DatasetLoadOptions DatasetLoadOptionsFor(const Manifest& m) {
+  DatasetLoadOptions o;
+  for (const auto& c : m.classes) o.classes.push_back(c.name);
+  return o;
 }
 
 }  // namespace viewaug

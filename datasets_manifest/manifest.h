@@ -18,53 +18,13 @@
 #include <nlohmann/json_fwd.hpp>
 
 #include "core/error.h"
+#include "datasets_manifest/dataset_loader.h"
+#include "datasets_manifest/dataset_spec.h"
 #include "datasets_manifest/options.h"
 
 namespace viewaug {
 
 namespace fs = std::filesystem;
-
-// Where `sh3d:CATALOG/FOLDER` references are looked up by default.
-inline constexpr const char* kDefaultSh3dRoot = "/usr/share/sweethome3d/furniture";
-
-// A benchmark the toolkit generates itself with the renderer's photo mode ("format": "generated"),
-// e.g. the embedded demo. Written to the dataset's root (usually under the output folder).
-struct GeneratedDatasetSpec {
-  std::vector<std::string> models;      // photographed objects (sh3d: references or mesh paths)
-  std::vector<std::string> envmaps;     // light probes (EXR paths, resolved)
-  std::vector<std::string> backgrounds; // background photos (resolved files, globs expanded)
-  std::string class_name = "car";
-  int width = 500, height = 375;
-  int train_side = 20;   // side views (azimuth 90/270 +- 8, elevation 0-8)
-  int train_full = 0;    // photographer's viewpoints (canonical azimuths, elevation half-normal, sigma 8)
-  int train_neg = 40;    // images without the class
-  int test_pos = 60;     // uniform azimuth 0-360, elevation 0-60
-  int test_neg = 30;
-  double rare_elevation = 30.0;  // test_rare = test_pos with elevation >= this, + test_neg
-};
-
-struct DatasetSpec {
-  std::string name;
-  std::string format = "voc";  // voc | pascal3d | generated
-  fs::path root;               // VOC layout root (JPEGImages, Annotations, ImageSets)
-  fs::path pascal3d;           // Pascal3D+ root (format pascal3d): Annotations/<class>_pascal/*.mat
-  std::optional<GeneratedDatasetSpec> generate;
-};
-
-struct ClassSpec {
-  std::string name;
-  // CAD models: "sh3d:CATALOG/FOLDER" references (kept as written) and resolved mesh paths
-  // (globs expanded, sorted).
-  std::vector<std::string> models;
-  int parts = 8;  // per-part alignment: parts per shape
-};
-
-// An image set of a dataset, e.g. {"viewbench", "train_side"}.
-struct SetRef {
-  std::string dataset;
-  std::string set;
-  std::string ToString() const { return dataset + ":" + set; }
-};
 
 struct Manifest {
   fs::path file;  // absolute path of the manifest
@@ -122,7 +82,9 @@ std::vector<std::string> ValidateManifest(const fs::path& path, Manifest* out = 
 // The manifest as JSON with every default filled in (for provenance and `validate --print`).
 nlohmann::json ManifestToJson(const Manifest& m);
 
-// The image-set names a generated dataset provides.
-std::vector<std::string> GeneratedSetNames();
+// The dataset loading options a manifest implies: its classes (so a class without a Pascal3D+
+// folder is an error, not a silent lack of viewpoints).
+DatasetLoadOptions DatasetLoadOptionsFor(const Manifest& m);
+
 
 }  // namespace viewaug

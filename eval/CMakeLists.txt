@@ -1,2 +1,3 @@
-# AP (VOC2007 11-point, VOC2010 area), PR curves, viewpoint subsets, the experiment runner, report.
-viewaug_module(viewaug_eval viewaug_core viewaug_datasets viewaug_detectors viewaug_augment)
+# The scorer: AP (VOC2007 11-point, VOC2010 area), comp3 files, viewpoint subsets, PR plots, and
+# the evaluation options. Sees core and the datasets layer only (no renderer, no detector).
+viewaug_module(viewaug_eval viewaug_core viewaug_datasets)

@@ -27,7 +27,10 @@ file(GLOB core_sources ${src}/core/*.cc)
 fuzz_library(fuzz_core SOURCES ${core_sources}
              LINK Eigen3::Eigen opencv_core opencv_imgproc opencv_imgcodecs TBB::tbb
                   nlohmann_json::nlohmann_json Threads::Threads)
-file(GLOB datasets_sources ${src}/datasets_manifest/*.cc)
+# The manifest maps JSON onto the options each module declares: their rules come along.
+file(GLOB datasets_sources ${src}/datasets_manifest/*.cc ${src}/augment/*/*_options.cc
+     ${src}/augment/render/render_settings.cc ${src}/detectors/dpm/detector_options.cc
+     ${src}/eval/eval_options.cc)
 fuzz_library(fuzz_datasets SOURCES ${datasets_sources} LINK fuzz_core pugixml::pugixml PkgConfig::MATIO ZLIB::ZLIB)
 file(GLOB mesh_sources ${src}/augment/mesh/*.cc)
 fuzz_library(fuzz_mesh SOURCES ${mesh_sources} LINK fuzz_core assimp::assimp libzip::zip)

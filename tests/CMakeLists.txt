@@ -8,7 +8,7 @@ get_filename_component(VIEWAUG_SHARED_DIR ${CMAKE_SOURCE_DIR}/../shared ABSOLUTE
 # Support code every test binary links (tests/testing/testutil.h): temporary folders, shell
 # commands, output snapshots, an analytic test mesh.
 add_library(viewaug_testing STATIC testing/testutil.cc)
-target_link_libraries(viewaug_testing PUBLIC viewaug_augment viewaug_core)
+target_link_libraries(viewaug_testing PUBLIC viewaug_pipeline viewaug_augment viewaug_core)
 
 file(GLOB VIEWAUG_TEST_DIRS LIST_DIRECTORIES true ${CMAKE_CURRENT_SOURCE_DIR}/*)
 foreach(dir ${VIEWAUG_TEST_DIRS})
@@ -22,8 +22,8 @@ foreach(dir ${VIEWAUG_TEST_DIRS})
   get_filename_component(name ${dir} NAME)
   file(GLOB helper_sources CONFIGURE_DEPENDS ${dir}/*_helpers.cc)
   add_executable(${name}_test ${test_sources} ${helper_sources})
-  target_link_libraries(${name}_test PRIVATE viewaug_testing viewaug_cli viewaug_augment viewaug_detectors
-                        viewaug_eval viewaug_datasets viewaug_core GTest::gtest GTest::gtest_main
+  target_link_libraries(${name}_test PRIVATE viewaug_testing viewaug_cli viewaug_experiment viewaug_pipeline
+                        viewaug_manifest viewaug_augment viewaug_detectors viewaug_eval viewaug_datasets viewaug_core GTest::gtest GTest::gtest_main
                         dlib::dlib)
   target_compile_definitions(${name}_test PRIVATE
       VIEWAUG_TEST_DATA="${VIEWAUG_TEST_DATA}" VIEWAUG_SHARED_DIR="${VIEWAUG_SHARED_DIR}"

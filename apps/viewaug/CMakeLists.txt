@@ -3,8 +3,8 @@
 file(GLOB VIEWAUG_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/commands/*.cc)
 add_library(viewaug_cli ${VIEWAUG_CLI_SOURCES})
 target_include_directories(viewaug_cli PUBLIC ${VIEWAUG_INCLUDE_ROOT})
-target_link_libraries(viewaug_cli PUBLIC viewaug_augment viewaug_detectors viewaug_eval
-                      viewaug_datasets viewaug_core CLI11::CLI11)
+target_link_libraries(viewaug_cli PUBLIC viewaug_experiment viewaug_pipeline viewaug_manifest viewaug_augment
+                      viewaug_detectors viewaug_eval viewaug_datasets viewaug_core CLI11::CLI11)
 add_executable(viewaug main.cc)
 target_link_libraries(viewaug PRIVATE viewaug_cli)
 

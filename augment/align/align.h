@@ -48,7 +48,7 @@
 #include "augment/mesh/mesh.h"
 #include "core/camera.h"
 #include "datasets_manifest/dataset.h"
-#include "datasets_manifest/options.h"
+#include "augment/align/align_options.h"
 
 namespace viewaug {
 

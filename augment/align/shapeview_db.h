@@ -29,7 +29,7 @@
 #include "augment/align/features.h"
 #include "augment/mesh/mesh.h"
 #include "core/camera.h"
-#include "datasets_manifest/options.h"
+#include "augment/align/align_options.h"
 #include "detectors/lda/whitening.h"
 
 namespace viewaug {

@@ -15,7 +15,7 @@
 #include <opencv2/photo.hpp>
 
 #include "augment/align/align.h"
-#include "augment/align/align_setup.h"
+#include "augment/pipeline/align_setup.h"
 #include "augment/align/shapeview_db.h"
 #include "augment/mesh/parts.h"
 #include "augment/pipeline/benchmark_gen.h"

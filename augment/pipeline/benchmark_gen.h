@@ -15,7 +15,7 @@
 #include <filesystem>
 #include <string>
 
-#include "datasets_manifest/manifest.h"
+#include "datasets_manifest/dataset_spec.h"
 
 namespace viewaug {
 

@@ -21,7 +21,7 @@
 #include <opencv2/core.hpp>
 
 #include "datasets_manifest/dataset.h"
-#include "datasets_manifest/options.h"
+#include "augment/pipeline/pipeline_options.h"
 
 namespace viewaug {
 

@@ -13,7 +13,7 @@
 
 #include "core/camera.h"
 #include "core/rng.h"
-#include "datasets_manifest/options.h"
+#include "augment/pipeline/pipeline_options.h"
 
 namespace viewaug {
 

@@ -53,7 +53,7 @@
 #include <opencv2/core.hpp>
 
 #include "augment/synth/synth.h"
-#include "datasets_manifest/options.h"
+#include "augment/synth/synth_options.h"
 
 namespace viewaug {
 

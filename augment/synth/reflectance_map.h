@@ -36,7 +36,7 @@
 
 #include "augment/render/gbuffer.h"
 #include "augment/synth/synth.h"
-#include "datasets_manifest/options.h"
+#include "augment/synth/synth_options.h"
 
 namespace viewaug {
 

@@ -1,7 +1,7 @@
 // Novel-view synthesis of a photographed object from an aligned 3D model (Rematas et al.,
 // TPAMI 2016): the common input/output types and the method dispatcher.
 //
-// Methods (SynthesisOptions::method, datasets_manifest/options.h):
+// Methods (SynthesisOptions::method, augment/synth/synth_options.h):
 //   "guided"             Sec. 3.1-3.2, Eq. 1 (guided.h): every output pixel is a weighted sum of
 //                        photo pixels, weighted by the similarity of the model's position,
 //                        normal, reflectance, radiance and image locality; reconstructs the
@@ -24,7 +24,7 @@
 #include "augment/render/gbuffer.h"
 #include "augment/render/scene.h"
 #include "core/camera.h"
-#include "datasets_manifest/options.h"
+#include "augment/synth/synth_options.h"
 
 namespace viewaug {
 

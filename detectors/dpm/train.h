@@ -33,7 +33,7 @@
 #include <vector>
 
 #include "datasets_manifest/dataset.h"
-#include "datasets_manifest/options.h"
+#include "detectors/dpm/detector_options.h"
 #include "detectors/dpm/model.h"
 
 namespace viewaug {

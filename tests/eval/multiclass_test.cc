@@ -3,7 +3,7 @@
 
 #include <cmath>
 
-#include "eval/experiment.h"
+#include "experiment/experiment.h"
 
 namespace viewaug {
 namespace {

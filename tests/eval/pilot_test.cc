@@ -1,4 +1,4 @@
-// The pilot study of the paper's Table 1 (eval/pilot.h): `viewaug experiment` with
+// The pilot study of the paper's Table 1 (experiment/pilot.h): `viewaug experiment` with
 // experiment.pilot on a tiny generated benchmark adds the rows Rendered and Resynthesized with
 // real = 0 and synth = the side images, writes both pilot sets as VOC datasets whose boxes are
 // the tight boxes of a fresh render of the aligned model, Rendered differs from the photo on the
@@ -34,7 +34,7 @@
 #include "core/rng.h"
 #include "datasets_manifest/manifest.h"
 #include "datasets_manifest/voc.h"
-#include "eval/pilot.h"
+#include "experiment/pilot.h"
 #include "tests/eval/eval_helpers.h"
 #include "tests/testing/testutil.h"
 

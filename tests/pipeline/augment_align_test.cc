@@ -10,7 +10,7 @@
 #include <nlohmann/json.hpp>
 
 #include "augment/align/align.h"
-#include "augment/align/align_setup.h"
+#include "augment/pipeline/align_setup.h"
 #include "augment/align/shapeview_db.h"
 #include "augment/pipeline/augment.h"
 #include "core/error.h"

@@ -10,7 +10,7 @@
 
 #include "apps/viewaug/commands/cli_util.h"
 #include "augment/align/align.h"
-#include "augment/align/align_setup.h"
+#include "augment/pipeline/align_setup.h"
 #include "core/error.h"
 #include "core/io.h"
 #include "core/parallel.h"

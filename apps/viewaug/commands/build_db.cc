@@ -5,7 +5,7 @@
 #include <filesystem>
 #include <iostream>
 
-#include "augment/align/align_setup.h"
+#include "augment/pipeline/align_setup.h"
 #include "apps/viewaug/commands/cli_util.h"
 #include "augment/align/shapeview_db.h"
 #include "core/error.h"

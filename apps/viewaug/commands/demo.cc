@@ -18,7 +18,7 @@
 #include "datasets_manifest/dataset_info.h"
 #include "datasets_manifest/manifest.h"
 #include "datasets_manifest/voc.h"
-#include "eval/experiment.h"
+#include "experiment/experiment.h"
 #include "demo_manifest.h"
 
 namespace viewaug::cli {

@@ -5,7 +5,7 @@
 #include "core/parallel.h"
 #include "core/io.h"
 #include "datasets_manifest/manifest.h"
-#include "eval/experiment.h"
+#include "experiment/experiment.h"
 
 namespace viewaug::cli {
 

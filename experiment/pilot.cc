@@ -1,4 +1,4 @@
-#include "eval/pilot.h"
+#include "experiment/pilot.h"
 
 #include <algorithm>
 #include <array>
@@ -12,7 +12,7 @@
 #include <opencv2/imgproc.hpp>
 #include <opencv2/photo.hpp>
 
-#include "augment/align/align_setup.h"
+#include "augment/pipeline/align_setup.h"
 #include "augment/mesh/import.h"
 #include "augment/mesh/parts.h"
 #include "augment/pipeline/augment.h"

@@ -36,7 +36,7 @@
 #include <vector>
 
 #include "datasets_manifest/manifest.h"
-#include "eval/experiment.h"
+#include "experiment/experiment.h"
 
 namespace viewaug {
 

@@ -1,4 +1,4 @@
-#include "augment/align/align_setup.h"
+#include "augment/pipeline/align_setup.h"
 
 #include <algorithm>
 #include <filesystem>

@@ -1,4 +1,4 @@
-#include "eval/experiment.h"
+#include "experiment/experiment.h"
 
 #include <algorithm>
 #include <cmath>
@@ -7,7 +7,7 @@
 
 #include <nlohmann/json.hpp>
 
-#include "augment/align/align_setup.h"
+#include "augment/pipeline/align_setup.h"
 #include "augment/pipeline/augment.h"
 #include "augment/pipeline/benchmark_gen.h"
 #include "augment/pipeline/contact_sheet.h"
@@ -26,7 +26,7 @@
 #include "detectors/dpm/train.h"
 #include "eval/ap.h"
 #include "eval/comp3.h"
-#include "eval/pilot.h"
+#include "experiment/pilot.h"
 #include "eval/pr_plot.h"
 
 namespace viewaug {
@@ -425,7 +425,7 @@ std::vector<ExperimentResultRow> RunExperiment(const Manifest& m, const fs::path
   for (const auto& [path, id] : test_list) test_files.push_back({id, files.Of(path)});
   const std::string test_key = HexHash(test_files.dump());
 
-  // experiment.pilot: the rows of Table 1 (eval/pilot.h), trained on the pilot sets (all synthetic).
+  // experiment.pilot: the rows of Table 1 (experiment/pilot.h), trained on the pilot sets (all synthetic).
   std::vector<ExperimentRow> train_rows = m.experiment.rows;
   std::map<std::string, PilotSet> pilot_sets;
   if (m.experiment.pilot) {

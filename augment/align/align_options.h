@@ -1,0 +1,44 @@
+// Options of 2D-to-3D alignment (paper Sec. 4), the manifest's "alignment" section.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "core/options.h"
+
+namespace viewaug {
+
+// Largest alignment.prune_cells: the coarse stage retries with a wider window (p -> 2p + 1)
+// while no sample survives, up to this many cells (augment/align/align.cc).
+constexpr double kMaxPruneCells = 64;
+
+// "alignment": 2D-to-3D alignment (paper Sec. 4).
+struct AlignmentOptions : Checkable<AlignmentOptions> {
+  // Where each object's alignment comes from: "align" runs the paper's coarse -> fine -> part
+  // alignment on the box and the photo; "annotation" takes the dataset's own <viewpoint> (and
+  // <shape> when it names a loadable model, else the class's first model), e.g. Pascal3D+.
+  std::string source = "align";
+  std::string database;            // shape-view database file; "" = OUTPUT/shapeview.db
+  std::string lda_stats;           // whitening statistics file; "" = OUTPUT/lda_stats.bin
+  std::vector<std::string> lda_photos;  // natural photos without the classes (globs); [] = Debian defaults
+  int samples_per_shape = 256;     // shape-view samples per CAD shape (offline phase)
+  bool vary_view = true;           // sample the 7-D view space (else a fixed turntable)
+  bool vary_envmap = true;         // random envmap rotation per sample
+  bool vary_roll = true;           // random roll per sample
+  Range focal_mm = {20.0, 200.0};  // focal length range of the samples (mm, 36 mm sensor)
+  Range roll = {-10.0, 10.0};      // roll range of the samples (degrees)
+  int hog_cells = 150;             // approximate HOG cells of an exemplar template
+  double prune_cells = 1.0;        // drop samples whose box differs by more than this (HOG cells), in [0, kMaxPruneCells]
+  double lda_regularization = 0.01;  // added to the diagonal of Sigma; > 0
+  std::string mask = "grabcut";    // query mask: "grabcut" (from the box), "box", "annotation"
+  int fine_iterations = 300;       // simulated annealing iterations (fine)
+  int fine_params_per_move = 3;    // parameters changed per move (of 10)
+  int part_passes = 20;            // per-part passes
+  int part_iterations = 20;        // iterations per pass
+  int render_size = 120;           // longest side (px) of on-the-fly renders during annealing (above the
+                                   // ~100 px a 150-cell FHOG template reads; 160 gave the same IoU, 1.6x slower)
+  int min_box_px = 24;             // objects with a smaller box side are skipped
+  std::vector<OptionError> Errors() const;
+};
+
+}  // namespace viewaug
