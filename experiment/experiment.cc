@@ -53,15 +53,6 @@ std::string Fmt(double ap) {
   return b;
 }
 
-void EnsureDatasets(const Manifest& m) {
-  for (const auto& d : m.datasets) {
-    if (d.format != "generated") continue;
-    GenerateOptions g;
-    g.seed = m.seed;
-    GenerateBenchmark(*d.generate, d.root, g);
-  }
-}
-
 // The training images of one row: the real images of its sets (from the source datasets) and,
 // when the row adds synthesized views, the synthetic images made from its synth sources (from
 // the augmented dataset; the "<set>+synth" lists there hold both, the "synth" list tells them apart).
@@ -385,7 +376,7 @@ std::string StaleReason(const fs::path& result) {
 std::vector<ExperimentResultRow> RunExperiment(const Manifest& m, const fs::path& out,
                                                const ExperimentRunOptions& o) {
   fs::create_directories(out);
-  EnsureDatasets(m);
+  EnsureGeneratedDatasets(m, o.quiet);
   if (m.classes.empty()) throw InputError("experiment: no classes");
   bool any_synth = false;
   for (const auto& r : m.experiment.rows) any_synth |= r.synth;

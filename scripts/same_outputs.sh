@@ -31,11 +31,12 @@ d = sys.argv[1]
 m = json.load(open(d + "/demo/manifest.json"))
 m["output"] = {"dir": d + "/aug4", "formats": ["voc", "coco", "yolo"]}
 m.pop("experiment", None)
-json.dump(m, open(d + "/aug4.json", "w"), indent=2)
+json.dump(m, open(d + "/demo/aug4.json", "w"), indent=2)  # beside manifest.json: same relative roots
 PY
-  "$bin" augment "$d/aug4.json" --max-objects 4 --threads 2 -q > "$d/aug4.log"
+  "$bin" augment "$d/demo/aug4.json" --max-objects 4 --threads 2 -q > "$d/aug4.log"
   root=$(dirname "$(dirname "$(dirname "$(find "$d/demo" -path '*/ImageSets/Main/train_side.txt' | sort | head -1)")")")
-  "$bin" train --voc "$root" --set train_side --class car --components 1 --parts 0 --out "$d/car.dpm" -q > "$d/train.log"
+  "$bin" train --voc "$root" --set train_side --negatives-set train_neg --class car --components 1 --parts 0 \
+    --out "$d/car.dpm" -q > "$d/train.log"
   "$bin" detect --model "$d/car.dpm" --voc "$root" --set test --out "$d/car_test.txt" -q > "$d/detect.log"
 done
 if diff -r -q -x timing.json -x '*.log' -x aug4.json "$work/old" "$work/new"; then

@@ -156,10 +156,11 @@ const ClassSpec* FindClass(const Manifest& m, const std::string& name) {
   return nullptr;
 }
 
-fs::path EnsureDataset(const Manifest& m, const DatasetSpec& d) {
+fs::path EnsureDataset(const Manifest& m, const DatasetSpec& d, bool quiet) {
   if (d.format == "generated") {
     GenerateOptions g;
     g.seed = m.seed;
+    g.quiet = quiet;
     GenerateBenchmark(*d.generate, d.root, g);
   } else if (d.format != "voc" && d.format != "pascal3d") {
     throw InputError(Str(m.file.string(), ": dataset \"", d.name, "\": format ", d.format,
@@ -175,7 +176,7 @@ struct Negative {
   std::string dataset, id;
   fs::path path;
 };
-std::vector<Negative> ListNegatives(const Manifest& m) {
+std::vector<Negative> ListNegatives(const Manifest& m, bool quiet) {
   std::vector<Negative> negatives;
   if (m.composite.mode != "paste-negative") return negatives;
   std::set<std::string> ensured;
@@ -183,7 +184,7 @@ std::vector<Negative> ListNegatives(const Manifest& m) {
   std::set<std::string> listed;
   for (const auto& ref : m.negative_sets) {
     const DatasetSpec& d = m.Dataset(ref.dataset);
-    if (ensured.insert(d.name).second) EnsureDataset(m, d);
+    if (ensured.insert(d.name).second) EnsureDataset(m, d, quiet);
     const VocDataset ds = LoadDataset(d, ref.set, DatasetLoadOptionsFor(m));
     for (const auto& rec : ds.images)
       if (listed.insert(Str(d.name, "/", rec.id)).second) negatives.push_back({d.name, rec.id, ds.ImagePath(rec)});
@@ -321,6 +322,11 @@ Aligner PaperAligner(const Manifest& m) {
     a.details = {{"source", "align"}, {"stages", stages}};
     return a;
   };
+}
+
+void EnsureGeneratedDatasets(const Manifest& m, bool quiet) {
+  for (const auto& d : m.datasets)
+    if (d.format == "generated") EnsureDataset(m, d, quiet);
 }
 
 bool AugmentRunOptions::Check(std::string* why) const {
@@ -540,7 +546,7 @@ AugmentSummary RunAugmentation(const Manifest& m, const AugmentRunOptions& o, Al
   std::vector<ViewParams> source_views;
   for (const auto& ref : m.augment_sets) {
     const DatasetSpec& d = m.Dataset(ref.dataset);
-    const fs::path root = EnsureDataset(m, d);
+    const fs::path root = EnsureDataset(m, d, o.quiet);
     VocDataset ds = LoadDataset(d, ref.set, DatasetLoadOptionsFor(m));
     // An empty set is a mistake in the manifest (or the dataset), not "nothing to do".
     if (ds.images.empty())
@@ -558,7 +564,7 @@ AugmentSummary RunAugmentation(const Manifest& m, const AugmentRunOptions& o, Al
     }
   }
   const ViewHistogram histogram = BinViews(source_views, m.views);
-  const std::vector<Negative> negatives = ListNegatives(m);
+  const std::vector<Negative> negatives = ListNegatives(m, o.quiet);
   // The manifest and the database's bytes are part of every cache key (once per run, not per object).
   RunKeys keys;
   keys.manifest = ManifestToJson(m);

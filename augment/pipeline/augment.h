@@ -93,6 +93,10 @@ struct AugmentRunOptions {
   bool Check(std::string* why) const;
 };
 
+// Writes every "generated" dataset of the manifest to its root (GenerateBenchmark; the files
+// already there and up to date are kept), with progress unless quiet.
+void EnsureGeneratedDatasets(const Manifest& m, bool quiet);
+
 struct AugmentSummary {
   int objects = 0;            // objects considered (this shard)
   int aligned = 0;
