@@ -20,8 +20,10 @@ mkdir -p "$work"
 for side in old new; do
   bin=$old
   [[ $side == new ]] && bin=$new
-  d=$work/$side
-  rm -rf "$d"
+  # Both run in the same folder (outputs name their own paths, and cache keys hash them), then
+  # the result is moved to WORK_DIR/{old,new}.
+  d=$work/run
+  rm -rf "$d" "${work:?}/$side"
   mkdir -p "$d"
   echo "[same_outputs] $side: $bin" >&2
   "$bin" demo --out "$d/demo" --threads 2 -q > "$d/demo.log"
@@ -38,6 +40,7 @@ PY
   "$bin" train --voc "$root" --set train_side --negatives-set train_neg --class car --components 1 --parts 0 \
     --out "$d/car.dpm" -q > "$d/train.log"
   "$bin" detect --model "$d/car.dpm" --voc "$root" --set test --out "$d/car_test.txt" -q > "$d/detect.log"
+  mv "$d" "$work/$side"
 done
 if diff -r -q -x timing.json -x '*.log' -x aug4.json "$work/old" "$work/new"; then
   n=$(find "$work/new" -type f ! -name timing.json ! -name '*.log' | wc -l)
