@@ -13,8 +13,12 @@ set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE RelWithDebInfo CACHE STRING "Build type" FORCE)
 endif()
+# Precompiled headers (cmake/pch.h, cmake/pch_test.h): about 40% off a cold build, which is what
+# CI waits for (.ci/run turns them on). Off by default: with them ccache would need its PCH
+# sloppiness settings, and a warm ccache is faster for everyday rebuilds.
+option(VIEWAUG_PCH "Precompile the heavy third-party headers (for cold builds; disables ccache)" OFF)
 find_program(CCACHE_PROGRAM ccache)
-if(CCACHE_PROGRAM)
+if(CCACHE_PROGRAM AND NOT VIEWAUG_PCH)
   set(CMAKE_CXX_COMPILER_LAUNCHER ${CCACHE_PROGRAM})
 endif()
 
@@ -62,6 +66,18 @@ if(VIEWAUG_BUILD_TESTS)
 endif()
 if(VIEWAUG_BUILD_BENCHMARKS)
   add_subdirectory(benchmarks)
+endif()
+if(VIEWAUG_PCH)
+  # One precompiled header for the libraries and programs (built with viewaug_core, whose flags
+  # they share), one with GoogleTest for the test programs (tests/CMakeLists.txt).
+  target_precompile_headers(viewaug_core PRIVATE ${CMAKE_SOURCE_DIR}/cmake/pch.h)
+  foreach(t viewaug_datasets viewaug_detectors viewaug_eval viewaug_augment viewaug_manifest viewaug_pipeline
+            viewaug_experiment viewaug_cli viewaug ${VIEWAUG_BENCH_TARGETS})
+    get_target_property(type ${t} TYPE)
+    if(NOT type STREQUAL "INTERFACE_LIBRARY")
+      target_precompile_headers(${t} REUSE_FROM viewaug_core)
+    endif()
+  endforeach()
 endif()
 # libFuzzer targets of the parsers (clang only; scripts/fuzz.sh builds and runs them).
 option(VIEWAUG_BUILD_FUZZ "Build the libFuzzer targets in fuzz/ (needs CXX=clang++)" OFF)

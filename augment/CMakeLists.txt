@@ -1,13 +1,15 @@
 # Two libraries share this folder.
 # - viewaug_augment, the augmentation algorithms: mesh/ (import, catalogs, parts), render/
 #   (Embree G-buffers), align/ (2D-to-3D alignment), synth/ (novel-view synthesis) and the
-#   manifest-free stages of pipeline/ (view sampling, instances and compositing rules, contact
-#   sheets, benchmark generation, their options). They see core, the datasets layer and the
+#   manifest-free stages of pipeline/ (view sampling, instances and compositing rules, the
+#   compositing pixel operations, contact sheets, benchmark generation, their options). They see core, the datasets layer and the
 #   detectors' features, never the manifest: each declares its own options (Errors()/Check()).
 # - viewaug_pipeline, the job the manifest drives: pipeline/augment.cc (plan -> align ->
-#   synthesize -> composite -> write -> finalize) and pipeline/align_setup.cc (manifest ->
-#   alignment setup). Above the manifest.
+#   synthesize -> composite -> write), pipeline/finalize.cc (sets, formats, summary; shard
+#   merge), pipeline/aligners.cc (the aligners and alignment files) and pipeline/align_setup.cc
+#   (manifest -> alignment setup). Above the manifest.
 set(VIEWAUG_PIPELINE_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/pipeline/augment.cc
+    ${CMAKE_CURRENT_SOURCE_DIR}/pipeline/finalize.cc ${CMAKE_CURRENT_SOURCE_DIR}/pipeline/aligners.cc
     ${CMAKE_CURRENT_SOURCE_DIR}/pipeline/align_setup.cc)
 file(GLOB_RECURSE VIEWAUG_AUGMENT_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cc)
 list(REMOVE_ITEM VIEWAUG_AUGMENT_SOURCES ${VIEWAUG_PIPELINE_SOURCES})

@@ -7,5 +7,7 @@ foreach(src ${VIEWAUG_BENCH_SOURCES})
   target_link_libraries(${name} PRIVATE viewaug_cli viewaug_experiment viewaug_pipeline viewaug_manifest viewaug_augment viewaug_detectors viewaug_eval
                         viewaug_datasets viewaug_core benchmark::benchmark dlib::dlib)
   target_compile_definitions(${name} PRIVATE VIEWAUG_SHARED_DIR="${CMAKE_SOURCE_DIR}/../shared")
+  list(APPEND bench_targets ${name})
 endforeach()
+set(VIEWAUG_BENCH_TARGETS ${bench_targets} dlib_peer PARENT_SCOPE)
 add_subdirectory(peers)

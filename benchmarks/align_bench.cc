@@ -176,7 +176,10 @@ void BM_AlignViewbench(benchmark::State& state) {
   AlignmentOptions align;
   align.samples_per_shape = samples;
   align.hog_cells = cells;
-  align.mask = EnvStr("ALIGN_BENCH_MASK", "grabcut");
+  if (!ParseEnum(EnvStr("ALIGN_BENCH_MASK", "grabcut"), &align.mask)) {
+    state.SkipWithError(("ALIGN_BENCH_MASK: " + NotOneOf<QueryMaskMethod>(EnvStr("ALIGN_BENCH_MASK", ""))).c_str());
+    return;
+  }
   align.render_size = EnvInt("ALIGN_BENCH_RENDER_SIZE", align.render_size);
   AlignCostOptions cost;
   cost.normalize = EnvInt("ALIGN_BENCH_NORMALIZE", cost.normalize) != 0;
@@ -342,7 +345,7 @@ void BM_AlignViewbench(benchmark::State& state) {
     }
     std::printf("%zu objects (%s; classes %s%s); query mask (%s) mean IoU %.3f, %.3f s/object\n", queries.size(),
                 EnvStr("ALIGN_BENCH_SETS", cars_layout ? "train_side,test_pos" : "train,test_pos").c_str(),
-                cls_key.c_str(), all_objects ? ", all objects" : ", non-occluded non-truncated", align.mask.c_str(),
+                cls_key.c_str(), all_objects ? ", all objects" : ", non-occluded non-truncated", EnumName(align.mask),
                 Mean(mask_iou), Mean(mask_s));
     std::printf("cost: %s FHOG terms, pixel mask term weight %g, border weight %g, prior %g; render_size %d\n",
                 cost.normalize ? "normalised" : "raw", cost.mask_iou_weight, cost.border_weight, cost.prior_weight,

@@ -115,7 +115,7 @@ void BM_AugmentSide28(benchmark::State& state) {
     const nlohmann::json t = nlohmann::json::parse(ReadFile(m.OutputDir() / "timing.json"));
     std::printf("%d objects, %d aligned, %d skipped, %d views in %.1f s (%.2f views/s; %s, %s; %d samples per shape, %d threads)\n",
                 s.objects, s.aligned, s.skipped, s.views_written, secs, s.views_written / secs,
-                m.synthesis.method.c_str(), m.composite.mode.c_str(), m.alignment.samples_per_shape, MaxThreads());
+                EnumName(m.synthesis.method), EnumName(m.composite.mode), m.alignment.samples_per_shape, MaxThreads());
     for (const auto& p : s.problems) std::printf("  %s\n", p.c_str());
     std::printf("stage seconds (summed over threads; finalize wall): %s\n", t.dump().c_str());
     state.counters["augment_side_28_s"] = secs;

@@ -181,7 +181,7 @@ const Quality& RunQuality() {
         cv::Mat visible, disoccluded;
         for (const auto& m : kMethods) {
           SynthesisOptions so;
-          so.method = m;
+          VA_CHECK(ParseEnum(std::string(m), &so.method), "synth_bench: unknown method ", m);
           const SynthesisResult r = Synthesize(in, so);
           if (visible.empty()) {
             visible = r.visible;

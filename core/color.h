@@ -6,6 +6,7 @@
 namespace viewaug {
 
 float SrgbToLinear(float v);  // v in [0, 1]
+double SrgbToLinear(double v);  // the same in double precision (v in [0, 1])
 float LinearToSrgb(float v);  // clamps to [0, 1]
 
 // 8-bit BGR (sRGB) -> CV_32FC3 linear RGB (channel order R, G, B).

@@ -1,4 +1,4 @@
-// Which instruction set the run-time dispatched kernels use (detectors/dpm/score.cc's filter
+// Which instruction set the run-time dispatched kernels use (detectors/dpm/correlate.cc's filter
 // correlations, augment/synth/guided.cc's accumulation). Every path computes the same
 // arithmetic in the same order (the kernels' contracts say which), so the choice changes
 // speed only, never a bit of the output: a model trained or a shard detected on an AVX-512

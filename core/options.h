@@ -12,6 +12,7 @@
 #include <initializer_list>
 #include <sstream>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "core/error.h"
@@ -38,6 +39,39 @@ struct Checkable {
 };
 
 using Range = std::array<double, 2>;  // [lo, hi], inclusive
+
+// Enumerated options: the library holds an enum, the manifest, the CLI and every written file
+// its name. A module declares `enum class E` and specialises EnumNames<E> with its table:
+//   template <> struct EnumNames<E> { static constexpr std::array<std::pair<E, const char*>, N> kTable{...}; };
+template <typename E>
+struct EnumNames;
+
+// The name of v ("?" for a value outside the table, which only a cast can make).
+template <typename E>
+const char* EnumName(E v) {
+  for (const auto& [e, n] : EnumNames<E>::kTable)
+    if (e == v) return n;
+  return "?";
+}
+// The value named `name`; false (and *v unchanged) when no value has that name.
+template <typename E>
+bool ParseEnum(const std::string& name, E* v) {
+  for (const auto& [e, n] : EnumNames<E>::kTable)
+    if (name == n) return *v = e, true;
+  return false;
+}
+// "a, b, c": the names in table order, for messages.
+template <typename E>
+std::string EnumChoices() {
+  std::string list;
+  for (const auto& [e, n] : EnumNames<E>::kTable) list += Str(list.empty() ? "" : ", ", n);
+  return list;
+}
+// The message for a name that is not one of E's (the manifest's and the CLI's wording).
+template <typename E>
+std::string NotOneOf(const std::string& name) {
+  return Str("\"", name, "\" is not one of: ", EnumChoices<E>());
+}
 
 // Collects rule violations with uniform wording (for the Errors() implementations).
 namespace option_rules {
@@ -72,6 +106,11 @@ class Rules {
     Within(f + "/0", r[0], min, max, unit);
     Within(f + "/1", r[1], min, max, unit);
     if (r[0] > r[1]) Fail(f, Str("lower end ", Num(r[0]), " is above upper end ", Num(r[1])));
+  }
+  // An enumerated value that is in its table (only a cast can make one that is not).
+  template <typename E>
+  void Named(const std::string& f, E v) {
+    if (std::string(EnumName(v)) == "?") Fail(f, Str("value ", static_cast<int>(v), " is not one of: ", EnumChoices<E>()));
   }
   void OneOf(const std::string& f, const std::string& v, std::initializer_list<const char*> allowed) {
     std::string list;

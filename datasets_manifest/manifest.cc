@@ -1,6 +1,7 @@
+// The manifest: validation (every problem with its JSON pointer), the sections' mapping onto
+// the modules' options, and loading. The reader's building blocks are in manifest_reader.h,
+// the serialiser in manifest_json.cc.
 #include "datasets_manifest/manifest.h"
-
-#include <glob.h>
 
 #include <algorithm>
 #include <cmath>
@@ -13,6 +14,7 @@
 
 #include "core/error.h"
 #include "core/io.h"
+#include "datasets_manifest/manifest_reader.h"
 
 namespace viewaug {
 
@@ -20,284 +22,7 @@ using nlohmann::json;
 
 namespace {
 
-// ---------------------------------------------------------------------------------------------
-// A pointer-tracking reader over nlohmann::json that collects every problem.
-
-std::string Escape(const std::string& key) {
-  std::string s;
-  for (char c : key) {
-    if (c == '~') s += "~0";
-    else if (c == '/') s += "~1";
-    else s += c;
-  }
-  return s;
-}
-
-std::string TypeName(const json& j) {
-  switch (j.type()) {
-    case json::value_t::null: return "null";
-    case json::value_t::boolean: return "a boolean";
-    case json::value_t::string: return "a string";
-    case json::value_t::array: return "an array";
-    case json::value_t::object: return "an object";
-    case json::value_t::number_integer:
-    case json::value_t::number_unsigned: return "an integer";
-    case json::value_t::number_float: return "a number";
-    default: return "an unsupported value";
-  }
-}
-
-// The value as it appears in the file, shortened for messages.
-std::string Shown(const json& j) {
-  std::string s = j.dump();
-  if (s.size() > 40) s = s.substr(0, 37) + "...";
-  return s;
-}
-
-size_t EditDistance(const std::string& a, const std::string& b) {
-  std::vector<size_t> prev(b.size() + 1), cur(b.size() + 1);
-  for (size_t j = 0; j <= b.size(); ++j) prev[j] = j;
-  for (size_t i = 1; i <= a.size(); ++i) {
-    cur[0] = i;
-    for (size_t j = 1; j <= b.size(); ++j)
-      cur[j] = std::min({prev[j] + 1, cur[j - 1] + 1, prev[j - 1] + (a[i - 1] != b[j - 1] ? 1u : 0u)});
-    std::swap(prev, cur);
-  }
-  return prev[b.size()];
-}
-
-struct Ctx {
-  std::string file;  // as shown in messages
-  fs::path dir;      // relative paths resolve here
-  bool check_files = true;
-  std::vector<std::string>* problems;
-  void Error(const std::string& ptr, const std::string& msg) const {
-    problems->push_back(Str(file, ":", ptr.empty() ? "/" : ptr, ": ", msg));
-  }
-};
-
-class Obj {
- public:
-  // j == nullptr: the section is absent; every getter leaves its default.
-  Obj(const Ctx& ctx, const json* j, std::string ptr) : ctx_(ctx), j_(j), ptr_(std::move(ptr)) {
-    if (j_ && !j_->is_object()) {
-      ctx_.Error(ptr_, Str("expected an object, got ", TypeName(*j_)));
-      j_ = nullptr;
-    }
-  }
-  ~Obj() { ReportUnknown(); }
-  Obj(const Obj&) = delete;
-
-  const std::string& ptr() const { return ptr_; }
-  bool present() const { return j_ != nullptr; }
-  std::string Ptr(const std::string& key) const { return ptr_ + "/" + Escape(key); }
-
-  // The raw value of `key` (marks it known), or nullptr.
-  const json* Get(const std::string& key, bool required = false) {
-    known_.insert(key);
-    if (!j_) return nullptr;
-    auto it = j_->find(key);
-    if (it == j_->end()) {
-      if (required) ctx_.Error(Ptr(key), "required key is missing");
-      return nullptr;
-    }
-    return &*it;
-  }
-
-  bool Int(const std::string& key, int* out, bool required = false) {
-    const json* v = Get(key, required);
-    return v && ParseInt(*v, Ptr(key), out);
-  }
-  bool Uint64(const std::string& key, uint64_t* out) {
-    const json* v = Get(key);
-    if (!v) return false;
-    if (v->is_number_unsigned() || (v->is_number_integer() && v->get<int64_t>() >= 0)) {
-      *out = v->get<uint64_t>();
-      return true;
-    }
-    Expect(*v, Ptr(key), "a non-negative integer");
-    return false;
-  }
-  bool Double(const std::string& key, double* out, bool required = false) {
-    const json* v = Get(key, required);
-    return v && ParseDouble(*v, Ptr(key), out);
-  }
-  bool Bool(const std::string& key, bool* out) {
-    const json* v = Get(key);
-    if (!v) return false;
-    if (!v->is_boolean()) return Expect(*v, Ptr(key), "true or false");
-    *out = v->get<bool>();
-    return true;
-  }
-  bool String(const std::string& key, std::string* out, bool required = false) {
-    const json* v = Get(key, required);
-    if (!v) return false;
-    if (!v->is_string()) return Expect(*v, Ptr(key), "a string");
-    *out = v->get<std::string>();
-    return true;
-  }
-  bool StringList(const std::string& key, std::vector<std::string>* out, bool required = false) {
-    const json* v = Get(key, required);
-    if (!v) return false;
-    if (!v->is_array()) return Expect(*v, Ptr(key), "an array of strings");
-    std::vector<std::string> r;
-    bool ok = true;
-    for (size_t i = 0; i < v->size(); ++i) {
-      const json& e = (*v)[i];
-      if (!e.is_string()) {
-        ok = Expect(e, Str(Ptr(key), "/", i), "a string");
-        continue;
-      }
-      r.push_back(e.get<std::string>());
-    }
-    if (ok) *out = std::move(r);
-    return ok;
-  }
-  bool IntList(const std::string& key, std::vector<int>* out) {
-    const json* v = Get(key);
-    if (!v) return false;
-    if (!v->is_array()) return Expect(*v, Ptr(key), "an array of integers");
-    std::vector<int> r(v->size());
-    bool ok = true;
-    for (size_t i = 0; i < v->size(); ++i) ok = ParseInt((*v)[i], Str(Ptr(key), "/", i), &r[i]) && ok;
-    if (ok) *out = std::move(r);
-    return ok;
-  }
-  bool RangeValue(const std::string& key, Range* out) {
-    const json* v = Get(key);
-    return v && ParseRange(*v, Ptr(key), out);
-  }
-  bool ParseRange(const json& v, const std::string& p, Range* out) {
-    if (!v.is_array() || v.size() != 2) return Expect(v, p, "an array of two numbers [low, high]");
-    Range r;
-    const bool ok = ParseDouble(v[0], p + "/0", &r[0]) & ParseDouble(v[1], p + "/1", &r[1]);
-    if (ok) *out = r;
-    return ok;
-  }
-
-  const Ctx& ctx() const { return ctx_; }
-
- private:
-  bool Expect(const json& v, const std::string& p, const std::string& what) {
-    ctx_.Error(p, Str("expected ", what, ", got ", TypeName(v), " (", Shown(v), ")"));
-    return false;
-  }
-  bool ParseInt(const json& v, const std::string& p, int* out) {
-    if (v.is_number_integer()) {
-      const int64_t x = v.get<int64_t>();
-      if (x < std::numeric_limits<int>::min() || x > std::numeric_limits<int>::max()) {
-        ctx_.Error(p, Str(x, " is out of the integer range"));
-        return false;
-      }
-      *out = static_cast<int>(x);
-      return true;
-    }
-    if (v.is_number_unsigned()) {
-      ctx_.Error(p, Str(Shown(v), " is out of the integer range"));
-      return false;
-    }
-    return Expect(v, p, "an integer");
-  }
-  bool ParseDouble(const json& v, const std::string& p, double* out) {
-    if (!v.is_number()) return Expect(v, p, "a number");
-    *out = v.get<double>();
-    return true;
-  }
-  void ReportUnknown() {
-    if (!j_) return;
-    for (auto it = j_->begin(); it != j_->end(); ++it) {
-      if (known_.count(it.key())) continue;
-      std::string best;
-      size_t best_d = 3;  // suggest only close matches
-      for (const auto& k : known_) {
-        const size_t d = EditDistance(it.key(), k);
-        if (d < best_d) best_d = d, best = k;
-      }
-      ctx_.Error(Ptr(it.key()), best.empty() ? std::string("unknown key")
-                                             : Str("unknown key (did you mean \"", best, "\"?)"));
-    }
-  }
-
-  const Ctx& ctx_;
-  const json* j_;
-  std::string ptr_;
-  std::set<std::string> known_;
-};
-
-// Adds the OptionErrors of a struct, prefixed with the section's pointer.
-template <typename T>
-void Report(const Ctx& ctx, const std::string& ptr, const T& options) {
-  for (const auto& e : options.Errors()) ctx.Error(ptr + "/" + e.field, e.message);
-}
-
-// ---------------------------------------------------------------------------------------------
-// Paths
-
-fs::path Resolve(const Ctx& ctx, const std::string& p) {
-  fs::path path(p);
-  if (path.is_relative()) path = ctx.dir / path;
-  return path.lexically_normal();
-}
-
-bool HasGlob(const std::string& s) { return s.find_first_of("*?[") != std::string::npos; }
-
-std::vector<std::string> ExpandGlob(const fs::path& pattern) {
-  glob_t g{};
-  std::vector<std::string> out;
-  if (::glob(pattern.c_str(), 0, nullptr, &g) == 0) {
-    for (size_t i = 0; i < g.gl_pathc; ++i) out.emplace_back(g.gl_pathv[i]);
-  }
-  ::globfree(&g);
-  std::sort(out.begin(), out.end());
-  return out;
-}
-
-// Resolves one file or glob (at pointer `ptr`) into `out`; reports a missing file or an empty glob.
-void ResolveOne(const Ctx& ctx, const std::string& ptr, const std::string& spec, const char* what,
-                std::vector<std::string>* out) {
-  const fs::path p = Resolve(ctx, spec);
-  if (HasGlob(spec)) {
-    auto files = ExpandGlob(p);
-    if (files.empty() && ctx.check_files) ctx.Error(ptr, Str("no ", what, " matches ", p.string()));
-    out->insert(out->end(), files.begin(), files.end());
-    return;
-  }
-  std::error_code ec;
-  if (ctx.check_files && !fs::is_regular_file(p, ec)) ctx.Error(ptr, Str(what, " not found: ", p.string()));
-  out->push_back(p.string());
-}
-
-std::vector<std::string> ResolveFiles(const Ctx& ctx, const std::string& ptr,
-                                      const std::vector<std::string>& specs, const char* what) {
-  std::vector<std::string> out;
-  for (size_t i = 0; i < specs.size(); ++i) ResolveOne(ctx, Str(ptr, "/", i), specs[i], what, &out);
-  return out;
-}
-
-// Checks "sh3d:CATALOG/FOLDER" and keeps it as written, or resolves a mesh path / glob.
-void ResolveModels(const Ctx& ctx, const std::string& ptr, const std::vector<std::string>& specs,
-                   const fs::path& sh3d_root, std::vector<std::string>* out) {
-  for (size_t i = 0; i < specs.size(); ++i) {
-    const std::string& s = specs[i];
-    const std::string ip = Str(ptr, "/", i);
-    if (s.rfind("sh3d:", 0) != 0) {
-      ResolveOne(ctx, ip, s, "mesh file", out);
-      continue;
-    }
-    const std::string rest = s.substr(5);
-    const size_t slash = rest.find('/');
-    if (slash == std::string::npos || slash == 0 || slash + 1 == rest.size()) {
-      ctx.Error(ip, Str("\"", s, "\" is not of the form sh3d:CATALOG/FOLDER"));
-      continue;
-    }
-    const fs::path catalog = sh3d_root / (rest.substr(0, slash) + ".sh3f");
-    std::error_code ec;
-    if (ctx.check_files && !fs::is_regular_file(catalog, ec))
-      ctx.Error(ip, Str("Sweet Home 3D catalog not found: ", catalog.string(),
-                        " (Debian package sweethome3d-furniture)"));
-    out->push_back(s);
-  }
-}
+using namespace manifest_reader;
 
 // ---------------------------------------------------------------------------------------------
 // Sections
@@ -316,7 +41,7 @@ void ReadRender(Obj& o, RenderSettings* r) {
 }
 
 void ReadAlignment(Obj& o, AlignmentOptions* a) {
-  o.String("source", &a->source);
+  o.Enum("source", &a->source);
   if (o.String("database", &a->database) && !a->database.empty())
     a->database = Resolve(o.ctx(), a->database).string();
   if (o.String("lda_stats", &a->lda_stats) && !a->lda_stats.empty())
@@ -333,7 +58,7 @@ void ReadAlignment(Obj& o, AlignmentOptions* a) {
   o.Int("hog_cells", &a->hog_cells);
   o.Double("prune_cells", &a->prune_cells);
   o.Double("lda_regularization", &a->lda_regularization);
-  o.String("mask", &a->mask);
+  o.Enum("mask", &a->mask);
   o.Int("fine_iterations", &a->fine_iterations);
   o.Int("fine_params_per_move", &a->fine_params_per_move);
   o.Int("part_passes", &a->part_passes);
@@ -343,7 +68,7 @@ void ReadAlignment(Obj& o, AlignmentOptions* a) {
 }
 
 void ReadSynthesis(Obj& o, SynthesisOptions* s) {
-  o.String("method", &s->method);
+  o.Enum("method", &s->method);
   o.Int("resolution", &s->resolution);
   o.Double("inpaint_radius", &s->inpaint_radius);
   {
@@ -366,7 +91,7 @@ void ReadSynthesis(Obj& o, SynthesisOptions* s) {
 }
 
 void ReadViews(Obj& o, ViewSamplingOptions* v) {
-  o.String("strategy", &v->strategy);
+  o.Enum("strategy", &v->strategy);
   o.Int("count", &v->count);
   o.RangeValue("azimuth", &v->azimuth);
   o.RangeValue("elevation", &v->elevation);
@@ -385,7 +110,7 @@ void ReadViews(Obj& o, ViewSamplingOptions* v) {
 }
 
 void ReadComposite(Obj& o, CompositeOptions* c) {
-  o.String("mode", &c->mode);
+  o.Enum("mode", &c->mode);
   o.Double("soft_edge_px", &c->soft_edge_px);
   o.Bool("allow_border_cut", &c->allow_border_cut);
   o.Int("jpeg_quality", &c->jpeg_quality);
@@ -517,17 +242,8 @@ void CheckSets(const Ctx& ctx, const Manifest& m, const std::string& ptr,
   for (size_t i = 0; i < sets.size(); ++i) CheckSet(ctx, m, Str(ptr, "/", i), sets[i]);
 }
 
-// Line and column (1-based) of a byte offset.
-std::pair<size_t, size_t> LineColumn(const std::string& text, size_t byte) {
-  size_t line = 1, col = 1;
-  for (size_t i = 0; i < byte && i < text.size(); ++i) {
-    if (text[i] == '\n') ++line, col = 1;
-    else ++col;
-  }
-  return {line, col};
-}
-
 }  // namespace
+
 
 // -----------------------------------------------------------------------------------------------
 
@@ -760,7 +476,7 @@ std::vector<std::string> ValidateManifest(const fs::path& path, Manifest* out,
     }
     if (top.Get("evaluation")) CheckSets(ctx, m, "/evaluation/test_sets", m.evaluation.test_sets);
     // Said at validation rather than when augment reaches its first view.
-    if (m.composite.mode == "paste-negative" && m.negative_sets.empty() && !m.datasets.empty())
+    if (m.composite.mode == CompositeMode::kPasteNegative && m.negative_sets.empty() && !m.datasets.empty())
       ctx.Error("/composite/mode", "paste-negative needs negative images: list their sets in /sets/negatives");
   }
   if (out) *out = std::move(m);
@@ -774,99 +490,5 @@ Manifest LoadManifest(const fs::path& path, const ManifestLoadOptions& options) 
   return m;
 }
 
-namespace {
-json RangeJson(const Range& r) { return json::array({r[0], r[1]}); }
-}  // namespace
-
-json ManifestToJson(const Manifest& m) {
-  json j;
-  j["version"] = m.version;
-  j["name"] = m.name;
-  j["seed"] = m.seed;
-  j["threads"] = m.threads;
-  j["sh3d_root"] = m.sh3d_root.string();
-  j["datasets"] = json::array();
-  for (const auto& d : m.datasets) {
-    json dj = {{"name", d.name}, {"format", d.format}, {"root", d.root.string()}};
-    if (!d.pascal3d.empty()) dj["pascal3d"] = d.pascal3d.string();
-    if (d.generate) {
-      const auto& g = *d.generate;
-      dj["generate"] = {{"models", g.models}, {"envmaps", g.envmaps}, {"backgrounds", g.backgrounds},
-                        {"class", g.class_name}, {"size", {g.width, g.height}},
-                        {"train_side", g.train_side}, {"train_full", g.train_full}, {"train_neg", g.train_neg},
-                        {"test_pos", g.test_pos}, {"test_neg", g.test_neg},
-                        {"rare_elevation", g.rare_elevation}};
-    }
-    j["datasets"].push_back(dj);
-  }
-  j["classes"] = json::array();
-  for (const auto& c : m.classes) j["classes"].push_back({{"name", c.name}, {"models", c.models}, {"parts", c.parts}});
-  auto sets = [](const std::vector<SetRef>& v) {
-    json a = json::array();
-    for (const auto& s : v) a.push_back(s.ToString());
-    return a;
-  };
-  j["sets"] = {{"augment", sets(m.augment_sets)}, {"negatives", sets(m.negative_sets)}};
-  const auto& r = m.render;
-  j["render"] = {{"envmap", r.envmap}, {"envmap_rotation", r.envmap_rotation}, {"ao_samples", r.ao_samples},
-                 {"supersample", r.supersample}};
-  const auto& a = m.alignment;
-  j["alignment"] = {{"source", a.source}, {"database", a.database}, {"lda_stats", a.lda_stats}, {"lda_photos", a.lda_photos},
-                    {"samples_per_shape", a.samples_per_shape}, {"vary_view", a.vary_view},
-                    {"vary_envmap", a.vary_envmap}, {"vary_roll", a.vary_roll},
-                    {"focal_mm", RangeJson(a.focal_mm)}, {"roll", RangeJson(a.roll)},
-                    {"hog_cells", a.hog_cells}, {"prune_cells", a.prune_cells},
-                    {"lda_regularization", a.lda_regularization}, {"mask", a.mask},
-                    {"fine_iterations", a.fine_iterations}, {"fine_params_per_move", a.fine_params_per_move},
-                    {"part_passes", a.part_passes}, {"part_iterations", a.part_iterations},
-                    {"render_size", a.render_size}, {"min_box_px", a.min_box_px}};
-  const auto& s = m.synthesis;
-  j["synthesis"] = {{"method", s.method}, {"resolution", s.resolution}, {"inpaint_radius", s.inpaint_radius},
-                    {"guided", {{"w_p", s.guided.w_p}, {"w_n", s.guided.w_n}, {"w_r", s.guided.w_r},
-                                {"w_L", s.guided.w_L}, {"w_l", s.guided.w_l}, {"s", s.guided.s},
-                                {"window", s.guided.window}}},
-                    {"reflectance_map", {{"alpha", s.reflectance_map.alpha},
-                                         {"directions", s.reflectance_map.directions},
-                                         {"histogram_matching", s.reflectance_map.histogram_matching},
-                                         {"unobserved_weight", s.reflectance_map.unobserved_weight}}}};
-  const auto& v = m.views;
-  j["views"] = {{"strategy", v.strategy}, {"count", v.count}, {"azimuth", RangeJson(v.azimuth)},
-                {"elevation", RangeJson(v.elevation)}, {"distance_scale", RangeJson(v.distance_scale)},
-                {"roll", RangeJson(v.roll)},
-                {"focal_mm", v.focal_mm ? RangeJson(*v.focal_mm) : json("source")},
-                {"azimuth_bins", v.azimuth_bins}, {"elevation_bins", v.elevation_bins}};
-  const auto& c = m.composite;
-  j["composite"] = {{"mode", c.mode}, {"soft_edge_px", c.soft_edge_px},
-                    {"allow_border_cut", c.allow_border_cut}, {"jpeg_quality", c.jpeg_quality},
-                    {"occluded_below", c.occluded_below}, {"difficult_below", c.difficult_below},
-                    {"difficult_min_height", c.difficult_min_height}, {"drop_below_px", c.drop_below_px}};
-  const auto& src = m.sources;
-  j["sources"] = {{"skip_difficult", src.skip_difficult}, {"min_visible", src.min_visible},
-                  {"occluded_share", src.occluded_share}, {"truncated", src.truncated}};
-  const auto& o = m.output;
-  j["output"] = {{"dir", o.dir}, {"formats", o.formats}, {"provenance", o.provenance},
-                 {"contact_sheet", o.contact_sheet}, {"synth_set", o.synth_set}};
-  const auto& d = m.detector;
-  j["detector"] = {{"components", d.components}, {"parts", d.parts}, {"cell_size", d.cell_size},
-                   {"interval", d.interval}, {"C", d.C}, {"latent_iterations", d.latent_iterations},
-                   {"mining_rounds", d.mining_rounds}, {"cache_megabytes", d.cache_megabytes},
-                   {"positive_overlap", d.positive_overlap}, {"nms_overlap", d.nms_overlap},
-                   {"bbox_prediction", d.bbox_prediction}};
-  const auto& e = m.evaluation;
-  j["evaluation"] = {{"metrics", e.metrics}, {"test_sets", e.test_sets}, {"min_overlap", e.min_overlap},
-                     {"rare_elevation", e.rare_elevation}};
-  const auto& x = m.experiment;
-  json rows = json::array();
-  for (const auto& row : x.rows)
-    rows.push_back({{"name", row.name}, {"train", row.train}, {"synth", row.synth}, {"synth_from", row.synth_from}});
-  j["experiment"] = {{"components", x.components}, {"rows", rows}, {"pilot", x.pilot}};
-  return j;
-}
-
-DatasetLoadOptions DatasetLoadOptionsFor(const Manifest& m) {
-  DatasetLoadOptions o;
-  for (const auto& c : m.classes) o.classes.push_back(c.name);
-  return o;
-}
 
 }  // namespace viewaug

@@ -390,8 +390,8 @@ std::vector<ExperimentResultRow> RunExperiment(const Manifest& m, const fs::path
     // The shape-view database and whitening statistics stay where `viewaug build-db MANIFEST` put them.
     am.alignment.database = AlignDatabasePath(m);
     am.alignment.lda_stats = AlignStatsPath(m);
-    LogInfo("experiment: augmenting (", am.synthesis.method, ", ", am.views.count, " views per object, alignment ",
-            am.alignment.source, ")");
+    LogInfo("experiment: augmenting (", EnumName(am.synthesis.method), ", ", am.views.count, " views per object, alignment ",
+            EnumName(am.alignment.source), ")");
     AugmentRunOptions ao;
     ao.quiet = o.quiet;
     const Stopwatch sw;
@@ -551,8 +551,8 @@ std::vector<ExperimentResultRow> RunExperiment(const Manifest& m, const fs::path
                      "<style>body{font-family:sans-serif;max-width:1100px;margin:2em auto}table{border-collapse:collapse}"
                      "td,th{border:1px solid #999;padding:4px 8px;text-align:right}img{max-width:100%}</style></head><body>"
                      "<h1>viewaug experiment</h1>";
-  html += Str("<p>Manifest: ", m.file.string(), ". Synthesis: ", m.synthesis.method, ", ", m.views.count,
-              " views per object, alignment: ", m.alignment.source, ".</p>");
+  html += Str("<p>Manifest: ", m.file.string(), ". Synthesis: ", EnumName(m.synthesis.method), ", ", m.views.count,
+              " views per object, alignment: ", EnumName(m.alignment.source), ".</p>");
   html += ResultsHtml(shown);
   html += "<h2>Precision-recall (VOC2007)</h2>";
   for (const auto& cspec : m.classes)

@@ -163,7 +163,7 @@ std::vector<PilotSet> BuildPilotSets(const Manifest& m, const fs::path& out, con
         am.alignment.database = AlignDatabasePath(m);  // where build-db put it, not under the augment folder
         am.alignment.lda_stats = AlignStatsPath(m);
         am.output.dir = (augmented.empty() ? out / "augment" : augmented).string();
-        aligner = m.alignment.source == "annotation" ? AnnotationAligner(&cache) : PaperAligner(am);
+        aligner = m.alignment.source == AlignSource::kAnnotation ? AnnotationAligner(&cache) : PaperAligner(am);
       }
     }
 
@@ -303,7 +303,7 @@ std::vector<PilotSet> BuildPilotSets(const Manifest& m, const fs::path& out, con
   }
   summary["source_images"] = sources.size();
   summary["disocclude_radius"] = o.disocclude_radius;
-  summary["synthesis_method"] = m.synthesis.method;
+  summary["synthesis_method"] = EnumName(m.synthesis.method);
   WriteFileAtomic(pilot / "summary.json", summary.dump(2) + "\n");
   return sets;
 }

@@ -5,6 +5,8 @@
 #include <cmath>
 #include <ctime>
 #include <fstream>
+#include <map>
+#include <optional>
 
 #include <nlohmann/json.hpp>
 #include <opencv2/imgproc.hpp>
@@ -20,8 +22,12 @@
 #include "core/error.h"
 #include "core/io.h"
 #include "core/rng.h"
+#include "augment/align/render_cost.h"
 
 namespace viewaug {
+
+using align_internal::RenderCost;
+using align_internal::WindowCamera;
 
 namespace {
 
@@ -46,18 +52,6 @@ Camera SampleToPhoto(const ShapeViewSample& s, const PixelBox& q, int width, int
   return c;
 }
 
-// The photo camera restricted to `window` and resampled to w x h pixels.
-Camera WindowCamera(const Camera& photo, const PixelBox& window, int w, int h) {
-  Camera c = photo;
-  const double kx = w / window.w, ky = h / window.h;
-  c.width = w;
-  c.height = h;
-  c.fx = photo.fx * kx;
-  c.fy = photo.fy * ky;
-  c.cx = (photo.cx - window.x0) * kx;
-  c.cy = (photo.cy - window.y0) * ky;
-  return c;
-}
 
 Eigen::Matrix3d RotationFromVector(double x, double y, double z) {
   const Eigen::Vector3d v(x, y, z);
@@ -99,158 +93,6 @@ Eigen::Matrix4d PartMatrix(const Eigen::Vector3d& centre, const std::vector<doub
   return m;
 }
 
-// Squared FHOG distance weighted per cell (w: rows * cols weights in [0, 1]), divided by the
-// weighted number of values; 0 when every weight is 0.
-double WeightedMeanSquaredDistance(const FhogMap& a, const FhogMap& b, const std::vector<double>& w) {
-  VA_CHECK(a.rows == b.rows && a.cols == b.cols && a.channels == b.channels &&
-           w.size() == static_cast<size_t>(a.rows) * a.cols);
-  double s = 0, n = 0;
-  for (size_t c = 0; c < w.size(); ++c) {
-    if (w[c] <= 0) continue;
-    const float* pa = a.data.data() + c * a.channels;
-    const float* pb = b.data.data() + c * b.channels;
-    double sc = 0;
-    for (int k = 0; k < a.channels; ++k) {
-      const double d = static_cast<double>(pa[k]) - pb[k];
-      sc += d * d;
-    }
-    s += w[c] * sc;
-    n += w[c] * a.channels;
-  }
-  return n > 0 ? s / n : 0.0;
-}
-
-// Cost of a render against the query features (Sec. 4.2.2: luminance + mask HOG distance,
-// equal weights; see align.h and AlignCostOptions). Pixels marked in `ignore` (the query's
-// exclude mask and, beyond truncated box sides, the outside of the photo) take part in no term.
-struct RenderCost {
-  const RenderScene* scene = nullptr;
-  PixelBox window;
-  HogGrid grid;
-  int cell = 8;
-  FhogMap q_lum, q_mask;
-  double w_lum = 1, w_mask = 1;  // 1 / E per term when normalising, else 1
-  double w_iou = 0;
-  double w_border = 0;
-  cv::Mat q_cover;               // CV_8U 0/1 query mask at the render's resolution (w_iou > 0)
-  BoxSides truncated;            // ring sides not counted
-  cv::Mat ignore;                // CV_8U 0/1 at the render's resolution; empty = nothing ignored
-  std::vector<double> cell_w;    // FHOG cell weights (empty = all 1, the unweighted distance)
-  RenderOptions ro;
-
-  int Width() const { return (grid.cols + 2) * cell; }
-  int Height() const { return (grid.rows + 2) * cell; }
-
-  // exclude: CV_8U photo-size or empty. photo_w x photo_h: the photo's size.
-  void Init(const cv::Mat& qlum, const cv::Mat& qmask_img, const PixelBox& qbox, const AlignCostOptions& co,
-            const cv::Mat& exclude, const BoxSides& trunc) {
-    truncated = trunc;
-    const int w = Width(), h = Height();
-    if (!exclude.empty() || trunc.Any()) {
-      // Nearest photo pixel of each render pixel (the window's sampling, features.h).
-      ignore = cv::Mat(h, w, CV_8UC1, cv::Scalar(0));
-      const double sx = window.w / w, sy = window.h / h;
-      const int W = qlum.cols, H = qlum.rows;
-      for (int v = 0; v < h; ++v) {
-        const double y = window.y0 + (v + 0.5) * sy - 0.5;
-        for (int u = 0; u < w; ++u) {
-          const double x = window.x0 + (u + 0.5) * sx - 0.5;
-          const bool out = (trunc.left && x < -0.5) || (trunc.right && x > W - 0.5) ||
-                           (trunc.top && y < -0.5) || (trunc.bottom && y > H - 0.5);
-          bool ex = false;
-          if (!exclude.empty()) {
-            const int px = std::clamp(static_cast<int>(std::lround(x)), 0, W - 1);
-            const int py = std::clamp(static_cast<int>(std::lround(y)), 0, H - 1);
-            ex = exclude.at<uint8_t>(py, px) != 0;
-          }
-          ignore.at<uint8_t>(v, u) = out || ex;
-        }
-      }
-      if (cv::countNonZero(ignore) == 0) {
-        ignore.release();
-      } else {
-        // A FHOG cell reads gradients up to about one cell beyond its own pixels (bilinear
-        // binning, block normalisation): weigh it by the share of its pixels that are at least
-        // one cell away from every ignored pixel.
-        cv::Mat far;
-        cv::dilate(ignore, far, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(2 * cell + 1, 2 * cell + 1)));
-        cell_w.assign(static_cast<size_t>(grid.rows) * grid.cols, 0.0);
-        for (int r = 0; r < grid.rows; ++r)
-          for (int c = 0; c < grid.cols; ++c) {
-            const cv::Rect rc((c + 1) * cell, (r + 1) * cell, cell, cell);
-            cell_w[r * grid.cols + c] = 1.0 - static_cast<double>(cv::countNonZero(far(rc))) / rc.area();
-          }
-      }
-    }
-    q_lum = BoxFeatures(qlum, qbox, grid, cell);
-    q_mask = BoxFeatures(qmask_img, qbox, grid, cell);
-    auto energy = [&](const FhogMap& m) {
-      if (!cell_w.empty()) return WeightedMeanSquaredDistance(m, FhogMap(m.rows, m.cols, m.channels), cell_w);
-      double e = 0;
-      for (float v : m.data) e += static_cast<double>(v) * v;
-      return m.data.empty() ? 0.0 : e / m.data.size();
-    };
-    if (co.normalize) {
-      w_lum = 1.0 / std::max(energy(q_lum), 1e-6);
-      w_mask = 1.0 / std::max(energy(q_mask), 1e-6);
-    }
-    w_iou = co.mask_iou_weight;
-    w_border = co.border_weight;
-    if (w_iou > 0) q_cover = SampleWindow(qmask_img, window, grid, cell) > 127.0f;
-  }
-  double Distance(const FhogMap& a, const FhogMap& b) const {
-    return cell_w.empty() ? MeanSquaredDistance(a, b) : WeightedMeanSquaredDistance(a, b, cell_w);
-  }
-  double operator()(const Camera& photo_cam) const {
-    const int w = Width(), h = Height();
-    const GBuffer g = Render(*scene, WindowCamera(photo_cam, window, w, h), ro);
-    const FhogMap lum = ComputeFhog(RenderLuminance(g.radiance, g.mask), cell);
-    const FhogMap msk = ComputeFhog(MaskImage(g.mask), cell);
-    double c = w_lum * Distance(lum, q_lum) + w_mask * Distance(msk, q_mask);
-    const bool plain = ignore.empty() && !truncated.Any();
-    if (w_border > 0 && plain) {
-      // Covered share of the window's outer pixel ring: the silhouette reaches beyond the box
-      // grown by one cell, which the window cannot see (coarse pruning rejects such samples too).
-      int64_t on = 0;
-      for (int x = 0; x < w; ++x) on += (g.mask.at<uint8_t>(0, x) != 0) + (g.mask.at<uint8_t>(h - 1, x) != 0);
-      for (int y = 1; y + 1 < h; ++y) on += (g.mask.at<uint8_t>(y, 0) != 0) + (g.mask.at<uint8_t>(y, w - 1) != 0);
-      c += w_border * static_cast<double>(on) / (2 * (w + h) - 4);
-    } else if (w_border > 0) {
-      // The same share over the ring pixels that count: not on a truncated side, not ignored.
-      int64_t on = 0, n = 0;
-      auto at = [&](int x, int y) {
-        if (!ignore.empty() && ignore.at<uint8_t>(y, x)) return;
-        ++n;
-        on += g.mask.at<uint8_t>(y, x) != 0;
-      };
-      if (!truncated.top)
-        for (int x = 0; x < w; ++x) at(x, 0);
-      if (!truncated.bottom)
-        for (int x = 0; x < w; ++x) at(x, h - 1);
-      if (!truncated.left)
-        for (int y = 1; y + 1 < h; ++y) at(0, y);
-      if (!truncated.right)
-        for (int y = 1; y + 1 < h; ++y) at(w - 1, y);
-      if (n > 0) c += w_border * static_cast<double>(on) / n;
-    }
-    if (w_iou > 0) {
-      int64_t inter = 0, uni = 0;
-      for (int y = 0; y < h; ++y) {
-        const uint8_t* a = g.mask.ptr<uint8_t>(y);
-        const uint8_t* b = q_cover.ptr<uint8_t>(y);
-        const uint8_t* ig = ignore.empty() ? nullptr : ignore.ptr<uint8_t>(y);
-        for (int x = 0; x < w; ++x) {
-          if (ig && ig[x]) continue;
-          const bool ra = a[x] != 0, rb = b[x] != 0;
-          inter += ra && rb;
-          uni += ra || rb;
-        }
-      }
-      c += w_iou * (uni > 0 ? 1.0 - static_cast<double>(inter) / uni : 1.0);
-    }
-    return c;
-  }
-};
 
 double ProcessCpuSeconds() {
   timespec ts;
@@ -285,7 +127,7 @@ bool AlignCostOptions::Check(std::string* why) const {
     if (why) *why = "AlignCostOptions.flip_chroma, flip_luminance: must be >= 0";
     return false;
   }
-  return true;
+  return fine_space.Check(why) && part_limits.Check(why);
 }
 
 const StageResult* Alignment::Stage(const std::string& name) const {
@@ -303,7 +145,7 @@ BoxSides BorderSides(const Box& box, int width, int height, double tolerance_px)
   return s;
 }
 
-cv::Mat QueryMask(const cv::Mat& photo, const Box& box, const std::string& method, const cv::Mat& exclude) {
+cv::Mat QueryMask(const cv::Mat& photo, const Box& box, QueryMaskMethod method, const cv::Mat& exclude) {
   const bool excl = !exclude.empty();
   if (excl) VA_CHECK(exclude.size() == photo.size() && exclude.type() == CV_8UC1, "exclude must be CV_8U photo-size");
   cv::Mat mask(photo.size(), CV_8UC1, cv::Scalar(0));
@@ -314,8 +156,8 @@ cv::Mat QueryMask(const cv::Mat& photo, const Box& box, const std::string& metho
   if (r.width <= 0 || r.height <= 0) throw InputError("query box is outside the photo");
   mask(r).setTo(1);
   if (excl) mask.setTo(0, exclude);
-  if (method == "box") return mask;
-  VA_CHECK(method == "grabcut", "unknown mask method ", method);
+  if (method == QueryMaskMethod::kBox) return mask;
+  VA_CHECK(method == QueryMaskMethod::kGrabCut, "QueryMask: method ", EnumName(method), " needs the annotation's mask");
   // Work on the box grown by 10% (context for the background model), downscaled.
   const int gx = r.width / 10 + 2, gy = r.height / 10 + 2;
   const cv::Rect roi = cv::Rect(r.x - gx, r.y - gy, r.width + 2 * gx, r.height + 2 * gy) &
@@ -379,7 +221,7 @@ cv::Mat MakeQueryMask(const AlignQuery& query, const AlignmentOptions& options) 
   if (!query.exclude.empty() && (query.exclude.size() != size || query.exclude.type() != CV_8UC1))
     throw InputError(Str(query.image_id, " object ", query.object_index, ": exclude mask must be CV_8U ",
                          size.width, "x", size.height, " (the photo's size)"));
-  if (options.mask == "annotation") {
+  if (options.mask == QueryMaskMethod::kAnnotation) {
     if (query.mask.empty())
       throw InputError(Str(query.image_id, ": alignment mask \"annotation\" needs a mask"));
     if (query.mask.size() != size || query.mask.type() != CV_8UC1)
@@ -426,6 +268,236 @@ double AlignmentCost(const Mesh& mesh, const Camera& camera, const Eigen::Vector
   return cost(camera);
 }
 
+std::vector<double> FineSpace::Steps() const {
+  const double r = rotation_step, t = shift_step, s = log_stretch_step;
+  return {r, r, r, t, t, log_depth_step, log_focal_step, s, s, s};
+}
+
+std::vector<double> FineSpace::Bounds() const {
+  const double r = rotation_bound, t = shift_bound, s = log_stretch_bound;
+  return {r, r, r, t, t, log_depth_bound, log_focal_bound, s, s, s};
+}
+
+namespace {
+bool AllPositive(const std::vector<double>& v) {
+  for (double x : v)
+    if (!(x > 0) || !std::isfinite(x)) return false;
+  return true;
+}
+}  // namespace
+
+bool FineSpace::Check(std::string* why) const {
+  if (AllPositive(Steps()) && AllPositive(Bounds())) return true;
+  if (why) *why = "FineSpace: every step and bound must be > 0 and finite";
+  return false;
+}
+
+bool PartLimits::Check(std::string* why) const {
+  if (AllPositive({rotation, rotation_step, translation, translation_step, log_scale, log_scale_step})) return true;
+  if (why) *why = "PartLimits: every limit and step must be > 0 and finite";
+  return false;
+}
+
+namespace {
+
+// What every stage of one AlignObject call reads: the query and its features.
+struct QueryFeatures {
+  explicit QueryFeatures(const AlignQuery& q) : query(q) {}
+  const AlignQuery& query;
+  PixelBox box;      // the query box in pixels
+  HogGrid grid;      // its HOG grid (ChooseGrid)
+  cv::Mat mask;      // MakeQueryMask (0/1)
+  cv::Mat lum;       // PhotoLuminance
+  cv::Mat mask_img;  // MaskImage(mask)
+};
+
+// a) coarse: the pruned samples of the query's class (pruning widened until some remain), scored
+// by calibrated LDA; with baselines, also the best luminance-only LDA and nearest raw FHOG ones.
+struct CoarseResult {
+  int best = -1, best_nn = -1, best_lda = -1;
+  double best_score = -1e300, best_distance = 1e300, best_lda_score = -1e300;
+};
+
+CoarseResult CoarseStage(const ShapeViewDatabase& db, const QueryFeatures& q, const AlignmentOptions& options,
+                         bool baselines) {
+  std::vector<int> cand;
+  for (double p = options.prune_cells; cand.empty() && p <= kMaxPruneCells; p = p * 2 + 1) {
+    for (int i : db.Prune(q.grid, p))
+      if (q.query.class_name.empty() || db.shapes[db.samples[i].shape].class_name == q.query.class_name)
+        cand.push_back(i);
+  }
+  if (cand.empty())
+    throw InputError(Str("shape-view database has no samples for class '", q.query.class_name, "'"));
+  std::map<HogGrid, std::pair<FhogMap, FhogMap>> qfeat;  // luminance and mask FHOG per sample grid
+  for (int i : cand) {
+    const HogGrid& g = db.samples[i].grid;
+    if (!qfeat.count(g))
+      qfeat[g] = {BoxFeatures(q.lum, q.box, g, db.cell_size), BoxFeatures(q.mask_img, q.box, g, db.cell_size)};
+  }
+  CoarseResult r;
+  for (int i : cand) {
+    const ShapeViewSample& s = db.samples[i];
+    const auto& f = qfeat.at(s.grid);
+    const double sl = s.lum.Score(f.first);
+    const double sc = sl + s.mask.Score(f.second);
+    if (sc > r.best_score) r.best_score = sc, r.best = i;
+    if (baselines) {
+      if (sl > r.best_lda_score) r.best_lda_score = sl, r.best_lda = i;
+      const double d = MeanSquaredDistance(s.luminance, f.first);
+      if (d < r.best_distance) r.best_distance = d, r.best_nn = i;
+    }
+  }
+  return r;
+}
+
+// The render-and-compare state the fine, flip and part stages share: the coarse shape's scene,
+// the cost against the query, the annealing stream.
+struct RefineState {
+  RenderScene scene;
+  RenderCost cost;
+  Rng rng;
+  Eigen::Vector3d o0;  // the unscaled shape's box centre
+  AnnealOptions anneal;
+  const AlignCostOptions& cost_options;
+
+  RefineState(const Mesh& mesh, const QueryFeatures& q, const AlignmentOptions& options,
+              const AlignCostOptions& co, const std::string& envmap, uint64_t seed)
+      : scene(mesh),
+        rng(DeriveSeed(seed, q.query.image_id, q.query.object_index)),
+        o0(mesh.Bounds().Center().cast<double>()),
+        cost_options(co) {
+    SetUpCost(&cost, scene, q.query, q.lum, q.mask_img, q.box, q.grid, options, co, envmap);
+    anneal.params_per_move = options.fine_params_per_move;
+  }
+
+  // The render cost of `camera` with the whole shape stretched by `scale`.
+  double CostAt(const Camera& camera, const Eigen::Vector3d& scale) {
+    SceneTransforms tr;
+    tr.scale = scale;
+    scene.SetTransforms(tr);
+    return cost(camera);
+  }
+
+  // Anneals the 10 fine parameters (FineSpace) from (start, s0) for `iterations`; sets the best
+  // state and the start's cost (with the prior, which is 0 there) and returns the best state's
+  // render cost without the prior, so the part stage starts from exactly this score and
+  // score <= start_score still holds.
+  double AnnealFine(const Camera& start, const Eigen::Vector3d& s0, int iterations, Camera* cam,
+                    Eigen::Vector3d* scale, double* start_cost) {
+    const FineSpace& space = cost_options.fine_space;
+    const std::vector<double> bound = space.Bounds();
+    std::vector<double> lo(bound.size());
+    for (size_t i = 0; i < bound.size(); ++i) lo[i] = -bound[i];
+    const FineBase base = MakeFineBase(start, o0, s0);
+    AnnealOptions fo = anneal;
+    fo.iterations = iterations;
+    const AnnealResult res = Anneal(
+        std::vector<double>(10, 0.0), space.Steps(), lo, bound,
+        [&](const std::vector<double>& x) {
+          Eigen::Vector3d s;
+          const Camera c = FineCamera(base, x, &s);
+          double prior = 0;
+          for (size_t i = 0; i < x.size(); ++i) prior += (x[i] / bound[i]) * (x[i] / bound[i]);
+          return CostAt(c, s) + cost_options.prior_weight * prior;
+        },
+        fo, &rng);
+    *cam = FineCamera(base, res.best, scale);
+    *start_cost = res.initial_cost;
+    if (cost_options.prior_weight == 0) return res.best_cost;
+    return CostAt(*cam, *scale);
+  }
+};
+
+// The front/rear check (issue 22) after fine: the fine result turned by 180 degrees about its
+// vertical axis has nearly the same silhouette when seen from the side; the turned one replaces
+// `cur` when its fine cost is not much worse and its appearance (cues.h) matches the photo
+// better. `cur` becomes the "flip" stage either way.
+void FlipStage(RefineState& st, const QueryFeatures& q, StageResult* cur) {
+  const AlignCostOptions& co = st.cost_options;
+  StageResult alt = *cur;
+  alt.camera = TurnedCamera(cur->camera, cur->scale.cwiseProduct(st.o0));
+  double alt_start = 0;
+  if (co.flip_iterations > 0)
+    alt.score = st.AnnealFine(alt.camera, cur->scale, co.flip_iterations, &alt.camera, &alt.scale, &alt_start);
+  else
+    alt.score = st.CostAt(alt.camera, alt.scale);
+  const RenderCost& cost = st.cost;
+  const cv::Mat photo_window = SampleWindowColour(q.query.photo, cost.window, cost.Width(), cost.Height());
+  AppearanceWeights aw;
+  aw.chroma = co.flip_chroma;
+  aw.luminance = co.flip_luminance;
+  auto appearance = [&](const Camera& c, const Eigen::Vector3d& s) {
+    SceneTransforms tr;
+    tr.scale = s;
+    st.scene.SetTransforms(tr);
+    const GBuffer g = Render(st.scene, WindowCamera(c, cost.window, cost.Width(), cost.Height()), cost.ro);
+    cv::Mat valid = g.mask & cost.q_cover;
+    if (!cost.ignore.empty()) valid.setTo(0, cost.ignore);
+    return AppearanceDistance(photo_window, g.radiance, valid, cost.cell, aw);
+  };
+  const double a_cur = appearance(cur->camera, cur->scale), a_alt = appearance(alt.camera, alt.scale);
+  const double start = cur->score;
+  cur->alt_score = alt.score;
+  cur->appearance = a_cur;
+  cur->alt_appearance = a_alt;
+  alt.alt_score = cur->score;
+  alt.appearance = a_alt;
+  alt.alt_appearance = a_cur;
+  if (alt.score <= cur->score * (1 + co.flip_tolerance) && a_alt < a_cur) *cur = alt;
+  cur->name = "flip";
+  cur->start_score = start;
+}
+
+// c) per part: part_passes passes, each annealing one random part's 9 parameters (PartLimits)
+// with the camera fixed; a pass keeps its result only if it lowers the cost. `start_cost` is
+// the render cost of `cur` as it is when known (after fine); rendered when not.
+void PartStage(RefineState& st, const Mesh& mesh, const AlignmentOptions& options, std::optional<double> start_cost,
+               StageResult* cur) {
+  const PartLimits& lim = st.cost_options.part_limits;
+  const auto infos = DescribeParts(mesh);
+  const int P = st.scene.num_parts();
+  std::vector<std::vector<double>> px(P, std::vector<double>(9, 0.0));
+  std::vector<Eigen::Matrix4d> mats(P, Eigen::Matrix4d::Identity());
+  SceneTransforms tr;
+  tr.scale = cur->scale;
+  tr.parts = mats;
+  st.scene.SetTransforms(tr);
+  double current = start_cost ? *start_cost : st.cost(cur->camera);
+  cur->start_score = current;
+  std::vector<double> step(9), lo(9), hi(9);
+  for (int k = 0; k < 9; ++k) {
+    const double l = k < 3 ? lim.rotation : k < 6 ? lim.translation : lim.log_scale;
+    step[k] = k < 3 ? lim.rotation_step : k < 6 ? lim.translation_step : lim.log_scale_step;
+    lo[k] = -l;
+    hi[k] = l;
+  }
+  AnnealOptions po = st.anneal;
+  po.iterations = options.part_iterations;
+  for (int pass = 0; pass < options.part_passes; ++pass) {
+    const int j = static_cast<int>(st.rng.UniformInt(P));
+    const Eigen::Vector3d centre = infos[j].bounds.Center().cast<double>();
+    const AnnealResult res = Anneal(
+        px[j], step, lo, hi,
+        [&](const std::vector<double>& x) {
+          tr.parts = mats;
+          tr.parts[j] = PartMatrix(centre, x);
+          st.scene.SetTransforms(tr);
+          return st.cost(cur->camera);
+        },
+        po, &st.rng, current);  // the pass starts from the current state, whose cost is known
+    if (res.best_cost < current) {
+      current = res.best_cost;
+      px[j] = res.best;
+      mats[j] = PartMatrix(centre, res.best);
+    }
+  }
+  cur->name = "part";
+  cur->parts = mats;
+  cur->score = current;
+}
+
+}  // namespace
+
 Alignment AlignObject(const ShapeViewDatabase& db, ShapeLibrary& shapes, const AlignQuery& query,
                       const AlignmentOptions& options, uint64_t seed, const AlignStages& stages,
                       const std::string& envmap, const AlignCostOptions& cost_options) {
@@ -441,221 +513,77 @@ Alignment AlignObject(const ShapeViewDatabase& db, ShapeLibrary& shapes, const A
   out.box = query.box;
   out.width = query.photo.cols;
   out.height = query.photo.rows;
-  const PixelBox qbox = ToPixelBox(query.box);
-  if (qbox.w < options.min_box_px || qbox.h < options.min_box_px)
-    throw InputError(Str(query.image_id, " object ", query.object_index, ": box ", qbox.w, "x", qbox.h,
+  QueryFeatures q(query);
+  q.box = ToPixelBox(query.box);
+  if (q.box.w < options.min_box_px || q.box.h < options.min_box_px)
+    throw InputError(Str(query.image_id, " object ", query.object_index, ": box ", q.box.w, "x", q.box.h,
                          " px is smaller than min_box_px ", options.min_box_px));
-  if (qbox.x0 >= out.width || qbox.y0 >= out.height || qbox.x0 + qbox.w <= 0 || qbox.y0 + qbox.h <= 0)
+  if (q.box.x0 >= out.width || q.box.y0 >= out.height || q.box.x0 + q.box.w <= 0 || q.box.y0 + q.box.h <= 0)
     throw InputError(Str(query.image_id, " object ", query.object_index, ": box is outside the photo"));
 
-  // Query mask.
   auto t0 = Clock::now();
-  const cv::Mat qmask = MakeQueryMask(query, options);
-  const cv::Mat qlum = PhotoLuminance(query.photo);
-  const cv::Mat qmask_img = MaskImage(qmask);
+  q.mask = MakeQueryMask(query, options);
+  q.lum = PhotoLuminance(query.photo);
+  q.mask_img = MaskImage(q.mask);
   out.mask_seconds = Since(t0);
 
-  // a) coarse: pruning, then calibrated LDA scores.
-  t0 = Clock::now();
-  double cpu0 = ProcessCpuSeconds();
-  const HogGrid qgrid = ChooseGrid(qbox.w, qbox.h, db.hog_cells, db.max_side);
-  std::vector<int> cand;
-  for (double p = options.prune_cells; cand.empty() && p <= kMaxPruneCells; p = p * 2 + 1) {
-    for (int i : db.Prune(qgrid, p))
-      if (query.class_name.empty() || db.shapes[db.samples[i].shape].class_name == query.class_name)
-        cand.push_back(i);
-  }
-  if (cand.empty())
-    throw InputError(Str("shape-view database has no samples for class '", query.class_name, "'"));
-  std::map<HogGrid, std::pair<FhogMap, FhogMap>> qfeat;
-  for (int i : cand) {
-    const HogGrid& g = db.samples[i].grid;
-    if (!qfeat.count(g))
-      qfeat[g] = {BoxFeatures(qlum, qbox, g, db.cell_size), BoxFeatures(qmask_img, qbox, g, db.cell_size)};
-  }
-  int best = -1, best_nn = -1, best_lda = -1;
-  double best_s = -1e300, best_d = 1e300, best_l = -1e300;
-  for (int i : cand) {
-    const ShapeViewSample& s = db.samples[i];
-    const auto& f = qfeat.at(s.grid);
-    const double sl = s.lum.Score(f.first);
-    const double sc = sl + s.mask.Score(f.second);
-    if (sc > best_s) best_s = sc, best = i;
-    if (stages.baselines) {
-      if (sl > best_l) best_l = sl, best_lda = i;
-      const double d = MeanSquaredDistance(s.luminance, f.first);
-      if (d < best_d) best_d = d, best_nn = i;
-    }
-  }
-  const double coarse_seconds = Since(t0), coarse_cpu = ProcessCpuSeconds() - cpu0;
+  // Each stage's clocks: wall and process CPU seconds since Start().
+  double cpu0 = 0;
+  auto start = [&] {
+    t0 = Clock::now();
+    cpu0 = ProcessCpuSeconds();
+  };
+  auto finish = [&](StageResult* r) {
+    r->seconds = Since(t0);
+    r->cpu_seconds = ProcessCpuSeconds() - cpu0;
+  };
+
+  start();
+  q.grid = ChooseGrid(q.box.w, q.box.h, db.hog_cells, db.max_side);
+  const CoarseResult coarse = CoarseStage(db, q, options, stages.baselines);
+  StageResult timed;
+  finish(&timed);
   auto detection_stage = [&](const std::string& name, int i, double score) {
     StageResult r;
     r.name = name;
     r.sample = i;
     r.shape = db.samples[i].shape;
-    r.camera = SampleToPhoto(db.samples[i], qbox, out.width, out.height);
+    r.camera = SampleToPhoto(db.samples[i], q.box, out.width, out.height);
     r.score = score;
-    r.seconds = coarse_seconds;
-    r.cpu_seconds = coarse_cpu;
+    r.seconds = timed.seconds;  // shared by the three detection stages
+    r.cpu_seconds = timed.cpu_seconds;
     out.stages.push_back(r);
   };
   if (stages.baselines) {
-    detection_stage("nn", best_nn, best_d);
-    detection_stage("lda", best_lda, best_l);
+    detection_stage("nn", coarse.best_nn, coarse.best_distance);
+    detection_stage("lda", coarse.best_lda, coarse.best_lda_score);
   }
-  detection_stage("coarse", best, best_s);
+  detection_stage("coarse", coarse.best, coarse.best_score);
   StageResult cur = out.stages.back();
 
   if (stages.fine || stages.part) {
-    t0 = Clock::now();
-    cpu0 = ProcessCpuSeconds();
+    start();
     const auto mesh = shapes.Get(cur.shape);
-    RenderScene scene(*mesh);
-    RenderCost cost;
-    SetUpCost(&cost, scene, query, qlum, qmask_img, qbox, qgrid, options, cost_options, envmap);
-    Rng rng(DeriveSeed(seed, query.image_id, query.object_index));
-    const Eigen::Vector3d o0 = mesh->Bounds().Center().cast<double>();
-    AnnealOptions ao;
-    ao.params_per_move = options.fine_params_per_move;
-
-    const std::vector<double> fine_step = {0.12, 0.12, 0.12, 0.03, 0.03, 0.05, 0.25, 0.06, 0.06, 0.06};
-    const std::vector<double> fine_lo = {-0.8, -0.8, -0.8, -0.3, -0.3, -0.5, -1.2, -0.3, -0.3, -0.3};
-    const std::vector<double> fine_hi = {0.8, 0.8, 0.8, 0.3, 0.3, 0.5, 1.2, 0.3, 0.3, 0.3};
-    // Anneals the 10 fine parameters from (camera, stretch) for `iterations`; returns the best
-    // state with its render cost (without the prior) and the start's cost.
-    auto anneal_fine = [&](const Camera& start, const Eigen::Vector3d& s0, int iterations, Camera* cam,
-                           Eigen::Vector3d* scale, double* start_cost) {
-      const FineBase base = MakeFineBase(start, o0, s0);
-      AnnealOptions fo = ao;
-      fo.iterations = iterations;
-      const AnnealResult res = Anneal(
-          std::vector<double>(10, 0.0), fine_step, fine_lo, fine_hi,
-          [&](const std::vector<double>& x) {
-            Eigen::Vector3d s;
-            const Camera c = FineCamera(base, x, &s);
-            SceneTransforms tr;
-            tr.scale = s;
-            scene.SetTransforms(tr);
-            double prior = 0;
-            for (size_t i = 0; i < x.size(); ++i) prior += (x[i] / fine_hi[i]) * (x[i] / fine_hi[i]);
-            return cost(c) + cost_options.prior_weight * prior;
-          },
-          fo, &rng);
-      *cam = FineCamera(base, res.best, scale);
-      *start_cost = res.initial_cost;
-      // Render costs, without the prior (zero at the start): so the part stage starts from
-      // exactly this score, and score <= start_score still holds.
-      if (cost_options.prior_weight == 0) return res.best_cost;
-      SceneTransforms tr;
-      tr.scale = *scale;
-      scene.SetTransforms(tr);
-      return cost(*cam);
-    };
-
+    RefineState st(*mesh, q, options, cost_options, envmap, seed);
+    // b) fine: view, FOV and stretch.
     if (stages.fine) {
       cur.name = "fine";
-      cur.score = anneal_fine(cur.camera, Eigen::Vector3d::Ones(), options.fine_iterations, &cur.camera, &cur.scale,
-                              &cur.start_score);
-      cur.seconds = Since(t0);
-      cur.cpu_seconds = ProcessCpuSeconds() - cpu0;
+      cur.score = st.AnnealFine(cur.camera, Eigen::Vector3d::Ones(), options.fine_iterations, &cur.camera,
+                                &cur.scale, &cur.start_score);
+      finish(&cur);
       out.stages.push_back(cur);
     }
-
     if (stages.fine && cost_options.flip_check) {
-      // Front/rear (issue 22): the fine result turned by 180 degrees about its vertical axis has
-      // nearly the same silhouette when seen from the side; keep the one whose appearance
-      // (cues.h) matches the photo better, if its fine cost is not much worse.
-      t0 = Clock::now();
-      cpu0 = ProcessCpuSeconds();
-      const Eigen::Vector3d centre = cur.scale.cwiseProduct(o0);
-      StageResult alt = cur;
-      alt.camera = TurnedCamera(cur.camera, centre);
-      double alt_start = 0;
-      if (cost_options.flip_iterations > 0) {
-        alt.score = anneal_fine(alt.camera, cur.scale, cost_options.flip_iterations, &alt.camera, &alt.scale,
-                                &alt_start);
-      } else {
-        SceneTransforms tr;
-        tr.scale = alt.scale;
-        scene.SetTransforms(tr);
-        alt.score = cost(alt.camera);
-      }
-      const cv::Mat photo_window = SampleWindowColour(query.photo, cost.window, cost.Width(), cost.Height());
-      AppearanceWeights aw;
-      aw.chroma = cost_options.flip_chroma;
-      aw.luminance = cost_options.flip_luminance;
-      auto appearance = [&](const Camera& c, const Eigen::Vector3d& s) {
-        SceneTransforms tr;
-        tr.scale = s;
-        scene.SetTransforms(tr);
-        const GBuffer g = Render(scene, WindowCamera(c, cost.window, cost.Width(), cost.Height()), cost.ro);
-        cv::Mat valid = g.mask & cost.q_cover;
-        if (!cost.ignore.empty()) valid.setTo(0, cost.ignore);
-        return AppearanceDistance(photo_window, g.radiance, valid, cost.cell, aw);
-      };
-      const double a_cur = appearance(cur.camera, cur.scale), a_alt = appearance(alt.camera, alt.scale);
-      const double start = cur.score;
-      cur.alt_score = alt.score;
-      cur.appearance = a_cur;
-      cur.alt_appearance = a_alt;
-      alt.alt_score = cur.score;
-      alt.appearance = a_alt;
-      alt.alt_appearance = a_cur;
-      if (alt.score <= cur.score * (1 + cost_options.flip_tolerance) && a_alt < a_cur) cur = alt;
-      cur.name = "flip";
-      cur.start_score = start;
-      cur.seconds = Since(t0);
-      cur.cpu_seconds = ProcessCpuSeconds() - cpu0;
+      start();
+      FlipStage(st, q, &cur);
+      finish(&cur);
       out.stages.push_back(cur);
     }
-
-    if (stages.part && scene.num_parts() > 1) {
-      t0 = Clock::now();
-      cpu0 = ProcessCpuSeconds();
-      const auto infos = DescribeParts(*mesh);
-      const int P = scene.num_parts();
-      std::vector<std::vector<double>> px(P, std::vector<double>(9, 0.0));
-      std::vector<Eigen::Matrix4d> mats(P, Eigen::Matrix4d::Identity());
-      SceneTransforms tr;
-      tr.scale = cur.scale;
-      tr.parts = mats;
-      scene.SetTransforms(tr);
-      // After fine the start state is fine's best, whose cost is known (renders are deterministic).
-      double current = stages.fine ? cur.score : cost(cur.camera);  // (after flip too: its render cost)
-      cur.start_score = current;
-      const PartLimits lim;
-      const std::vector<double> step = {0.03, 0.03, 0.03, 0.01, 0.01, 0.01, 0.03, 0.03, 0.03};
-      std::vector<double> lo(9), hi(9);
-      for (int k = 0; k < 9; ++k) {
-        const double l = k < 3 ? lim.rotation : k < 6 ? lim.translation : lim.log_scale;
-        lo[k] = -l;
-        hi[k] = l;
-      }
-      AnnealOptions po = ao;
-      po.iterations = options.part_iterations;
-      for (int pass = 0; pass < options.part_passes; ++pass) {
-        const int j = static_cast<int>(rng.UniformInt(P));
-        const Eigen::Vector3d centre = infos[j].bounds.Center().cast<double>();
-        const AnnealResult res = Anneal(
-            px[j], step, lo, hi,
-            [&](const std::vector<double>& x) {
-              tr.parts = mats;
-              tr.parts[j] = PartMatrix(centre, x);
-              scene.SetTransforms(tr);
-              return cost(cur.camera);
-            },
-            po, &rng, current);  // the pass starts from the current state, whose cost is known
-        if (res.best_cost < current) {
-          current = res.best_cost;
-          px[j] = res.best;
-          mats[j] = PartMatrix(centre, res.best);
-        }
-      }
-      cur.name = "part";
-      cur.parts = mats;
-      cur.score = current;
-      cur.seconds = Since(t0);
-      cur.cpu_seconds = ProcessCpuSeconds() - cpu0;
+    if (stages.part && st.scene.num_parts() > 1) {
+      start();
+      // After fine (and flip) the start state's render cost is known (renders are deterministic).
+      PartStage(st, *mesh, options, stages.fine ? std::optional<double>(cur.score) : std::nullopt, &cur);
+      finish(&cur);
       out.stages.push_back(cur);
     }
   }

@@ -25,7 +25,7 @@
 //     state seen, so never costlier than the coarse start.
 //  c) per part (Sec. 4.2.3): part_passes passes; each picks a random part and anneals its
 //     rotation (3), translation (3) and log scale (3) about the part's centre for
-//     part_iterations iterations, clamped to small perturbations (kPartLimits); the camera
+//     part_iterations iterations, clamped to small perturbations (PartLimits); the camera
 //     stays fixed. A pass keeps its result only if it lowers the cost.
 // Occluded and truncated objects (AlignQuery::exclude, ::truncated): the query mask never claims
 // excluded pixels, and every cost term above skips them (and, beyond a truncated box side, the
@@ -132,6 +132,35 @@ struct AlignQuery {
   std::string class_name;  // restricts the database to this class ("" = all shapes)
 };
 
+// The fine stage's search space (b) above): the 10 parameters x about the coarse camera, each
+// annealed from 0 within [-bound, bound] with initial step `step` (anneal.h shrinks it), and the
+// prior's scale (x_i / bound_i). Values tuned on viewbench-cars with benchmarks/align_bench.
+//   x0..x2  rotation vector, radians, left-multiplied onto the camera's rotation
+//   x3, x4  image-plane shift of the object's centre, as a fraction of its depth
+//   x5      log depth
+//   x6      log focal length, with a dolly of the same factor (the object keeps its size: FOV)
+//   x7..x9  log stretch along the object's x, y, z
+struct FineSpace {
+  double rotation_step = 0.12, rotation_bound = 0.8;
+  double shift_step = 0.03, shift_bound = 0.3;
+  double log_depth_step = 0.05, log_depth_bound = 0.5;
+  double log_focal_step = 0.25, log_focal_bound = 1.2;
+  double log_stretch_step = 0.06, log_stretch_bound = 0.3;
+  std::vector<double> Steps() const;   // x0..x9
+  std::vector<double> Bounds() const;  // x0..x9
+  bool Check(std::string* why) const;  // every step and bound > 0 and finite
+};
+
+// The per-part stage's search space (c) above): per part, rotation (3), translation (3) and log
+// scale (3) about the part's centre, absolute values about the fine alignment, annealed from 0
+// within [-limit, limit] with initial step *_step.
+struct PartLimits {
+  double rotation = 0.08, rotation_step = 0.03;        // radians per axis
+  double translation = 0.03, translation_step = 0.01;  // object units (the shape's longest side is 1)
+  double log_scale = 0.08, log_scale_step = 0.03;
+  bool Check(std::string* why) const;  // every limit and step > 0 and finite
+};
+
 // The annealing cost of fine and per-part alignment (see the header comment). Align-local
 // (not a manifest option). normalize = false, both weights 0 is the cost of the previous
 // version (raw FHOG distances), which let fine alignment lose IoU against coarse on
@@ -160,23 +189,20 @@ struct AlignCostOptions {
   int flip_iterations = 0;
   double flip_chroma = 1.0;
   double flip_luminance = 1.0;
+  FineSpace fine_space;    // the fine (and flip) stage's parameters
+  PartLimits part_limits;  // the per-part stage's
   bool Check(std::string* why) const;
 };
 
-// Per-part alignment limits (absolute values about the fine alignment).
-struct PartLimits {
-  double rotation = 0.08;     // radians per axis
-  double translation = 0.03;  // object units (the shape's longest side is 1)
-  double log_scale = 0.08;
-};
 
-// Foreground mask (CV_8U 0/1, photo size) from a box: "box" fills it; "grabcut" runs
+// Foreground mask (CV_8U 0/1, photo size) from a box: kBox fills it; kGrabCut runs
 // cv::grabCut (5 iterations, initialised with the box) on the box grown by 10%, downscaled so
 // its longest side is at most 240 px, and falls back to the box when GrabCut keeps less than
 // 15% of it. `exclude` (optional, CV_8U photo size, non-zero = not this object's): GrabCut
 // starts with those pixels as sure background, the result (and the box fallback) is 0 there,
 // and the 15% is of the box's pixels outside `exclude`. Without it the result is unchanged.
-cv::Mat QueryMask(const cv::Mat& photo, const Box& box, const std::string& method,
+// (kAnnotation has no mask to make from a box: a LogicError.)
+cv::Mat QueryMask(const cv::Mat& photo, const Box& box, QueryMaskMethod method,
                   const cv::Mat& exclude = cv::Mat());
 
 // The fine/part annealing cost (see the header comment and AlignCostOptions) of `mesh` placed

@@ -7,7 +7,7 @@ using namespace option_rules;
 std::vector<OptionError> AlignmentOptions::Errors() const {
   std::vector<OptionError> e;
   Rules r(&e);
-  r.OneOf("source", source, {"align", "annotation"});
+  r.Named("source", source);
   r.Within("samples_per_shape", samples_per_shape, 1, 1000000);
   r.Interval("focal_mm", focal_mm, 1, 2000, "mm");
   if (focal_mm[0] <= 0) r.Fail("focal_mm/0", "focal length must be positive");
@@ -19,7 +19,7 @@ std::vector<OptionError> AlignmentOptions::Errors() const {
   // Zero leaves the covariance singular (no whitening); LdaWhitener needs a positive ridge.
   if (!std::isfinite(lda_regularization)) r.Fail("lda_regularization", Str(Num(lda_regularization), " is not a finite number"));
   else r.Above("lda_regularization", lda_regularization, 0);
-  r.OneOf("mask", mask, {"grabcut", "box", "annotation"});
+  r.Named("mask", mask);
   r.Within("fine_iterations", fine_iterations, 0, 100000);
   r.Within("fine_params_per_move", fine_params_per_move, 1, 10, "of 10 parameters");
   r.Within("part_passes", part_passes, 0, 10000);

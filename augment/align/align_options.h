@@ -12,12 +12,27 @@ namespace viewaug {
 // while no sample survives, up to this many cells (augment/align/align.cc).
 constexpr double kMaxPruneCells = 64;
 
+// Where each object's alignment comes from: kAlign runs the paper's coarse -> fine -> part
+// alignment on the box and the photo; kAnnotation takes the dataset's own <viewpoint> (and
+// <shape> when it names a loadable model, else the class's first model), e.g. Pascal3D+.
+enum class AlignSource { kAlign, kAnnotation };
+template <>
+struct EnumNames<AlignSource> {
+  static constexpr std::array<std::pair<AlignSource, const char*>, 2> kTable{
+      {{AlignSource::kAlign, "align"}, {AlignSource::kAnnotation, "annotation"}}};
+};
+
+// The query's foreground mask: GrabCut from the box, the box itself, or the dataset's mask.
+enum class QueryMaskMethod { kGrabCut, kBox, kAnnotation };
+template <>
+struct EnumNames<QueryMaskMethod> {
+  static constexpr std::array<std::pair<QueryMaskMethod, const char*>, 3> kTable{
+      {{QueryMaskMethod::kGrabCut, "grabcut"}, {QueryMaskMethod::kBox, "box"}, {QueryMaskMethod::kAnnotation, "annotation"}}};
+};
+
 // "alignment": 2D-to-3D alignment (paper Sec. 4).
 struct AlignmentOptions : Checkable<AlignmentOptions> {
-  // Where each object's alignment comes from: "align" runs the paper's coarse -> fine -> part
-  // alignment on the box and the photo; "annotation" takes the dataset's own <viewpoint> (and
-  // <shape> when it names a loadable model, else the class's first model), e.g. Pascal3D+.
-  std::string source = "align";
+  AlignSource source = AlignSource::kAlign;  // "align" | "annotation" (see AlignSource)
   std::string database;            // shape-view database file; "" = OUTPUT/shapeview.db
   std::string lda_stats;           // whitening statistics file; "" = OUTPUT/lda_stats.bin
   std::vector<std::string> lda_photos;  // natural photos without the classes (globs); [] = Debian defaults
@@ -30,7 +45,7 @@ struct AlignmentOptions : Checkable<AlignmentOptions> {
   int hog_cells = 150;             // approximate HOG cells of an exemplar template
   double prune_cells = 1.0;        // drop samples whose box differs by more than this (HOG cells), in [0, kMaxPruneCells]
   double lda_regularization = 0.01;  // added to the diagonal of Sigma; > 0
-  std::string mask = "grabcut";    // query mask: "grabcut" (from the box), "box", "annotation"
+  QueryMaskMethod mask = QueryMaskMethod::kGrabCut;  // query mask: "grabcut" (from the box), "box", "annotation"
   int fine_iterations = 300;       // simulated annealing iterations (fine)
   int fine_params_per_move = 3;    // parameters changed per move (of 10)
   int part_passes = 20;            // per-part passes

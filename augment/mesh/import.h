@@ -92,6 +92,10 @@ std::vector<CatalogEntry> ListCatalog(const std::string& catalog,
                                       const std::string& sh3d_dir = LoadOptions{}.sh3d_dir);
 // The catalogs present in sh3d_dir (file stems of *.sh3f), sorted.
 std::vector<std::string> ListCatalogs(const std::string& sh3d_dir = LoadOptions{}.sh3d_dir);
+// The models of an open catalog zip (catalog.cc), named `catalog` in their entries. Throws
+// InputError naming the zip when its PluginFurnitureCatalog.properties is missing or malformed.
+class ZipReader;
+std::vector<CatalogEntry> ListCatalogIn(const ZipReader& zip, const std::string& catalog);
 
 // Load-once sharing for callers that load the same models often (alignment): a thread-safe
 // map from (spec, options) to an immutable mesh. The caller owns the cache (no global state).

@@ -93,53 +93,6 @@ Camera FitView(const RenderScene& scene, ViewParams view, const Eigen::Vector3d&
 
 }  // namespace
 
-cv::Mat NegativeBackground(const fs::path& path, int w, int h, Rng& rng) {
-  VA_CHECK(w > 0 && h > 0, "NegativeBackground: size ", w, "x", h);
-  const cv::Mat img = ReadImage(path);  // BGR, non-empty
-  // The smallest scale that covers w x h, times up to 1.4 so crops vary in scale too.
-  const double s = std::max(static_cast<double>(w) / img.cols, static_cast<double>(h) / img.rows) * rng.Uniform(1.0, 1.4);
-  const cv::Size size(std::max(w, static_cast<int>(img.cols * s + 0.5)), std::max(h, static_cast<int>(img.rows * s + 0.5)));
-  cv::Mat big;
-  if (size == img.size()) big = img;
-  else cv::resize(img, big, size, 0, 0, s < 1 ? cv::INTER_AREA : cv::INTER_LINEAR);
-  const int x = static_cast<int>(rng.UniformInt(big.cols - w + 1)), y = static_cast<int>(rng.UniformInt(big.rows - h + 1));
-  return big(cv::Rect(x, y, w, h)).clone();
-}
-
-cv::Mat InpaintRegion(const cv::Mat& photo, const cv::Mat& region255, double radius) {
-  cv::Mat out;
-  cv::inpaint(photo, region255, out, std::max(1.0, radius), cv::INPAINT_TELEA);
-  return out;
-}
-
-cv::Mat InpaintMask(const cv::Mat& photo, cv::Mat mask255, double radius) {
-  const int d = std::max(3, static_cast<int>(0.02 * std::max(photo.cols, photo.rows)));
-  cv::dilate(mask255, mask255, cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * d + 1, 2 * d + 1)));
-  return InpaintRegion(photo, mask255, radius);
-}
-
-cv::Mat AlphaComposite(const cv::Mat& fg, const cv::Mat& mask255, const cv::Mat& bg, double soft_edge_px) {
-  cv::Mat alpha;
-  mask255.convertTo(alpha, CV_32F, 1.0 / 255);
-  // Feathered inwards only: outside the mask the foreground is undefined (black in the
-  // reflectance-map views), so an alpha blurred beyond it painted a dark ring round every object.
-  if (soft_edge_px > 0) {
-    cv::Mat inside = alpha.clone();
-    cv::GaussianBlur(alpha, alpha, cv::Size(0, 0), soft_edge_px);
-    alpha = cv::min(alpha, inside);
-  }
-  cv::Mat out(fg.size(), CV_8UC3);
-  for (int y = 0; y < fg.rows; ++y) {
-    const auto* f = fg.ptr<cv::Vec3b>(y);
-    const auto* b = bg.ptr<cv::Vec3b>(y);
-    const float* a = alpha.ptr<float>(y);
-    auto* o = out.ptr<cv::Vec3b>(y);
-    for (int x = 0; x < fg.cols; ++x)
-      for (int c = 0; c < 3; ++c) o[x][c] = cv::saturate_cast<uchar>(a[x] * f[x][c] + (1 - a[x]) * b[x][c]);
-  }
-  return out;
-}
-
 namespace {
 
 struct Work {
@@ -178,7 +131,7 @@ struct Negative {
 };
 std::vector<Negative> ListNegatives(const Manifest& m, bool quiet) {
   std::vector<Negative> negatives;
-  if (m.composite.mode != "paste-negative") return negatives;
+  if (m.composite.mode != CompositeMode::kPasteNegative) return negatives;
   std::set<std::string> ensured;
   for (const auto& ref : m.augment_sets) ensured.insert(ref.dataset);
   std::set<std::string> listed;
@@ -194,134 +147,12 @@ std::vector<Negative> ListNegatives(const Manifest& m, bool quiet) {
   return negatives;
 }
 
-std::vector<std::string> SortedStems(const fs::path& dir, const std::string& ext) {
-  std::vector<std::string> out;
-  std::error_code ec;
-  if (!fs::is_directory(dir, ec)) return out;
-  for (const auto& e : fs::directory_iterator(dir)) {
-    if (e.path().extension() == ext) out.push_back(e.path().stem().string());
-  }
-  std::sort(out.begin(), out.end());
-  return out;
-}
-
 }  // namespace
 
 std::string SyntheticId(const std::string& id, int object_index, int view_index) {
   char v[16];
   std::snprintf(v, sizeof v, "%02d", view_index);
   return Str(id, "_o", object_index, "_v", v);
-}
-
-json AlignmentToJson(const ObjectAlignment& a) {
-  json parts = json::array();
-  for (const auto& p : a.transforms.parts) parts.push_back(Matrix4ToJson(p));
-  return {{"shape", a.shape},
-          {"camera", CameraToJson(a.camera)},
-          {"view", ViewToJson(a.view)},
-          {"target", Vec3ToJson(a.target)},
-          {"model", Matrix4ToJson(a.transforms.model)},
-          {"scale", Vec3ToJson(a.transforms.scale)},
-          {"parts", parts},
-          {"parts_k", a.parts_k},
-          {"details", a.details}};
-}
-
-ObjectAlignment AlignmentFromJson(const json& j, const std::string& source) {
-  try {
-    ObjectAlignment a;
-    a.shape = j.at("shape");
-    a.camera = CameraFromJson(j.at("camera"));
-    a.view = ViewFromJson(j.at("view"));
-    a.target = Vec3FromJson(j.at("target"));
-    a.transforms.model = Matrix4FromJson(j.at("model"));
-    a.transforms.scale = Vec3FromJson(j.at("scale"));
-    for (const auto& p : j.at("parts")) a.transforms.parts.push_back(Matrix4FromJson(p));
-    a.parts_k = j.value("parts_k", 0);
-    a.details = j.value("details", json::object());
-    return a;
-  } catch (const std::exception& e) {  // json's, and the readers' invalid_argument
-    throw InputError(Str(source, ": not an alignment (", e.what(), ")"));
-  }
-}
-
-Aligner AnnotationAligner(MeshCache* cache) {
-  return [cache](const AlignRequest& req) {
-    const cv::Mat& photo = req.photo;
-    const ImageRecord& rec = req.record;
-    const int k = req.object_index;
-    const ClassSpec& cls = req.cls;
-    const Object& obj = rec.objects.at(k);
-    if (!obj.viewpoint) throw InputError(Str(rec.id, ": object ", k, " has no <viewpoint> (alignment.source is \"annotation\")"));
-    ObjectAlignment a;
-    std::shared_ptr<const Mesh> mesh;
-    if (obj.shape) {
-      try {
-        mesh = cache->Get(obj.shape->model);
-        a.shape = obj.shape->model;
-        a.transforms.scale = obj.shape->stretch;
-      } catch (const InputError& e) {
-        LogWarning(rec.id, ": object ", k, "'s <shape> ", obj.shape->model, " does not load (", e.what(),
-                   "); using the class's first model ", cls.models.at(0));
-        mesh.reset();
-      }
-    }
-    if (!mesh) {
-      a.shape = cls.models.at(0);
-      mesh = cache->Get(a.shape);
-    }
-    BoundingBox bb = mesh->Bounds();
-    const Eigen::Vector3d s = a.transforms.scale;
-    a.target = Eigen::Vector3d(bb.Center().x() * s.x(), bb.Center().y() * s.y(), bb.Center().z() * s.z());
-    a.view = *obj.viewpoint;
-    a.camera = CameraFromView(a.view, a.target, photo.cols, photo.rows);
-    a.details = {{"source", "annotation"}};
-    return a;
-  };
-}
-
-Aligner PaperAligner(const Manifest& m) {
-  const std::string path = AlignDatabasePath(m);
-  std::error_code ec;
-  if (!fs::exists(path, ec))
-    throw InputError(Str(path, ": no shape-view database; run `viewaug build-db ", m.file.string(), "` first"));
-  auto db = std::make_shared<ShapeViewDatabase>(LoadShapeViewDatabase(path));
-  auto library = std::make_shared<ShapeLibrary>(db.get());
-  const std::string envmap = AlignEnvmap(m);
-  const AlignmentOptions options = m.alignment;
-  const uint64_t seed = m.seed;
-  return [db, library, envmap, options, seed](const AlignRequest& req) {
-    AlignQuery q;
-    q.photo = req.photo;
-    const Object& ob = req.record.objects.at(req.object_index);
-    q.box = ob.box;
-    // Only the visible part is matched: other instances' pixels are not this object's, and a
-    // box side on the border of a truncated object is no silhouette edge.
-    q.exclude = req.exclude;
-    if (ob.truncated) q.truncated = BorderSides(ob.box, req.photo.cols, req.photo.rows);
-    q.image_id = req.record.id;
-    q.object_index = req.object_index;
-    q.class_name = req.cls.name;
-    const Alignment r = AlignObject(*db, *library, q, options, seed, {}, envmap);
-    ObjectAlignment a;
-    a.shape = r.shape_spec;
-    a.camera = r.camera;
-    a.view = r.view;
-    a.transforms.scale = r.scale;
-    a.transforms.parts = r.parts;
-    int shape = -1;
-    for (size_t i = 0; i < db->shapes.size(); ++i)
-      if (db->shapes[i].spec == r.shape_spec) shape = static_cast<int>(i);
-    VA_CHECK(shape >= 0, "aligned shape ", r.shape_spec, " is not in the database");
-    a.parts_k = r.parts.empty() ? 0 : std::max(1, db->shapes[shape].parts);
-    const BoundingBox bb = library->Get(shape)->Bounds();
-    a.target = Eigen::Vector3d(bb.Center().x() * r.scale.x(), bb.Center().y() * r.scale.y(), bb.Center().z() * r.scale.z());
-    // Scores only: timings would make the output depend on the machine.
-    json stages = json::array();
-    for (const auto& st : r.stages) stages.push_back({{"name", st.name}, {"score", st.score}});
-    a.details = {{"source", "align"}, {"stages", stages}};
-    return a;
-  };
 }
 
 void EnsureGeneratedDatasets(const Manifest& m, bool quiet) {
@@ -509,39 +340,25 @@ const cv::Mat& SourceRenderMask(PreparedObject* p) {
 // A composited synthetic image and what it shows.
 struct ComposedView {
   cv::Mat image;
-  std::string composite;  // the mode used
+  CompositeMode composite = CompositeMode::kResynthesized;  // the mode used
   json background;        // paste-negative: which negative
   ComposedInstances others;
   int64_t inpaint_kept_px = 0;
 };
 
-}  // namespace
-
-AugmentSummary RunAugmentation(const Manifest& m, const AugmentRunOptions& o, Aligner aligner) {
-  std::string why;
-  if (!o.Check(&why)) throw InputError(why);
-  const fs::path out = m.OutputDir();
-  fs::create_directories(out);
-  RemoveStaleTemporaries(out);  // resuming after a kill (DESIGN.md: no partial files left)
-  {
-    // The effective manifest, with the output folder as "." so that shards of one run (and
-    // the merged folder) hold identical copies that load with their own folder as output.
-    json effective = ManifestToJson(m);
-    effective["output"]["dir"] = ".";
-    const std::string text = effective.dump(2) + "\n";
-    std::error_code ec;
-    if (fs::exists(out / "manifest.json", ec) && ReadFile(out / "manifest.json") != text)
-      LogWarning(out.string(), " holds the output of a different manifest; items made with it are kept only if still valid names");
-    WriteFileAtomic(out / "manifest.json", text);
-  }
-  MeshCache cache;
-  if (!aligner) {
-    aligner = m.alignment.source == "annotation" ? AnnotationAligner(&cache) : PaperAligner(m);
-  }
-
-  // Stage 0, the plan: every object of a manifest class in the augment sets, in a fixed order
-  // (sets, then images, then objects); whether each may be a source is decided per item.
+// Stage 0, the plan: every object of a manifest class in the augment sets, in a fixed order
+// (sets, then images, then objects; whether each may be a source is decided per item), this
+// shard's share of them, and what every item of the run reads.
+struct AugmentPlan {
   std::vector<Work> work;
+  std::vector<size_t> mine;          // indices into `work` this shard makes (--max-objects applied)
+  ViewHistogram histogram;           // the sources' annotated views (view sampling favours rare ones)
+  std::vector<Negative> negatives;   // composite.mode "paste-negative" backgrounds
+  RunKeys keys;
+};
+
+AugmentPlan PlanAugmentation(const Manifest& m, const AugmentRunOptions& o) {
+  AugmentPlan plan;
   std::set<std::string> seen;
   std::vector<ViewParams> source_views;
   for (const auto& ref : m.augment_sets) {
@@ -559,193 +376,286 @@ AugmentSummary RunAugmentation(const Manifest& m, const AugmentRunOptions& o, Al
         if (!cls) continue;
         if (!obj.difficult && obj.viewpoint) source_views.push_back(*obj.viewpoint);
         if (!seen.insert(ObjectKey(rec.id, k)).second) continue;
-        work.push_back({&d, ref.set, rec, k, cls});
+        plan.work.push_back({&d, ref.set, rec, k, cls});
       }
     }
   }
-  const ViewHistogram histogram = BinViews(source_views, m.views);
-  const std::vector<Negative> negatives = ListNegatives(m, o.quiet);
+  plan.histogram = BinViews(source_views, m.views);
+  plan.negatives = ListNegatives(m, o.quiet);
   // The manifest and the database's bytes are part of every cache key (once per run, not per object).
-  RunKeys keys;
-  keys.manifest = ManifestToJson(m);
-  if (m.alignment.source == "align") {
+  plan.keys.manifest = ManifestToJson(m);
+  if (m.alignment.source == AlignSource::kAlign) {
     std::error_code ec;
     const fs::path db = AlignDatabasePath(m);
-    if (fs::exists(db, ec)) keys.db = Str(HashString(ReadFile(db)));
+    if (fs::exists(db, ec)) plan.keys.db = Str(HashString(ReadFile(db)));
   }
-  std::vector<size_t> mine;
-  for (size_t i = 0; i < work.size(); ++i)
-    if (static_cast<int>(i % o.num_shards) == o.shard) mine.push_back(i);
-  if (o.max_objects >= 0 && mine.size() > static_cast<size_t>(o.max_objects)) mine.resize(o.max_objects);
+  for (size_t i = 0; i < plan.work.size(); ++i)
+    if (static_cast<int>(i % o.num_shards) == o.shard) plan.mine.push_back(i);
+  if (o.max_objects >= 0 && plan.mine.size() > static_cast<size_t>(o.max_objects)) plan.mine.resize(o.max_objects);
+  return plan;
+}
 
-  AugmentSummary summary;
-  summary.objects = static_cast<int>(mine.size());
-  std::mutex mu;
-  std::atomic<int> written{0}, reused{0}, aligned{0}, excluded{0};
+// The effective manifest, with the output folder as "." so that shards of one run (and the
+// merged folder) hold identical copies that load with their own folder as output.
+void WriteEffectiveManifest(const Manifest& m, const fs::path& out) {
+  json effective = ManifestToJson(m);
+  effective["output"]["dir"] = ".";
+  const std::string text = effective.dump(2) + "\n";
+  std::error_code ec;
+  if (fs::exists(out / "manifest.json", ec) && ReadFile(out / "manifest.json") != text)
+    LogWarning(out.string(), " holds the output of a different manifest; items made with it are kept only if still valid names");
+  WriteFileAtomic(out / "manifest.json", text);
+}
+
+// What the items of one run share: inputs, the output folder, counters, clocks and progress.
+struct RunState {
+  RunState(const Manifest& manifest, const AugmentPlan& p, const Aligner& a, fs::path out_dir, MeshCache* c,
+           Progress* pr)
+      : m(manifest), plan(p), aligner(a), out(std::move(out_dir)), cache(c), progress(pr) {}
+  const Manifest& m;
+  const AugmentPlan& plan;
+  const Aligner& aligner;
+  fs::path out;
+  MeshCache* cache;
+  Progress* progress;
   StageTimes times;
   StageClock clock;
-  const auto t_start = StageClock::Clock::now();
-  Progress progress("augment (views)", static_cast<int64_t>(mine.size()) * m.views.count, o.quiet);
-  ParallelFor(0, static_cast<int64_t>(mine.size()), [&](int64_t wi) {
-    const Work& w = work[mine[wi]];
-    const std::string key = ObjectKey(w.record.id, w.object);
-    const Object& source_obj = w.record.objects[w.object];
-    auto exclude = [&](const std::string& reason, const json& extra) {
-      json e = {{"image", w.record.id}, {"object", w.object}, {"set", w.set}, {"class", source_obj.name},
-                {"reason", reason}};
-      e.update(extra);
-      WriteFileAtomic(out / "excluded" / (key + ".json"), e.dump(2) + "\n");
-      RemoveViewsFrom(out, w.record.id, w.object, 0);  // made by a run when it was a source
-      ++excluded;
-      progress.Add(m.views.count);
-    };
-    if (const std::string reason = SourceExclusion(source_obj, m.sources); !reason.empty()) {
-      exclude(reason, json::object());
-      return;
+  std::atomic<int> written{0}, reused{0}, aligned{0}, excluded{0};
+  std::mutex mu;                      // guards problems
+  std::vector<std::string> problems;  // one line per skipped object
+};
+
+// Stage 2, synthesize: the novel view v of a prepared object, fitted into the frame.
+struct SynthesizedView {
+  std::string sid;  // SyntheticId
+  uint64_t seed = 0;
+  Camera target;    // the novel view's camera
+  SynthesisResult result;
+  cv::Rect bounds;  // of result.mask: non-empty
+};
+
+SynthesizedView SynthesizeView(RunState& run, const Work& w, const PreparedObject& p, const ViewParams& view,
+                               int v, SynthesisCache* synth_cache) {
+  const Manifest& m = run.m;
+  auto t0 = StageClock::Clock::now();
+  SynthesizedView s;
+  s.sid = SyntheticId(w.record.id, w.object, v);
+  s.seed = DeriveSeed(m.seed, w.record.id, w.object, v);
+  SynthesisInput in;
+  in.photo = p.photo;
+  in.scene = p.scene.get();
+  in.source = p.alignment.camera;
+  in.cache = synth_cache;
+  in.target = FitView(*p.scene, view, p.alignment.target, p.photo.cols, p.photo.rows, m.composite.allow_border_cut);
+  in.render.envmap = m.render.envmap;
+  in.render.envmap_rotation_deg = m.render.envmap_rotation;
+  in.render.ao_samples = m.render.ao_samples;
+  in.render.supersample = m.render.supersample ? 2 : 1;
+  in.render.seed = s.seed;
+  s.target = in.target;
+  t0 = run.clock.Add(run.times.fit, t0);
+  s.result = Synthesize(in, m.synthesis);
+  run.clock.Add(run.times.synth, t0);
+  s.bounds = cv::boundingRect(s.result.mask);
+  if (s.bounds.area() == 0) throw InputError(Str(s.sid, ": the object left the novel view entirely"));
+  return s;
+}
+
+// The photo with the source object inpainted away (composite.mode "paste-inpainted"), made on
+// first use and shared by the object's views.
+struct InpaintedPhoto {
+  cv::Mat image;
+  int64_t kept_px = 0;  // pixels of other instances the inpainting region had to leave alone
+};
+
+// Stage 3, composite. A resynthesized frame moves the whole background with the camera, other
+// instances included, so with other instances in the photo the view is pasted.
+ComposedView ComposeView(const RunState& run, const Work& w, PreparedObject* p, const SynthesizedView& s,
+                         InpaintedPhoto* inpainted) {
+  const Manifest& m = run.m;
+  const SynthesisResult& r = s.result;
+  ComposedView cv;
+  const bool alone = w.record.objects.size() == 1;
+  const bool full_frame =
+      m.composite.mode == CompositeMode::kResynthesized && m.synthesis.method == SynthesisMethod::kGuided && alone;
+  if (full_frame) {
+    cv.image = r.image;
+    cv.composite = CompositeMode::kResynthesized;
+  } else if (m.composite.mode == CompositeMode::kPasteNegative) {
+    // The negative and its crop draw from their own stream of the view's seed, so they do not
+    // depend on how many numbers synthesis draws.
+    Rng neg_rng(DeriveSeed(s.seed, "paste-negative"));
+    const Negative& n = run.plan.negatives[neg_rng.UniformInt(run.plan.negatives.size())];
+    const cv::Mat bg = NegativeBackground(n.path, p->photo.cols, p->photo.rows, neg_rng);
+    cv.image = AlphaComposite(r.image, r.mask, bg, m.composite.soft_edge_px);
+    cv.composite = CompositeMode::kPasteNegative;
+    cv.background = {{"dataset", n.dataset}, {"image", n.id}};
+  } else {
+    if (inpainted->image.empty()) {
+      const int d = std::max(3, static_cast<int>(0.02 * std::max(p->photo.cols, p->photo.rows)));
+      const cv::Mat region = SourceInpaintRegion(p->masks, w.object, SourceRenderMask(p), d, &inpainted->kept_px);
+      inpainted->image = InpaintRegion(p->photo, region, m.synthesis.inpaint_radius);
     }
-    std::string stage = "read";
-    try {
-      PreparedObject p = PrepareObject(m, w, out, aligner, keys, &cache, &times, &clock, &stage);
-      ++aligned;
-      if (source_obj.occluded) {
-        const double share = SourceVisibleShare(p.masks, w.object, source_obj,
-                                                p.masks.segmented ? SourceRenderMask(&p) : cv::Mat(), m.sources);
-        if (share < m.sources.min_visible) {
-          exclude("visible share", {{"visible_share", share}, {"min_visible", m.sources.min_visible}});
-          return;
-        }
+    cv.image = AlphaComposite(r.image, r.mask, inpainted->image, m.composite.soft_edge_px);
+    cv.composite = CompositeMode::kPasteInpainted;
+    cv.inpaint_kept_px = inpainted->kept_px;
+    cv.others = ComposeOtherInstances(w.record, w.object, p->masks, r.mask, m.composite, m.sources);
+  }
+  return cv;
+}
+
+// Stage 4, write: image, annotation, instance mask, and the provenance last (it marks the
+// item done, see ViewDone).
+void WriteView(const RunState& run, const Work& w, const PreparedObject& p, const SynthesizedView& s,
+               const ComposedView& cv, const fs::path& prov) {
+  const Manifest& m = run.m;
+  const ObjectAlignment& a = p.alignment;
+  const cv::Rect& rb = s.bounds;
+  ImageRecord rec;
+  rec.id = s.sid;
+  rec.filename = s.sid + ".jpg";
+  rec.width = cv.image.cols;
+  rec.height = cv.image.rows;
+  rec.segmented = true;
+  Object obj;
+  obj.name = w.cls->name;
+  const ViewParams tv = ViewFromCamera(s.target, a.target);
+  obj.pose = PoseFromAzimuth(tv.azimuth);
+  obj.truncated = rb.x == 0 || rb.y == 0 || rb.x + rb.width == cv.image.cols || rb.y + rb.height == cv.image.rows;
+  obj.box = TightBox(s.result.mask);
+  obj.viewpoint = tv;
+  obj.shape = ShapeRef{a.shape, a.transforms.scale};
+  rec.objects.push_back(obj);
+  for (const auto& other : cv.others.objects) rec.objects.push_back(other);
+  WriteImage(run.out / "JPEGImages" / rec.filename, cv.image, m.composite.jpeg_quality);
+  WriteIndexMask(run.out / "SegmentationObject" / (s.sid + ".png"),
+                 SyntheticIndexMask(s.result.mask, cv.others, p.masks.segmented));
+  WriteVocAnnotation(run.out / "Annotations" / (s.sid + ".xml"), rec);
+  json pj = {{"id", s.sid}, {"dataset", w.dataset->name}, {"set", w.set}, {"source_image", w.record.id},
+             {"object", w.object}, {"class", w.cls->name}, {"shape", a.shape}, {"view", ViewToJson(tv)},
+             {"method", EnumName(m.synthesis.method)}, {"composite", EnumName(cv.composite)},
+             {"seed", s.seed}, {"manifest_seed", m.seed}, {"key", p.views_key}};
+  if (!cv.background.is_null()) pj["background"] = cv.background;
+  if (!cv.others.report.empty()) pj["instances"] = cv.others.report;
+  if (cv.inpaint_kept_px > 0) pj["inpaint_kept_px"] = cv.inpaint_kept_px;
+  if (cv.composite != m.composite.mode)
+    pj["composite_note"] = "the photo holds other instances: a resynthesized frame would move them";
+  WriteFileAtomic(prov, pj.dump(2) + "\n");
+}
+
+// An object that may not be a source (sources.*): excluded/<key>.json says why, and views an
+// earlier run made from it are removed.
+void ExcludeSource(RunState& run, const Work& w, const std::string& reason, const json& extra) {
+  const Object& ob = w.record.objects[w.object];
+  json e = {{"image", w.record.id}, {"object", w.object}, {"set", w.set}, {"class", ob.name}, {"reason", reason}};
+  e.update(extra);
+  WriteFileAtomic(run.out / "excluded" / (ObjectKey(w.record.id, w.object) + ".json"), e.dump(2) + "\n");
+  RemoveViewsFrom(run.out, w.record.id, w.object, 0);
+  ++run.excluded;
+  run.progress->Add(run.m.views.count);
+}
+
+// One object, every stage (align -> synthesize -> composite -> write per view). One object
+// never costs the run: whatever it throws (bad input, OpenCV, JSON, memory, a broken invariant)
+// is recorded in skipped/ with its stage, and the other items go on.
+void AugmentObject(RunState& run, const Work& w) {
+  const Manifest& m = run.m;
+  const std::string key = ObjectKey(w.record.id, w.object);
+  const Object& source_obj = w.record.objects[w.object];
+  if (const std::string reason = SourceExclusion(source_obj, m.sources); !reason.empty()) {
+    ExcludeSource(run, w, reason, json::object());
+    return;
+  }
+  std::string stage = "read";
+  try {
+    PreparedObject p = PrepareObject(m, w, run.out, run.aligner, run.plan.keys, run.cache, &run.times, &run.clock, &stage);
+    ++run.aligned;
+    if (source_obj.occluded) {
+      const double share = SourceVisibleShare(p.masks, w.object, source_obj,
+                                              p.masks.segmented ? SourceRenderMask(&p) : cv::Mat(), m.sources);
+      if (share < m.sources.min_visible) {
+        ExcludeSource(run, w, "visible share", {{"visible_share", share}, {"min_visible", m.sources.min_visible}});
+        return;
       }
-      {
-        // A source now: what an earlier run with other options or inputs said of it is stale.
-        std::error_code ec;
-        fs::remove(out / "excluded" / (key + ".json"), ec);
-        fs::remove(out / "skipped" / (key + ".json"), ec);
+    }
+    {
+      // A source now: what an earlier run with other options or inputs said of it is stale.
+      std::error_code ec;
+      fs::remove(run.out / "excluded" / (key + ".json"), ec);
+      fs::remove(run.out / "skipped" / (key + ".json"), ec);
+    }
+    Rng view_rng(DeriveSeed(m.seed, w.record.id, w.object, -1));
+    const auto views = SampleViews(m.views, p.alignment.view, run.plan.histogram, view_rng);
+    // Views past the count (left by a run with a larger views.count) are no longer part of the output.
+    RemoveViewsFrom(run.out, w.record.id, w.object, static_cast<int>(views.size()));
+    InpaintedPhoto inpainted;
+    SynthesisCache synth_cache;  // source render, linear photo, reflectance maps: once per object
+    for (int v = 0; v < static_cast<int>(views.size()); ++v) {
+      const fs::path prov = run.out / "provenance" / (SyntheticId(w.record.id, w.object, v) + ".json");
+      if (ViewDone(prov, p.views_key)) {
+        ++run.reused;
+        run.progress->Add();
+        continue;
       }
-      const ObjectAlignment& a = p.alignment;
-      Rng view_rng(DeriveSeed(m.seed, w.record.id, w.object, -1));
-      const auto views = SampleViews(m.views, a.view, histogram, view_rng);
-      // Views past the count (left by a run with a larger views.count) are no longer part of the output.
-      RemoveViewsFrom(out, w.record.id, w.object, static_cast<int>(views.size()));
-      cv::Mat inpainted;  // the photo without the object, made on first use
-      int64_t inpaint_kept = 0;
-      SynthesisCache synth_cache;  // source render, linear photo, reflectance maps: once per object
+      stage = "synthesize";
+      const SynthesizedView s = SynthesizeView(run, w, p, views[v], v, &synth_cache);
+      stage = "composite";
       auto t0 = StageClock::Clock::now();
-      for (int v = 0; v < static_cast<int>(views.size()); ++v) {
-        const std::string sid = SyntheticId(w.record.id, w.object, v);
-        const fs::path prov = out / "provenance" / (sid + ".json");
-        if (ViewDone(prov, p.views_key)) {
-          ++reused;
-          progress.Add();
-          continue;
-        }
-        stage = "synthesize";
-        const uint64_t seed = DeriveSeed(m.seed, w.record.id, w.object, v);
-        SynthesisInput in;
-        in.photo = p.photo;
-        in.scene = p.scene.get();
-        in.source = a.camera;
-        in.cache = &synth_cache;
-        in.target = FitView(*p.scene, views[v], a.target, p.photo.cols, p.photo.rows, m.composite.allow_border_cut);
-        in.render.envmap = m.render.envmap;
-        in.render.envmap_rotation_deg = m.render.envmap_rotation;
-        in.render.ao_samples = m.render.ao_samples;
-        in.render.supersample = m.render.supersample ? 2 : 1;
-        in.render.seed = seed;
-        t0 = clock.Add(times.fit, t0);
-        const SynthesisResult r = Synthesize(in, m.synthesis);
-        t0 = clock.Add(times.synth, t0);
-        const cv::Rect rb = cv::boundingRect(r.mask);
-        if (rb.area() == 0) throw InputError(Str(sid, ": the object left the novel view entirely"));
-        stage = "composite";
-        // Stage: composite. A resynthesized frame moves the whole background with the camera,
-        // other instances included, so with other instances in the photo the view is pasted.
-        ComposedView cv;
-        const bool alone = w.record.objects.size() == 1;
-        const bool full_frame = m.composite.mode == "resynthesized" && m.synthesis.method == "guided" && alone;
-        if (full_frame) {
-          cv.image = r.image;
-          cv.composite = "resynthesized";
-        } else if (m.composite.mode == "paste-negative") {
-          // The negative and its crop draw from their own stream of the view's seed, so they do
-          // not depend on how many numbers synthesis draws.
-          Rng neg_rng(DeriveSeed(seed, "paste-negative"));
-          const Negative& n = negatives[neg_rng.UniformInt(negatives.size())];
-          const cv::Mat bg = NegativeBackground(n.path, p.photo.cols, p.photo.rows, neg_rng);
-          cv.image = AlphaComposite(r.image, r.mask, bg, m.composite.soft_edge_px);
-          cv.composite = "paste-negative";
-          cv.background = {{"dataset", n.dataset}, {"image", n.id}};
-        } else {
-          if (inpainted.empty()) {
-            const int d = std::max(3, static_cast<int>(0.02 * std::max(p.photo.cols, p.photo.rows)));
-            const cv::Mat region = SourceInpaintRegion(p.masks, w.object, SourceRenderMask(&p), d, &inpaint_kept);
-            inpainted = InpaintRegion(p.photo, region, m.synthesis.inpaint_radius);
-          }
-          cv.image = AlphaComposite(r.image, r.mask, inpainted, m.composite.soft_edge_px);
-          cv.composite = "paste-inpainted";
-          cv.inpaint_kept_px = inpaint_kept;
-          cv.others = ComposeOtherInstances(w.record, w.object, p.masks, r.mask, m.composite, m.sources);
-        }
-        t0 = clock.Add(times.composite, t0);
-        stage = "write";
-        // Stage: write (image, annotation, instance mask, provenance last).
-        ImageRecord rec;
-        rec.id = sid;
-        rec.filename = sid + ".jpg";
-        rec.width = cv.image.cols;
-        rec.height = cv.image.rows;
-        rec.segmented = true;
-        Object obj;
-        obj.name = w.cls->name;
-        const ViewParams tv = ViewFromCamera(in.target, a.target);
-        obj.pose = PoseFromAzimuth(tv.azimuth);
-        obj.truncated = rb.x == 0 || rb.y == 0 || rb.x + rb.width == cv.image.cols || rb.y + rb.height == cv.image.rows;
-        obj.box = TightBox(r.mask);
-        obj.viewpoint = tv;
-        obj.shape = ShapeRef{a.shape, a.transforms.scale};
-        rec.objects.push_back(obj);
-        for (const auto& other : cv.others.objects) rec.objects.push_back(other);
-        WriteImage(out / "JPEGImages" / rec.filename, cv.image, m.composite.jpeg_quality);
-        WriteIndexMask(out / "SegmentationObject" / (sid + ".png"),
-                      SyntheticIndexMask(r.mask, cv.others, p.masks.segmented));
-        WriteVocAnnotation(out / "Annotations" / (sid + ".xml"), rec);
-        json pj = {{"id", sid}, {"dataset", w.dataset->name}, {"set", w.set}, {"source_image", w.record.id},
-                   {"object", w.object}, {"class", w.cls->name}, {"shape", a.shape}, {"view", ViewToJson(tv)},
-                   {"method", m.synthesis.method}, {"composite", cv.composite},
-                   {"seed", seed}, {"manifest_seed", m.seed}, {"key", p.views_key}};
-        if (!cv.background.is_null()) pj["background"] = cv.background;
-        if (!cv.others.report.empty()) pj["instances"] = cv.others.report;
-        if (cv.inpaint_kept_px > 0) pj["inpaint_kept_px"] = cv.inpaint_kept_px;
-        if (cv.composite != m.composite.mode)
-          pj["composite_note"] = "the photo holds other instances: a resynthesized frame would move them";
-        WriteFileAtomic(prov, pj.dump(2) + "\n");  // last: marks the item done
-        t0 = clock.Add(times.write, t0);
-        ++written;
-        progress.Add();
-      }
-    } catch (const std::exception& e) {
-      // One object never costs the run: whatever it throws (bad input, OpenCV, JSON, memory, a
-      // broken invariant) is recorded with its stage and the other items go on.
-      const std::string kind = dynamic_cast<const InputError*>(&e) ? "input" : ExceptionKind(e);
-      const json s = {{"image", w.record.id}, {"object", w.object}, {"set", w.set}, {"stage", stage},
-                      {"error", kind}, {"reason", e.what()}};
-      WriteFileAtomic(out / "skipped" / (key + ".json"), s.dump(2) + "\n");
-      std::lock_guard<std::mutex> lock(mu);
-      summary.problems.push_back(Str("skipped ", key, ": ", e.what(), " [stage ", stage, ", ", kind, " error]"));
-      progress.Add(m.views.count);
+      const ComposedView cv = ComposeView(run, w, &p, s, &inpainted);
+      t0 = run.clock.Add(run.times.composite, t0);
+      stage = "write";
+      WriteView(run, w, p, s, cv, prov);
+      run.clock.Add(run.times.write, t0);
+      ++run.written;
+      run.progress->Add();
     }
-  });
+  } catch (const std::exception& e) {
+    const std::string kind = dynamic_cast<const InputError*>(&e) ? "input" : ExceptionKind(e);
+    const json s = {{"image", w.record.id}, {"object", w.object}, {"set", w.set}, {"stage", stage},
+                    {"error", kind}, {"reason", e.what()}};
+    WriteFileAtomic(run.out / "skipped" / (key + ".json"), s.dump(2) + "\n");
+    std::lock_guard<std::mutex> lock(run.mu);
+    run.problems.push_back(Str("skipped ", key, ": ", e.what(), " [stage ", stage, ", ", kind, " error]"));
+    run.progress->Add(m.views.count);
+  }
+}
+
+}  // namespace
+
+AugmentSummary RunAugmentation(const Manifest& m, const AugmentRunOptions& o, Aligner aligner) {
+  std::string why;
+  if (!o.Check(&why)) throw InputError(why);
+  const fs::path out = m.OutputDir();
+  fs::create_directories(out);
+  RemoveStaleTemporaries(out);  // resuming after a kill (DESIGN.md: no partial files left)
+  WriteEffectiveManifest(m, out);
+  MeshCache cache;
+  if (!aligner)
+    aligner = m.alignment.source == AlignSource::kAnnotation ? AnnotationAligner(&cache) : PaperAligner(m);
+  const AugmentPlan plan = PlanAugmentation(m, o);
+
+  Progress progress("augment (views)", static_cast<int64_t>(plan.mine.size()) * m.views.count, o.quiet);
+  RunState run(m, plan, aligner, out, &cache, &progress);
+  const auto t_start = StageClock::Clock::now();
+  ParallelFor(0, static_cast<int64_t>(plan.mine.size()),
+              [&](int64_t wi) { AugmentObject(run, plan.work[plan.mine[wi]]); });
   progress.Finish();
+
+  AugmentSummary summary;
+  summary.objects = static_cast<int>(plan.mine.size());
+  summary.problems = std::move(run.problems);
   std::sort(summary.problems.begin(), summary.problems.end());
   summary.skipped = static_cast<int>(summary.problems.size());
-  summary.aligned = aligned;
-  summary.excluded = excluded;
-  summary.views_written = written;
-  summary.views_reused = reused;
+  summary.aligned = run.aligned;
+  summary.excluded = run.excluded;
+  summary.views_written = run.written;
+  summary.views_reused = run.reused;
+  // Stage seconds summed over threads: never part of the compared output.
   json timing = {{"items_wall_s", std::chrono::duration<double>(StageClock::Clock::now() - t_start).count()},
-                 {"read_s", times.read.load()}, {"align_s", times.align.load()}, {"fit_s", times.fit.load()},
-                 {"synthesize_s", times.synth.load()}, {"composite_s", times.composite.load()},
-                 {"write_s", times.write.load()}, {"views_written", written.load()}, {"shard", o.shard},
-                 {"num_shards", o.num_shards}};
+                 {"read_s", run.times.read.load()}, {"align_s", run.times.align.load()},
+                 {"fit_s", run.times.fit.load()}, {"synthesize_s", run.times.synth.load()},
+                 {"composite_s", run.times.composite.load()}, {"write_s", run.times.write.load()},
+                 {"views_written", run.written.load()}, {"shard", o.shard}, {"num_shards", o.num_shards}};
   WriteFileAtomic(out / "timing.json", timing.dump(2) + "\n");
   if (o.strict && summary.skipped > 0)
     throw InputError(Str(summary.skipped, " objects were skipped (--strict); first: ", summary.problems[0]));
@@ -756,186 +666,6 @@ AugmentSummary RunAugmentation(const Manifest& m, const AugmentRunOptions& o, Al
     WriteFileAtomic(out / "timing.json", timing.dump(2) + "\n");
   }
   return summary;
-}
-
-void FinalizeAugmentation(const Manifest& m, const fs::path& out) {
-  // Synthetic items on disk, by source image.
-  std::map<std::string, std::vector<std::string>> synth_by_source;
-  std::vector<std::string> synth_ids = SortedStems(out / "provenance", ".json");
-  for (const auto& sid : synth_ids) {
-    const json p = json::parse(ReadFile(out / "provenance" / (sid + ".json")));
-    synth_by_source[Str(p.at("dataset").get<std::string>(), "/", p.at("source_image").get<std::string>())].push_back(sid);
-  }
-  std::vector<ImageRecord> synth_records;
-  for (const auto& sid : synth_ids) synth_records.push_back(ReadVocAnnotation(out / "Annotations" / (sid + ".xml")));
-  // The manifest's classes, then any other class annotated in the source photos (their
-  // instances are kept in the synthetic images, so every format must know them).
-  std::vector<std::string> classes;
-  for (const auto& c : m.classes) classes.push_back(c.name);
-  std::set<std::string> extra;
-  auto note_classes = [&](const std::vector<ImageRecord>& recs) {
-    for (const auto& r : recs)
-      for (const auto& ob : r.objects)
-        if (std::find(classes.begin(), classes.end(), ob.name) == classes.end()) extra.insert(ob.name);
-  };
-  note_classes(synth_records);
-  std::vector<VocDataset> sources;
-  for (const auto& ref : m.augment_sets) {
-    sources.push_back(LoadDataset(m.Dataset(ref.dataset), ref.set, DatasetLoadOptionsFor(m)));
-    note_classes(sources.back().images);
-  }
-  classes.insert(classes.end(), extra.begin(), extra.end());
-  WriteVocDataset(out, m.output.synth_set, synth_records, classes);
-
-  std::vector<ImageRecord> all = synth_records;
-  std::set<std::string> in_all(synth_ids.begin(), synth_ids.end());
-  for (size_t si = 0; si < m.augment_sets.size(); ++si) {
-    const SetRef& ref = m.augment_sets[si];
-    const DatasetSpec& d = m.Dataset(ref.dataset);
-    const VocDataset& ds = sources[si];
-    std::vector<ImageRecord> merged;
-    for (const auto& rec : ds.images) {
-      // Originals are copied (with their instance masks) so the output is a self-contained dataset.
-      const fs::path jpg = out / "JPEGImages" / rec.filename;
-      std::error_code ec;
-      if (!fs::exists(jpg, ec)) WriteFileAtomic(jpg, ReadFile(ds.ImagePath(rec)));
-      const fs::path seg = ds.SegmentationPath(rec.id), seg_out = out / "SegmentationObject" / (rec.id + ".png");
-      if (fs::exists(seg, ec) && !fs::exists(seg_out, ec)) WriteFileAtomic(seg_out, ReadFile(seg));
-      WriteVocAnnotation(out / "Annotations" / (rec.id + ".xml"), rec);
-      merged.push_back(rec);
-      if (in_all.insert(rec.id).second) all.push_back(rec);
-    }
-    WriteVocDataset(out, ref.set, ds.images, classes);
-    for (const auto& rec : ds.images) {
-      auto it = synth_by_source.find(Str(d.name, "/", rec.id));
-      if (it == synth_by_source.end()) continue;
-      for (const auto& sid : it->second)
-        for (const auto& s : synth_records)
-          if (s.id == sid) merged.push_back(s);
-    }
-    WriteVocDataset(out, ref.set + "+" + m.output.synth_set, merged, classes);
-  }
-  std::sort(all.begin(), all.end(), [](const ImageRecord& a, const ImageRecord& b) { return a.id < b.id; });
-  for (const auto& f : m.output.formats) {
-    if (f == "coco") {
-      CocoOptions co;
-      co.classes = classes;
-      // Instance masks: the synthetic images' and the originals' copied SegmentationObject
-      // PNGs. A source mask that does not fit its annotation is left out (box only), with a warning.
-      co.instance_masks = [&out](const ImageRecord& r) -> cv::Mat {
-        const fs::path png = out / "SegmentationObject" / (r.id + ".png");
-        std::error_code ec;
-        if (!fs::exists(png, ec)) return {};
-        try {
-          cv::Mat mask = ReadIndexMask(png);
-          CheckIndexMask(mask, r);
-          return mask;
-        } catch (const InputError& e) {
-          LogWarning(png.string(), ": not used for coco.json segmentation (", e.what(), ")");
-          return {};
-        }
-      };
-      WriteCoco(out / "coco.json", all, co);
-    }
-    if (f == "pascal3d") WritePascal3dRecords(out / "PASCAL3D", all, classes);
-    if (f == "yolo") {
-      // YOLO tools find labels/<id>.txt beside images/<id>.jpg: link the images there.
-      for (const auto& r : all) {
-        const fs::path dst = out / "yolo" / "images" / r.filename;
-        std::error_code ec;
-        if (fs::exists(dst, ec)) continue;
-        fs::create_directories(dst.parent_path());
-        fs::create_hard_link(out / "JPEGImages" / r.filename, dst, ec);
-        if (ec) WriteFileAtomic(dst, ReadFile(out / "JPEGImages" / r.filename));
-      }
-      YoloOptions yo;
-      yo.classes = classes;
-      WriteYolo(out / "yolo", all, yo);
-    }
-  }
-  // Summary: deterministic (no timings).
-  json skipped = json::array();
-  for (const auto& k : SortedStems(out / "skipped", ".json")) skipped.push_back(json::parse(ReadFile(out / "skipped" / (k + ".json"))));
-  // Objects that were not sources (sources.*), counted per class and reason.
-  json excluded = json::object();
-  for (const auto& k : SortedStems(out / "excluded", ".json")) {
-    const json e = json::parse(ReadFile(out / "excluded" / (k + ".json")));
-    json& c = excluded[e.value("class", std::string("?"))];
-    if (!c.is_object()) c = json::object();
-    const std::string reason = e.value("reason", std::string("?"));
-    c[reason] = c.value(reason, 0) + 1;
-  }
-  const json summary = {{"synthetic_images", synth_ids.size()}, {"images", all.size()},
-                        {"sets", [&] {
-                           json s = json::array();
-                           for (const auto& ref : m.augment_sets) s.push_back(ref.set + "+" + m.output.synth_set);
-                           return s;
-                         }()},
-                        {"skipped", skipped},
-                        {"excluded_sources", excluded},
-                        {"classes", classes},
-                        {"method", m.synthesis.method},
-                        {"views_per_object", m.views.count}};
-  WriteFileAtomic(out / "summary.json", summary.dump(2) + "\n");
-  if (m.output.contact_sheet && !synth_records.empty()) {
-    std::vector<ImageRecord> sample;
-    const size_t step = std::max<size_t>(1, synth_records.size() / 24);
-    for (size_t i = 0; i < synth_records.size() && sample.size() < 24; i += step) sample.push_back(synth_records[i]);
-    WriteImage(out / "contact_sheet.png", MakeContactSheet(sample, out / "JPEGImages"));
-  }
-}
-
-void MergeShards(const std::vector<fs::path>& shards, const fs::path& out) {
-  if (shards.empty()) throw InputError("merge: no shard folders given");
-  std::string manifest_text;
-  for (const auto& s : shards) {
-    const std::string t = ReadFile(s / "manifest.json");
-    if (manifest_text.empty()) manifest_text = t;
-    else if (t != manifest_text)
-      throw InputError(Str((s / "manifest.json").string(), ": made from a different manifest than ",
-                           (shards[0] / "manifest.json").string()));
-  }
-  for (const auto& s : shards) {
-    for (const char* sub : {"JPEGImages", "Annotations", "SegmentationObject", "provenance", "align", "skipped", "excluded"}) {
-      std::error_code ec;
-      if (!fs::is_directory(s / sub, ec)) continue;
-      std::vector<fs::path> files;
-      for (const auto& e : fs::directory_iterator(s / sub)) files.push_back(e.path());
-      std::sort(files.begin(), files.end());
-      for (const auto& f : files) {
-        const fs::path dst = out / sub / f.filename();
-        const std::string bytes = ReadFile(f);
-        if (fs::exists(dst, ec)) {
-          if (ReadFile(dst) != bytes) throw InputError(Str(f.string(), ": differs from ", dst.string(), " of another shard"));
-          continue;
-        }
-        WriteFileAtomic(dst, bytes);
-      }
-    }
-  }
-  json j = json::parse(manifest_text);
-  j["output"]["dir"] = ".";
-  WriteFileAtomic(out / "manifest.json", j.dump(2) + "\n");
-  // Only the augment run's own sections matter here: the effective manifest spells out the
-  // default experiment rows, whose sets (train_side, ...) this dataset may not have.
-  json for_load = j;
-  for_load.erase("experiment");
-  const fs::path tmp = out / ".merge-manifest.json";
-  WriteFileAtomic(tmp, for_load.dump(2) + "\n");
-  ManifestLoadOptions lo;
-  lo.check_files = false;
-  Manifest m;
-  try {
-    m = LoadManifest(tmp, lo);
-  } catch (...) {
-    std::error_code ec;
-    fs::remove(tmp, ec);
-    throw;
-  }
-  fs::remove(tmp);
-  m.file = out / "manifest.json";
-  m.dir = out;
-  FinalizeAugmentation(m, out);
 }
 
 }  // namespace viewaug

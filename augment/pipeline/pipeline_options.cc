@@ -9,7 +9,7 @@ using namespace option_rules;
 std::vector<OptionError> ViewSamplingOptions::Errors() const {
   std::vector<OptionError> e;
   Rules r(&e);
-  r.OneOf("strategy", strategy, {"grid", "random", "rare"});
+  r.Named("strategy", strategy);
   r.Within("count", count, 0, 100000, "views per object");
   r.Interval("azimuth", azimuth, -360, 720, "degrees");
   r.Interval("elevation", elevation, -90, 90, "degrees");
@@ -26,7 +26,7 @@ std::vector<OptionError> ViewSamplingOptions::Errors() const {
 std::vector<OptionError> CompositeOptions::Errors() const {
   std::vector<OptionError> e;
   Rules r(&e);
-  r.OneOf("mode", mode, {"resynthesized", "paste-inpainted", "paste-negative"});
+  r.Named("mode", mode);
   r.Within("soft_edge_px", soft_edge_px, 0, 64, "pixels");
   r.Within("jpeg_quality", jpeg_quality, 1, 100);
   r.Within("occluded_below", occluded_below, 0, 1);

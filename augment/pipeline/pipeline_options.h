@@ -10,9 +10,18 @@
 
 namespace viewaug {
 
+// How novel views are drawn (view_sampling.h): a regular grid, uniformly at random, or
+// preferring the views the dataset has few of.
+enum class ViewStrategy { kGrid, kRandom, kRare };
+template <>
+struct EnumNames<ViewStrategy> {
+  static constexpr std::array<std::pair<ViewStrategy, const char*>, 3> kTable{
+      {{ViewStrategy::kGrid, "grid"}, {ViewStrategy::kRandom, "random"}, {ViewStrategy::kRare, "rare"}}};
+};
+
 // "views": where on the viewing sphere novel views are sampled.
 struct ViewSamplingOptions : Checkable<ViewSamplingOptions> {
-  std::string strategy = "random";   // grid | random | rare
+  ViewStrategy strategy = ViewStrategy::kRandom;  // grid | random | rare
   int count = 28;                    // views per object (the paper: 28)
   Range azimuth = {0.0, 360.0};      // degrees
   Range elevation = {0.0, 60.0};     // degrees, each in [-90, 90]
@@ -24,9 +33,19 @@ struct ViewSamplingOptions : Checkable<ViewSamplingOptions> {
   std::vector<OptionError> Errors() const;
 };
 
+// How a synthesized view becomes a training image: the whole resynthesized frame, the view
+// pasted over the photo with the source object inpainted away, or pasted over a negative image.
+enum class CompositeMode { kResynthesized, kPasteInpainted, kPasteNegative };
+template <>
+struct EnumNames<CompositeMode> {
+  static constexpr std::array<std::pair<CompositeMode, const char*>, 3> kTable{
+      {{CompositeMode::kResynthesized, "resynthesized"}, {CompositeMode::kPasteInpainted, "paste-inpainted"},
+       {CompositeMode::kPasteNegative, "paste-negative"}}};
+};
+
 // "composite": how a synthesized object becomes a training image.
 struct CompositeOptions : Checkable<CompositeOptions> {
-  std::string mode = "resynthesized";  // resynthesized | paste-inpainted | paste-negative
+  CompositeMode mode = CompositeMode::kResynthesized;  // resynthesized | paste-inpainted | paste-negative
   double soft_edge_px = 1.5;           // alpha feathering of pasted objects
   bool allow_border_cut = false;       // may the object leave the image?
   int jpeg_quality = 95;

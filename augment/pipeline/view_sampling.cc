@@ -65,7 +65,7 @@ std::vector<ViewParams> SampleViews(const ViewSamplingOptions& o, const ViewPara
   if (o.count == 0) return out;
   const double az_span = o.azimuth[1] - o.azimuth[0];
   const double el_span = o.elevation[1] - o.elevation[0];
-  if (o.strategy == "grid") {
+  if (o.strategy == ViewStrategy::kGrid) {
     // Choose the lattice so that cells are roughly square in degrees.
     int ne = std::max(1, static_cast<int>(std::lround(std::sqrt(o.count * el_span / std::max(az_span, 1e-9)))));
     ne = std::min(ne, o.count);
@@ -76,7 +76,7 @@ std::vector<ViewParams> SampleViews(const ViewSamplingOptions& o, const ViewPara
       const double el = o.elevation[0] + el_span * (ei + 0.5) / ne;
       out.push_back(Finish(o, source, az, el, rng));
     }
-  } else if (o.strategy == "random") {
+  } else if (o.strategy == ViewStrategy::kRandom) {
     for (int i = 0; i < o.count; ++i) {
       const double az = Lerp(o.azimuth, rng.Uniform());
       const double el = AreaUniformElevation(o.elevation, rng.Uniform());

@@ -28,7 +28,10 @@ bool GuidedSampling::Check(std::string* why) const {
 
 namespace {
 
-// CIE L*a*b* (D65) of linear sRGB primaries.
+// CIE L*a*b* (D65) of linear sRGB primaries. Hand-written rather than cv::cvtColor
+// (COLOR_LRGB2Lab, which agrees within 0.05: tests/synth SynthReflectance.LabAgreesWithOpenCv):
+// it runs once per pixel inside the feature loop, where a 1x1 Mat per call costs more than the
+// arithmetic, and OpenCV's float path would change every guided view's bytes.
 void LinearRgbToLab(const float rgb[3], float lab[3]) {
   const double r = rgb[0], g = rgb[1], b = rgb[2];
   const double X = (0.4124564 * r + 0.3575761 * g + 0.1804375 * b) / 0.95047;
@@ -133,6 +136,11 @@ void AccumulateScalar(const float* const f[kNumFeatures], size_t begin, size_t e
   acc->c[2] += c2;
 }
 
+// f[i..i+8) - t, for AccumulateAvx2.
+__attribute__((target("avx2,fma"))) inline __m256 SubAvx2(const float* f, __m256 t) {
+  return _mm256_sub_ps(_mm256_loadu_ps(f), t);
+}
+
 // AVX2 version of AccumulateScalar for integer powers (8 candidates per step; the tail and
 // the lane sums are added in a fixed order, so results do not depend on threads).
 __attribute__((target("avx2,fma"))) void AccumulateAvx2(const float* const f[kNumFeatures], size_t begin,
@@ -145,20 +153,19 @@ __attribute__((target("avx2,fma"))) void AccumulateAvx2(const float* const f[kNu
   const __m256 vwn = _mm256_set1_ps(wn), veps = _mm256_set1_ps(eps);
   size_t i = begin;
   for (; i + 8 <= end; i += 8) {
-#define d(k) _mm256_sub_ps(_mm256_loadu_ps(f[k] + i), tv[k])
-    __m256 a = d(kP0), b = d(kP1), c = d(kP2);
+    __m256 a = SubAvx2(f[kP0] + i, tv[kP0]), b = SubAvx2(f[kP1] + i, tv[kP1]), c = SubAvx2(f[kP2] + i, tv[kP2]);
     const __m256 dp = _mm256_sqrt_ps(_mm256_fmadd_ps(a, a, _mm256_fmadd_ps(b, b, _mm256_mul_ps(c, c))));
     const __m256 dot = _mm256_fmadd_ps(
         _mm256_loadu_ps(f[kN0] + i), tv[kN0],
         _mm256_fmadd_ps(_mm256_loadu_ps(f[kN1] + i), tv[kN1], _mm256_mul_ps(_mm256_loadu_ps(f[kN2] + i), tv[kN2])));
     const __m256 dn = _mm256_sub_ps(vwn, dot);
-    a = d(kR0), b = d(kR1), c = d(kR2);
-    __m256 e = d(kR3), g = d(kR4);
+    a = SubAvx2(f[kR0] + i, tv[kR0]), b = SubAvx2(f[kR1] + i, tv[kR1]), c = SubAvx2(f[kR2] + i, tv[kR2]);
+    __m256 e = SubAvx2(f[kR3] + i, tv[kR3]), g = SubAvx2(f[kR4] + i, tv[kR4]);
     const __m256 dr = _mm256_sqrt_ps(_mm256_fmadd_ps(
         a, a, _mm256_fmadd_ps(b, b, _mm256_fmadd_ps(c, c, _mm256_fmadd_ps(e, e, _mm256_mul_ps(g, g))))));
-    a = d(kL0), b = d(kL1), c = d(kL2);
+    a = SubAvx2(f[kL0] + i, tv[kL0]), b = SubAvx2(f[kL1] + i, tv[kL1]), c = SubAvx2(f[kL2] + i, tv[kL2]);
     const __m256 dL = _mm256_sqrt_ps(_mm256_fmadd_ps(a, a, _mm256_fmadd_ps(b, b, _mm256_mul_ps(c, c))));
-    a = d(kX), b = d(kY);
+    a = SubAvx2(f[kX] + i, tv[kX]), b = SubAvx2(f[kY] + i, tv[kY]);
     const __m256 dl = _mm256_sqrt_ps(_mm256_fmadd_ps(a, a, _mm256_mul_ps(b, b)));
     const __m256 D = _mm256_max_ps(veps, _mm256_add_ps(_mm256_add_ps(_mm256_add_ps(dp, dn), _mm256_add_ps(dr, dL)), dl));
     const __m256 cc = _mm256_div_ps(_mm256_loadu_ps(f[qk] + i), D);
@@ -168,7 +175,6 @@ __attribute__((target("avx2,fma"))) void AccumulateAvx2(const float* const f[kNu
     v0 = _mm256_fmadd_ps(cs, _mm256_loadu_ps(f[kC0] + i), v0);
     v1 = _mm256_fmadd_ps(cs, _mm256_loadu_ps(f[kC1] + i), v1);
     v2 = _mm256_fmadd_ps(cs, _mm256_loadu_ps(f[kC2] + i), v2);
-#undef d
   }
   alignas(32) float lw[8], l0[8], l1[8], l2[8];
   _mm256_store_ps(lw, vw);
@@ -348,6 +354,145 @@ void PerceptualReflectance(const float kd[3], const float ks[3], float ns, float
   out[4] = 1.0f - std::sqrt(2.0f / (std::max(0.0f, ns) + 2.0f));
 }
 
+namespace {
+
+// What the features of a pixel are measured against (PixelFeatures).
+struct FeatureFrame {
+  Eigen::Vector3f bmin;  // the scene's world bounds' minimum
+  float inv_extent = 1;  // 1 / the bounds' longest side
+  float inv_dim = 1;     // 1 / max(W1, H1): pixel positions normalised by the photo's size
+  Weights w;
+};
+
+// The full-resolution source features: G-buffer features, q split by class, and f1, the photo's
+// sRGB-encoded colour. Eq. 1 averages the photo's values f1 themselves (as the paper's GPU
+// implementation sums the image): averaging linear radiance instead brightens every mixture
+// (black and white average to sRGB 188, not 128), which washes out all pixels reconstructed
+// from many candidates, the disoccluded ones and the surroundings.
+Soa SourceFeatures(const SynthesisInput& input, const GBuffer& gs, const cv::Mat& q, const FeatureFrame& fr) {
+  const int W1 = input.source.width, H1 = input.source.height;
+  Soa full;
+  full.rows = H1;
+  full.cols = W1;
+  full.data.assign(full.n() * kNumFeatures, 0.0f);
+  ParallelForRange(0, H1, [&](int64_t lo, int64_t hi) {
+    float fv[kNumFeatures];
+    for (int y = static_cast<int>(lo); y < hi; ++y)
+      for (int x = 0; x < W1; ++x) {
+        const size_t i = static_cast<size_t>(y) * W1 + x;
+        if (!PixelFeatures(gs, x, y, fr.bmin, fr.inv_extent, fr.w, fr.inv_dim, fv)) continue;  // q stays 0
+        const bool object = gs.mask.at<uint8_t>(y, x) != 0;
+        fv[kQ] = object ? q.at<float>(y, x) : 0.0f;
+        fv[kQB] = object ? 0.0f : q.at<float>(y, x);
+        const cv::Vec3b b = input.photo.at<cv::Vec3b>(y, x);  // f1 is RGB
+        fv[kC0] = b[2] / 255.0f, fv[kC1] = b[1] / 255.0f, fv[kC2] = b[0] / 255.0f;
+        for (int k = 0; k < kNumFeatures; ++k) full.data[k * full.n() + i] = fv[k];
+      }
+  });
+  return full;
+}
+
+// The candidate sets of Eq. 1's sum (see the header): the full-resolution source (the dense 3x3
+// about a correspondence), a strided grid (the local window) and the global samples per class.
+struct Candidates {
+  Soa full, wgrid, object, background;
+  int W1 = 0, H1 = 0;
+  int half = 0;     // half the window, pixels
+  int wstride = 1;  // the window grid's stride
+  int woff = 0;     // its offset (wstride / 2)
+  const Soa& Global(int qk) const { return qk == kQ ? object : background; }
+};
+
+// The kernel c^s of Eq. 1: an integer power (1..8) or the general exponent, directly or
+// normalised by each pixel's largest c (kDirectMaxS).
+struct Kernel {
+  int power = 0;        // 0: the general exponent sexp
+  bool normalise = false;
+  float sexp = 1;
+  float eps = 1e-4f;    // the smallest distance D
+  float wn = 1;
+};
+
+// A target pixel's local sum domain: ranges of the full source (the 3x3 about its
+// correspondence, one per row) and of the window grid (one per row).
+struct LocalDomain {
+  struct Span {
+    size_t begin, end;
+  };
+  Span dense[3];
+  int num_dense = 0;
+  std::vector<std::pair<size_t, size_t>> window_rows;
+};
+
+// The local domain about the correspondence (sx, sy) in the photo.
+void MakeLocalDomain(const Candidates& cs, float sx, float sy, LocalDomain* d) {
+  d->num_dense = 0;
+  d->window_rows.clear();
+  const int W1 = cs.W1, H1 = cs.H1;
+  const int cx = std::clamp(static_cast<int>(sx), 0, W1 - 1);
+  const int cy = std::clamp(static_cast<int>(sy), 0, H1 - 1);
+  for (int yy = std::max(0, cy - 1); yy <= std::min(H1 - 1, cy + 1); ++yy) {
+    const size_t b = static_cast<size_t>(yy) * W1;
+    d->dense[d->num_dense++] = {b + std::max(0, cx - 1), b + std::min(W1 - 1, cx + 1) + 1};
+  }
+  // Strided window: grid indices i with i*wstride + woff in [c - half, c + half).
+  auto lo_idx = [&](int p) {
+    return std::max(0, static_cast<int>(std::ceil((p - cs.half - cs.woff) / static_cast<double>(cs.wstride))));
+  };
+  auto hi_idx = [&](int p, int n) {
+    return std::min(n - 1, static_cast<int>(std::floor((p + cs.half - 1 - cs.woff) / static_cast<double>(cs.wstride))));
+  };
+  const int i0 = lo_idx(cx), i1 = hi_idx(cx, cs.wgrid.cols);
+  const int j0 = lo_idx(cy), j1 = hi_idx(cy, cs.wgrid.rows);
+  if (i0 <= i1)  // rows j0..j1 of the window grid, one range each
+    for (int j = j0; j <= j1; ++j) {
+      const size_t b = static_cast<size_t>(j) * cs.wgrid.cols;
+      d->window_rows.push_back({b + i0, b + i1 + 1});
+    }
+}
+
+// Eq. 1's sums for target features t over the local domain (local != null) or the global
+// samples of class qk. self_r2 >= 0 (SynthesisInput::disocclude_object): the global object
+// samples within sqrt(self_r2) of the target's own surface point get q = 0 (self_q: scratch).
+void SumCandidates(const Candidates& cs, const LocalDomain* local, int qk, const float* t, const Kernel& k,
+                   float self_r2, std::vector<float>* self_q, Accum* acc) {
+  const Soa& g = cs.Global(qk);
+  const float* gf[kNumFeatures];
+  for (int i = 0; i < kNumFeatures; ++i) gf[i] = g.f(i);
+  if (self_r2 >= 0) {
+    self_q->resize(g.n());
+    for (size_t i = 0; i < g.n(); ++i) {
+      const float d0 = gf[kU0][i] - t[kU0], d1 = gf[kU1][i] - t[kU1], d2 = gf[kU2][i] - t[kU2];
+      (*self_q)[i] = d0 * d0 + d1 * d1 + d2 * d2 > self_r2 ? gf[kQ][i] : 0.0f;
+    }
+    gf[kQ] = self_q->data();
+  }
+  float cscale = 1.0f;
+  if (k.normalise) {
+    float m = 0.0f;
+    if (!local) {
+      m = MaxC(gf, 0, g.n(), t, k.wn, k.eps, qk, m);
+    } else {
+      for (int r = 0; r < local->num_dense; ++r)
+        m = MaxC(cs.full, local->dense[r].begin, local->dense[r].end, t, k.wn, k.eps, qk, m);
+      for (const auto& [b, e] : local->window_rows) m = MaxC(cs.wgrid, b, e, t, k.wn, k.eps, qk, m);
+    }
+    if (!(m > 0)) return;
+    cscale = 1.0f / m;
+  }
+  if (!local) {
+    Accumulate(gf, 0, g.n(), t, k.wn, k.eps, qk, k.power, k.sexp, acc, cscale);
+  } else {
+    for (int r = 0; r < local->num_dense; ++r)
+      Accumulate(cs.full, local->dense[r].begin, local->dense[r].end, t, k.wn, k.eps, qk, k.power, k.sexp, acc,
+                 cscale);
+    for (const auto& [b, e] : local->window_rows)
+      Accumulate(cs.wgrid, b, e, t, k.wn, k.eps, qk, k.power, k.sexp, acc, cscale);
+  }
+}
+
+}  // namespace
+
 SynthesisResult GuidedReconstruction(const SynthesisInput& input, const GuidedOptions& options,
                                      const GuidedSampling& sampling) {
   synth_internal::RequireValid(input);
@@ -362,59 +507,35 @@ SynthesisResult GuidedReconstruction(const SynthesisInput& input, const GuidedOp
   const Flow flow = ComputeFlow(gt, gs, input.source, fo);
   const cv::Mat q = SamplingQuality(gs, input.source);
   const int W1 = input.source.width, H1 = input.source.height;
-  // Eq. 1 averages the photo's values f1 themselves, i.e. sRGB-encoded (as the paper's GPU
-  // implementation sums the image). Averaging linear radiance instead brightens every mixture
-  // (black and white average to sRGB 188, not 128), which washes out all pixels reconstructed
-  // from many candidates: the disoccluded ones and the surroundings.
-  cv::Mat f1(H1, W1, CV_32FC3);
-  for (int y = 0; y < H1; ++y)
-    for (int x = 0; x < W1; ++x) {
-      const cv::Vec3b b = input.photo.at<cv::Vec3b>(y, x);
-      f1.at<cv::Vec3f>(y, x) = cv::Vec3f(b[2] / 255.0f, b[1] / 255.0f, b[0] / 255.0f);
-    }
 
   const BoundingBox bb = input.scene->WorldBounds();
-  const Eigen::Vector3f bmin = bb.min;
-  const float inv_extent = 1.0f / std::max(1e-6f, bb.Size().maxCoeff());
-  const Weights w{static_cast<float>(options.w_p), static_cast<float>(options.w_n), static_cast<float>(options.w_r),
-                  static_cast<float>(options.w_L), static_cast<float>(options.w_l)};
-  const float inv_dim = 1.0f / std::max(W1, H1);
+  FeatureFrame fr;
+  fr.bmin = bb.min;
+  fr.inv_extent = 1.0f / std::max(1e-6f, bb.Size().maxCoeff());
+  fr.w = {static_cast<float>(options.w_p), static_cast<float>(options.w_n), static_cast<float>(options.w_r),
+          static_cast<float>(options.w_L), static_cast<float>(options.w_l)};
+  fr.inv_dim = 1.0f / std::max(W1, H1);
 
-  // Full-resolution source features.
-  Soa full;
-  full.rows = H1;
-  full.cols = W1;
-  full.data.assign(full.n() * kNumFeatures, 0.0f);
-  ParallelForRange(0, H1, [&](int64_t lo, int64_t hi) {
-    float fv[kNumFeatures];
-    for (int y = static_cast<int>(lo); y < hi; ++y)
-      for (int x = 0; x < W1; ++x) {
-        const size_t i = static_cast<size_t>(y) * W1 + x;
-        if (!PixelFeatures(gs, x, y, bmin, inv_extent, w, inv_dim, fv)) continue;  // q stays 0
-        const bool object = gs.mask.at<uint8_t>(y, x) != 0;
-        fv[kQ] = object ? q.at<float>(y, x) : 0.0f;
-        fv[kQB] = object ? 0.0f : q.at<float>(y, x);
-        const cv::Vec3f c = f1.at<cv::Vec3f>(y, x);
-        fv[kC0] = c[0], fv[kC1] = c[1], fv[kC2] = c[2];
-        for (int k = 0; k < kNumFeatures; ++k) full.data[k * full.n() + i] = fv[k];
-      }
-  });
-
+  Candidates cs;
+  cs.full = SourceFeatures(input, gs, q, fr);
+  cs.W1 = W1;
+  cs.H1 = H1;
   const double scale = std::max(W1, H1) / 512.0;
   const int window = std::max(1, static_cast<int>(std::lround(options.window * scale)));
-  const int half = window / 2;
-  const int wstride = std::max(1, static_cast<int>(std::lround(sampling.window_stride * scale)));
-  const Soa wgrid = Subsample(full, wstride);
+  cs.half = window / 2;
+  cs.wstride = std::max(1, static_cast<int>(std::lround(sampling.window_stride * scale)));
+  cs.woff = cs.wstride / 2;
+  cs.wgrid = Subsample(cs.full, cs.wstride);
   const int64_t budget = static_cast<int64_t>(sampling.global_samples) * sampling.global_samples;
-  const Soa gobject = ClassSamples(full, kQ, budget), gbackground = ClassSamples(full, kQB, budget);
-  const int woff = wstride / 2;
+  cs.object = ClassSamples(cs.full, kQ, budget);
+  cs.background = ClassSamples(cs.full, kQB, budget);
 
+  Kernel k;
   const double sd = options.s;
-  const int power = (sd == std::floor(sd) && sd >= 1 && sd <= 8) ? static_cast<int>(sd) : 0;
-  const bool normalise = sd > kDirectMaxS;
-  const float sexp = static_cast<float>(sd);
-  const float eps = 1e-4f;
-  const float wn = w.wn;
+  k.power = (sd == std::floor(sd) && sd >= 1 && sd <= 8) ? static_cast<int>(sd) : 0;
+  k.normalise = sd > kDirectMaxS;
+  k.sexp = static_cast<float>(sd);
+  k.wn = fr.w.wn;
   // SynthesisInput::disocclude_object: object pixels take the disoccluded path, without the
   // candidates within disocclude_object of their own surface point (synth.h).
   const bool self_disocclude = input.disocclude_object >= 0;
@@ -426,93 +547,34 @@ SynthesisResult GuidedReconstruction(const SynthesisInput& input, const GuidedOp
       0, H2,
       [&](int64_t lo, int64_t hi) {
         float t[kNumFeatures];
-        std::vector<std::pair<size_t, size_t>> window_rows;
-        std::vector<float> self_q;  // q of the object samples with the own neighbourhood set to 0
+        LocalDomain local;
+        std::vector<float> self_q;
         for (int y = static_cast<int>(lo); y < hi; ++y)
           for (int x = 0; x < W2; ++x) {
-            if (!PixelFeatures(gt, x, y, bmin, inv_extent, w, inv_dim, t)) continue;
-            for (int k = kN0; k <= kN2; ++k) t[k] *= wn;
+            if (!PixelFeatures(gt, x, y, fr.bmin, fr.inv_extent, fr.w, fr.inv_dim, t)) continue;
+            for (int c = kN0; c <= kN2; ++c) t[c] *= k.wn;
             // Locality against the projection of p2 into the photo (see the header).
             const cv::Vec3f p2 = gt.position.at<cv::Vec3f>(y, x);
             const Eigen::Vector3d pc = input.source.ToCamera(Eigen::Vector3d(p2[0], p2[1], p2[2]));
             if (pc.z() > 1e-9) {
               const Eigen::Vector2d uv = input.source.Project(Eigen::Vector3d(p2[0], p2[1], p2[2]));
-              t[kX] = w.wl * static_cast<float>(uv.x()) * inv_dim;
-              t[kY] = w.wl * static_cast<float>(uv.y()) * inv_dim;
+              t[kX] = fr.w.wl * static_cast<float>(uv.x()) * fr.inv_dim;
+              t[kY] = fr.w.wl * static_cast<float>(uv.y()) * fr.inv_dim;
             }
             // Object pixels draw on object pixels, background on background (see the header).
             const int qk = gt.mask.at<uint8_t>(y, x) ? kQ : kQB;
             const bool self = self_disocclude && qk == kQ;
-            // The sum domain as ranges of Soa elements (see the header).
-            struct Span {
-              const Soa* soa;
-              size_t begin, end;
-            };
-            Span ranges[3];
-            int nr = 0;
-            window_rows.clear();
-            const cv::Vec2f sxy = flow.source_xy.at<cv::Vec2f>(y, x);
-            if (flow.visible.at<uint8_t>(y, x) && !self) {
-              const int cx = std::clamp(static_cast<int>(sxy[0]), 0, W1 - 1);
-              const int cy = std::clamp(static_cast<int>(sxy[1]), 0, H1 - 1);
-              // Dense 3x3 around the correspondence.
-              for (int yy = std::max(0, cy - 1); yy <= std::min(H1 - 1, cy + 1); ++yy) {
-                const size_t b = static_cast<size_t>(yy) * W1;
-                ranges[nr++] = {&full, b + std::max(0, cx - 1), b + std::min(W1 - 1, cx + 1) + 1};
-              }
-              // Strided window: grid indices i with i*wstride + woff in [c - half, c + half).
-              auto lo_idx = [&](int p) {
-                return std::max(0, static_cast<int>(std::ceil((p - half - woff) / static_cast<double>(wstride))));
-              };
-              auto hi_idx = [&](int p, int n) {
-                return std::min(n - 1, static_cast<int>(std::floor((p + half - 1 - woff) / static_cast<double>(wstride))));
-              };
-              const int i0 = lo_idx(cx), i1 = hi_idx(cx, wgrid.cols);
-              const int j0 = lo_idx(cy), j1 = hi_idx(cy, wgrid.rows);
-              if (i0 <= i1)  // rows j0..j1 of the window grid, one range each
-                for (int j = j0; j <= j1; ++j) {
-                  const size_t b = static_cast<size_t>(j) * wgrid.cols;
-                  window_rows.push_back({b + i0, b + i1 + 1});
-                }
-            }
-            auto sum = [&](bool global, Accum* acc) {
-              const Soa& g = qk == kQ ? gobject : gbackground;
-              const float* gf[kNumFeatures];
-              for (int k = 0; k < kNumFeatures; ++k) gf[k] = g.f(k);
-              if (self) {
-                // q = 0 for the candidates near the target's own surface point.
-                self_q.resize(g.n());
-                for (size_t i = 0; i < g.n(); ++i) {
-                  const float d0 = gf[kU0][i] - t[kU0], d1 = gf[kU1][i] - t[kU1], d2 = gf[kU2][i] - t[kU2];
-                  self_q[i] = d0 * d0 + d1 * d1 + d2 * d2 > self_r2 ? gf[kQ][i] : 0.0f;
-                }
-                gf[kQ] = self_q.data();
-              }
-              float cscale = 1.0f;
-              if (normalise) {
-                float m = 0.0f;
-                if (global) {
-                  m = MaxC(gf, 0, g.n(), t, wn, eps, qk, m);
-                } else {
-                  for (int r = 0; r < nr; ++r) m = MaxC(*ranges[r].soa, ranges[r].begin, ranges[r].end, t, wn, eps, qk, m);
-                  for (const auto& [b, e] : window_rows) m = MaxC(wgrid, b, e, t, wn, eps, qk, m);
-                }
-                if (!(m > 0)) return;
-                cscale = 1.0f / m;
-              }
-              if (global) {
-                Accumulate(gf, 0, g.n(), t, wn, eps, qk, power, sexp, acc, cscale);
-              } else {
-                for (int r = 0; r < nr; ++r)
-                  Accumulate(*ranges[r].soa, ranges[r].begin, ranges[r].end, t, wn, eps, qk, power, sexp, acc, cscale);
-                for (const auto& [b, e] : window_rows) Accumulate(wgrid, b, e, t, wn, eps, qk, power, sexp, acc, cscale);
-              }
-            };
+            const float r2 = self ? self_r2 : -1.0f;
+            // Visible in the photo: the local domain first; the global samples when it gives nothing.
             Accum acc;
-            if (nr > 0) sum(false, &acc);
+            if (flow.visible.at<uint8_t>(y, x) && !self) {
+              const cv::Vec2f sxy = flow.source_xy.at<cv::Vec2f>(y, x);
+              MakeLocalDomain(cs, sxy[0], sxy[1], &local);
+              SumCandidates(cs, &local, qk, t, k, r2, &self_q, &acc);
+            }
             if (!(acc.w > 0)) {
               acc = Accum();
-              sum(true, &acc);
+              SumCandidates(cs, nullptr, qk, t, k, r2, &self_q, &acc);
             }
             if (acc.w > 0) {
               // f1 is RGB; the output BGR.

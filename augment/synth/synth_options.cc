@@ -28,7 +28,7 @@ std::vector<OptionError> ReflectanceMapOptions::Errors() const {
 std::vector<OptionError> SynthesisOptions::Errors() const {
   std::vector<OptionError> e;
   Rules r(&e);
-  r.OneOf("method", method, {"guided", "reflectance-map", "projective", "projective-inpaint"});
+  r.Named("method", method);
   r.Within("resolution", resolution, 32, 8192, "pixels");
   r.Within("inpaint_radius", inpaint_radius, 0, 100, "pixels");
   Nested(&e, "guided", guided);

@@ -26,8 +26,18 @@ struct ReflectanceMapOptions : Checkable<ReflectanceMapOptions> {
   double unobserved_weight = 1e-4; // q_i for pixels of other materials
   std::vector<OptionError> Errors() const;
 };
+// The novel-view synthesis method (synth.h): 3D-model-guided appearance transfer (Sec. 5.1),
+// per-material reflectance maps (Sec. 5.2), or the projective baselines.
+enum class SynthesisMethod { kGuided, kReflectanceMap, kProjective, kProjectiveInpaint };
+template <>
+struct EnumNames<SynthesisMethod> {
+  static constexpr std::array<std::pair<SynthesisMethod, const char*>, 4> kTable{
+      {{SynthesisMethod::kGuided, "guided"}, {SynthesisMethod::kReflectanceMap, "reflectance-map"},
+       {SynthesisMethod::kProjective, "projective"}, {SynthesisMethod::kProjectiveInpaint, "projective-inpaint"}}};
+};
+
 struct SynthesisOptions : Checkable<SynthesisOptions> {
-  std::string method = "guided";  // guided | reflectance-map | projective | projective-inpaint
+  SynthesisMethod method = SynthesisMethod::kGuided;  // guided | reflectance-map | projective | projective-inpaint
   int resolution = 512;           // working resolution (longest side) of the synthesis
   GuidedOptions guided;
   ReflectanceMapOptions reflectance_map;

@@ -46,21 +46,21 @@ SynthesisResult Synthesize(const SynthesisInput& input, const SynthesisOptions& 
   }
   if (st < 1.0) in.target = input.target.Scaled(st);
   SynthesisResult r;
-  if (options.method == "guided") {
-    r = GuidedReconstruction(in, options.guided);
-  } else if (options.method == "reflectance-map") {
-    r = ReflectanceMapSynthesis(in, options.reflectance_map);
-  } else if (input.disocclude_object >= 0 && options.method.rfind("projective", 0) == 0) {
+  const SynthesisMethod method = options.method;
+  const bool projective = method == SynthesisMethod::kProjective || method == SynthesisMethod::kProjectiveInpaint;
+  if (input.disocclude_object >= 0 && projective) {
     // Projective texturing can only copy along the flow: nothing to do with the object disoccluded.
-    throw InputError(Str("synthesis method '", options.method, "': cannot reconstruct an object treated as disoccluded "
+    throw InputError(Str("synthesis method '", EnumName(method), "': cannot reconstruct an object treated as disoccluded "
                          "(disocclude_object; use guided or reflectance-map)"));
-  } else if (options.method == "projective") {
-    r = ProjectiveTexturing(in);
-  } else if (options.method == "projective-inpaint") {
-    r = ProjectiveInpaint(in, options.inpaint_radius);
-  } else {
-    throw InputError(Str("synthesis method: '", options.method,
-                         "' is not one of guided, reflectance-map, projective, projective-inpaint"));
+  }
+  switch (method) {
+    case SynthesisMethod::kGuided: r = GuidedReconstruction(in, options.guided); break;
+    case SynthesisMethod::kReflectanceMap: r = ReflectanceMapSynthesis(in, options.reflectance_map); break;
+    case SynthesisMethod::kProjective: r = ProjectiveTexturing(in); break;
+    case SynthesisMethod::kProjectiveInpaint: r = ProjectiveInpaint(in, options.inpaint_radius); break;
+    default:
+      throw InputError(Str("synthesis method ", static_cast<int>(method), " is not one of ",
+                           EnumChoices<SynthesisMethod>()));
   }
   if (st < 1.0) {
     const cv::Size size(input.target.width, input.target.height);

@@ -22,7 +22,7 @@ constexpr double kInf = std::numeric_limits<double>::infinity();
 
 
 // Valid root positions [lo, hi) along one axis: those whose part anchor 2 r + off lies in
-// [0, n), clipped to [0, count) (score.cc's AnchorRange).
+// [0, n), clipped to [0, count) (distance_transform.cc's AnchorRange).
 void AnchorRange(int off, int n, int count, int* lo, int* hi) {
   auto floor_div2 = [](int v) { return v >= 0 ? v / 2 : -((-v + 1) / 2); };
   *lo = std::max(0, -floor_div2(off));
@@ -80,8 +80,8 @@ FhogMap Project(const FhogMap& map, const DpmCascade& cas) {
 }
 
 // The part's distance-transformed value at displacement (dx, dy) = q - anchor, with the
-// arithmetic of score.cc's Dt1dAt (x pass then y pass, each in double, rounded to float), so
-// the maximum over q equals ScoreLevel's transformed response bit for bit.
+// arithmetic of distance_transform.cc's Dt1dAt (x pass then y pass, each in double, rounded to
+// float), so the maximum over q equals ScoreLevel's transformed response bit for bit.
 inline float DefContrib(float resp, const std::array<double, 4>& def, int dx, int dy) {
   const double ddx = dx, ddy = dy;
   const float tx = static_cast<float>(resp - (def[0] * ddx + def[1] * ddx * ddx));

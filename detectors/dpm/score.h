@@ -28,7 +28,7 @@ struct ScoreMap {
 // for 0 <= y <= map.rows - filter.rows, 0 <= x <= map.cols - filter.cols (an empty map if the
 // filter does not fit). Requires equal channel counts. Each filter row is one dot product
 // over filter.cols * channels contiguous floats (the map's cells are contiguous too), summed
-// in a fixed order (score.cc: "by rows"): the result depends neither on threads nor on the
+// in a fixed order (correlate.cc: "by rows"): the result depends neither on threads nor on the
 // instruction set (core/isa.h: AVX-512, AVX2 and scalar give the same bits).
 ScoreMap Correlate(const FhogMap& map, const FhogMap& filter);
 
@@ -37,7 +37,7 @@ ScoreMap CorrelateNaive(const FhogMap& map, const FhogMap& filter);
 
 // Correlate for several filters of one shape (rows, cols, channels == map.channels) at once:
 // (*out)[k] equals Correlate(map, *filters[k]) up to float rounding (another summation
-// order, score.cc's "tiled" arithmetic when filter.cols * channels is a multiple of 8: one
+// order, correlate.cc's "tiled" arithmetic when filter.cols * channels is a multiple of 8: one
 // 16- or 8-lane accumulator per output over the whole filter, reduced once). The map cells
 // loaded for one output are shared by up to 4 filters (register tiling), which is what makes
 // the parts of all components of a level cheap. Deterministic: fixed order, no threads, the

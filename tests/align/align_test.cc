@@ -325,16 +325,16 @@ TEST(QueryMask, NeverClaimsExcludedPixels) {
   cv::Mat exclude(photo.size(), CV_8UC1, cv::Scalar(0));
   exclude(cv::Rect(90, 20, 50, 80)).setTo(255);  // another instance over its right part
   const Box box{41, 31, 120, 90};
-  for (const std::string method : {"box", "grabcut"}) {
+  for (const QueryMaskMethod method : {QueryMaskMethod::kBox, QueryMaskMethod::kGrabCut}) {
     const cv::Mat plain = QueryMask(photo, box, method);
     const cv::Mat m = QueryMask(photo, box, method, exclude);
-    EXPECT_EQ(cv::countNonZero(m & exclude), 0) << method;
-    EXPECT_GT(cv::countNonZero(plain & exclude), 0) << method;
+    EXPECT_EQ(cv::countNonZero(m & exclude), 0) << EnumName(method);
+    EXPECT_GT(cv::countNonZero(plain & exclude), 0) << EnumName(method);
     // Outside the excluded part the object is still found: the box's left 50 columns.
-    EXPECT_GE(cv::countNonZero(m(cv::Rect(40, 30, 50, 60))), 0.9 * 50 * 60) << method;
+    EXPECT_GE(cv::countNonZero(m(cv::Rect(40, 30, 50, 60))), 0.9 * 50 * 60) << EnumName(method);
   }
   const cv::Mat bad(10, 10, CV_8UC1, cv::Scalar(0));
-  EXPECT_ANY_THROW(QueryMask(photo, box, "box", bad));
+  EXPECT_ANY_THROW(QueryMask(photo, box, QueryMaskMethod::kBox, bad));
 }
 
 TEST(BorderSides, FindsTheSidesOnTheImageBorder) {
@@ -395,7 +395,7 @@ TEST(AlignmentCost, IgnoresExcludedPixelsAndTheOutsideOfTruncatedSides) {
   ASSERT_FALSE(BorderSides(o.box, 400, 300).right);
   const Mesh mesh = LoadMesh("sh3d:Scopia/peugeot-308");
   AlignmentOptions ao = s.align;
-  ao.mask = "annotation";  // the query mask is the visible silhouette, as annotated
+  ao.mask = QueryMaskMethod::kAnnotation;  // the query mask is the visible silhouette, as annotated
   auto cost = [&](const cv::Mat& photo, const cv::Mat& mask, const cv::Mat& exclude, const BoxSides& trunc,
                   const Camera& cam) {
     AlignQuery q;

@@ -3,7 +3,7 @@
 // and cascade) and trained model files. Each path this CPU has is forced in turn
 // (SetIsaOverride, and VIEWAUG_ISA for the CLI) on the same input and the bytes compared; a
 // path the CPU lacks is skipped with a message. The filter responses are also checked against
-// the documented summation order (score.cc), written out here with std::fma.
+// the documented summation order (correlate.cc), written out here with std::fma.
 #include <algorithm>
 #include <cmath>
 #include <cstring>
@@ -61,7 +61,7 @@ std::string Bytes(const std::vector<float>& v) {
   return std::string(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(float));
 }
 
-// score.cc's documented order, independent of its kernels: W = 16 lanes when
+// correlate.cc's documented order, independent of its kernels: W = 16 lanes when
 // n = cols * channels is a multiple of 16, else 8; lane l accumulates fma over
 // i = l, l + W, ... of every filter row (tiled); lanes reduced pairwise (l, l + W/2) down to 4,
 // then (u0 + u1) + (u2 + u3).

@@ -281,7 +281,7 @@ SelfScene MakeSelfScene() {
 TEST(PilotSynthesis, GuidedSelfResynthesisCopiesNothingFromTheOwnLocation) {
   SelfScene s = MakeSelfScene();
   SynthesisOptions so;
-  so.method = "guided";
+  so.method = SynthesisMethod::kGuided;
   const SynthesisResult normal = Synthesize(s.in, so);
   s.in.disocclude_object = 0.1;
   const SynthesisResult self = Synthesize(s.in, so);
@@ -305,7 +305,7 @@ TEST(PilotSynthesis, GuidedSelfResynthesisCopiesNothingFromTheOwnLocation) {
 TEST(PilotSynthesis, ReflectanceMapHoldsByConstructionAndProjectiveIsRejected) {
   SelfScene s = MakeSelfScene();
   SynthesisOptions so;
-  so.method = "reflectance-map";
+  so.method = SynthesisMethod::kReflectanceMap;
   const SynthesisResult plain = Synthesize(s.in, so);
   s.in.disocclude_object = 0.1;
   const SynthesisResult self = Synthesize(s.in, so);
@@ -313,9 +313,9 @@ TEST(PilotSynthesis, ReflectanceMapHoldsByConstructionAndProjectiveIsRejected) {
   EXPECT_EQ(cv::countNonZero(cv::Mat(plain.image != self.image).reshape(1)), 0);
   // ... and they do not follow the photo's texture.
   EXPECT_LT(std::abs(Correlation(self.image, s.in.photo, s.mask)), 0.25);
-  so.method = "projective";
+  so.method = SynthesisMethod::kProjective;
   EXPECT_THROW(Synthesize(s.in, so), InputError);
-  so.method = "projective-inpaint";
+  so.method = SynthesisMethod::kProjectiveInpaint;
   EXPECT_THROW(Synthesize(s.in, so), InputError);
 }
 

@@ -7,8 +7,9 @@
 //   detectors    detectors/                                                 -> datasets
 //   eval         eval/ (the scorer)                                         -> datasets
 //   augment      augment/ algorithms and the manifest-free pipeline stages  -> detectors
-//   manifest     datasets_manifest/manifest.h, options.h, manifest.cc       -> augment, eval
-//   pipeline     augment/pipeline/augment.*, align_setup.* (the job)        -> manifest
+//   manifest     datasets_manifest/manifest*, options.h                     -> augment, eval
+//   pipeline     augment/pipeline/augment.*, finalize.*, aligners.*,
+//                align_setup.* (the job)                                    -> manifest
 //   experiment   experiment/                                                -> pipeline
 //   apps         apps/                                                      -> everything
 //
@@ -38,14 +39,15 @@ std::string LayerOf(const std::string& rel) {
   auto starts = [&](const char* p) { return rel.rfind(p, 0) == 0; };
   if (starts("core/")) return "core";
   if (starts("datasets_manifest/")) {
-    for (const char* m : {"datasets_manifest/manifest.", "datasets_manifest/options."})
+    for (const char* m : {"datasets_manifest/manifest.", "datasets_manifest/manifest_", "datasets_manifest/options."})
       if (starts(m)) return "manifest";
     return "datasets";
   }
   if (starts("detectors/")) return "detectors";
   if (starts("eval/")) return "eval";
   if (starts("augment/")) {
-    for (const char* p : {"augment/pipeline/augment.", "augment/pipeline/align_setup."})
+    for (const char* p : {"augment/pipeline/augment.", "augment/pipeline/finalize.",
+                          "augment/pipeline/aligners.", "augment/pipeline/align_setup."})
       if (starts(p)) return "pipeline";
     return "augment";
   }

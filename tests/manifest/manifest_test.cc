@@ -62,7 +62,7 @@ TEST(Manifest, MinimalGetsDefaults) {
   EXPECT_EQ(m.classes[0].models, std::vector<std::string>{(kData / "meshes" / "cube.obj").lexically_normal().string()});
   EXPECT_EQ(m.classes[0].parts, 8);
   EXPECT_EQ(m.seed, 0u);
-  EXPECT_EQ(m.synthesis.method, "guided");
+  EXPECT_EQ(m.synthesis.method, SynthesisMethod::kGuided);
   EXPECT_DOUBLE_EQ(m.synthesis.guided.w_r, 2.0);
   EXPECT_EQ(m.views.count, 28);
   EXPECT_FALSE(m.views.focal_mm.has_value());
@@ -86,16 +86,16 @@ TEST(Manifest, FullFillsEveryStruct) {
   EXPECT_FALSE(m.output.provenance);
   EXPECT_EQ(m.render.ao_samples, 8);
   EXPECT_TRUE(m.render.supersample);
-  EXPECT_EQ(m.alignment.mask, "box");
+  EXPECT_EQ(m.alignment.mask, QueryMaskMethod::kBox);
   EXPECT_DOUBLE_EQ(m.alignment.focal_mm[1], 100);
-  EXPECT_EQ(m.synthesis.method, "reflectance-map");
+  EXPECT_EQ(m.synthesis.method, SynthesisMethod::kReflectanceMap);
   EXPECT_DOUBLE_EQ(m.synthesis.guided.w_p, 0.02);
   EXPECT_DOUBLE_EQ(m.synthesis.guided.w_n, 1.0);  // untouched default beside a set value
   EXPECT_EQ(m.synthesis.reflectance_map.directions, 16);
-  EXPECT_EQ(m.views.strategy, "grid");
+  EXPECT_EQ(m.views.strategy, ViewStrategy::kGrid);
   ASSERT_TRUE(m.views.focal_mm.has_value());
   EXPECT_DOUBLE_EQ((*m.views.focal_mm)[0], 35);
-  EXPECT_EQ(m.composite.mode, "paste-negative");
+  EXPECT_EQ(m.composite.mode, CompositeMode::kPasteNegative);
   EXPECT_EQ(m.detector.parts, 0);
   ASSERT_EQ(m.experiment.rows.size(), 2u);
   EXPECT_TRUE(m.experiment.rows[1].synth);
@@ -141,7 +141,7 @@ TEST(ManifestExamples, ViewbenchMultiPascal3dIsValid) {
   const auto problems = ValidateManifest(example, &m);
   ASSERT_TRUE(problems.empty()) << problems[0];
   EXPECT_EQ(m.datasets[0].format, "pascal3d");
-  EXPECT_EQ(m.alignment.source, "annotation");
+  EXPECT_EQ(m.alignment.source, AlignSource::kAnnotation);
   EXPECT_EQ(m.output.formats.back(), "pascal3d");
 }
 

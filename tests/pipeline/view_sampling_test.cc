@@ -58,7 +58,7 @@ TEST(ViewSampling, Deterministic) {
 
 TEST(ViewSampling, GridCoversTheLattice) {
   ViewSamplingOptions o;
-  o.strategy = "grid";
+  o.strategy = ViewStrategy::kGrid;
   o.count = 24;
   o.azimuth = {0, 360};
   o.elevation = {0, 60};
@@ -78,7 +78,7 @@ TEST(ViewSampling, GridCoversTheLattice) {
 
 TEST(ViewSampling, RareFillsEmptyBins) {
   ViewSamplingOptions o;
-  o.strategy = "rare";
+  o.strategy = ViewStrategy::kRare;
   o.count = 28;
   o.azimuth = {0, 360};
   o.elevation = {0, 60};

@@ -119,7 +119,7 @@ void Save(const std::string& name, const cv::Mat& img) {
 void ExpectMaterialColours(const std::string& method) {
   Fixture f = Make(0, 180, 96, 0, false);
   SynthesisOptions opt;
-  opt.method = method;
+  ASSERT_TRUE(ParseEnum(method, &opt.method)) << method;
   const SynthesisResult r = Synthesize(f.input, opt);
   const cv::Mat truth = Photo(*f.scene, f.input.target, false);
   RenderOptions go;
@@ -219,6 +219,25 @@ TEST(SynthTwoMaterials, ProjectiveLeavesDisocclusionsBlackAndInpaintFillsThem) {
   cv::cvtColor(pi.image, grey_i, cv::COLOR_BGR2GRAY);
   EXPECT_EQ(cv::mean(grey, holes)[0], 0.0);
   EXPECT_GT(cv::mean(grey_i, holes)[0], 10.0);
+}
+
+// The perceptual reflectance's L*a*b* part is hand-written (guided.cc: one material per call,
+// inside the per-pixel feature loop); it must agree with OpenCV's linear-RGB -> Lab on a grid of
+// colours, edges of the gamut included.
+TEST(SynthReflectance, LabAgreesWithOpenCv) {
+  double worst = 0;
+  for (float r = 0; r <= 1.0001f; r += 0.125f)
+    for (float g = 0; g <= 1.0001f; g += 0.125f)
+      for (float b = 0; b <= 1.0001f; b += 0.125f) {
+        const float kd[3] = {r, g, b}, ks[3] = {0, 0, 0};
+        float out[5];
+        PerceptualReflectance(kd, ks, 10.0f, out);
+        cv::Mat rgb(1, 1, CV_32FC3, cv::Scalar(r, g, b)), lab;
+        cv::cvtColor(rgb, lab, cv::COLOR_LRGB2Lab);
+        const cv::Vec3f want = lab.at<cv::Vec3f>(0, 0);
+        for (int c = 0; c < 3; ++c) worst = std::max(worst, std::abs(100.0 * out[c] - want[c]));
+      }
+  EXPECT_LT(worst, 0.05) << "largest |L*a*b*| difference against cv::cvtColor(COLOR_LRGB2Lab)";
 }
 
 TEST(SynthDirections, HemiOctahedralRoundTrip) {
@@ -370,7 +389,7 @@ TEST(SynthDeterminism, OneAndTwoThreadsGiveIdenticalBytes) {
   Fixture f = Make(0, 60, 80, 20);
   for (const char* method : {"guided", "reflectance-map", "projective-inpaint"}) {
     SynthesisOptions opt;
-    opt.method = method;
+    ASSERT_TRUE(ParseEnum(std::string(method), &opt.method)) << method;
     SynthesisResult one, two;
     {
       ThreadScope t(1);
@@ -416,7 +435,7 @@ TEST(SynthDeterminism, EveryInstructionSetGivesTheSameBits) {
     }
     for (double s : {3.0, 2.5}) {
       SynthesisOptions opt;
-      opt.method = "guided";
+      opt.method = SynthesisMethod::kGuided;
       opt.guided.s = s;
       const SynthesisResult r = Synthesize(f.input, opt);
       got.emplace_back(reinterpret_cast<const char*>(r.image.data), r.image.total() * r.image.elemSize());
@@ -444,7 +463,7 @@ TEST(SynthCache, CachedViewsAreByteIdenticalAndNeverStale) {
   };
   for (const int resolution : {512, 48}) {  // 48 < 80: Synthesize works on a shrunk photo
     SynthesisOptions opt;
-    opt.method = "reflectance-map";
+    opt.method = SynthesisMethod::kReflectanceMap;
     opt.resolution = resolution;
     SynthesisCache cache;
     SynthesisInput cached = f.input;
@@ -477,11 +496,11 @@ TEST(SynthCache, CachedViewsAreByteIdenticalAndNeverStale) {
 TEST(SynthInput, BadInputIsReported) {
   Fixture f = Make(0, 60, 48);
   SynthesisOptions opt;
-  opt.method = "nonsense";
+  opt.method = static_cast<SynthesisMethod>(99);  // only a cast makes one; the manifest and CLI parse names
   EXPECT_THROW(Synthesize(f.input, opt), InputError);
   SynthesisInput bad = f.input;
   bad.photo = cv::Mat(10, 10, CV_8UC3);
-  opt.method = "guided";
+  opt.method = SynthesisMethod::kGuided;
   EXPECT_THROW(Synthesize(bad, opt), InputError);
 }
 

@@ -11,6 +11,7 @@
 #include "apps/viewaug/commands/cli_util.h"
 #include "augment/align/align.h"
 #include "augment/pipeline/align_setup.h"
+#include "augment/pipeline/augment.h"
 #include "core/error.h"
 #include "core/io.h"
 #include "core/parallel.h"
@@ -45,6 +46,7 @@ int RunAlign(const Args& args) {
       throw InputError(Str(db_path, ": no shape-view database; run `viewaug build-db ", manifest_path, "` first"));
     const ShapeViewDatabase db = LoadShapeViewDatabase(db_path);
     ShapeLibrary library(&db);
+    EnsureGeneratedDatasets(m, common.quiet);  // a "generated" dataset is made on first use, as augment does
     const std::string envmap = AlignEnvmap(m);
     std::vector<SetRef> sets = m.augment_sets;
     if (!set_name.empty()) sets = {m.ParseSetRef(set_name)};
@@ -92,7 +94,7 @@ int RunAlign(const Args& args) {
         q.image_id = rec.id;
         q.object_index = it.object;
         q.class_name = rec.objects[it.object].name;
-        if (m.alignment.mask == "annotation") {
+        if (m.alignment.mask == QueryMaskMethod::kAnnotation) {
           const cv::Mat idx = ReadIndexMask(it.ds->SegmentationPath(rec.id));
           q.mask = idx == (it.object + 1);
         }

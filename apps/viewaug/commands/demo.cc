@@ -85,7 +85,7 @@ int RunDemo(const Args& args) {
       std::cout << "  " << spec << ": " << mesh.triangles.size() << " triangles -> " << png.string() << "\n";
     }
     std::cout << "[5/5] experiment: augment " << m.augment_sets.size() << " set(s) with " << m.views.count
-              << " novel views per object (" << m.synthesis.method << ", alignment from " << m.alignment.source
+              << " novel views per object (" << EnumName(m.synthesis.method) << ", alignment from " << EnumName(m.alignment.source)
               << "), train the DPM detector per row and N, evaluate VOC AP\n";
     ExperimentRunOptions eo;
     eo.quiet = common.quiet;

@@ -54,13 +54,14 @@ int RunSynthesize(const Args& args) {
   CLI::App app{"Synthesize a novel view of a photographed object from its aligned 3D model", "viewaug synthesize"};
   std::string image, model, source_view, target_view, out, mask_out;
   SynthesisOptions opt;
+  std::string method = EnumName(opt.method);
   RenderOptions render;
   CommonOptions common;
   app.add_option("--image", image, "The photo (its size is the size of both cameras)")->required();
   app.add_option("--model", model, "Mesh file or sh3d:CATALOG/FOLDER, aligned to the photo")->required();
   app.add_option("--source-view", source_view, "The photo's view A,E,D,F[,R] (viewbench convention)")->required();
   app.add_option("--target-view", target_view, "The novel view A,E,D,F[,R]")->required();
-  app.add_option("--method", opt.method, "guided | reflectance-map | projective | projective-inpaint")
+  app.add_option("--method", method, "guided | reflectance-map | projective | projective-inpaint")
       ->capture_default_str();
   app.add_option("--out", out, "Output image (PNG)")->required();
   app.add_option("--mask-out", mask_out, "Output coverage mask of the object in the novel view (PNG)");
@@ -73,6 +74,7 @@ int RunSynthesize(const Args& args) {
     ThreadScope threads(common.threads);
     const ViewParams sv = ParseView(source_view, "--source-view");
     const ViewParams tv = ParseView(target_view, "--target-view");
+    if (!ParseEnum(method, &opt.method)) throw InputError("--method: " + NotOneOf<SynthesisMethod>(method));
     std::string why;
     if (!opt.Check(&why)) throw InputError(why);
     if (!render.Check(&why)) throw InputError(why);

@@ -1,0 +1,159 @@
+#include "augment/align/render_cost.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+
+#include <opencv2/imgproc.hpp>
+
+#include "augment/render/preview.h"
+#include "core/error.h"
+
+namespace viewaug::align_internal {
+
+// The photo camera restricted to `window` and resampled to w x h pixels.
+Camera WindowCamera(const Camera& photo, const PixelBox& window, int w, int h) {
+  Camera c = photo;
+  const double kx = w / window.w, ky = h / window.h;
+  c.width = w;
+  c.height = h;
+  c.fx = photo.fx * kx;
+  c.fy = photo.fy * ky;
+  c.cx = (photo.cx - window.x0) * kx;
+  c.cy = (photo.cy - window.y0) * ky;
+  return c;
+}
+
+// Squared FHOG distance weighted per cell (w: rows * cols weights in [0, 1]), divided by the
+// weighted number of values; 0 when every weight is 0.
+double WeightedMeanSquaredDistance(const FhogMap& a, const FhogMap& b, const std::vector<double>& w) {
+  VA_CHECK(a.rows == b.rows && a.cols == b.cols && a.channels == b.channels &&
+           w.size() == static_cast<size_t>(a.rows) * a.cols);
+  double s = 0, n = 0;
+  for (size_t c = 0; c < w.size(); ++c) {
+    if (w[c] <= 0) continue;
+    const float* pa = a.data.data() + c * a.channels;
+    const float* pb = b.data.data() + c * b.channels;
+    double sc = 0;
+    for (int k = 0; k < a.channels; ++k) {
+      const double d = static_cast<double>(pa[k]) - pb[k];
+      sc += d * d;
+    }
+    s += w[c] * sc;
+    n += w[c] * a.channels;
+  }
+  return n > 0 ? s / n : 0.0;
+}
+
+void RenderCost::Init(const cv::Mat& qlum, const cv::Mat& qmask_img, const PixelBox& qbox, const AlignCostOptions& co,
+                      const cv::Mat& exclude, const BoxSides& trunc) {
+  truncated = trunc;
+  const int w = Width(), h = Height();
+  if (!exclude.empty() || trunc.Any()) {
+    // Nearest photo pixel of each render pixel (the window's sampling, features.h).
+    ignore = cv::Mat(h, w, CV_8UC1, cv::Scalar(0));
+    const double sx = window.w / w, sy = window.h / h;
+    const int W = qlum.cols, H = qlum.rows;
+    for (int v = 0; v < h; ++v) {
+      const double y = window.y0 + (v + 0.5) * sy - 0.5;
+      for (int u = 0; u < w; ++u) {
+        const double x = window.x0 + (u + 0.5) * sx - 0.5;
+        const bool out = (trunc.left && x < -0.5) || (trunc.right && x > W - 0.5) ||
+                         (trunc.top && y < -0.5) || (trunc.bottom && y > H - 0.5);
+        bool ex = false;
+        if (!exclude.empty()) {
+          const int px = std::clamp(static_cast<int>(std::lround(x)), 0, W - 1);
+          const int py = std::clamp(static_cast<int>(std::lround(y)), 0, H - 1);
+          ex = exclude.at<uint8_t>(py, px) != 0;
+        }
+        ignore.at<uint8_t>(v, u) = out || ex;
+      }
+    }
+    if (cv::countNonZero(ignore) == 0) {
+      ignore.release();
+    } else {
+      // A FHOG cell reads gradients up to about one cell beyond its own pixels (bilinear
+      // binning, block normalisation): weigh it by the share of its pixels that are at least
+      // one cell away from every ignored pixel.
+      cv::Mat far;
+      cv::dilate(ignore, far, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(2 * cell + 1, 2 * cell + 1)));
+      cell_w.assign(static_cast<size_t>(grid.rows) * grid.cols, 0.0);
+      for (int r = 0; r < grid.rows; ++r)
+        for (int c = 0; c < grid.cols; ++c) {
+          const cv::Rect rc((c + 1) * cell, (r + 1) * cell, cell, cell);
+          cell_w[r * grid.cols + c] = 1.0 - static_cast<double>(cv::countNonZero(far(rc))) / rc.area();
+        }
+    }
+  }
+  q_lum = BoxFeatures(qlum, qbox, grid, cell);
+  q_mask = BoxFeatures(qmask_img, qbox, grid, cell);
+  auto energy = [&](const FhogMap& m) {
+    if (!cell_w.empty()) return WeightedMeanSquaredDistance(m, FhogMap(m.rows, m.cols, m.channels), cell_w);
+    double e = 0;
+    for (float v : m.data) e += static_cast<double>(v) * v;
+    return m.data.empty() ? 0.0 : e / m.data.size();
+  };
+  if (co.normalize) {
+    w_lum = 1.0 / std::max(energy(q_lum), 1e-6);
+    w_mask = 1.0 / std::max(energy(q_mask), 1e-6);
+  }
+  w_iou = co.mask_iou_weight;
+  w_border = co.border_weight;
+  if (w_iou > 0) q_cover = SampleWindow(qmask_img, window, grid, cell) > 127.0f;
+}
+
+double RenderCost::Distance(const FhogMap& a, const FhogMap& b) const {
+  return cell_w.empty() ? MeanSquaredDistance(a, b) : WeightedMeanSquaredDistance(a, b, cell_w);
+}
+
+double RenderCost::operator()(const Camera& photo_cam) const {
+  const int w = Width(), h = Height();
+  const GBuffer g = Render(*scene, WindowCamera(photo_cam, window, w, h), ro);
+  const FhogMap lum = ComputeFhog(RenderLuminance(g.radiance, g.mask), cell);
+  const FhogMap msk = ComputeFhog(MaskImage(g.mask), cell);
+  double c = w_lum * Distance(lum, q_lum) + w_mask * Distance(msk, q_mask);
+  const bool plain = ignore.empty() && !truncated.Any();
+  if (w_border > 0 && plain) {
+    // Covered share of the window's outer pixel ring: the silhouette reaches beyond the box
+    // grown by one cell, which the window cannot see (coarse pruning rejects such samples too).
+    int64_t on = 0;
+    for (int x = 0; x < w; ++x) on += (g.mask.at<uint8_t>(0, x) != 0) + (g.mask.at<uint8_t>(h - 1, x) != 0);
+    for (int y = 1; y + 1 < h; ++y) on += (g.mask.at<uint8_t>(y, 0) != 0) + (g.mask.at<uint8_t>(y, w - 1) != 0);
+    c += w_border * static_cast<double>(on) / (2 * (w + h) - 4);
+  } else if (w_border > 0) {
+    // The same share over the ring pixels that count: not on a truncated side, not ignored.
+    int64_t on = 0, n = 0;
+    auto at = [&](int x, int y) {
+      if (!ignore.empty() && ignore.at<uint8_t>(y, x)) return;
+      ++n;
+      on += g.mask.at<uint8_t>(y, x) != 0;
+    };
+    if (!truncated.top)
+      for (int x = 0; x < w; ++x) at(x, 0);
+    if (!truncated.bottom)
+      for (int x = 0; x < w; ++x) at(x, h - 1);
+    if (!truncated.left)
+      for (int y = 1; y + 1 < h; ++y) at(0, y);
+    if (!truncated.right)
+      for (int y = 1; y + 1 < h; ++y) at(w - 1, y);
+    if (n > 0) c += w_border * static_cast<double>(on) / n;
+  }
+  if (w_iou > 0) {
+    int64_t inter = 0, uni = 0;
+    for (int y = 0; y < h; ++y) {
+      const uint8_t* a = g.mask.ptr<uint8_t>(y);
+      const uint8_t* b = q_cover.ptr<uint8_t>(y);
+      const uint8_t* ig = ignore.empty() ? nullptr : ignore.ptr<uint8_t>(y);
+      for (int x = 0; x < w; ++x) {
+        if (ig && ig[x]) continue;
+        const bool ra = a[x] != 0, rb = b[x] != 0;
+        inter += ra && rb;
+        uni += ra || rb;
+      }
+    }
+    c += w_iou * (uni > 0 ? 1.0 - static_cast<double>(inter) / uni : 1.0);
+  }
+  return c;
+}
+
+}  // namespace viewaug::align_internal

@@ -1,0 +1,56 @@
+// The render-and-compare cost of the fine, flip and per-part stages (align.h's header comment:
+// Sec. 4.2.2's luminance and mask HOG distances, the box ring, the mask IoU, and the pixels of
+// occluded and truncated objects that take part in no term). Internal to augment/align.
+#pragma once
+
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "augment/align/align.h"
+#include "augment/align/features.h"
+#include "augment/render/gbuffer.h"
+#include "augment/render/scene.h"
+#include "core/camera.h"
+#include "detectors/features/fhog.h"
+
+namespace viewaug::align_internal {
+
+// The photo camera restricted to `window` and resampled to w x h pixels.
+Camera WindowCamera(const Camera& photo, const PixelBox& window, int w, int h);
+
+// Squared FHOG distance weighted per cell (w: rows * cols weights in [0, 1]), divided by the
+// weighted number of values; 0 when every weight is 0.
+double WeightedMeanSquaredDistance(const FhogMap& a, const FhogMap& b, const std::vector<double>& w);
+
+// Cost of a render against the query features (Sec. 4.2.2: luminance + mask HOG distance,
+// equal weights; see align.h and AlignCostOptions). Pixels marked in `ignore` (the query's
+// exclude mask and, beyond truncated box sides, the outside of the photo) take part in no term.
+struct RenderCost {
+  const RenderScene* scene = nullptr;
+  PixelBox window;
+  HogGrid grid;
+  int cell = 8;
+  FhogMap q_lum, q_mask;
+  double w_lum = 1, w_mask = 1;  // 1 / E per term when normalising, else 1
+  double w_iou = 0;
+  double w_border = 0;
+  cv::Mat q_cover;               // CV_8U 0/1 query mask at the render's resolution (w_iou > 0)
+  BoxSides truncated;            // ring sides not counted
+  cv::Mat ignore;                // CV_8U 0/1 at the render's resolution; empty = nothing ignored
+  std::vector<double> cell_w;    // FHOG cell weights (empty = all 1, the unweighted distance)
+  RenderOptions ro;
+
+  int Width() const { return (grid.cols + 2) * cell; }
+  int Height() const { return (grid.rows + 2) * cell; }
+
+  // exclude: CV_8U photo-size or empty; trunc: the box sides on the photo border.
+  void Init(const cv::Mat& qlum, const cv::Mat& qmask_img, const PixelBox& qbox, const AlignCostOptions& co,
+            const cv::Mat& exclude, const BoxSides& trunc);
+  // Mean squared FHOG distance, weighted by cell_w when set.
+  double Distance(const FhogMap& a, const FhogMap& b) const;
+  // The cost of the scene seen by photo_cam (photo size), rendered in the window.
+  double operator()(const Camera& photo_cam) const;
+};
+
+}  // namespace viewaug::align_internal
