@@ -5,6 +5,10 @@ option(VIEWAUG_BUILD_TESTS "Build the GoogleTest suite (registered with ctest)" 
 option(VIEWAUG_BUILD_BENCHMARKS "Build the Google Benchmark programs" ON)
 option(VIEWAUG_SANITIZE "Build with -fsanitize=address,undefined" OFF)
 option(VIEWAUG_TSAN "Build with -fsanitize=thread (scripts/test.sh --tsan)" OFF)
+# UBSan checks left out of a VIEWAUG_SANITIZE build (a -fno-sanitize= list, e.g. "alignment,null").
+# CI's sanitized pass leaves out these two: they instrument every pointer access and took a test
+# file's sanitized compile from 11 to 19 s; ASan still reports a null dereference (as a SEGV).
+set(VIEWAUG_UBSAN_EXCLUDE "" CACHE STRING "UBSan checks not compiled in (-fno-sanitize=LIST)")
 
 set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -34,6 +38,9 @@ if(VIEWAUG_SANITIZE)
   # compile and link time of the sanitized build, which is what CI waits for.
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -O1 -g1)
   add_link_options(-fsanitize=address,undefined)
+  if(VIEWAUG_UBSAN_EXCLUDE)
+    add_compile_options(-fno-sanitize=${VIEWAUG_UBSAN_EXCLUDE})
+  endif()
 endif()
 if(VIEWAUG_TSAN)
   if(VIEWAUG_SANITIZE)

@@ -13,7 +13,9 @@
 #                  function they reach runs sanitized in a test that stays (AugmentAlignTest.
 #                  AlignsEveryObject... builds a database, aligns, synthesizes; Experiment.
 #                  ResultsHold... trains and detects); the plain suite runs them all.
-#                  SANITIZE_CI_EXCLUDE (a ctest -E regex) overrides the list
+#                  SANITIZE_CI_EXCLUDE (a ctest -E regex) overrides the list. UBSan is compiled
+#                  without its alignment and null checks (SANITIZE_CI_UBSAN_EXCLUDE overrides;
+#                  ASan still catches a null dereference)
 #   --tsan         build in build-tsan with -fsanitize=thread and run the tests of the threaded
 #                  code: the pipeline, synthesis and detector tests less the two that train on
 #                  viewbench-cars, plus core's Parallel and Progress (TSAN_TESTS, a ctest -R
@@ -46,8 +48,12 @@ if [[ $mode == tsan ]]; then
   exec ctest --output-on-failure -j"$(nproc)" -R "${TSAN_TESTS:-^(Augment|PasteNegative|NegativeBackground|ViewSampling|Synth|Dpm(Cascade|Convolution|DistanceTransform|EndToEnd|ModelIo|Nms|Scoring|Solver)\.|IsaKernels|Parallel|Progress)}" "$@"
 fi
 build=${BUILD_DIR:-$root/build-asan}
+# --sanitize-ci compiles UBSan without its alignment and null checks (CMakeLists.txt:
+# VIEWAUG_UBSAN_EXCLUDE; they nearly double every sanitized compile); --sanitize has them all.
+ubsan_exclude=""
+if [[ $mode == sanitize-ci ]]; then ubsan_exclude=${SANITIZE_CI_UBSAN_EXCLUDE-alignment,null}; fi
 BUILD_TYPE=${SANITIZE_BUILD_TYPE:-RelWithDebInfo} "$root/scripts/build.sh" "$build" \
-  -DVIEWAUG_SANITIZE=ON -DVIEWAUG_BUILD_BENCHMARKS=OFF
+  -DVIEWAUG_SANITIZE=ON -DVIEWAUG_BUILD_BENCHMARKS=OFF -DVIEWAUG_UBSAN_EXCLUDE="$ubsan_exclude"
 # Leaks are errors; third-party libraries' one-time allocations are listed in lsan.supp.
 export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=1:abort_on_error=0:detect_stack_use_after_return=0}
 export LSAN_OPTIONS=${LSAN_OPTIONS:-suppressions=$root/scripts/lsan.supp:print_suppressions=0}
