@@ -306,9 +306,8 @@ struct QueryFeatures {
   const AlignQuery& query;
   PixelBox box;      // the query box in pixels
   HogGrid grid;      // its HOG grid (ChooseGrid)
-  cv::Mat mask;      // MakeQueryMask (0/1)
   cv::Mat lum;       // PhotoLuminance
-  cv::Mat mask_img;  // MaskImage(mask)
+  cv::Mat mask_img;  // MaskImage of the query mask (MakeQueryMask)
 };
 
 // a) coarse: the pruned samples of the query's class (pruning widened until some remain), scored
@@ -522,9 +521,9 @@ Alignment AlignObject(const ShapeViewDatabase& db, ShapeLibrary& shapes, const A
     throw InputError(Str(query.image_id, " object ", query.object_index, ": box is outside the photo"));
 
   auto t0 = Clock::now();
-  q.mask = MakeQueryMask(query, options);
+  const cv::Mat qmask = MakeQueryMask(query, options);
   q.lum = PhotoLuminance(query.photo);
-  q.mask_img = MaskImage(q.mask);
+  q.mask_img = MaskImage(qmask);
   out.mask_seconds = Since(t0);
 
   // Each stage's clocks: wall and process CPU seconds since Start().

@@ -395,8 +395,7 @@ Soa SourceFeatures(const SynthesisInput& input, const GBuffer& gs, const cv::Mat
 // The candidate sets of Eq. 1's sum (see the header): the full-resolution source (the dense 3x3
 // about a correspondence), a strided grid (the local window) and the global samples per class.
 struct Candidates {
-  Soa full, wgrid, object, background;
-  int W1 = 0, H1 = 0;
+  Soa full, wgrid, object, background;  // full: the photo's W1 x H1 pixels (cols x rows)
   int half = 0;     // half the window, pixels
   int wstride = 1;  // the window grid's stride
   int woff = 0;     // its offset (wstride / 2)
@@ -428,7 +427,7 @@ struct LocalDomain {
 void MakeLocalDomain(const Candidates& cs, float sx, float sy, LocalDomain* d) {
   d->num_dense = 0;
   d->window_rows.clear();
-  const int W1 = cs.W1, H1 = cs.H1;
+  const int W1 = cs.full.cols, H1 = cs.full.rows;
   const int cx = std::clamp(static_cast<int>(sx), 0, W1 - 1);
   const int cy = std::clamp(static_cast<int>(sy), 0, H1 - 1);
   for (int yy = std::max(0, cy - 1); yy <= std::min(H1 - 1, cy + 1); ++yy) {
@@ -518,8 +517,6 @@ SynthesisResult GuidedReconstruction(const SynthesisInput& input, const GuidedOp
 
   Candidates cs;
   cs.full = SourceFeatures(input, gs, q, fr);
-  cs.W1 = W1;
-  cs.H1 = H1;
   const double scale = std::max(W1, H1) / 512.0;
   const int window = std::max(1, static_cast<int>(std::lround(options.window * scale)));
   cs.half = window / 2;

@@ -23,47 +23,15 @@ namespace {
 constexpr float kNegInf = -std::numeric_limits<float>::infinity();
 
 // 1-D generalised distance transform, max form: d[p] = max_q f[q] - (a (q - p) + b (q - p)^2),
-// b > 0, via the lower envelope of the parabolas of -d (Felzenszwalb & Huttenlocher, Alg. 1).
-void Dt1d(const float* f, int n, int stride, double a, double b, float* d, int dstride, int* arg,
-          std::vector<int>& v, std::vector<double>& z, std::vector<double>& g) {
-  // -d(p) = min_q -f(q) + a (q - p) + b (q - p)^2; the terms in q are
-  // G(q) = -f(q) + a q + b q^2 and -2 b p q. Parabolas q < r cross at
-  // p = (G(r) - G(q)) / (2 b (r - q)).
-  v.resize(n);
-  z.resize(n + 1);
-  g.resize(n);
-  for (int q = 0; q < n; ++q) g[q] = -static_cast<double>(f[q * stride]) + b * q * q + a * q;
-  int k = 0;
-  v[0] = 0;
-  z[0] = -std::numeric_limits<double>::infinity();
-  z[1] = std::numeric_limits<double>::infinity();
-  for (int q = 1; q < n; ++q) {
-    double s = (g[q] - g[v[k]]) / (2.0 * b * (q - v[k]));
-    while (s <= z[k]) {
-      --k;
-      s = (g[q] - g[v[k]]) / (2.0 * b * (q - v[k]));
-    }
-    ++k;
-    v[k] = q;
-    z[k] = s;
-    z[k + 1] = std::numeric_limits<double>::infinity();
-  }
-  k = 0;
-  for (int p = 0; p < n; ++p) {
-    while (z[k + 1] < p) ++k;
-    const int q = v[k];
-    const double dq = q - p;
-    d[p * dstride] = static_cast<float>(f[q * stride] - (a * dq + b * dq * dq));
-    if (arg) arg[p] = q;
-  }
-}
-
-// Dt1d evaluated only at the `count` increasing output positions p0, p0 + step, ...
-// (all inside [0, n)): the same envelope and the same arithmetic, so every value and argmax
-// equals Dt1d's at that position bit for bit.
+// b > 0, via the lower envelope of the parabolas of -d (Felzenszwalb & Huttenlocher, Alg. 1),
+// evaluated only at the `count` increasing output positions p0, p0 + step, ... (all inside
+// [0, n)); d[i * dstride] and arg[i] (arg may be null) are position i's value and argmax.
 void Dt1dAt(const float* f, int n, int stride, double a, double b, int p0, int step, int count,
             float* d, int dstride, int* arg, std::vector<int>& v, std::vector<double>& z,
             std::vector<double>& g) {
+  // -d(p) = min_q -f(q) + a (q - p) + b (q - p)^2; the terms in q are
+  // G(q) = -f(q) + a q + b q^2 and -2 b p q. Parabolas q < r cross at
+  // p = (G(r) - G(q)) / (2 b (r - q)).
   v.resize(n);
   z.resize(n + 1);
   g.resize(n);
@@ -90,8 +58,14 @@ void Dt1dAt(const float* f, int n, int stride, double a, double b, int p0, int s
     const int q = v[k];
     const double dq = q - p;
     d[static_cast<size_t>(i) * dstride] = static_cast<float>(f[q * stride] - (a * dq + b * dq * dq));
-    arg[i] = q;
+    if (arg) arg[i] = q;
   }
+}
+
+// The transform at every position (arg may be null).
+void Dt1d(const float* f, int n, int stride, double a, double b, float* d, int dstride, int* arg,
+          std::vector<int>& v, std::vector<double>& z, std::vector<double>& g) {
+  Dt1dAt(f, n, stride, a, b, 0, 1, n, d, dstride, arg, v, z, g);
 }
 
 // Valid root positions [lo, hi) along one axis: those whose part anchor 2 r + off lies in
