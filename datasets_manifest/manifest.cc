@@ -149,6 +149,13 @@ void ReadDetector(Obj& o, DetectorOptions* d) {
   o.Bool("bbox_prediction", &d->bbox_prediction);
 }
 
+void ReadDetection(Obj& o, DetectionOptions* d) {
+  o.Int("interval", &d->interval);
+  o.Bool("cascade", &d->cascade);
+  o.Double("cascade_quantile", &d->cascade_quantile);
+  o.Double("cascade_slack", &d->cascade_slack);
+}
+
 void ReadEvaluation(Obj& o, EvaluationOptions* e) {
   o.StringList("metrics", &e->metrics);
   o.StringList("test_sets", &e->test_sets);
@@ -354,6 +361,7 @@ std::vector<std::string> ValidateManifest(const fs::path& path, Manifest* out,
     { Obj o(ctx, top.Get("composite"), "/composite"); ReadComposite(o, &m.composite); Report(ctx, "/composite", m.composite); }
     { Obj o(ctx, top.Get("sources"), "/sources"); ReadSources(o, &m.sources); Report(ctx, "/sources", m.sources); }
     { Obj o(ctx, top.Get("detector"), "/detector"); ReadDetector(o, &m.detector); Report(ctx, "/detector", m.detector); }
+    { Obj o(ctx, top.Get("detection"), "/detection"); ReadDetection(o, &m.detection); Report(ctx, "/detection", m.detection); }
     { Obj o(ctx, top.Get("evaluation"), "/evaluation"); ReadEvaluation(o, &m.evaluation); Report(ctx, "/evaluation", m.evaluation); }
     { Obj o(ctx, top.Get("experiment"), "/experiment"); ReadExperiment(o, &m.experiment); Report(ctx, "/experiment", m.experiment); }
 

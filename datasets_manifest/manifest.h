@@ -46,6 +46,7 @@ struct Manifest {
   SourceOptions sources;
   OutputOptions output;
   DetectorOptions detector;
+  DetectionOptions detection;
   EvaluationOptions evaluation;
   ExperimentOptions experiment;
 

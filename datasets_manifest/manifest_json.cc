@@ -86,6 +86,9 @@ json ManifestToJson(const Manifest& m) {
                    {"mining_rounds", d.mining_rounds}, {"cache_megabytes", d.cache_megabytes},
                    {"positive_overlap", d.positive_overlap}, {"nms_overlap", d.nms_overlap},
                    {"bbox_prediction", d.bbox_prediction}};
+  const auto& dn = m.detection;
+  j["detection"] = {{"interval", dn.interval}, {"cascade", dn.cascade}, {"cascade_quantile", dn.cascade_quantile},
+                    {"cascade_slack", dn.cascade_slack}};
   const auto& e = m.evaluation;
   j["evaluation"] = {{"metrics", e.metrics}, {"test_sets", e.test_sets}, {"min_overlap", e.min_overlap},
                      {"rare_elevation", e.rare_elevation}};

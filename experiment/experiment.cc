@@ -21,6 +21,7 @@
 #include "datasets_manifest/dataset_info.h"
 #include "datasets_manifest/dataset_loader.h"
 #include "datasets_manifest/voc.h"
+#include "detectors/dpm/cascade.h"
 #include "detectors/dpm/model.h"
 #include "detectors/dpm/score.h"
 #include "detectors/dpm/train.h"
@@ -304,13 +305,33 @@ RowTraining CollectRowTraining(const Manifest& m, const fs::path& augmented, con
   return t;
 }
 
+// Detections of `model` on every image of `list` with the manifest's detection options; the
+// cascade (if asked) is calibrated on `positives`, the model's own training positives.
+// calibration (out) gets the positives the cascade used (0 without a cascade).
 std::vector<eval::Detection> DetectAll(const DpmModel& model, const std::vector<std::pair<fs::path, std::string>>& list,
-                                       double nms_overlap, const std::string& label, bool quiet) {
+                                       double nms_overlap, const DetectionOptions& detection,
+                                       const std::vector<DpmTrainImage>& positives, const std::string& label,
+                                       bool quiet, int* calibration) {
+  DetectOptions d;
+  d.threshold = model.threshold;
+  d.nms_overlap = nms_overlap;
+  d.interval = detection.interval;
+  DpmCascade cascade;
+  *calibration = 0;
+  if (detection.cascade) {
+    CascadeOptions co;
+    co.thresholds = CascadeThresholds::kPaa;
+    co.quantile = detection.cascade_quantile;
+    co.slack = detection.cascade_slack;
+    cascade = BuildCascade(model, co);
+    *calibration = CalibrateCascade(model, positives, d, co, &cascade);
+    d.cascade = &cascade;
+  }
   std::vector<std::vector<eval::Detection>> per(list.size());
   Progress progress(Str("detect ", label), static_cast<int64_t>(list.size()), quiet);
   ParallelFor(0, static_cast<int64_t>(list.size()), [&](int64_t i) {
     const cv::Mat img = ReadImage(list[i].first);
-    for (const auto& p : DetectDpm(model, img, model.threshold, nms_overlap))
+    for (const auto& p : DetectDpm(model, img, d))
       per[i].push_back({list[i].second, p.score, p.box});
     progress.Add();
   });
@@ -430,6 +451,12 @@ std::vector<ExperimentResultRow> RunExperiment(const Manifest& m, const fs::path
     }
   }
 
+  const DetectionOptions& dn = m.detection;
+  LogInfo("experiment: detecting with ", dn.exact() ? "the exact detector" : dn.cascade ? "the star-cascade" : "the exact scores",
+          dn.interval > 0 ? Str(" at ", dn.interval, " levels per octave") : std::string(" at the training interval"),
+          dn.cascade ? Str(" (thresholds: quantile ", dn.cascade_quantile, " of each model's training positives, slack ",
+                           dn.cascade_slack, ")")
+                     : std::string());
   std::vector<ExperimentResultRow> results;
   std::map<std::pair<std::string, std::string>, std::vector<eval::PrCurve>> curves;  // (class, test set), voc07
   // One detector per class of the manifest (N components each), evaluated on that class.
@@ -447,6 +474,9 @@ std::vector<ExperimentResultRow> RunExperiment(const Manifest& m, const fs::path
     }
     if (negatives.empty())
       throw InputError(Str(m.file.string(), ": experiment needs sets.negatives with images without '", cls, "'"));
+    // The class's models share their negative images: their pyramids are built once per
+    // model layout (cell size, interval, padding) and kept, least recently used dropped first.
+    FhogPyramidCache negative_pyramids(static_cast<size_t>(DpmTrainOptions().pyramid_cache_megabytes) << 20);
     for (const auto& row : train_rows) {
       auto pit = pilot_sets.find(row.name);
       RowTraining t = CollectRowTraining(m, augmented, row, cls, pit == pilot_sets.end() ? nullptr : &pit->second);
@@ -482,18 +512,31 @@ std::vector<ExperimentResultRow> RunExperiment(const Manifest& m, const fs::path
           to.quiet = o.quiet;
           LogInfo("experiment: training ", label, " on ", t.positives.size(), " positive images (", t.real, " real, ",
                   t.synth, " synthetic), ", row_negatives.size(), " negatives");
-          model = TrainDpm(t.positives, row_negatives, to, cls);
+          to.negative_pyramids = &negative_pyramids;
+          DpmTrainReport report;
+          model = TrainDpm(t.positives, row_negatives, to, cls, &report);
           fs::create_directories(model_file.parent_path());
           WriteDpmModel(model_file.string(), model);
           WriteKey(model_file, model_key);
+          json steps = json::array();
+          for (const auto& st : report.steps)
+            steps.push_back({{"step", st.name}, {"wall_s", std::round(st.wall_s * 1000) / 1000},
+                             {"cpu_s", std::round(st.cpu_s * 1000) / 1000}});
           timing.push_back(Timed(sw, what, json({{"stage", "train"}, {"reused", false},
                                                         {"positive_images", t.positives.size()},
-                                                        {"negative_images", row_negatives.size()}})));
+                                                        {"negative_images", row_negatives.size()},
+                                                        {"steps", steps}})));
         }
         const fs::path dets_file = out / "detections" / (tag + ".txt");
-        const std::string dets_key = HexHash(json({{"model", HexHash(ReadFile(model_file))}, {"tests", test_key},
-                                                   {"nms_overlap", m.detector.nms_overlap}}).dump());
+        json dets_what = {{"model", HexHash(ReadFile(model_file))}, {"tests", test_key},
+                          {"nms_overlap", m.detector.nms_overlap}};
+        // The exact detector keeps the key it had before the fast paths existed; the others add
+        // their options and, for the cascade, its calibration positives (those of the model).
+        if (!m.detection.exact()) dets_what["detection"] = mj.at("detection");
+        if (m.detection.cascade) dets_what["calibration"] = model_key;
+        const std::string dets_key = HexHash(dets_what.dump());
         std::vector<eval::Detection> dets;
+        int calibration = 0;
         sw.Restart();
         const bool dets_reused = KeyMatches(dets_file, dets_key);
         if (dets_reused) {
@@ -501,13 +544,16 @@ std::vector<ExperimentResultRow> RunExperiment(const Manifest& m, const fs::path
         } else {
           if (const std::string why = StaleReason(dets_file); !why.empty())
             LogInfo("experiment: detecting again with ", label, ": ", why);
-          dets = DetectAll(model, test_list, m.detector.nms_overlap, label, o.quiet);
+          dets = DetectAll(model, test_list, m.detector.nms_overlap, m.detection, t.positives, label, o.quiet,
+                           &calibration);
           fs::create_directories(dets_file.parent_path());
           eval::WriteComp3(dets_file, dets);
           WriteKey(dets_file, dets_key);
         }
-        timing.push_back(Timed(sw, what, json({{"stage", "detect"}, {"reused", dets_reused},
-                                                      {"images", test_list.size()}})));
+        json detect_info = {{"stage", "detect"}, {"reused", dets_reused}, {"images", test_list.size()},
+                            {"detection", mj.at("detection")}};
+        if (calibration > 0) detect_info["calibration_positives"] = calibration;
+        timing.push_back(Timed(sw, what, detect_info));
         sw.Restart();
         for (size_t ti = 0; ti < tests.size(); ++ti) {
           const auto gt = eval::GroundTruthForClass(tests[ti].images, cls);

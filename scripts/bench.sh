@@ -1,6 +1,9 @@
 #!/usr/bin/env bash
 # Builds in Release, runs every benchmark program and writes bench.json: one object mapping
-# each figure name to a number (medians over repetitions), plus the machine's core count.
+# each figure name to a number (medians over repetitions), plus the machine: its core count,
+# the build type, the instruction set of the dispatched kernels ("isa": avx512, avx2 or scalar;
+# VIEWAUG_ISA=avx2 measures the AVX2 path on an AVX-512 machine), the CPU model and its
+# AVX-512 / AVX2 flags. Compare figures across machines only with these in view.
 # Usage: scripts/bench.sh [OUTPUT_JSON]   (default: bench.json at the repository root)
 # Environment: BENCH_FILTER (regex passed as --benchmark_filter), BENCH_REPETITIONS (default 5),
 # BENCH_EXPERIMENTS (whole-loop figures, see below), BENCH_MICRO=0 (skip the benchmark programs:
@@ -91,6 +94,17 @@ for f in sorted(glob.glob(os.path.join(raw, "*.json"))):
                 figures[k] = v
 figures["cores"] = os.cpu_count()
 figures["build_type"] = build_type
+# The machine facts of benchmarks/bench_context.cc (the same in every program of one run).
+for f in sorted(glob.glob(os.path.join(raw, "*_bench.json"))):
+    text = open(f).read()
+    if text.strip():
+        ctx = json.loads(text).get("context", {})
+        for k in ("isa", "cpu_model"):
+            if k in ctx:
+                figures[k] = ctx[k]
+        for k in ("cpu_avx512", "cpu_avx2"):
+            if k in ctx:
+                figures[k] = int(ctx[k])
 json.dump(dict(sorted(figures.items())), open(out, "w"), indent=2)
 print(f"[bench] wrote {out} ({len(figures)} figures)", file=sys.stderr)
 PY

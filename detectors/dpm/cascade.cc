@@ -420,6 +420,7 @@ bool CascadeOptions::Check(std::string* why) const {
     return fail(Str("cascade pca_dims ", pca_dims, " must be in [1, 32]"));
   if (window < 0 || window > 32) return fail(Str("cascade window ", window, " must be in [0, 32]"));
   if (!std::isfinite(slack) || slack < 0) return fail(Str("cascade slack ", slack, " must be >= 0"));
+  if (!(quantile >= 0 && quantile <= 0.5)) return fail(Str("cascade quantile ", quantile, " must be in [0, 0.5]"));
   if (dense_share < 0) return fail(Str("cascade dense_share ", dense_share, " must be >= 0 (0 = never dense)"));
   return true;
 }
@@ -615,12 +616,19 @@ int CalibrateCascade(const DpmModel& model, const std::vector<DpmTrainImage>& po
     }
   });
   std::vector<double> off(nstages, kInf);
+  std::vector<std::vector<double>> values(nstages);
   int used = 0;
   for (const auto& img : per)
     for (const auto& partials : img) {
       ++used;
-      for (size_t k = 0; k < nstages; ++k) off[k] = std::min(off[k], partials[k]);
+      for (size_t k = 0; k < nstages; ++k) values[k].push_back(partials[k]);
     }
+  for (size_t k = 0; k < nstages && used > 0; ++k) {
+    auto& v = values[k];
+    const size_t at = static_cast<size_t>(std::floor(options.quantile * static_cast<double>(v.size() - 1)));
+    std::nth_element(v.begin(), v.begin() + at, v.end());
+    off[k] = v[at];
+  }
   if (used == 0)
     throw InputError(Str("CalibrateCascade: no positive box has a placement overlapping it by >= ",
                          min_overlap, paa ? Str(" and scoring above the threshold ", detect.threshold) : "",

@@ -89,6 +89,11 @@ struct CascadeOptions {
   int pca_dims = 5;       // the paper's 5 principal components
   int window = 4;         // first search window of the exact part terms (part cells)
   double slack = 0.0;     // subtracted from every calibrated threshold but the last (more recall)
+  // Each stage's offset is this quantile of the positives' values instead of their minimum
+  // (0): the lower order statistic at index floor(quantile * (n - 1)) of the n sorted values.
+  // A few positives that score far lower than the rest at some stage then stop setting the
+  // threshold for all of them. In [0, 0.5].
+  double quantile = 0.0;
   // A (component, level) whose PCA-stage survivors exceed 1 / dense_share of its root
   // positions is finished by the exact detector's dense scoring: per position that costs
   // 8 parts x 4 part cells x one 6x6x32 filter, less than a branch-and-bound part search
@@ -120,7 +125,8 @@ DpmCascade BuildCascade(const DpmModel& model, const CascadeOptions& options);
 // overlaps it by >= min_overlap (VOC IoU) is scored stage by stage by the cascade without
 // pruning. With T = detect.threshold:
 //  - kPaa: over the positives whose score is > T, threshold_base = T and
-//    offset[k] = min partial_k - T - options.slack, i.e. t_k = min partial_k - slack: fixed
+//    offset[k] = min partial_k - T - options.slack, i.e. t_k = min partial_k - slack (with
+//    options.quantile > 0: that quantile of partial_k instead of the minimum): fixed
 //    thresholds, valid for detection at any threshold >= T (the last stage is T itself);
 //  - kRelative: over all those positives, offset[k] = min (partial_k - score) - slack and
 //    threshold_base NaN (stages follow the detection threshold).

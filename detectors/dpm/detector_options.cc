@@ -20,4 +20,13 @@ std::vector<OptionError> DetectorOptions::Errors() const {
   return e;
 }
 
+std::vector<OptionError> DetectionOptions::Errors() const {
+  std::vector<OptionError> e;
+  Rules r(&e);
+  r.Within("interval", interval, 0, 64, "levels per octave (0 = the model's)");
+  r.Within("cascade_quantile", cascade_quantile, 0, 0.5);
+  r.Within("cascade_slack", cascade_slack, 0, 100);
+  return e;
+}
+
 }  // namespace viewaug

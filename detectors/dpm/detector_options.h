@@ -22,4 +22,20 @@ struct DetectorOptions : Checkable<DetectorOptions> {
   std::vector<OptionError> Errors() const;
 };
 
+// "detection": how `viewaug experiment` detects with each model it trains. The exact detector
+// scores every root and part filter at every position of the training pyramid; the fast
+// paths (detectors/dpm/cascade.h) sample fewer scales and prune with the star-cascade.
+struct DetectionOptions : Checkable<DetectionOptions> {
+  int interval = 0;         // pyramid levels per octave (0 = the model's training interval)
+  bool cascade = false;     // star-cascade scoring (Felzenszwalb et al., CVPR 2010)
+  // The cascade's stage thresholds, calibrated on each model's own training positives
+  // (PAA, CVPR 2010 Sec. 5): the `cascade_quantile` quantile of their partial scores at each
+  // stage, less `cascade_slack`. Quantile 0 is the paper's minimum, which a model that fits its
+  // positives tightly makes too strict for test objects; many positives make it too lenient.
+  double cascade_quantile = 0;
+  double cascade_slack = 0;
+  bool exact() const { return interval == 0 && !cascade; }
+  std::vector<OptionError> Errors() const;
+};
+
 }  // namespace viewaug

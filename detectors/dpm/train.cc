@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <memory>
 #include <numeric>
 #include <unordered_set>
 
@@ -15,6 +16,7 @@
 #include "core/parallel.h"
 #include "core/progress.h"
 #include "core/rng.h"
+#include "core/stopwatch.h"
 #include "detectors/dpm/score.h"
 
 namespace viewaug {
@@ -48,6 +50,8 @@ bool DpmTrainOptions::Check(std::string* why) const {
   if (root_iterations < 0 || latent_iterations < 0) return fail("iterations must be >= 0");
   if (mining_rounds < 1) return fail(Str("mining_rounds ", mining_rounds, " must be >= 1"));
   if (cache_megabytes < 1) return fail(Str("cache_megabytes ", cache_megabytes, " must be >= 1"));
+  if (pyramid_cache_megabytes < 0)
+    return fail(Str("pyramid_cache_megabytes ", pyramid_cache_megabytes, " must be >= 0"));
   if (!(positive_overlap > 0 && positive_overlap <= 1))
     return fail(Str("positive_overlap ", positive_overlap, " must be in (0, 1]"));
   if (!(min_root_area > 0 && max_root_area >= min_root_area))
@@ -148,9 +152,18 @@ struct Trainer {
   size_t neg_cursor = 0;
   DpmTrainReport report;
 
+  FhogPyramidCache* negative_pyramids = nullptr;
+
   cv::Mat Load(const DpmTrainImage& im) const { return ReadImage(im.path, true); }
+  // Negative image i's pyramid for the current model layout (built once per layout).
+  std::shared_ptr<const FhogPyramid> NegativePyramid(size_t i) const {
+    const PyramidOptions po = DpmPyramidOptions(model);
+    return negative_pyramids->Get(neg[i].path, po, [&] { return BuildPyramid(Load(neg[i]), po); });
+  }
 
   int NumBlocks() const { return opt.components; }
+  // FhogLevel::scale of level l (BuildPyramid's formula).
+  double LevelScale(int l) const { return std::pow(2.0, 1.0 - static_cast<double>(l) / model.interval); }
   // Base component b is model component 2b, its mirror 2b + 1.
   std::vector<std::vector<float>> Blocks() const {
     std::vector<std::vector<float>> w(NumBlocks());
@@ -270,7 +283,8 @@ struct Trainer {
     std::vector<std::vector<std::vector<SvmExample>>> neg_ex(neg.size());
     Progress progress("dpm: initial negatives", static_cast<int64_t>(neg.size()), opt.quiet);
     ParallelFor(0, static_cast<int64_t>(neg.size()), [&](int64_t i) {
-      const FhogPyramid pyr = BuildDpmPyramid(Load(neg[i]), model);
+      const auto pyr_ptr = NegativePyramid(i);
+      const FhogPyramid& pyr = *pyr_ptr;
       neg_ex[i].resize(nc);
       for (int k = 0; k < nc; ++k) {
         const int rows = sizes[k].first, cols = sizes[k].second;
@@ -370,7 +384,6 @@ struct Trainer {
     Progress progress("dpm: latent positives", static_cast<int64_t>(pos.size()), opt.quiet);
     ParallelFor(0, static_cast<int64_t>(pos.size()), [&](int64_t i) {
       const cv::Mat img = Load(pos[i]);
-      const FhogPyramid pyr = BuildDpmPyramid(img, model);
       const auto& boxes = pos[i].boxes;
       std::vector<Placement> best(boxes.size());
       for (auto& b : best) b.score = -std::numeric_limits<double>::infinity();
@@ -379,22 +392,35 @@ struct Trainer {
       // Exact pruning: a root placement's box is at most cols x rows cells of cell_size / scale
       // pixels (clipping only shrinks it), so its overlap with a box of area B is at most
       // A_root / B. Levels where A_root < overlap * B for every box cannot hold a valid placement
-      // and are not scored (the fine levels, most of the work, for large objects).
+      // and are not scored (the fine levels, most of the work, for large objects); as A_root
+      // grows with the level, the pyramid's features start at the first level that can (less
+      // its octave of part levels).
       double min_area = std::numeric_limits<double>::infinity();
       for (const auto& b : boxes) min_area = std::min(min_area, (b.xmax - b.xmin + 1) * (b.ymax - b.ymin + 1));
       const int nc = static_cast<int>(model.components.size());
+      auto can_overlap = [&](int comp, int l) {
+        const DpmComponent& c = model.components[comp];
+        const double px = model.cell_size / LevelScale(l);
+        const double area = (c.root.cols * px) * (c.root.rows * px);
+        return area >= 0.999 * opt.positive_overlap * min_area;
+      };
+      PyramidOptions po = DpmPyramidOptions(model);
+      for (po.first_level = model.interval;; ++po.first_level) {  // first root level that can overlap
+        bool any = false;
+        for (int comp = 0; comp < nc && !any; ++comp) any = can_overlap(comp, po.first_level);
+        // Past 2^30 the root box exceeds any image: no level can hold a placement.
+        if (any || po.first_level > 30 * model.interval) break;
+      }
+      po.first_level -= model.interval;
+      const FhogPyramid pyr = BuildPyramid(img, po);
       std::vector<std::vector<LevelScores>> by_level;  // [level - interval][comp]; empty = not scored
       std::vector<std::vector<char>> scored;
       for (int l = pyr.interval; l < pyr.num_levels(); ++l) {
-        const FhogLevel& lev = pyr.levels[l];
         std::vector<int> comps;
         std::vector<char> use(nc, 0);
-        for (int comp = 0; comp < nc; ++comp) {
-          const DpmComponent& c = model.components[comp];
-          const double px = lev.cell_size / lev.scale;
-          const double area = (c.root.cols * px) * (c.root.rows * px);
-          if (area >= 0.999 * opt.positive_overlap * min_area) comps.push_back(comp), use[comp] = 1;
-        }
+        for (int comp = 0; comp < nc; ++comp)
+          if (can_overlap(comp, l)) comps.push_back(comp), use[comp] = 1;
+        VA_CHECK(comps.empty() || l - pyr.interval >= po.first_level);
         std::vector<LevelScores> all(nc);
         if (!comps.empty()) {
           std::vector<LevelScores> got = ScoreLevel(model, pyr, l, comps);
@@ -457,9 +483,9 @@ struct Trainer {
       std::vector<std::vector<SvmExample>> found(n);
       ParallelFor(0, n, [&](int64_t t) {
         const size_t i = (neg_cursor + t) % neg.size();
-        const cv::Mat img = Load(neg[i]);
-        const FhogPyramid pyr = BuildDpmPyramid(img, model);
-        std::vector<Placement> ps = ScorePlacements(model, pyr, img.size(), -1.0);
+        const auto pyr_ptr = NegativePyramid(i);
+        const FhogPyramid& pyr = *pyr_ptr;
+        std::vector<Placement> ps = ScorePlacements(model, pyr, pyr.image_size, -1.0);
         std::stable_sort(ps.begin(), ps.end(),
                          [](const Placement& a, const Placement& b) { return a.score > b.score; });
         // The cap is per base component: with one cap per image, a component whose scores
@@ -550,8 +576,14 @@ struct Trainer {
     return obj;
   }
 
+  void Step(const std::string& name, const Stopwatch& sw) {
+    report.steps.push_back({name, sw.WallSeconds(), sw.CpuSeconds()});
+  }
+
   void LatentIteration(const std::string& stage, int it) {
+    Stopwatch sw;
     const std::vector<LatentPositive> lps = LatentPositives();
+    Step(Str(stage, " ", it + 1, " latent"), sw);
     if (lps.empty())
       throw InputError(Str("dpm training: no positive box has a placement overlapping it by >= ",
                            opt.positive_overlap, " (", report.positives_total,
@@ -559,8 +591,12 @@ struct Trainer {
     report.positives_used_last = static_cast<int>(lps.size());
     // Positive features changed: the negatives' features stay as mined (voc-release5).
     for (int r = 0; r < opt.mining_rounds; ++r) {
+      sw.Restart();
       const int added = Mine(Str("dpm: ", stage, " iteration ", it + 1, " mining ", r + 1, "/", opt.mining_rounds));
+      Step(Str(stage, " ", it + 1, ".", r + 1, " mine"), sw);
+      sw.Restart();
       const double obj = Optimise(lps, DeriveSeed(opt.seed, stage, it, r));
+      Step(Str(stage, " ", it + 1, ".", r + 1, " optimise"), sw);
       report.cache_size_last = static_cast<int>(cache.size());
       if (!opt.quiet)
         LogInfo("dpm: ", stage, " iteration ", it + 1, " round ", r + 1, ": ", lps.size(), "/",
@@ -627,16 +663,28 @@ DpmModel TrainDpm(const std::vector<DpmTrainImage>& positives,
   for (const auto& p : positives) boxes += p.boxes.size();
   if (boxes == 0) throw InputError("dpm training: no positive boxes");
   if (negatives.empty()) throw InputError("dpm training: no negative images");
-  Trainer t{positives, negatives, options, {}, {}, {}, 0, {}, {}};
+  Trainer t{positives, negatives, options, {}, {}, {}, 0, {}, {}, {}};
+  std::unique_ptr<FhogPyramidCache> own_pyramids;
+  t.negative_pyramids = options.negative_pyramids;
+  if (!t.negative_pyramids) {
+    own_pyramids = std::make_unique<FhogPyramidCache>(static_cast<size_t>(options.pyramid_cache_megabytes) << 20);
+    t.negative_pyramids = own_pyramids.get();
+  }
   t.model.class_name = class_name;
+  Stopwatch sw;
   t.InitRoots();
+  t.Step("init", sw);
   for (int it = 0; it < options.root_iterations; ++it) t.LatentIteration("root", it);
   if (options.parts > 0) {
     t.AddParts();
     t.cache.clear();  // features changed layout
     t.cache_keys.clear();
     for (int it = 0; it < options.latent_iterations; ++it) t.LatentIteration("parts", it);
-    if (options.bbox_prediction) t.FitBoxes();
+    if (options.bbox_prediction) {
+      sw.Restart();
+      t.FitBoxes();
+      t.Step("bbox", sw);
+    }
   } else {
     for (int it = 0; it < options.latent_iterations; ++it) t.LatentIteration("root", options.root_iterations + it);
   }

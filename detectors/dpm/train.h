@@ -35,6 +35,7 @@
 #include "datasets_manifest/dataset.h"
 #include "detectors/dpm/detector_options.h"
 #include "detectors/dpm/model.h"
+#include "detectors/dpm/pyramid_cache.h"
 
 namespace viewaug {
 
@@ -63,6 +64,12 @@ struct DpmTrainOptions {
   uint64_t seed = 1;
   bool bbox_prediction = true;    // fit voc-release5 style bounding-box regressors at the end
   bool quiet = false;             // no progress lines
+  // The negative images' feature pyramids are built once and kept for the later mining
+  // rounds, in `negative_pyramids` when given (not owned: an experiment passes one cache to
+  // all its models, which share negatives), else in a cache of this run holding at most
+  // pyramid_cache_megabytes. Never changes the model, only how often a pyramid is built.
+  int pyramid_cache_megabytes = 4096;
+  FhogPyramidCache* negative_pyramids = nullptr;
 
   // Takes components, parts, cell_size, interval, C, latent_iterations, mining_rounds,
   // cache_megabytes, positive_overlap, bbox_prediction; the rest keeps the defaults above.
@@ -78,6 +85,14 @@ struct DpmTrainImage {
 
 // Summary of a training run (for logs and tests).
 struct DpmTrainReport {
+  // Wall and CPU seconds of each step, in order: "init" (roots), then per latent iteration
+  // "<stage> <it> latent" (placing the positives) and per round "<stage> <it>.<round> mine" and
+  // "... optimise", and "bbox" (the regressors' latent pass and fit). For timing.json only.
+  struct Step {
+    std::string name;
+    double wall_s = 0, cpu_s = 0;
+  };
+  std::vector<Step> steps;
   int positives_total = 0;
   int positives_used_last = 0;   // positives with a valid latent placement in the last iteration
   int cache_size_last = 0;

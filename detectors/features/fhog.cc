@@ -514,6 +514,7 @@ bool PyramidOptions::Check(std::string* why) const {
   if (interval < 1) return fail(Str("interval ", interval, " must be >= 1"));
   if (pad_x < 0 || pad_y < 0) return fail(Str("pad_x/pad_y (", pad_x, ", ", pad_y, ") must be >= 0"));
   if (min_level_cells < 1) return fail(Str("min_level_cells ", min_level_cells, " must be >= 1"));
+  if (first_level < 0) return fail(Str("first_level ", first_level, " must be >= 0"));
   if (resize != PyramidResize::kArea && resize != PyramidResize::kLinear) return fail("unknown pyramid resize");
   return true;
 }
@@ -550,13 +551,14 @@ FhogPyramid BuildPyramid(const cv::Mat& image, const PyramidOptions& o) {
       0, 1 + (int)std::floor(std::log(min_side / (o.min_level_cells * o.cell_size)) / std::log(sc)));
   FhogPyramid pyr;
   pyr.interval = o.interval;
+  pyr.image_size = image.size();
   pyr.levels.resize(o.interval + max_scale);
   const int total = pyr.num_levels();
 
   auto finish = [&](int l, const cv::Mat& scaled, int cs) {
     FhogLevel& lv = pyr.levels[l];
     const FhogPad pad{o.pad_x, o.pad_y, o.truncation_channel};
-    lv.map = ComputeFhogImpl(scaled, cs, &pad);
+    if (l >= o.first_level) lv.map = ComputeFhogImpl(scaled, cs, &pad);
     lv.scale = std::pow(2.0, 1.0 - static_cast<double>(l) / o.interval);
     lv.cell_size = o.cell_size;
     lv.pad_x = o.pad_x;

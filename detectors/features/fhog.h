@@ -116,6 +116,11 @@ struct PyramidOptions {
   // feature maps lack the dropped outer ring; here exactly the pad cells get it).
   bool truncation_channel = false;
   PyramidResize resize = PyramidResize::kArea;
+  // Levels below first_level get their geometry (scale, sizes) but no features (an empty
+  // map): for a caller that only needs roots at levels >= first_level + interval, such as the
+  // latent positives of training, where the finest levels cannot overlap a box enough. The
+  // levels that are computed are the same as with first_level = 0.
+  int first_level = 0;
 
   bool Check(std::string* why) const;
 };
@@ -144,6 +149,7 @@ struct FhogLevel {
 struct FhogPyramid {
   std::vector<FhogLevel> levels;
   int interval = 10;
+  cv::Size image_size;  // of the input image
   int num_levels() const { return static_cast<int>(levels.size()); }
 };
 

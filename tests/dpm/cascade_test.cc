@@ -348,6 +348,30 @@ TEST(DpmCascadeViewbench, KeepsTopDetectionsWithExactScores) {
             << " hypotheses pruned (relative: " << rel_pruned << " of " << rel_hyp << ")\n";
   EXPECT_EQ(paa_hyp, rel_hyp);
   EXPECT_GE(paa_pruned, rel_pruned);
+
+  // Quantile thresholds: quantile 0 is the minimum (the same offsets); a higher quantile gives
+  // each stage an offset at least as high, and exactly the lower order statistic of the
+  // positives' values, so that about that share of the calibration positives fall below it.
+  CascadeOptions q0 = paa, q25 = paa;
+  q0.quantile = 0;
+  q25.quantile = 0.25;
+  DpmCascade c0 = BuildCascade(m, q0), c25 = BuildCascade(m, q25);
+  EXPECT_EQ(CalibrateCascade(m, pos, d, q0, &c0), paa_used);
+  EXPECT_EQ(c0.offsets, pc.offsets);
+  EXPECT_EQ(CalibrateCascade(m, pos, d, q25, &c25), paa_used);
+  ASSERT_EQ(c25.offsets.size(), pc.offsets.size());
+  bool higher = false;
+  for (size_t k = 0; k + 1 < pc.offsets.size(); ++k) {
+    EXPECT_GE(c25.offsets[k], pc.offsets[k]) << "stage " << k;
+    higher |= c25.offsets[k] > pc.offsets[k];
+  }
+  EXPECT_TRUE(higher) << "with " << paa_used << " positives, a 0.25 quantile raises some stage";
+  EXPECT_EQ(c25.offsets.back(), 0.0);
+  CascadeOptions bad = paa;
+  bad.quantile = 0.6;
+  std::string why;
+  EXPECT_FALSE(bad.Check(&why));
+  EXPECT_NE(why.find("quantile"), std::string::npos);
 }
 
 }  // namespace

@@ -1,6 +1,8 @@
 // Tests of the DPM detector: convolution, distance transform, NMS, model I/O, feature /
 // score consistency, the SVM solver, and a small end-to-end train + detect + AP run on a
 // synthetic VOC dataset through the CLI commands.
+#include <unistd.h>
+
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -20,6 +22,7 @@
 #include "core/rng.h"
 #include "datasets_manifest/voc.h"
 #include "detectors/dpm/model.h"
+#include "detectors/dpm/pyramid_cache.h"
 #include "detectors/dpm/score.h"
 #include "detectors/dpm/train.h"
 #include "eval/ap.h"
@@ -651,6 +654,92 @@ TEST(DpmEndToEnd, TrainDetectAndEvaluate) {
   // images, while a broken detector (wrong boxes, random scores) stays far below it.
   std::cerr << "synthetic end-to-end AP (voc07): " << ap.ap << ", " << dets.size() << " detections\n";
   EXPECT_GE(ap.ap, 0.8) << "AP " << ap.ap << " with " << dets.size() << " detections";
+  fs::remove_all(dir);
+}
+
+TEST(DpmPyramidCache, KeepsWithinItsBudgetAndNeverChangesAPyramid) {
+  const fs::path dir = fs::temp_directory_path() / Str("viewaug_pyrcache_", ::getpid());
+  fs::create_directories(dir);
+  std::vector<fs::path> files;
+  for (int i = 0; i < 3; ++i) {
+    Rng rng(DeriveSeed(5, std::to_string(i)));
+    files.push_back(dir / Str("n", i, ".png"));
+    cv::imwrite(files.back().string(), NoiseImage(rng, 120, 90));
+  }
+  PyramidOptions o;
+  o.interval = 3;
+  int builds = 0;
+  auto build = [&](const fs::path& f) {
+    return [&, f] {
+      ++builds;
+      return BuildPyramid(ReadImage(f, true), o);
+    };
+  };
+  const size_t one = FhogPyramidCache::Bytes(BuildPyramid(ReadImage(files[0], true), o));
+  FhogPyramidCache cache(2 * one + one / 2);  // room for two of the three
+  const auto a = cache.Get(files[0], o, build(files[0]));
+  const auto a2 = cache.Get(files[0], o, build(files[0]));
+  EXPECT_EQ(a.get(), a2.get());
+  EXPECT_EQ(builds, 1);
+  o.pad_x = 2;  // other options: another pyramid
+  const auto padded = cache.Get(files[0], o, build(files[0]));
+  EXPECT_EQ(builds, 2);
+  EXPECT_NE(padded->levels[o.interval].map.cols, a->levels[o.interval].map.cols);
+  o.pad_x = 0;
+  cache.Get(files[1], o, build(files[1]));  // evicts the least recently used (files[0], unpadded)
+  EXPECT_EQ(builds, 3);
+  EXPECT_LE(cache.stats().bytes, 2 * one + one / 2 + 1024);
+  const auto again = cache.Get(files[0], o, build(files[0]));
+  EXPECT_EQ(builds, 4);
+  for (int l = 0; l < a->num_levels(); ++l) EXPECT_EQ(again->levels[l].map.data, a->levels[l].map.data);
+  EXPECT_EQ(cache.stats().misses, 4);
+  EXPECT_EQ(cache.stats().hits, 1);
+  FhogPyramidCache none(0);  // keeps nothing
+  none.Get(files[2], o, build(files[2]));
+  none.Get(files[2], o, build(files[2]));
+  EXPECT_EQ(builds, 6);
+  EXPECT_EQ(none.stats().entries, 0u);
+  fs::remove_all(dir);
+}
+
+TEST(DpmPyramidCache, TrainingGivesTheSameModelWithOrWithoutIt) {
+  const fs::path dir = fs::temp_directory_path() / Str("viewaug_pyrcache_train_", ::getpid());
+  fs::remove_all(dir);
+  MakeSyntheticVoc(dir / "voc", 10, 1);
+  const VocDataset ds = LoadVocDataset(dir / "voc", "train");
+  std::vector<DpmTrainImage> pos, neg;
+  for (const ImageRecord& r : ds.images) {
+    DpmTrainImage im{r.id, ds.ImagePath(r), {}};
+    for (const Object& ob : r.objects) im.boxes.push_back(ob.box);
+    (im.boxes.empty() ? neg : pos).push_back(im);
+  }
+  DpmTrainOptions o;
+  o.components = 1;
+  o.parts = 2;
+  o.min_root_area = 1500;
+  o.max_root_area = 2500;
+  o.latent_iterations = 1;
+  o.mining_rounds = 2;
+  o.quiet = true;
+  o.pyramid_cache_megabytes = 0;  // every pyramid built anew, as before the cache
+  const std::string plain = SerializeDpmModel(TrainDpm(pos, neg, o, "car"));
+  o.pyramid_cache_megabytes = 4096;
+  DpmTrainReport rep;
+  EXPECT_EQ(SerializeDpmModel(TrainDpm(pos, neg, o, "car", &rep)), plain);
+  // Steps are reported in order, init first and bbox last.
+  ASSERT_GE(rep.steps.size(), 4u);
+  EXPECT_EQ(rep.steps.front().name, "init");
+  EXPECT_EQ(rep.steps.back().name, "bbox");
+  // A cache shared by two runs (an experiment's models): the second run builds no negative
+  // pyramid, and both models are the same.
+  FhogPyramidCache shared(size_t{1} << 30);
+  o.negative_pyramids = &shared;
+  EXPECT_EQ(SerializeDpmModel(TrainDpm(pos, neg, o, "car")), plain);
+  const int64_t misses = shared.stats().misses;
+  EXPECT_EQ(misses, static_cast<int64_t>(neg.size()));
+  EXPECT_EQ(SerializeDpmModel(TrainDpm(pos, neg, o, "car")), plain);
+  EXPECT_EQ(shared.stats().misses, misses);
+  EXPECT_GT(shared.stats().hits, misses);
   fs::remove_all(dir);
 }
 

@@ -231,6 +231,37 @@ TEST_F(Experiment, RerunReusesStagesAndGivesTheSameResults) {
   EXPECT_EQ(stages["evaluate"], 2);
 }
 
+// The fast detection paths of the manifest's "detection" section: the models are reused, every
+// detection pass is redone with the cascade calibrated on the model's own positives (timing.json
+// says so), and going back to the exact detector gives the first run's results again.
+TEST_F(Experiment, CascadeDetectionReusesModelsAndGoesBackToExact) {
+  const fs::path mf = dir_ / "m.json";
+  const std::string original = ReadFile(mf);
+  json m = json::parse(original);
+  m["detection"] = {{"interval", 3}, {"cascade", true}, {"cascade_quantile", 0.05}};
+  WriteFileAtomic(mf, m.dump(2));
+  std::string log;
+  const int rc = Shell(Command(), &log);
+  WriteFileAtomic(mf, original);
+  ASSERT_EQ(rc, 0) << log;
+  const json timing = json::parse(ReadFile(dir_ / "out" / "timing.json"));
+  int trained = 0, detected = 0;
+  for (const auto& st : timing.at("stages")) {
+    const std::string stage = st.at("stage").get<std::string>();
+    if (stage == "train") trained += st.at("reused").get<bool>() ? 0 : 1;
+    if (stage != "detect") continue;
+    ++detected;
+    EXPECT_FALSE(st.at("reused").get<bool>());
+    EXPECT_EQ(st.at("detection").at("cascade"), true);
+    EXPECT_EQ(st.at("detection").at("interval"), 3);
+    EXPECT_GE(st.at("calibration_positives").get<int>(), 1);
+  }
+  EXPECT_EQ(trained, 0) << "detection options must not retrain a model";
+  EXPECT_EQ(detected, 2);
+  ASSERT_EQ(Shell(Command(), &log), 0) << log;
+  EXPECT_EQ(ReadFile(dir_ / "out" / "results.json"), first_results_);
+}
+
 // Models and detections are keyed on what they read: a synthetic training image changed on disk
 // retrains the synthetic row's model and detects with it again; the real-only row is reused.
 TEST_F(Experiment, ChangedTrainingImageRetrainsOnlyTheRowThatReadsIt) {

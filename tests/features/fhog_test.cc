@@ -427,6 +427,39 @@ TEST(FhogPyramid, DeterministicAcrossThreadCountsAndSmallImages) {
   EXPECT_EQ(tiny.num_levels(), 5);
 }
 
+TEST(FhogPyramid, FirstLevelSkipsOnlyTheFinerLevels) {
+  const cv::Mat img = SyntheticScene(170, 140, CV_8UC3, 7);
+  PyramidOptions o;
+  o.interval = 4;
+  o.pad_x = 3;
+  o.pad_y = 2;
+  o.truncation_channel = true;
+  const FhogPyramid full = BuildPyramid(img, o);
+  EXPECT_EQ(full.image_size, img.size());
+  for (int first : {1, 3, 6, 100}) {
+    SCOPED_TRACE(first);
+    o.first_level = first;
+    const FhogPyramid part = BuildPyramid(img, o);
+    ASSERT_EQ(part.num_levels(), full.num_levels());
+    EXPECT_EQ(part.image_size, img.size());
+    for (int l = 0; l < full.num_levels(); ++l) {
+      // Geometry everywhere; features from first_level on, bit for bit those of the full pyramid.
+      EXPECT_EQ(part.levels[l].scale, full.levels[l].scale);
+      EXPECT_EQ(part.levels[l].image_size, full.levels[l].image_size);
+      if (l < first) {
+        EXPECT_TRUE(part.levels[l].map.empty()) << l;
+      } else {
+        EXPECT_EQ(part.levels[l].map.rows, full.levels[l].map.rows);
+        EXPECT_EQ(part.levels[l].map.data, full.levels[l].map.data) << l;
+      }
+    }
+  }
+  o.first_level = -1;
+  std::string why;
+  EXPECT_FALSE(o.Check(&why));
+  EXPECT_NE(why.find("first_level"), std::string::npos);
+}
+
 TEST(FhogPyramid, RejectsBadOptions) {
   PyramidOptions o;
   std::string why;

@@ -191,7 +191,7 @@ TEST(ManifestSchema, DefaultsMatchTheLoader) {
   const Manifest m = LoadManifest(kData / "manifests" / "good" / "minimal.json");
   const auto j = ManifestToJson(m);
   for (const char* section : {"render", "alignment", "synthesis", "views", "composite", "output",
-                              "detector", "evaluation", "experiment"}) {
+                              "detector", "detection", "evaluation", "experiment"}) {
     SCOPED_TRACE(section);
     CompareSection(schema["properties"][section], j[section], Str("/", section));
   }

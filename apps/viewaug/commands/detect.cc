@@ -1,6 +1,6 @@
 // viewaug detect --model MODEL --voc ROOT --set NAME --out DETS [--threshold T] [--nms O]
 //                [--interval K] [--cascade --cascade-voc ROOT --cascade-set NAME
-//                 [--cascade-slack S] [--cascade-dims D] [--cascade-thresholds paa|relative]]
+//                 [--cascade-slack S] [--cascade-quantile Q] [--cascade-dims D] [--cascade-thresholds paa|relative]]
 // --interval and --cascade are the fast paths of detectors/dpm/cascade.h (a coarser pyramid;
 // the star-cascade, calibrated on the positives of the class in --cascade-set); without them
 // the detections are the exact detector's.
@@ -45,6 +45,10 @@ int RunDetect(const Args& args) {
   app.add_option("--cascade-voc", cascade_voc, "VOC root of the cascade's calibration positives (default: --voc)");
   app.add_option("--cascade-set", cascade_set, "Image set whose positives calibrate the cascade thresholds");
   app.add_option("--cascade-slack", cascade_options.slack, "Subtracted from the cascade's stage offsets")->capture_default_str();
+  app.add_option("--cascade-quantile", cascade_options.quantile,
+                 "Stage offsets from this quantile of the positives' values instead of their minimum (0)")
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 0.5));
   app.add_option("--cascade-dims", cascade_options.pca_dims, "PCA dimensions of the cascade")->capture_default_str();
   std::string cascade_thresholds = "relative";
   app.add_option("--cascade-thresholds", cascade_thresholds,

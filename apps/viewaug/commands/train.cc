@@ -4,6 +4,7 @@
 // every given (ROOT, SET); negatives: the images of those sets without any CLS object, plus
 // every image of the --negatives-set sets (read from the first --voc ROOT) that lacks CLS.
 // Images whose only CLS objects are difficult are neither.
+#include <cmath>
 #include <iostream>
 #include <set>
 
@@ -92,6 +93,8 @@ int RunTrain(const Args& args) {
     DpmTrainReport rep;
     const DpmModel model = TrainDpm(pos, neg, o, cls, &rep);
     WriteDpmModel(out, model);
+    for (const auto& st : rep.steps)
+      LogDebug("train: ", st.name, ": ", std::lround(st.wall_s * 1000), " ms wall, ", std::lround(st.cpu_s * 1000), " ms CPU");
     LogInfo("train: wrote ", out, " (", model.components.size(), " components, ",
             rep.positives_used_last, "/", rep.positives_total, " positives used, objective ",
             rep.objective_last, ")");
