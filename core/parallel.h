@@ -29,6 +29,13 @@ class ThreadScope {
 // The number of threads parallel loops may use now (>= 1).
 int MaxThreads();
 
+// Makes glibc keep freed memory for reuse (mmap threshold 256 MiB, trim threshold 1 GiB)
+// instead of handing every large block back to the kernel: the planes of a G-buffer, the
+// levels of a feature pyramid and the SVM's feature vectors are freed and allocated again
+// many times, and each fresh block faults its pages in anew (a 512x512 G-buffer is 25 MB, 6400
+// page faults per frame). Called once by the CLI before any work; a no-op elsewhere than glibc.
+void RetainFreedMemory();
+
 // Calls fn(i) for every i in [begin, end), in parallel chunks of at least `grain` indices.
 // Requires: fn is safe to call concurrently for distinct i. If any call throws, the first
 // exception (by index order among those observed) is rethrown after the loop ends.

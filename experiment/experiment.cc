@@ -489,44 +489,81 @@ std::vector<ExperimentResultRow> RunExperiment(const Manifest& m, const fs::path
       for (const auto& n : negatives) neg_ids.insert(n.path.string());
       for (auto& n : t.negatives)
         if (neg_ids.insert(n.path.string()).second) row_negatives.push_back(std::move(n));
-      for (int n : m.experiment.components) {
-        const std::string tag = Str(Slug(cls), "/", Slug(row.name), "_N", n);
-        const std::string label = Str(cls, " ", row.name, " N=", n);
-        const fs::path model_file = out / "models" / (tag + ".dpm");
-        // Cache keys: a model on everything its training reads; its detections on the model and the test images.
-        const std::string model_key = HexHash(json({{"detector", mj.at("detector")}, {"components", n}, {"class", cls},
-                                                    {"seed", m.seed}, {"positives", TrainImagesJson(t.positives, &files)},
-                                                    {"negatives", TrainImagesJson(row_negatives, &files)}}).dump());
+      // The row's models (one per N), trained side by side: each one is deterministic on its
+      // own (any thread count, any scheduling), and one model's serial phases (the SVM solver,
+      // the merges) leave a core that another's parallel phases use. Keys first (FileHashes
+      // is not thread-safe), then training, then detection and evaluation one model at a time.
+      struct ModelJob {
+        int n = 0;
+        std::string tag, label, key;
+        fs::path file;
         DpmModel model;
-        const json what = {{"class", cls}, {"row", row.name}, {"components", n}};
-        Stopwatch sw;
-        if (KeyMatches(model_file, model_key)) {
-          model = ReadDpmModel(model_file.string());
-          timing.push_back(Timed(sw, what, json({{"stage", "train"}, {"reused", true}})));
+        bool reused = false;
+        double wall_s = 0, cpu_s = 0;
+        DpmTrainReport report;
+      };
+      std::vector<ModelJob> jobs;
+      for (int n : m.experiment.components) {
+        ModelJob j;
+        j.n = n;
+        j.tag = Str(Slug(cls), "/", Slug(row.name), "_N", n);
+        j.label = Str(cls, " ", row.name, " N=", n);
+        j.file = out / "models" / (j.tag + ".dpm");
+        // Cache keys: a model on everything its training reads; its detections on the model and the test images.
+        j.key = HexHash(json({{"detector", mj.at("detector")}, {"components", n}, {"class", cls},
+                              {"seed", m.seed}, {"positives", TrainImagesJson(t.positives, &files)},
+                              {"negatives", TrainImagesJson(row_negatives, &files)}}).dump());
+        jobs.push_back(std::move(j));
+      }
+      ParallelFor(0, static_cast<int64_t>(jobs.size()), [&](int64_t ji) {
+        ModelJob& j = jobs[ji];
+        const Stopwatch sw;
+        if (KeyMatches(j.file, j.key)) {
+          j.model = ReadDpmModel(j.file.string());
+          j.reused = true;
         } else {
-          if (const std::string why = StaleReason(model_file); !why.empty())
-            LogInfo("experiment: retraining ", label, ": ", why);
+          if (const std::string why = StaleReason(j.file); !why.empty())
+            LogInfo("experiment: retraining ", j.label, ": ", why);
           DetectorOptions det = m.detector;
-          det.components = n;
+          det.components = j.n;
           DpmTrainOptions to = DpmTrainOptions::FromDetectorOptions(det);
           to.quiet = o.quiet;
-          LogInfo("experiment: training ", label, " on ", t.positives.size(), " positive images (", t.real, " real, ",
-                  t.synth, " synthetic), ", row_negatives.size(), " negatives");
           to.negative_pyramids = &negative_pyramids;
-          DpmTrainReport report;
-          model = TrainDpm(t.positives, row_negatives, to, cls, &report);
-          fs::create_directories(model_file.parent_path());
-          WriteDpmModel(model_file.string(), model);
-          WriteKey(model_file, model_key);
+          LogInfo("experiment: training ", j.label, " on ", t.positives.size(), " positive images (", t.real, " real, ",
+                  t.synth, " synthetic), ", row_negatives.size(), " negatives");
+          j.model = TrainDpm(t.positives, row_negatives, to, cls, &j.report);
+          fs::create_directories(j.file.parent_path());
+          WriteDpmModel(j.file.string(), j.model);
+          WriteKey(j.file, j.key);
+        }
+        j.wall_s = sw.WallSeconds();
+        j.cpu_s = sw.CpuSeconds();
+      });
+      for (ModelJob& j : jobs) {
+        const int n = j.n;
+        const std::string& tag = j.tag;
+        const std::string& label = j.label;
+        const fs::path& model_file = j.file;
+        const std::string& model_key = j.key;
+        const DpmModel& model = j.model;
+        const json what = {{"class", cls}, {"row", row.name}, {"components", n}};
+        // cpu_s: the whole process's CPU over this model's wall time, which the row's other
+        // models (trained alongside, "models_alongside") share.
+        json entry = {{"stage", "train"}, {"reused", j.reused}, {"models_alongside", jobs.size()},
+                      {"wall_s", std::round(j.wall_s * 1000) / 1000}, {"cpu_s", std::round(j.cpu_s * 1000) / 1000}};
+        if (!j.reused) {
           json steps = json::array();
-          for (const auto& st : report.steps)
+          for (const auto& st : j.report.steps)
             steps.push_back({{"step", st.name}, {"wall_s", std::round(st.wall_s * 1000) / 1000},
                              {"cpu_s", std::round(st.cpu_s * 1000) / 1000}});
-          timing.push_back(Timed(sw, what, json({{"stage", "train"}, {"reused", false},
-                                                        {"positive_images", t.positives.size()},
-                                                        {"negative_images", row_negatives.size()},
-                                                        {"steps", steps}})));
+          entry["positive_images"] = t.positives.size();
+          entry["negative_images"] = row_negatives.size();
+          entry["steps"] = steps;
         }
+        json te = what;
+        te.update(entry);
+        timing.push_back(te);
+        Stopwatch sw;
         const fs::path dets_file = out / "detections" / (tag + ".txt");
         json dets_what = {{"model", HexHash(ReadFile(model_file))}, {"tests", test_key},
                           {"nms_overlap", m.detector.nms_overlap}};

@@ -215,26 +215,42 @@ bool RenderOptions::Check(std::string* why) const {
   return true;
 }
 
-void GBuffer::Allocate(const Camera& cam, bool geometry) {
+void GBuffer::Allocate(const Camera& cam, bool geometry, bool fill) {
   camera = cam;
   const int h = cam.height, w = cam.width;
-  radiance = cv::Mat::zeros(h, w, CV_32FC3);
-  alpha = cv::Mat::zeros(h, w, CV_32F);
-  shadow = cv::Mat::zeros(h, w, CV_32F);
-  mask = cv::Mat::zeros(h, w, CV_8U);
+  radiance.create(h, w, CV_32FC3);
+  alpha.create(h, w, CV_32F);
+  shadow.create(h, w, CV_32F);
+  mask.create(h, w, CV_8U);
+  if (geometry) {
+    position.create(h, w, CV_32FC3);
+    normal.create(h, w, CV_32FC3);
+    normal_view.create(h, w, CV_32FC3);
+    kd.create(h, w, CV_32FC3);
+    ks.create(h, w, CV_32FC3);
+    ns.create(h, w, CV_32F);
+    material.create(h, w, CV_32S);
+    part.create(h, w, CV_32S);
+    triangle.create(h, w, CV_32S);
+    depth.create(h, w, CV_32F);
+  }
+  if (!fill) return;
+  radiance.setTo(0);
+  alpha.setTo(0);
+  shadow.setTo(0);
+  mask.setTo(0);
   if (!geometry) return;
   const float nan = std::numeric_limits<float>::quiet_NaN();
-  position.create(h, w, CV_32FC3);
   position.setTo(cv::Scalar(nan, nan, nan));
-  normal = cv::Mat::zeros(h, w, CV_32FC3);
-  normal_view = cv::Mat::zeros(h, w, CV_32FC3);
-  kd = cv::Mat::zeros(h, w, CV_32FC3);
-  ks = cv::Mat::zeros(h, w, CV_32FC3);
-  ns = cv::Mat::zeros(h, w, CV_32F);
-  material = cv::Mat(h, w, CV_32S, cv::Scalar(-1));
-  part = cv::Mat(h, w, CV_32S, cv::Scalar(-1));
-  triangle = cv::Mat(h, w, CV_32S, cv::Scalar(-1));
-  depth = cv::Mat(h, w, CV_32F, cv::Scalar(kInf));
+  normal.setTo(0);
+  normal_view.setTo(0);
+  kd.setTo(0);
+  ks.setTo(0);
+  ns.setTo(0);
+  material.setTo(-1);
+  part.setTo(-1);
+  triangle.setTo(-1);
+  depth.setTo(kInf);
 }
 
 GBuffer Render(const RenderScene& scene, const Camera& camera, const RenderOptions& options,
@@ -244,7 +260,7 @@ GBuffer Render(const RenderScene& scene, const Camera& camera, const RenderOptio
   VA_CHECK(camera.width > 0 && camera.height > 0, "empty camera");
   GBuffer g;
   const bool geometry = options.geometry;
-  g.Allocate(camera, geometry);
+  g.Allocate(camera, geometry, /*fill=*/false);  // the loop below writes every pixel
 
   Context c;
   c.scene = &scene;
@@ -273,6 +289,36 @@ GBuffer Render(const RenderScene& scene, const Camera& camera, const RenderOptio
   const int ss = options.supersample;
   const int ao_per_sample = options.ao_samples == 0 ? 0 : std::max(1, (options.ao_samples + ss * ss - 1) / (ss * ss));
 
+  // Screen bounds of the scene's world box (enlarged by 0.1% of its size and a pixel): pixel
+  // centre rays outside them cannot hit. Only used when nothing but the hits is traced (no
+  // shading, no background sphere) and the whole box is in front of the camera.
+  bool cull = !options.shade && !options.background_sphere;
+  int cull_x0 = 0, cull_x1 = w, cull_y0 = 0, cull_y1 = h;
+  if (cull) {
+    const Eigen::Vector3d lo3 = wb.min.cast<double>(), hi3 = wb.max.cast<double>();
+    const double margin = 1e-3 * std::max((hi3 - lo3).norm(), 1e-6);
+    double u0 = kInf, u1 = -kInf, v0 = kInf, v1 = -kInf;
+    for (int corner = 0; corner < 8 && cull; ++corner) {
+      const Eigen::Vector3d pw((corner & 1) ? hi3.x() + margin : lo3.x() - margin,
+                               (corner & 2) ? hi3.y() + margin : lo3.y() - margin,
+                               (corner & 4) ? hi3.z() + margin : lo3.z() - margin);
+      const Eigen::Vector3d pc = camera.R * pw + camera.t;
+      if (!(pc.z() > margin)) {
+        cull = false;  // a corner behind (or at) the camera: the box's projection is unbounded
+        break;
+      }
+      const double u = camera.fx * pc.x() / pc.z() + camera.cx, v = camera.fy * pc.y() / pc.z() + camera.cy;
+      u0 = std::min(u0, u), u1 = std::max(u1, u), v0 = std::min(v0, v), v1 = std::max(v1, v);
+    }
+    if (cull && std::isfinite(u0) && std::isfinite(u1) && std::isfinite(v0) && std::isfinite(v1)) {
+      auto clampi = [](double v) { return static_cast<int>(std::clamp(v, -1e9, 1e9)); };
+      cull_x0 = clampi(std::floor(u0) - 1), cull_x1 = clampi(std::ceil(u1) + 1);
+      cull_y0 = clampi(std::floor(v0) - 1), cull_y1 = clampi(std::ceil(v1) + 1);
+    } else {
+      cull = false;
+    }
+  }
+
   ParallelForRange(0, static_cast<int64_t>(tiles_x) * tiles_y, [&](int64_t lo, int64_t hi) {
     for (int64_t tile = lo; tile < hi; ++tile) {
       const int x0 = static_cast<int>(tile % tiles_x) * kTile, y0 = static_cast<int>(tile / tiles_x) * kTile;
@@ -293,52 +339,76 @@ GBuffer Render(const RenderScene& scene, const Camera& camera, const RenderOptio
             dirs[np] = ray_dir(x + 0.5f, y + 0.5f);
             ++np;
           }
-        scene.IntersectPacket(np, orgs, dirs, 0.0f, kInf, true, hits, found);
+        // A packet whose rays all pass outside the scene's screen bounds hits nothing; without
+        // shading or a background sphere nothing else is traced for it either.
+        const bool skip = cull && (bx + 4 <= cull_x0 || bx >= cull_x1 || by + 4 <= cull_y0 || by >= cull_y1);
+        if (skip) {
+          for (int k = 0; k < np; ++k) found[k] = false;
+        } else {
+          scene.IntersectPacket(np, orgs, dirs, 0.0f, kInf, true, hits, found);
+        }
         for (int k = 0; k < np; ++k) {
           const int x = px[k], y = py[k];
           const uint64_t pixel = static_cast<uint64_t>(y) * w + x;
           // Only AO draws from it: without AO rays the seeding is skipped (same values).
           Rng rng(ao_per_sample > 0 ? Mix64(options.seed ^ Mix64(pixel + 0x632be59bd9b4e019ull)) : 0);
           const V3& d = dirs[k];
-          // Geometry of the pixel centre ray.
+          // Geometry of the pixel centre ray. Every plane of every pixel is written here (the
+          // planes are allocated unfilled): the "nothing hit" values unless something is.
           const SurfaceHit& hit = hits[k];
           V3 p, n;
           bool defined = false;
+          g.mask.at<uint8_t>(y, x) = found[k] ? 1 : 0;
           if (!geometry) {
-            if (found[k]) g.mask.at<uint8_t>(y, x) = 1;
             defined = found[k] || (options.background_sphere && [&] {
                         float tb;
                         return HitBackground(c, c.eye, d, &tb);
                       }());
-          } else if (found[k]) {
-            const Surface s = SurfaceOf(c, hit);
-            p = hit.position;
-            n = hit.shading_normal;
-            if (n.dot(d) > 0) n = -n;
-            g.kd.at<cv::Vec3f>(y, x) = cv::Vec3f(s.kd.x(), s.kd.y(), s.kd.z());
-            g.ks.at<cv::Vec3f>(y, x) = cv::Vec3f(s.ks.x(), s.ks.y(), s.ks.z());
-            g.ns.at<float>(y, x) = s.ns;
-            g.material.at<int>(y, x) = s.material;
-            g.part.at<int>(y, x) = hit.part;
-            g.triangle.at<int>(y, x) = hit.triangle;
-            g.mask.at<uint8_t>(y, x) = 1;
-            defined = true;
           } else {
-            float tb;
-            if (options.background_sphere && HitBackground(c, c.eye, d, &tb)) {
-              p = c.eye + tb * d;
-              n = (c.bg_center - p).normalized();
-              g.kd.at<cv::Vec3f>(y, x) = cv::Vec3f(1, 1, 1);
-              g.ns.at<float>(y, x) = 1.0f;
+            cv::Vec3f kd(0, 0, 0), ks(0, 0, 0);
+            float ns = 0;
+            int material = -1, part = -1, triangle = -1;
+            if (found[k]) {
+              const Surface s = SurfaceOf(c, hit);
+              p = hit.position;
+              n = hit.shading_normal;
+              if (n.dot(d) > 0) n = -n;
+              kd = cv::Vec3f(s.kd.x(), s.kd.y(), s.kd.z());
+              ks = cv::Vec3f(s.ks.x(), s.ks.y(), s.ks.z());
+              ns = s.ns;
+              material = s.material;
+              part = hit.part;
+              triangle = hit.triangle;
               defined = true;
+            } else {
+              float tb;
+              if (options.background_sphere && HitBackground(c, c.eye, d, &tb)) {
+                p = c.eye + tb * d;
+                n = (c.bg_center - p).normalized();
+                kd = cv::Vec3f(1, 1, 1);
+                ns = 1.0f;
+                defined = true;
+              }
             }
-          }
-          if (defined && geometry) {
-            g.position.at<cv::Vec3f>(y, x) = cv::Vec3f(p.x(), p.y(), p.z());
-            g.normal.at<cv::Vec3f>(y, x) = cv::Vec3f(n.x(), n.y(), n.z());
-            const V3 nv = rot * n;
-            g.normal_view.at<cv::Vec3f>(y, x) = cv::Vec3f(nv.x(), nv.y(), nv.z());
-            g.depth.at<float>(y, x) = rot.row(2).dot(p) + tr.z();
+            g.kd.at<cv::Vec3f>(y, x) = kd;
+            g.ks.at<cv::Vec3f>(y, x) = ks;
+            g.ns.at<float>(y, x) = ns;
+            g.material.at<int>(y, x) = material;
+            g.part.at<int>(y, x) = part;
+            g.triangle.at<int>(y, x) = triangle;
+            if (defined) {
+              g.position.at<cv::Vec3f>(y, x) = cv::Vec3f(p.x(), p.y(), p.z());
+              g.normal.at<cv::Vec3f>(y, x) = cv::Vec3f(n.x(), n.y(), n.z());
+              const V3 nv = rot * n;
+              g.normal_view.at<cv::Vec3f>(y, x) = cv::Vec3f(nv.x(), nv.y(), nv.z());
+              g.depth.at<float>(y, x) = rot.row(2).dot(p) + tr.z();
+            } else {
+              const float nan = std::numeric_limits<float>::quiet_NaN();
+              g.position.at<cv::Vec3f>(y, x) = cv::Vec3f(nan, nan, nan);
+              g.normal.at<cv::Vec3f>(y, x) = cv::Vec3f(0, 0, 0);
+              g.normal_view.at<cv::Vec3f>(y, x) = cv::Vec3f(0, 0, 0);
+              g.depth.at<float>(y, x) = kInf;
+            }
           }
           // Radiance, alpha, shadow.
           if (options.shade) {
@@ -363,7 +433,9 @@ GBuffer Render(const RenderScene& scene, const Camera& camera, const RenderOptio
             g.alpha.at<float>(y, x) = a * inv;
             g.shadow.at<float>(y, x) = ground > 0 ? sh / ground : 0.0f;
           } else {
+            g.radiance.at<cv::Vec3f>(y, x) = cv::Vec3f(0, 0, 0);
             g.alpha.at<float>(y, x) = defined ? 1.0f : 0.0f;
+            g.shadow.at<float>(y, x) = 0.0f;
           }
         }
       }

@@ -95,8 +95,9 @@ struct GBuffer {
   int width() const { return camera.width; }
   int height() const { return camera.height; }
   // Allocates every plane for `cam` (only radiance, alpha, shadow and mask when !geometry),
-  // filled with the "nothing hit" values above.
-  void Allocate(const Camera& cam, bool geometry = true);
+  // filled with the "nothing hit" values above; with fill = false left unwritten (for a
+  // caller that writes every pixel of every plane itself).
+  void Allocate(const Camera& cam, bool geometry = true, bool fill = true);
 };
 
 // Renders `scene` (with its current transforms) seen by `camera`. Camera rays are traced as

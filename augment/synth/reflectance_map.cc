@@ -151,7 +151,7 @@ ReflectanceMaps BuildReflectanceMaps(const cv::Mat& photo, const GBuffer& source
 
 cv::Mat ShadeWithReflectanceMaps(const ReflectanceMaps& maps, const GBuffer& target, const cv::Mat& ao) {
   VA_CHECK(ao.empty() || (ao.type() == CV_32F && ao.size() == target.mask.size()), "bad AO plane");
-  cv::Mat out(target.height(), target.width(), CV_32FC3, cv::Scalar(0, 0, 0));
+  cv::Mat out(target.height(), target.width(), CV_32FC3);  // every pixel written below
   const int nm = static_cast<int>(maps.maps.size());
   ParallelForRange(0, target.height(), [&](int64_t lo, int64_t hi) {
     for (int y = static_cast<int>(lo); y < hi; ++y) {
@@ -160,7 +160,10 @@ cv::Mat ShadeWithReflectanceMaps(const ReflectanceMaps& maps, const GBuffer& tar
       const cv::Vec3f* nv = target.normal_view.ptr<cv::Vec3f>(y);
       cv::Vec3f* o = out.ptr<cv::Vec3f>(y);
       for (int x = 0; x < target.width(); ++x) {
-        if (!mk[x] || mat[x] < 0 || mat[x] >= nm) continue;
+        if (!mk[x] || mat[x] < 0 || mat[x] >= nm) {
+          o[x] = cv::Vec3f(0, 0, 0);
+          continue;
+        }
         cv::Vec3f v = maps.Lookup(mat[x], Eigen::Vector3f(nv[x][0], nv[x][1], nv[x][2]));
         if (!ao.empty()) v *= ao.at<float>(y, x);
         o[x] = v;
