@@ -69,6 +69,8 @@ PY
   python3 -c "import sys; print('{\"benchmarks\": [{\"name\": \"$figure\", \"$figure\": %.2f}]}' % ((float(sys.argv[2]) - float(sys.argv[1])) / 60))" \
     "$t0" "$t1" > "$raw/zz_$figure.json"
   cp "$work/out/experiment/results.json" "$root/$figure.results.json" 2>/dev/null || true
+  isa=$("$build/apps/viewaug/viewaug" --version | sed -n 's/^isa //p')
+  echo "{\"benchmarks\": [], \"context\": {\"isa\": \"$isa\"}}" > "$raw/zz_${figure}_isa.json"
   rm -rf "$work"
 done
 # Collect: for each benchmark's median aggregate, every user counter named like a figure
@@ -95,13 +97,18 @@ for f in sorted(glob.glob(os.path.join(raw, "*.json"))):
 figures["cores"] = os.cpu_count()
 figures["build_type"] = build_type
 # The machine facts of benchmarks/bench_context.cc (the same in every program of one run).
-for f in sorted(glob.glob(os.path.join(raw, "*_bench.json"))):
+for f in sorted(glob.glob(os.path.join(raw, "*_bench.json")) + glob.glob(os.path.join(raw, "zz_*_isa.json"))):
     text = open(f).read()
     if text.strip():
         ctx = json.loads(text).get("context", {})
         for k in ("isa", "cpu_model"):
             if k in ctx:
                 figures[k] = ctx[k]
+if "cpu_model" not in figures:  # whole-loop figures only: the CPU from /proc/cpuinfo
+    for line in open("/proc/cpuinfo"):
+        if line.startswith("model name"):
+            figures["cpu_model"] = line.split(":", 1)[1].strip()
+            break
         for k in ("cpu_avx512", "cpu_avx2"):
             if k in ctx:
                 figures[k] = int(ctx[k])

@@ -50,6 +50,13 @@ int Main(int argc, char** argv) {
   }
   if (name == "--version") {
     std::cout << "viewaug 0.1.0\n";
+    // The instruction set the dispatched kernels will use (core/isa.h), for scripts/bench.sh.
+    try {
+      std::cout << "isa " << IsaName(ActiveIsa()) << "\n";
+    } catch (const std::exception& e) {
+      std::cerr << "viewaug: " << e.what() << "\n";
+      return 2;
+    }
     return 0;
   }
   for (const auto& c : Commands()) {
