@@ -627,6 +627,13 @@ TEST(DpmEndToEnd, TrainDetectAndEvaluate) {
   ASSERT_EQ(train(2, dir / "m2.dpm", 256), 0);
   ASSERT_EQ(train(1, dir / "m1.dpm", 256), 0);
   EXPECT_EQ(ReadFile(dir / "m1.dpm"), ReadFile(dir / "m2.dpm")) << "training must not depend on threads";
+  // Without the negative pyramid cache (every mining round rebuilds them): the same model.
+  ASSERT_EQ(cli::RunTrain({"--voc", root, "--set", "train", "--class", "car", "--components", "1", "--parts", "4",
+                           "--out", (dir / "p0.dpm").string(), "--min-root-area", "1500", "--max-root-area", "2500",
+                           "--root-iterations", "1", "--iterations", "1", "--mining-rounds", "2", "--cache-mb", "256",
+                           "--pyramid-cache-mb", "0", "--quiet"}),
+            0);
+  EXPECT_EQ(ReadFile(dir / "p0.dpm"), ReadFile(dir / "m2.dpm"));
   // A 1 MB cache (a few dozen negatives) fills during mining: the result must still not
   // depend on the thread count, and differ from the unbounded run.
   ASSERT_EQ(train(2, dir / "c2.dpm", 1), 0);

@@ -39,6 +39,11 @@ int RunTrain(const Args& args) {
   app.add_option("--iterations", o.latent_iterations, "Latent iterations with parts")->capture_default_str();
   app.add_option("--mining-rounds", o.mining_rounds, "Hard-negative rounds per iteration")->capture_default_str();
   app.add_option("--cache-mb", o.cache_megabytes, "Negative cache limit (MB)")->capture_default_str();
+  app.add_option("--pyramid-cache-mb", o.pyramid_cache_megabytes,
+                 "Memory for the negative images' feature pyramids, kept between mining rounds (MB; 0 = rebuild "
+                 "them every round: slower, same model)")
+      ->capture_default_str()
+      ->check(CLI::NonNegativeNumber);
   app.add_option("--positive-overlap", o.positive_overlap, "Latent placement overlap")->capture_default_str();
   app.add_option("--min-root-area", o.min_root_area, "Root filter area lower clamp (px^2)")->capture_default_str();
   app.add_option("--max-root-area", o.max_root_area, "Root filter area upper clamp (px^2)")->capture_default_str();
