@@ -88,6 +88,7 @@ struct DpmTrainReport {
   // Wall and CPU seconds of each step, in order: "init" (roots), then per latent iteration
   // "<stage> <it> latent" (placing the positives) and per round "<stage> <it>.<round> mine" and
   // "... optimise", and "bbox" (the regressors' latent pass and fit). For timing.json only.
+  // cpu_s is the whole process's CPU over the step (it includes models trained alongside).
   struct Step {
     std::string name;
     double wall_s = 0, cpu_s = 0;
