@@ -342,11 +342,15 @@ std::vector<eval::Detection> DetectAll(const DpmModel& model, const std::vector<
 }
 
 // A timing.json entry: `what` with the stopwatch's wall and CPU seconds.
-json Timed(const Stopwatch& sw, json what, const json& extra = json::object()) {
+// `what` with `extra` and the wall and CPU seconds, rounded to milliseconds.
+json Timed(json what, const json& extra, double wall_s, double cpu_s) {
   what.update(extra);
-  what["wall_s"] = std::round(sw.WallSeconds() * 1000) / 1000;
-  what["cpu_s"] = std::round(sw.CpuSeconds() * 1000) / 1000;
+  what["wall_s"] = std::round(wall_s * 1000) / 1000;
+  what["cpu_s"] = std::round(cpu_s * 1000) / 1000;
   return what;
+}
+json Timed(const Stopwatch& sw, json what, const json& extra = json::object()) {
+  return Timed(std::move(what), extra, sw.WallSeconds(), sw.CpuSeconds());
 }
 
 // Hashes of the files a model or a detection pass reads, each file read once per run.
@@ -549,20 +553,15 @@ std::vector<ExperimentResultRow> RunExperiment(const Manifest& m, const fs::path
         const json what = {{"class", cls}, {"row", row.name}, {"components", n}};
         // cpu_s: the whole process's CPU over this model's wall time, which the row's other
         // models (trained alongside, "models_alongside") share.
-        json entry = {{"stage", "train"}, {"reused", j.reused}, {"models_alongside", jobs.size()},
-                      {"wall_s", std::round(j.wall_s * 1000) / 1000}, {"cpu_s", std::round(j.cpu_s * 1000) / 1000}};
+        json entry = {{"stage", "train"}, {"reused", j.reused}, {"models_alongside", jobs.size()}};
         if (!j.reused) {
           json steps = json::array();
-          for (const auto& st : j.report.steps)
-            steps.push_back({{"step", st.name}, {"wall_s", std::round(st.wall_s * 1000) / 1000},
-                             {"cpu_s", std::round(st.cpu_s * 1000) / 1000}});
+          for (const auto& st : j.report.steps) steps.push_back(Timed({{"step", st.name}}, json::object(), st.wall_s, st.cpu_s));
           entry["positive_images"] = t.positives.size();
           entry["negative_images"] = row_negatives.size();
           entry["steps"] = steps;
         }
-        json te = what;
-        te.update(entry);
-        timing.push_back(te);
+        timing.push_back(Timed(what, entry, j.wall_s, j.cpu_s));
         Stopwatch sw;
         const fs::path dets_file = out / "detections" / (tag + ".txt");
         json dets_what = {{"model", HexHash(ReadFile(model_file))}, {"tests", test_key},
