@@ -247,26 +247,51 @@ __attribute__((target("avx2,fma"))) void TileAvx2(const float* map, size_t strid
   for (int p = 0; p < P; ++p)
     for (int k = 0; k < F; ++k) out[k][x + p] = hsum(acc[p][k]);
 }
-// W = 16 with AVX2: each (column, filter) pair keeps lanes 0-7 and 8-15 in two registers, so
-// one column at a time (2 F accumulators; the filter vectors come from memory operands).
-template <int F>
+// W = 16 with AVX2: each (column, filter) pair keeps lanes 0-7 and 8-15 in two accumulators.
+// Each half of a 16-float step loads its F filter vectors once and shares them over P
+// columns: 2 P F accumulators + F filter vectors + 1 map vector within the 16 ymm registers
+// (P = 3, F = 2: 10 loads per 12 FMAs; one column at a time with F = 4 took 20 per 16, and its
+// filter loads, 4 filters x 8 KB for 6x6 parts, spill from L1).
+// Loads `v` once into a register: without it GCC folds the map load into each of the F FMAs
+// that use it (memory operands), 16 loads per 12 FMAs, which is bound by the loads.
+__attribute__((target("avx2,fma"))) inline void KeepInRegister(__m256& v) { __asm__("" : "+x"(v)); }
+template <int P, int F>
 __attribute__((target("avx2,fma"))) void TileAvx2W16(const float* map, size_t stride, int ch,
                                                      const float* const* f, int rows, int n,
                                                      float* const* out, int x) {
-  __m256 lo[F], hi[F];
-  for (int k = 0; k < F; ++k) lo[k] = hi[k] = _mm256_setzero_ps();
+  __m256 lo[P][F], hi[P][F];
+  for (int p = 0; p < P; ++p)
+    for (int k = 0; k < F; ++k) lo[p][k] = hi[p][k] = _mm256_setzero_ps();
   for (int fy = 0; fy < rows; ++fy) {
     const float* m = map + fy * stride + static_cast<size_t>(x) * ch;
     const size_t fo = static_cast<size_t>(fy) * n;
     for (int i = 0; i < n; i += 16) {
-      const __m256 al = _mm256_loadu_ps(m + i), ah = _mm256_loadu_ps(m + i + 8);
-      for (int k = 0; k < F; ++k) {
-        lo[k] = _mm256_fmadd_ps(al, _mm256_loadu_ps(f[k] + fo + i), lo[k]);
-        hi[k] = _mm256_fmadd_ps(ah, _mm256_loadu_ps(f[k] + fo + i + 8), hi[k]);
+      __m256 w[F];
+      for (int k = 0; k < F; ++k) w[k] = _mm256_loadu_ps(f[k] + fo + i);
+      for (int p = 0; p < P; ++p) {
+        __m256 a = _mm256_loadu_ps(m + p * ch + i);
+        KeepInRegister(a);
+        for (int k = 0; k < F; ++k) lo[p][k] = _mm256_fmadd_ps(a, w[k], lo[p][k]);
+      }
+      for (int k = 0; k < F; ++k) w[k] = _mm256_loadu_ps(f[k] + fo + i + 8);
+      for (int p = 0; p < P; ++p) {
+        __m256 a = _mm256_loadu_ps(m + p * ch + i + 8);
+        KeepInRegister(a);
+        for (int k = 0; k < F; ++k) hi[p][k] = _mm256_fmadd_ps(a, w[k], hi[p][k]);
       }
     }
   }
-  for (int k = 0; k < F; ++k) out[k][x] = hsum16(lo[k], hi[k]);
+  for (int p = 0; p < P; ++p)
+    for (int k = 0; k < F; ++k) out[k][x + p] = hsum16(lo[p][k], hi[p][k]);
+}
+// One output row of F filters (F <= 2) by TileAvx2W16: P columns a tile, the rest one by one.
+template <int P, int F>
+__attribute__((target("avx2,fma"))) void RowAvx2W16(const float* map, size_t stride, int ch,
+                                                    const float* const* f, int rows, int n,
+                                                    float* const* out, int count) {
+  int x = 0;
+  for (; x + P <= count; x += P) TileAvx2W16<P, F>(map, stride, ch, f, rows, n, out, x);
+  for (; x < count; ++x) TileAvx2W16<1, F>(map, stride, ch, f, rows, n, out, x);
 }
 #endif
 
@@ -283,7 +308,11 @@ void BatchRow(Isa isa, const float* map, size_t stride, int ch, const float* con
     return;
   }
   if (n % 16 == 0 && isa == Isa::kAvx2) {
-    for (; x < count; ++x) TileAvx2W16<F>(map, stride, ch, f, rows, n, out, x);
+    // Filters two at a time over 3 columns (a lone filter over 6): each (column, filter)
+    // pair's arithmetic does not depend on its tile.
+    int k = 0;
+    for (; k + 2 <= F; k += 2) RowAvx2W16<3, 2>(map, stride, ch, f + k, rows, n, out + k, count);
+    if (k < F) RowAvx2W16<6, 1>(map, stride, ch, f + k, rows, n, out + k, count);
     return;
   }
   if (n % 16 != 0 && isa != Isa::kScalar) {  // 16 ymm registers: 2 x F accumulators + F filter vectors

@@ -115,19 +115,24 @@ TEST(IsaKernels, EveryPathFollowsTheDocumentedOrder) {
     for (Isa isa : AvailableIsas()) {
       SCOPED_TRACE(IsaName(isa));
       ForceIsa force(isa);
-      std::vector<ScoreMap> batch;
-      CorrelateBatch(map, ptr, &batch);
-      ASSERT_EQ(batch.size(), filters.size());
-      for (size_t k = 0; k < filters.size(); ++k) {
-        const ScoreMap single = Correlate(map, filters[k]);
-        for (int r = 0; r < batch[k].rows; ++r)
-          for (int c = 0; c < batch[k].cols; ++c) {
-            const float by_rows = ByRowsReference(map, filters[k], r, c);
-            const float expect = tiled ? TiledReference(map, filters[k], r, c) : by_rows;
-            ASSERT_EQ(batch[k].at(r, c), expect) << "CorrelateBatch, filter " << k << " at " << r << "," << c;
-            ASSERT_EQ(ScoreFilterAt(map, filters[k], r, c), expect) << "ScoreFilterAt at " << r << "," << c;
-            ASSERT_EQ(single.at(r, c), by_rows) << "Correlate at " << r << "," << c;
-          }
+      // A batch's filters go 4 at a time and each kernel tiles filters and columns in its own
+      // way: every count from 1 to 5.
+      for (size_t nf = 1; nf <= ptr.size(); ++nf) {
+        SCOPED_TRACE(Str(nf, " filters"));
+        std::vector<ScoreMap> batch;
+        CorrelateBatch(map, std::vector<const FhogMap*>(ptr.begin(), ptr.begin() + nf), &batch);
+        ASSERT_EQ(batch.size(), nf);
+        for (size_t k = 0; k < nf; ++k) {
+          const ScoreMap single = Correlate(map, filters[k]);
+          for (int r = 0; r < batch[k].rows; ++r)
+            for (int c = 0; c < batch[k].cols; ++c) {
+              const float by_rows = ByRowsReference(map, filters[k], r, c);
+              const float expect = tiled ? TiledReference(map, filters[k], r, c) : by_rows;
+              ASSERT_EQ(batch[k].at(r, c), expect) << "CorrelateBatch, filter " << k << " at " << r << "," << c;
+              ASSERT_EQ(ScoreFilterAt(map, filters[k], r, c), expect) << "ScoreFilterAt at " << r << "," << c;
+              ASSERT_EQ(single.at(r, c), by_rows) << "Correlate at " << r << "," << c;
+            }
+        }
       }
     }
   }
