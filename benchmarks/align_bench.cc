@@ -191,6 +191,10 @@ void BM_AlignViewbench(benchmark::State& state) {
   cost.flip_iterations = EnvInt("ALIGN_BENCH_FLIP_ITER", cost.flip_iterations);
   cost.flip_chroma = std::atof(EnvStr("ALIGN_BENCH_FLIP_CHROMA", std::to_string(cost.flip_chroma)).c_str());
   cost.flip_luminance = std::atof(EnvStr("ALIGN_BENCH_FLIP_LUM", std::to_string(cost.flip_luminance)).c_str());
+  cost.flip_red_margin = std::atof(EnvStr("ALIGN_BENCH_FLIP_RED", std::to_string(cost.flip_red_margin)).c_str());
+  cost.flip_end_fraction = std::atof(EnvStr("ALIGN_BENCH_FLIP_END", std::to_string(cost.flip_end_fraction)).c_str());
+  cost.flip_red_lights = EnvInt("ALIGN_BENCH_FLIP_LIGHTS", cost.flip_red_lights) != 0;
+  cost.flip_red_min_pixels = EnvInt("ALIGN_BENCH_FLIP_MIN_PIXELS", cost.flip_red_min_pixels);
   const std::string envmap = "/usr/share/blender/datafiles/studiolights/world/forest.exr";
   const std::string env = std::filesystem::exists(envmap) ? envmap : "";
   for (auto _ : state) {
@@ -351,8 +355,10 @@ void BM_AlignViewbench(benchmark::State& state) {
                 cost.normalize ? "normalised" : "raw", cost.mask_iou_weight, cost.border_weight, cost.prior_weight,
                 align.render_size);
     if (cost.flip_check)
-      std::printf("flip check: tolerance %g, %d iterations, chroma %g, luminance %g\n", cost.flip_tolerance,
-                  cost.flip_iterations, cost.flip_chroma, cost.flip_luminance);
+      std::printf("flip check: tolerance %g, %d iterations, chroma %g, luminance %g, red margin %g, ends %g, "
+                  "lights %d (min %d px)\n",
+                  cost.flip_tolerance, cost.flip_iterations, cost.flip_chroma, cost.flip_luminance,
+                  cost.flip_red_margin, cost.flip_end_fraction, cost.flip_red_lights ? 1 : 0, cost.flip_red_min_pixels);
     Report(state, rows, names, "all", "align_", [](const Row&) { return true; });
     for (const auto& set : sets)
       for (const auto& c : classes)

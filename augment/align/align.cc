@@ -123,6 +123,11 @@ bool AlignCostOptions::Check(std::string* why) const {
     if (why) *why = Str("AlignCostOptions.flip_iterations: ", flip_iterations, " must be >= 0");
     return false;
   }
+  if (!(flip_red_margin >= 0) || !std::isfinite(flip_red_margin) || !(flip_end_fraction > 0) ||
+      !(flip_end_fraction < 0.5) || flip_red_min_pixels < 0) {
+    if (why) *why = "AlignCostOptions: flip_red_margin and flip_red_min_pixels must be >= 0, flip_end_fraction in (0, 0.5)";
+    return false;
+  }
   if (!(flip_chroma >= 0) || !(flip_luminance >= 0) || !std::isfinite(flip_chroma + flip_luminance)) {
     if (why) *why = "AlignCostOptions.flip_chroma, flip_luminance: must be >= 0";
     return false;
@@ -421,28 +426,45 @@ void FlipStage(RefineState& st, const QueryFeatures& q, StageResult* cur) {
   else
     alt.score = st.CostAt(alt.camera, alt.scale);
   const RenderCost& cost = st.cost;
-  const cv::Mat photo_window = SampleWindowColour(q.query.photo, cost.window, cost.Width(), cost.Height());
-  AppearanceWeights aw;
-  aw.chroma = co.flip_chroma;
-  aw.luminance = co.flip_luminance;
-  auto appearance = [&](const Camera& c, const Eigen::Vector3d& s) {
-    SceneTransforms tr;
-    tr.scale = s;
-    st.scene.SetTransforms(tr);
-    const GBuffer g = Render(st.scene, WindowCamera(c, cost.window, cost.Width(), cost.Height()), cost.ro);
-    cv::Mat valid = g.mask & cost.q_cover;
-    if (!cost.ignore.empty()) valid.setTo(0, cost.ignore);
-    return AppearanceDistance(photo_window, g.radiance, valid, cost.cell, aw);
-  };
-  const double a_cur = appearance(cur->camera, cur->scale), a_alt = appearance(alt.camera, alt.scale);
+  // m_cur, m_alt: each hypothesis's cue, lower is better; the turned one must win by `margin`.
+  double m_cur = 0, m_alt = 0, margin = 0;
+  if (co.flip_red_margin > 0) {
+    // Red-rear cue, at twice the cost's resolution (rear lights are a few pixels wide).
+    const int W = 2 * cost.Width(), H = 2 * cost.Height();
+    const cv::Mat photo2 = SampleWindowColour(q.query.photo, cost.window, W, H);
+    const cv::Mat cover = WindowCover(q.mask_img, cost.window, W, H, cost.ignore);
+    auto contrast = [&](const Camera& c, const Eigen::Vector3d& s) {
+      const EndRedness e =
+          RedRearEnds(st.scene, WindowCamera(c, cost.window, W, H), s, cost.ro, photo2, cover, co.flip_end_fraction);
+      return co.flip_red_lights ? e.LightContrast(co.flip_red_min_pixels) : e.Contrast();
+    };
+    m_cur = -contrast(cur->camera, cur->scale);
+    m_alt = -contrast(alt.camera, alt.scale);
+    margin = co.flip_red_margin;
+  } else {
+    const cv::Mat photo_window = SampleWindowColour(q.query.photo, cost.window, cost.Width(), cost.Height());
+    AppearanceWeights aw;
+    aw.chroma = co.flip_chroma;
+    aw.luminance = co.flip_luminance;
+    auto appearance = [&](const Camera& c, const Eigen::Vector3d& s) {
+      SceneTransforms tr;
+      tr.scale = s;
+      st.scene.SetTransforms(tr);
+      const GBuffer g = Render(st.scene, WindowCamera(c, cost.window, cost.Width(), cost.Height()), cost.ro);
+      const cv::Mat valid = g.mask & WindowCover(q.mask_img, cost.window, cost.Width(), cost.Height(), cost.ignore);
+      return AppearanceDistance(photo_window, g.radiance, valid, cost.cell, aw);
+    };
+    m_cur = appearance(cur->camera, cur->scale);
+    m_alt = appearance(alt.camera, alt.scale);
+  }
   const double start = cur->score;
   cur->alt_score = alt.score;
-  cur->appearance = a_cur;
-  cur->alt_appearance = a_alt;
+  cur->appearance = m_cur;
+  cur->alt_appearance = m_alt;
   alt.alt_score = cur->score;
-  alt.appearance = a_alt;
-  alt.alt_appearance = a_cur;
-  if (alt.score <= cur->score * (1 + co.flip_tolerance) && a_alt < a_cur) *cur = alt;
+  alt.appearance = m_alt;
+  alt.alt_appearance = m_cur;
+  if (alt.score <= cur->score * (1 + co.flip_tolerance) && m_cur - m_alt > margin) *cur = alt;
   cur->name = "flip";
   cur->start_score = start;
 }

@@ -189,6 +189,23 @@ struct AlignCostOptions {
   int flip_iterations = 0;
   double flip_chroma = 1.0;
   double flip_luminance = 1.0;
+  // flip_red_margin > 0 replaces the appearance distance by the red-rear cue (cues.h:
+  // EndRedness over the last flip_end_fraction of the object's length at each end, rendered at
+  // twice the cost's resolution): the turned hypothesis wins when its rear - front contrast
+  // exceeds the fine result's by more than the margin (and its cost passes the tolerance). For
+  // classes whose rear is red (cars' rear lights). flip_red_lights: EndRedness::LightContrast(
+  // flip_red_min_pixels) (the share of each end's pixels redder than the paint) instead of
+  // Contrast() (the means: they need both ends in view and follow a red paint). Measured on
+  // viewbench-cars (226 objects, align_bench, AMD EPYC AVX2; ALIGN_BENCH_FLIP=1 _FLIP_RED=0.005
+  // _FLIP_LIGHTS=1 _FLIP_TOL=0.25): 4 front/rear errors mended, 1 made, azimuth within 30
+  // degrees after part 189 -> 192 (train_side 77% -> 81%, test_pos 84.5% -> 86%), mean IoU
+  // unchanged (0.857, 0.914). The means at margin 0.02, tolerance 0.15 turned 5 cars of the
+  // first 63 (1 right, 4 wrong: red cars seen from above). Off by default: it changes every
+  // car's alignment, and so the experiment's tables.
+  double flip_red_margin = 0;
+  double flip_end_fraction = 0.2;
+  bool flip_red_lights = false;
+  int flip_red_min_pixels = 20;
   FineSpace fine_space;    // the fine (and flip) stage's parameters
   PartLimits part_limits;  // the per-part stage's
   bool Check(std::string* why) const;

@@ -22,14 +22,98 @@ Camera TurnedCamera(const Camera& camera, const Eigen::Vector3d& centre, double 
   return c;
 }
 
-cv::Mat SampleWindowColour(const cv::Mat& bgr, const PixelBox& window, int w, int h) {
-  VA_CHECK(bgr.type() == CV_8UC3 && w > 0 && h > 0);
+namespace {
+
+// Bilinear resampling of `window` to w x h pixel centres, border replicated.
+cv::Mat Resample(const cv::Mat& f, const PixelBox& window, int w, int h) {
   const double sx = window.w / w, sy = window.h / h;
   cv::Mat M = (cv::Mat_<double>(2, 3) << sx, 0, window.x0 + 0.5 * sx - 0.5, 0, sy, window.y0 + 0.5 * sy - 0.5);
-  cv::Mat f, out;
-  bgr.convertTo(f, CV_32F);
+  cv::Mat out;
   cv::warpAffine(f, out, M, cv::Size(w, h), cv::INTER_LINEAR | cv::WARP_INVERSE_MAP, cv::BORDER_REPLICATE);
   return out;
+}
+
+}  // namespace
+
+cv::Mat SampleWindowColour(const cv::Mat& bgr, const PixelBox& window, int w, int h) {
+  VA_CHECK(bgr.type() == CV_8UC3 && w > 0 && h > 0);
+  cv::Mat f;
+  bgr.convertTo(f, CV_32F);
+  return Resample(f, window, w, h);
+}
+
+cv::Mat SampleWindowGray(const cv::Mat& image, const PixelBox& window, int w, int h) {
+  VA_CHECK(image.type() == CV_32F && w > 0 && h > 0);
+  return Resample(image, window, w, h);
+}
+
+cv::Mat WindowCover(const cv::Mat& mask_img, const PixelBox& window, int w, int h, const cv::Mat& ignore) {
+  cv::Mat cover = SampleWindowGray(mask_img, window, w, h) > 127.0f;
+  if (!ignore.empty()) {
+    cv::Mat ig;
+    cv::resize(ignore, ig, cover.size(), 0, 0, cv::INTER_NEAREST);
+    cover.setTo(0, ig);
+  }
+  return cover;
+}
+
+EndRedness MeasureEndRedness(const cv::Mat& photo_window, const cv::Mat& position, const cv::Mat& valid,
+                             double y_front, double y_rear) {
+  VA_CHECK(photo_window.type() == CV_32FC3 && position.type() == CV_32FC3 && valid.type() == CV_8UC1 &&
+           photo_window.size() == valid.size() && position.size() == valid.size() && y_front < y_rear);
+  std::vector<double> rear, front, all;
+  for (int y = 0; y < valid.rows; ++y)
+    for (int x = 0; x < valid.cols; ++x) {
+      if (!valid.at<uint8_t>(y, x)) continue;
+      const cv::Vec3f p = photo_window.at<cv::Vec3f>(y, x);  // B, G, R
+      const double red =
+          std::max(0.0, static_cast<double>(p[2] - std::max(p[0], p[1]) - std::abs(p[1] - p[0])) / std::max(p[2], 60.0f));
+      all.push_back(red);
+      const float wy = position.at<cv::Vec3f>(y, x)[1];
+      if (wy > y_rear) rear.push_back(red);
+      else if (wy < y_front) front.push_back(red);
+    }
+  auto mean = [](const std::vector<double>& v) {
+    double s = 0;
+    for (double x : v) s += x;
+    return v.empty() ? 0.0 : s / static_cast<double>(v.size());
+  };
+  EndRedness e;
+  e.rear_pixels = static_cast<int>(rear.size());
+  e.front_pixels = static_cast<int>(front.size());
+  e.pixels = static_cast<int>(all.size());
+  e.rear = mean(rear);
+  e.front = mean(front);
+  if (!all.empty()) {  // the upper quartile: the lower order statistic floor(0.75 (n - 1))
+    const auto k = all.begin() + static_cast<std::ptrdiff_t>(3 * (all.size() - 1) / 4);
+    std::nth_element(all.begin(), k, all.end());
+    e.body = *k;
+  }
+  auto lit = [&](const std::vector<double>& v) {
+    size_t n = 0;
+    for (double x : v) n += x > e.body + EndRedness::kLit;
+    return v.empty() ? 0.0 : static_cast<double>(n) / static_cast<double>(v.size());
+  };
+  e.rear_lit = lit(rear);
+  e.front_lit = lit(front);
+  return e;
+}
+
+EndRedness RedRearEnds(RenderScene& scene, const Camera& window_camera, const Eigen::Vector3d& scale,
+                       const RenderOptions& ro, const cv::Mat& photo_window, const cv::Mat& cover,
+                       double end_fraction) {
+  VA_CHECK(end_fraction > 0 && end_fraction < 0.5);
+  SceneTransforms tr;
+  tr.scale = scale;
+  scene.SetTransforms(tr);
+  RenderOptions o = ro;
+  o.geometry = true;
+  o.shade = false;
+  const GBuffer g = Render(scene, window_camera, o);
+  const BoundingBox b = scene.mesh().Bounds();
+  const double len = b.max.y() - b.min.y();
+  return MeasureEndRedness(photo_window, g.position, g.mask & cover, (b.min.y() + end_fraction * len) * scale.y(),
+                           (b.max.y() - end_fraction * len) * scale.y());
 }
 
 namespace {

@@ -1,6 +1,7 @@
 #include "augment/align/align.h"
 
 #include <filesystem>
+#include <functional>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
@@ -307,6 +308,15 @@ TEST(AlignObject, RecoversAKnownPoseOverAPhoto) {
   EXPECT_LT(AzimuthErrorDeg(f.view.azimuth, truth.azimuth), 10.0);
   EXPECT_DOUBLE_EQ(f.Stage("flip")->start_score, f.Stage("fine")->score);
   EXPECT_DOUBLE_EQ(f.Stage("part")->start_score, f.Stage("flip")->score);
+  // So does its red-rear cue.
+  AlignCostOptions red = flip;
+  red.flip_red_margin = 0.002;
+  red.flip_red_lights = true;
+  red.flip_tolerance = 0.25;
+  const Alignment r = AlignObject(s.db, lib, q, s.align, 1, st, s.envmap, red);
+  ASSERT_NE(r.Stage("flip"), nullptr);
+  EXPECT_LT(AzimuthErrorDeg(r.view.azimuth, truth.azimuth), 10.0);
+  EXPECT_DOUBLE_EQ(r.Stage("flip")->start_score, r.Stage("fine")->score);
   std::string why;
   AlignCostOptions bad;
   EXPECT_TRUE(bad.Check(&why));
@@ -317,6 +327,16 @@ TEST(AlignObject, RecoversAKnownPoseOverAPhoto) {
   bad.prior_weight = -1;
   EXPECT_FALSE(bad.Check(&why));
   EXPECT_NE(why.find("prior_weight"), std::string::npos);
+  for (auto spoil : std::vector<std::function<void(AlignCostOptions&)>>{
+           [](AlignCostOptions& o) { o.flip_red_margin = -0.1; },
+           [](AlignCostOptions& o) { o.flip_end_fraction = 0.5; },
+           [](AlignCostOptions& o) { o.flip_end_fraction = 0; },
+           [](AlignCostOptions& o) { o.flip_red_min_pixels = -1; }}) {
+    bad = AlignCostOptions();
+    spoil(bad);
+    EXPECT_FALSE(bad.Check(&why));
+    EXPECT_NE(why.find("flip_"), std::string::npos) << why;
+  }
 }
 
 TEST(QueryMask, NeverClaimsExcludedPixels) {
@@ -536,6 +556,110 @@ TEST(AppearanceDistance, TellsWhichEndTheLightIsAtDespiteAnotherPaint) {
   EXPECT_EQ(AppearanceDistance(ToyPhoto(true, {0.3f, 0.3f, 0.3f}), ToyRadiance(true),
                                cv::Mat(32, 64, CV_8UC1, cv::Scalar(0)), 8, w),
             0.0);
+}
+
+TEST(EndRedness, HandComputedEnds) {
+  // Four pixels (redness = (R - max(G, B) - |G - B|) / max(R, 60)): rear red (R 200, G 50,
+  // B 40: 0.7), rear grey (0), front amber (R 240, G 160, B 0: 0), and one in the middle (R 255:
+  // 1), which counts for neither end.
+  cv::Mat photo(1, 4, CV_32FC3), pos(1, 4, CV_32FC3);
+  photo.at<cv::Vec3f>(0, 0) = {40, 50, 200};
+  photo.at<cv::Vec3f>(0, 1) = {128, 128, 128};
+  photo.at<cv::Vec3f>(0, 2) = {0, 160, 240};
+  photo.at<cv::Vec3f>(0, 3) = {0, 0, 255};
+  pos.at<cv::Vec3f>(0, 0) = {0, 0.45f, 0};
+  pos.at<cv::Vec3f>(0, 1) = {0, 0.41f, 0};
+  pos.at<cv::Vec3f>(0, 2) = {0, -0.45f, 0};
+  pos.at<cv::Vec3f>(0, 3) = {0, 0.1f, 0};
+  const cv::Mat valid(1, 4, CV_8UC1, cv::Scalar(1));
+  const EndRedness e = MeasureEndRedness(photo, pos, valid, -0.3, 0.3);
+  EXPECT_EQ(e.rear_pixels, 2);
+  EXPECT_EQ(e.front_pixels, 1);
+  EXPECT_EQ(e.pixels, 4);
+  EXPECT_NEAR(e.rear, 0.35, 1e-6);
+  EXPECT_NEAR(e.front, 0.0, 1e-6);
+  EXPECT_NEAR(e.Contrast(), 0.35, 1e-6);
+  // The body: the upper quartile of {0, 0, 0.7, 1} (lower order statistic, floor(0.75 * 3) = 2)
+  // is 0.7, and nothing is redder than 0.7 + 0.4. With the middle pixel grey it is 0: the rear
+  // red is a light.
+  EXPECT_NEAR(e.body, 0.7, 1e-6);
+  EXPECT_EQ(e.rear_lit, 0.0);
+  photo.at<cv::Vec3f>(0, 3) = {128, 128, 128};
+  const EndRedness f = MeasureEndRedness(photo, pos, valid, -0.3, 0.3);
+  EXPECT_NEAR(f.body, 0.0, 1e-6);
+  EXPECT_EQ(f.rear_lit, 0.5);
+  EXPECT_EQ(f.front_lit, 0.0);
+  EXPECT_EQ(f.LightContrast(1), 0.5);
+  EXPECT_EQ(f.LightContrast(3), 0.0);  // the rear (2 pixels) counts 0 below 3
+  // Dark noise is hardly red: R 10, G 4, B 5 is (5 - 1) / 60; brown (R 120, G 60, B 40) 1/3.
+  photo.at<cv::Vec3f>(0, 1) = {5, 4, 10};
+  EXPECT_NEAR(MeasureEndRedness(photo, pos, valid, -0.3, 0.3).rear, 0.5 * (0.7 + 4 / 60.0), 1e-6);
+  photo.at<cv::Vec3f>(0, 1) = {40, 60, 120};
+  EXPECT_NEAR(MeasureEndRedness(photo, pos, valid, -0.3, 0.3).rear, 0.5 * (0.7 + 1 / 3.0), 1e-6);
+  // Without a valid front pixel the means have nothing to compare.
+  cv::Mat no_front = valid.clone();
+  no_front.at<uint8_t>(0, 2) = 0;
+  EXPECT_EQ(MeasureEndRedness(photo, pos, no_front, -0.3, 0.3).Contrast(), 0.0);
+  EXPECT_THROW(MeasureEndRedness(photo, pos, valid, 0.3, -0.3), std::exception);
+}
+
+// A 1 x 0.4 x 0.3 box along Y (a car's length axis, the rear towards +Y), seen from
+// `azimuth` at `elevation`, and a "photo" of it by the same camera: green background, the box
+// painted by paint(surface point) (BGR).
+struct ToyBoxPhoto {
+  ToyBoxPhoto(double azimuth, double elevation, int w, int h, const std::function<cv::Vec3f(const cv::Vec3f&)>& paint)
+      : scene(testing::MakeBox({-0.2f, -0.5f, 0.f}, {0.2f, 0.5f, 0.3f})),
+        cam(CameraFromView({azimuth, elevation, 3.0, 50.0, 0.0, 0.0, 0.0}, centre, w, h)) {
+    ro.shade = false;
+    g = Render(scene, cam, ro);
+    photo = cv::Mat(g.mask.size(), CV_32FC3, cv::Scalar(30, 120, 40));
+    for (int y = 0; y < photo.rows; ++y)
+      for (int x = 0; x < photo.cols; ++x)
+        if (g.mask.at<uint8_t>(y, x)) photo.at<cv::Vec3f>(y, x) = paint(g.position.at<cv::Vec3f>(y, x));
+    cover = g.mask * 255;
+  }
+  const Eigen::Vector3d centre{0, 0, 0.15};
+  RenderScene scene;
+  Camera cam;
+  RenderOptions ro;
+  GBuffer g;
+  cv::Mat photo, cover;
+};
+
+TEST(RedRearContrast, TellsTheRearFromTheFrontOfARenderedSideView) {
+  // Seen from its left side, grey with its last fifth towards the rear red.
+  ToyBoxPhoto t(90.0, 5.0, 160, 80, [](const cv::Vec3f& p) {
+    return p[1] > 0.3f ? cv::Vec3f(30, 30, 210) : cv::Vec3f(140, 140, 140);
+  });
+  const double right = RedRearEnds(t.scene, t.cam, {1, 1, 1}, t.ro, t.photo, t.cover, 0.2).Contrast();
+  const double turned =
+      RedRearEnds(t.scene, TurnedCamera(t.cam, t.centre), {1, 1, 1}, t.ro, t.photo, t.cover, 0.2).Contrast();
+  std::printf("red-rear contrast: as photographed %.3f, turned %.3f\n", right, turned);
+  EXPECT_NEAR(right, 180 / 210.0, 0.02);  // the whole rear end red (R 210, G 30, B 30)
+  EXPECT_NEAR(turned, -180 / 210.0, 0.05);
+  // The stretch moves the ends with the surface: a box twice as long has its rear at y > 0.6.
+  const double stretched = RedRearEnds(t.scene, t.cam, {1, 2, 1}, t.ro, t.photo, t.cover, 0.2).Contrast();
+  EXPECT_LT(stretched, right);
+}
+
+TEST(RedRearContrast, LightsTellARearViewFromAFrontView) {
+  // Seen from behind (azimuth 180): only its rear face is in view, grey with two red lights.
+  // The means need both ends; the lights against the paint do not.
+  ToyBoxPhoto t(180.0, 0.0, 120, 120, [](const cv::Vec3f& p) {
+    const bool light = std::abs(std::abs(p[0]) - 0.12f) < 0.06f && std::abs(p[2] - 0.2f) < 0.05f;
+    return light ? cv::Vec3f(30, 30, 210) : cv::Vec3f(140, 140, 140);
+  });
+  const EndRedness right = RedRearEnds(t.scene, t.cam, {1, 1, 1}, t.ro, t.photo, t.cover, 0.2);
+  const EndRedness turned = RedRearEnds(t.scene, TurnedCamera(t.cam, t.centre), {1, 1, 1}, t.ro, t.photo, t.cover, 0.2);
+  std::printf("rear view: light contrast %.3f, turned %.3f\n", right.LightContrast(20), turned.LightContrast(20));
+  EXPECT_EQ(right.front_pixels, 0);
+  EXPECT_EQ(right.Contrast(), 0.0);
+  EXPECT_GT(right.LightContrast(20), 0.1);
+  EXPECT_NEAR(turned.LightContrast(20), -right.LightContrast(20), 1e-9);
+  // A red car: the lights are no redder than the paint, so they do not count.
+  cv::Mat red_car = t.photo.clone();
+  red_car.setTo(cv::Scalar(30, 30, 200), t.g.mask);
+  EXPECT_EQ(RedRearEnds(t.scene, t.cam, {1, 1, 1}, t.ro, red_car, t.cover, 0.2).LightContrast(20), 0.0);
 }
 
 TEST(AlignJson, MalformedInputIsAnInputError) {
