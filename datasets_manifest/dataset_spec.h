@@ -45,6 +45,10 @@ struct ClassSpec {
   // (globs expanded, sorted).
   std::vector<std::string> models;
   int parts = 8;  // per-part alignment: parts per shape
+  // The class has red lights at its rear (cars): the paper's alignment then checks each
+  // object's front against its rear by them (augment/align/cues.h, AlignCostOptions::
+  // flip_red_margin; issue 22). Off by default.
+  bool rear_lights = false;
 };
 
 // An image set of a dataset, e.g. {"viewbench", "train_side"}.

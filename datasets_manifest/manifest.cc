@@ -446,6 +446,7 @@ std::vector<std::string> ValidateManifest(const fs::path& path, Manifest* out,
           }
           if (o.Int("parts", &c.parts) && (c.parts < 1 || c.parts > 64))
             ctx.Error(o.Ptr("parts"), Str(c.parts, " is outside [1, 64] (parts per shape)"));
+          o.Bool("rear_lights", &c.rear_lights);
           m.classes.push_back(std::move(c));
         }
       }

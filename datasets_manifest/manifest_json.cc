@@ -34,7 +34,8 @@ json ManifestToJson(const Manifest& m) {
     j["datasets"].push_back(dj);
   }
   j["classes"] = json::array();
-  for (const auto& c : m.classes) j["classes"].push_back({{"name", c.name}, {"models", c.models}, {"parts", c.parts}});
+  for (const auto& c : m.classes)
+    j["classes"].push_back({{"name", c.name}, {"models", c.models}, {"parts", c.parts}, {"rear_lights", c.rear_lights}});
   auto sets = [](const std::vector<SetRef>& v) {
     json a = json::array();
     for (const auto& s : v) a.push_back(s.ToString());

@@ -102,6 +102,15 @@ double ProcessCpuSeconds() {
 
 }  // namespace
 
+AlignCostOptions AlignCostOptions::WithRearLightsCheck() const {
+  AlignCostOptions o = *this;
+  o.flip_check = true;
+  o.flip_red_margin = 0.005;
+  o.flip_red_lights = true;
+  o.flip_tolerance = 0.25;
+  return o;
+}
+
 bool AlignCostOptions::Check(std::string* why) const {
   if (!(mask_iou_weight >= 0) || !std::isfinite(mask_iou_weight)) {
     if (why) *why = Str("AlignCostOptions.mask_iou_weight: ", mask_iou_weight, " must be >= 0");

@@ -209,6 +209,9 @@ struct AlignCostOptions {
   FineSpace fine_space;    // the fine (and flip) stage's parameters
   PartLimits part_limits;  // the per-part stage's
   bool Check(std::string* why) const;
+  // These options with the red-rear-light front/rear check on, at the operating point measured
+  // above (margin 0.005, tolerance 0.25, lights): a manifest class with rear_lights.
+  AlignCostOptions WithRearLightsCheck() const;
 };
 
 

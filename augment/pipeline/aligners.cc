@@ -106,7 +106,8 @@ Aligner PaperAligner(const Manifest& m) {
     q.image_id = req.record.id;
     q.object_index = req.object_index;
     q.class_name = req.cls.name;
-    const Alignment r = AlignObject(*db, *library, q, options, seed, {}, envmap);
+    const AlignCostOptions cost = req.cls.rear_lights ? AlignCostOptions().WithRearLightsCheck() : AlignCostOptions();
+    const Alignment r = AlignObject(*db, *library, q, options, seed, {}, envmap, cost);
     ObjectAlignment a;
     a.shape = r.shape_spec;
     a.camera = r.camera;

@@ -187,9 +187,11 @@ std::string AlignmentKey(const Manifest& m, const RunKeys& keys, const Work& w, 
   if (ob.viewpoint) obj["viewpoint"] = ViewToJson(*ob.viewpoint);
   if (ob.shape)
     obj["shape"] = {{"model", ob.shape->model}, {"stretch", {ob.shape->stretch.x(), ob.shape->stretch.y(), ob.shape->stretch.z()}}};
+  json cls = {{"name", w.cls->name}, {"models", w.cls->models}, {"parts", w.cls->parts}};
+  if (w.cls->rear_lights) cls["rear_lights"] = true;  // absent when off: older alignments keep their keys
   return HexKey({{"alignment", mj.at("alignment")},
                  {"render", mj.at("render")},
-                 {"class", {{"name", w.cls->name}, {"models", w.cls->models}, {"parts", w.cls->parts}}},
+                 {"class", cls},
                  {"photo", HashString(photo_bytes)},
                  {"size", {w.record.width, w.record.height}},
                  {"object", obj},

@@ -61,6 +61,7 @@ TEST(Manifest, MinimalGetsDefaults) {
   ASSERT_EQ(m.classes.size(), 1u);
   EXPECT_EQ(m.classes[0].models, std::vector<std::string>{(kData / "meshes" / "cube.obj").lexically_normal().string()});
   EXPECT_EQ(m.classes[0].parts, 8);
+  EXPECT_FALSE(m.classes[0].rear_lights);
   EXPECT_EQ(m.seed, 0u);
   EXPECT_EQ(m.synthesis.method, SynthesisMethod::kGuided);
   EXPECT_DOUBLE_EQ(m.synthesis.guided.w_r, 2.0);
@@ -79,6 +80,7 @@ TEST(Manifest, FullFillsEveryStruct) {
   ASSERT_EQ(m.classes[0].models.size(), 2u);
   EXPECT_EQ(m.classes[0].models[1], "sh3d:Scopia/suv");
   EXPECT_EQ(m.classes[0].parts, 6);
+  EXPECT_TRUE(m.classes[0].rear_lights);
   ASSERT_EQ(m.augment_sets.size(), 2u);
   EXPECT_EQ(m.augment_sets[1].ToString(), "other:train");
   EXPECT_EQ(m.negative_sets[0].ToString(), "tiny:neg");

@@ -133,6 +133,35 @@ TEST_F(AugmentAlignTest, AlignsEveryObjectAndSynthesizesFromThatAlignment) {
   }
 }
 
+TEST_F(AugmentAlignTest, ARearLightsClassChecksFrontAgainstRear) {
+  Manifest m = Load("rear");
+  m.classes[0].rear_lights = true;
+  AugmentRunOptions o;
+  o.quiet = true;
+  const AugmentSummary s = RunAugmentation(m, o);
+  ASSERT_EQ(s.skipped, 0) << (s.problems.empty() ? "" : s.problems[0]);
+  const ShapeViewDatabase db = LoadShapeViewDatabase(AlignDatabasePath(m));
+  ShapeLibrary lib(&db);
+  const VocDataset side = LoadVocDataset(root_ / "bench", "train_side");
+  for (const auto& rec : side.images) {
+    SCOPED_TRACE(rec.id);
+    const auto j = nlohmann::json::parse(ReadFile(root_ / "rear" / "align" / (rec.id + "_0.json")));
+    const ObjectAlignment a = AlignmentFromJson(j, rec.id);
+    std::vector<std::string> names;
+    for (const auto& st : a.details.at("stages")) names.push_back(st.at("name"));
+    EXPECT_EQ(names, (std::vector<std::string>{"coarse", "fine", "flip", "part"}));
+    AlignQuery q;
+    q.photo = ReadImage(side.ImagePath(rec));
+    q.box = rec.objects[0].box;
+    q.image_id = rec.id;
+    q.object_index = 0;
+    q.class_name = "car";
+    const Alignment ref =
+        AlignObject(db, lib, q, m.alignment, m.seed, {}, AlignEnvmap(m), AlignCostOptions().WithRearLightsCheck());
+    EXPECT_NEAR((ref.camera.R - a.camera.R).norm(), 0.0, 1e-9);
+  }
+}
+
 TEST_F(AugmentAlignTest, SameBytesForOneAndTwoThreads) {
   Run("t1", 1);
   Run("t2", 2);

@@ -98,7 +98,10 @@ int RunAlign(const Args& args) {
           const cv::Mat idx = ReadIndexMask(it.ds->SegmentationPath(rec.id));
           q.mask = idx == (it.object + 1);
         }
-        const Alignment a = AlignObject(db, library, q, m.alignment, m.seed, stages, envmap);
+        AlignCostOptions cost;
+        for (const ClassSpec& c : m.classes)
+          if (c.name == q.class_name && c.rear_lights) cost = cost.WithRearLightsCheck();
+        const Alignment a = AlignObject(db, library, q, m.alignment, m.seed, stages, envmap, cost);
         const auto& fin = a.stages.back();
         const AlignedRender r = RenderAlignment(*library.Get(fin.shape), a.camera, a.scale, a.parts, q.photo);
         WriteAlignmentJson((dir / (stem + ".json")).string(), a);
