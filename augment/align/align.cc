@@ -452,6 +452,7 @@ void FlipStage(RefineState& st, const QueryFeatures& q, StageResult* cur) {
     margin = co.flip_red_margin;
   } else {
     const cv::Mat photo_window = SampleWindowColour(q.query.photo, cost.window, cost.Width(), cost.Height());
+    const cv::Mat cover = WindowCover(q.mask_img, cost.window, cost.Width(), cost.Height(), cost.ignore);
     AppearanceWeights aw;
     aw.chroma = co.flip_chroma;
     aw.luminance = co.flip_luminance;
@@ -460,8 +461,7 @@ void FlipStage(RefineState& st, const QueryFeatures& q, StageResult* cur) {
       tr.scale = s;
       st.scene.SetTransforms(tr);
       const GBuffer g = Render(st.scene, WindowCamera(c, cost.window, cost.Width(), cost.Height()), cost.ro);
-      const cv::Mat valid = g.mask & WindowCover(q.mask_img, cost.window, cost.Width(), cost.Height(), cost.ignore);
-      return AppearanceDistance(photo_window, g.radiance, valid, cost.cell, aw);
+      return AppearanceDistance(photo_window, g.radiance, g.mask & cover, cost.cell, aw);
     };
     m_cur = appearance(cur->camera, cur->scale);
     m_alt = appearance(alt.camera, alt.scale);

@@ -88,6 +88,17 @@ class AugmentAlignTest : public ::testing::Test {
 };
 fs::path AugmentAlignTest::root_;
 
+// AlignObject's query for the first (only) car of a photo, as the augmentation asks it.
+AlignQuery FirstObjectQuery(const VocDataset& ds, const ImageRecord& rec) {
+  AlignQuery q;
+  q.photo = ReadImage(ds.ImagePath(rec));
+  q.box = rec.objects[0].box;
+  q.image_id = rec.id;
+  q.object_index = 0;
+  q.class_name = "car";
+  return q;
+}
+
 TEST_F(AugmentAlignTest, AlignsEveryObjectAndSynthesizesFromThatAlignment) {
   const AugmentSummary s = Run("one", 1);
   ASSERT_EQ(s.skipped, 0) << (s.problems.empty() ? "" : s.problems[0]);
@@ -108,12 +119,7 @@ TEST_F(AugmentAlignTest, AlignsEveryObjectAndSynthesizesFromThatAlignment) {
     EXPECT_EQ(a.parts_k, 4);
     EXPECT_FALSE(a.transforms.parts.empty()) << "per-part alignment ran";
     // The reference: AlignObject asked directly about the same photo, box and seed.
-    AlignQuery q;
-    q.photo = ReadImage(side.ImagePath(rec));
-    q.box = rec.objects[0].box;
-    q.image_id = rec.id;
-    q.object_index = 0;
-    q.class_name = "car";
+    const AlignQuery q = FirstObjectQuery(side, rec);
     const Alignment ref = AlignObject(db, lib, q, m.alignment, m.seed, {}, AlignEnvmap(m));
     EXPECT_EQ(ref.shape_spec, a.shape);
     EXPECT_NEAR((ref.camera.R - a.camera.R).norm(), 0.0, 1e-9);
@@ -150,12 +156,7 @@ TEST_F(AugmentAlignTest, ARearLightsClassChecksFrontAgainstRear) {
     std::vector<std::string> names;
     for (const auto& st : a.details.at("stages")) names.push_back(st.at("name"));
     EXPECT_EQ(names, (std::vector<std::string>{"coarse", "fine", "flip", "part"}));
-    AlignQuery q;
-    q.photo = ReadImage(side.ImagePath(rec));
-    q.box = rec.objects[0].box;
-    q.image_id = rec.id;
-    q.object_index = 0;
-    q.class_name = "car";
+    const AlignQuery q = FirstObjectQuery(side, rec);
     const Alignment ref =
         AlignObject(db, lib, q, m.alignment, m.seed, {}, AlignEnvmap(m), AlignCostOptions().WithRearLightsCheck());
     EXPECT_NEAR((ref.camera.R - a.camera.R).norm(), 0.0, 1e-9);
