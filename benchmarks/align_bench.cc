@@ -23,11 +23,12 @@
 // ALIGN_BENCH_SETS, ALIGN_BENCH_CLASSES (comma-separated), ALIGN_BENCH_IMAGES (first images
 // per set other than test_pos, default all), ALIGN_BENCH_SAMPLES (shape-view samples per shape,
 // default 128),
-// ALIGN_BENCH_CELLS (HOG cells per template, default 150), ALIGN_BENCH_TEST_POS (default 30),
+// ALIGN_BENCH_CELLS (HOG cells per template, default 150), ALIGN_BENCH_PARTS (parts per shape, default 8), ALIGN_BENCH_TEST_POS (default 30),
 // ALIGN_BENCH_CACHE (folder for the LDA statistics and the database, default
-// /tmp/viewaug-align-bench; delete it to rebuild), ALIGN_BENCH_MASK (grabcut | box),
+// /tmp/viewaug-align-bench; delete it to rebuild), ALIGN_BENCH_MASK (grabcut | box | guided | annotation: the true instance mask, a ceiling),
 // ALIGN_BENCH_RENDER_SIZE (AlignmentOptions::render_size, the annealing renders' longest side;
-// unset = its default), ALIGN_BENCH_NORMALIZE (0 | 1), ALIGN_BENCH_MASK_IOU, ALIGN_BENCH_BORDER and ALIGN_BENCH_PRIOR (weights): the
+// unset = its default), ALIGN_BENCH_NORMALIZE (0 | 1), ALIGN_BENCH_MASK_IOU, ALIGN_BENCH_BORDER, ALIGN_BENCH_BOX_FIT and ALIGN_BENCH_PRIOR (weights), ALIGN_BENCH_FINE_ROT and
+// ALIGN_BENCH_FINE_STRETCH (FineSpace's rotation and log-stretch bounds): the
 // annealing cost (AlignCostOptions; unset = its defaults), ALIGN_BENCH_FLIP (0 | 1),
 // ALIGN_BENCH_FLIP_TOL, _ITER, _CHROMA, _LUM (the front/rear check, AlignCostOptions::flip_*),
 // ALIGN_BENCH_OUT (folder: per object
@@ -166,6 +167,7 @@ void BM_AlignViewbench(benchmark::State& state) {
   const std::vector<std::string> sets =
       Split(EnvStr("ALIGN_BENCH_SETS", cars_layout ? "train_side,test_pos" : "train,test_pos"));
   const int samples = EnvInt("ALIGN_BENCH_SAMPLES", 128);
+  const int parts = EnvInt("ALIGN_BENCH_PARTS", 8);  // parts per shape (classes[].parts)
   const int cells = EnvInt("ALIGN_BENCH_CELLS", 150);
   const int test_pos = EnvInt("ALIGN_BENCH_TEST_POS", 30);
   const int max_images = EnvInt("ALIGN_BENCH_IMAGES", 1 << 30);
@@ -185,6 +187,11 @@ void BM_AlignViewbench(benchmark::State& state) {
   cost.normalize = EnvInt("ALIGN_BENCH_NORMALIZE", cost.normalize) != 0;
   cost.mask_iou_weight = std::atof(EnvStr("ALIGN_BENCH_MASK_IOU", std::to_string(cost.mask_iou_weight)).c_str());
   cost.border_weight = std::atof(EnvStr("ALIGN_BENCH_BORDER", std::to_string(cost.border_weight)).c_str());
+  cost.box_fit_weight = std::atof(EnvStr("ALIGN_BENCH_BOX_FIT", std::to_string(cost.box_fit_weight)).c_str());
+  cost.fine_space.rotation_bound =
+      std::atof(EnvStr("ALIGN_BENCH_FINE_ROT", std::to_string(cost.fine_space.rotation_bound)).c_str());
+  cost.fine_space.log_stretch_bound =
+      std::atof(EnvStr("ALIGN_BENCH_FINE_STRETCH", std::to_string(cost.fine_space.log_stretch_bound)).c_str());
   cost.prior_weight = std::atof(EnvStr("ALIGN_BENCH_PRIOR", std::to_string(cost.prior_weight)).c_str());
   cost.flip_check = EnvInt("ALIGN_BENCH_FLIP", cost.flip_check) != 0;
   cost.flip_tolerance = std::atof(EnvStr("ALIGN_BENCH_FLIP_TOL", std::to_string(cost.flip_tolerance)).c_str());
@@ -214,7 +221,7 @@ void BM_AlignViewbench(benchmark::State& state) {
     // The cars-only file keeps its old name, so existing caches stay valid.
     const std::string db_path =
         (cache / ("shapeview_" + (cls_key == "car" ? std::string() : cls_key + "_") + std::to_string(cells) + "_" +
-                  std::to_string(samples) + ".db"))
+                  std::to_string(samples) + (parts == 8 ? std::string() : "_p" + std::to_string(parts)) + ".db"))
             .string();
     ShapeViewDatabase db;
     if (std::filesystem::exists(db_path)) {
@@ -225,7 +232,7 @@ void BM_AlignViewbench(benchmark::State& state) {
       bo.envmap = env;
       std::vector<ShapeViewShape> shapes;
       for (const auto& c : classes)
-        for (const auto& m : CadModels(c)) shapes.push_back({c, m, 8});
+        for (const auto& m : CadModels(c)) shapes.push_back({c, m, parts});
       db = BuildShapeViewDatabase(shapes, align, bo, img, msk, 1);
       SaveShapeViewDatabase(db_path, db);
     }
@@ -279,9 +286,13 @@ void BM_AlignViewbench(benchmark::State& state) {
       q.class_name = obj.name;
       AlignStages st;
       st.baselines = true;
-      const Alignment a = AlignObject(db, lib, q, align, 1, st, env, cost);
       const cv::Mat gt = ReadIndexMask(qr.ds->SegmentationPath(rec.id)) == qr.object + 1;
-      const cv::Mat qmask = QueryMask(q.photo, q.box, align.mask);
+      // "annotation": the true instance mask (a ceiling for what a better query mask buys; the
+      // benchmark's protocol allows the box only).
+      if (align.mask == QueryMaskMethod::kAnnotation) q.mask = gt;
+      cv::Mat qmask;  // the mask the refine stages used
+      st.query_mask = &qmask;
+      const Alignment a = AlignObject(db, lib, q, align, 1, st, env, cost);
       mask_iou.push_back(MaskIoU(qmask, gt));
       mask_s.push_back(a.mask_seconds);
       const ViewParams& truth = *obj.viewpoint;
@@ -351,8 +362,8 @@ void BM_AlignViewbench(benchmark::State& state) {
                 EnvStr("ALIGN_BENCH_SETS", cars_layout ? "train_side,test_pos" : "train,test_pos").c_str(),
                 cls_key.c_str(), all_objects ? ", all objects" : ", non-occluded non-truncated", EnumName(align.mask),
                 Mean(mask_iou), Mean(mask_s));
-    std::printf("cost: %s FHOG terms, pixel mask term weight %g, border weight %g, prior %g; render_size %d\n",
-                cost.normalize ? "normalised" : "raw", cost.mask_iou_weight, cost.border_weight, cost.prior_weight,
+    std::printf("cost: %s FHOG terms, pixel mask term weight %g, border weight %g, box fit %g, prior %g; render_size %d\n",
+                cost.normalize ? "normalised" : "raw", cost.mask_iou_weight, cost.border_weight, cost.box_fit_weight, cost.prior_weight,
                 align.render_size);
     if (cost.flip_check)
       std::printf("flip check: tolerance %g, %d iterations, chroma %g, luminance %g, red margin %g, ends %g, "

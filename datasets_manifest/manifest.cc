@@ -40,6 +40,19 @@ void ReadRender(Obj& o, RenderSettings* r) {
   o.Bool("supersample", &r->supersample);
 }
 
+// The keys of CopyPerObjectAlignment's fields: the "alignment" section's and a class's.
+void ReadPerObjectAlignment(Obj& o, AlignmentOptions* a) {
+  o.Double("prune_cells", &a->prune_cells);
+  o.Enum("mask", &a->mask);
+  o.Int("fine_iterations", &a->fine_iterations);
+  o.Int("fine_params_per_move", &a->fine_params_per_move);
+  o.Int("part_passes", &a->part_passes);
+  o.Int("part_iterations", &a->part_iterations);
+  o.Int("render_size", &a->render_size);
+  o.Int("min_box_px", &a->min_box_px);
+  o.Double("box_fit", &a->box_fit);
+}
+
 void ReadAlignment(Obj& o, AlignmentOptions* a) {
   o.Enum("source", &a->source);
   if (o.String("database", &a->database) && !a->database.empty())
@@ -56,15 +69,8 @@ void ReadAlignment(Obj& o, AlignmentOptions* a) {
   o.RangeValue("focal_mm", &a->focal_mm);
   o.RangeValue("roll", &a->roll);
   o.Int("hog_cells", &a->hog_cells);
-  o.Double("prune_cells", &a->prune_cells);
   o.Double("lda_regularization", &a->lda_regularization);
-  o.Enum("mask", &a->mask);
-  o.Int("fine_iterations", &a->fine_iterations);
-  o.Int("fine_params_per_move", &a->fine_params_per_move);
-  o.Int("part_passes", &a->part_passes);
-  o.Int("part_iterations", &a->part_iterations);
-  o.Int("render_size", &a->render_size);
-  o.Int("min_box_px", &a->min_box_px);
+  ReadPerObjectAlignment(o, a);
 }
 
 void ReadSynthesis(Obj& o, SynthesisOptions* s) {
@@ -265,6 +271,13 @@ std::string JoinLines(const std::vector<std::string>& lines) {
 ManifestError::ManifestError(std::vector<std::string> problems)
     : InputError(JoinLines(problems)), problems_(std::move(problems)) {}
 
+AlignmentOptions Manifest::AlignmentFor(const std::string& name) const {
+  AlignmentOptions a = alignment;
+  const auto it = class_alignment.find(name);
+  if (it != class_alignment.end()) CopyPerObjectAlignment(it->second, &a);
+  return a;
+}
+
 fs::path Manifest::OutputDir() const {
   fs::path p(output.dir);
   return (p.is_relative() ? dir / p : p).lexically_normal();
@@ -447,6 +460,21 @@ std::vector<std::string> ValidateManifest(const fs::path& path, Manifest* out,
           if (o.Int("parts", &c.parts) && (c.parts < 1 || c.parts > 64))
             ctx.Error(o.Ptr("parts"), Str(c.parts, " is outside [1, 64] (parts per shape)"));
           o.Bool("rear_lights", &c.rear_lights);
+          if (const json* al = o.Get("alignment")) {
+            Obj ao(ctx, al, o.Ptr("alignment"));
+            if (ao.present()) {
+              AlignmentOptions a = m.alignment;
+              ReadPerObjectAlignment(ao, &a);
+              // Only the class's own problems: the section's are reported at /alignment.
+              const auto global = m.alignment.Errors();
+              for (const auto& e : a.Errors()) {
+                bool inherited = false;
+                for (const auto& g : global) inherited |= g.field == e.field && g.message == e.message;
+                if (!inherited) ctx.Error(o.Ptr("alignment") + "/" + e.field, e.message);
+              }
+              if (!c.name.empty()) m.class_alignment[c.name] = a;
+            }
+          }
           m.classes.push_back(std::move(c));
         }
       }

@@ -10,6 +10,7 @@
 
 #include <cstdint>
 #include <filesystem>
+#include <map>
 #include <optional>
 #include <stdexcept>
 #include <string>
@@ -40,6 +41,9 @@ struct Manifest {
   std::vector<SetRef> negative_sets;  // images without the classes (training negatives)
   RenderSettings render;
   AlignmentOptions alignment;
+  // classes[].alignment: per class, the "alignment" section with the class's own per-object
+  // options (CopyPerObjectAlignment's fields) over it. Classes without one are absent.
+  std::map<std::string, AlignmentOptions> class_alignment;
   SynthesisOptions synthesis;
   ViewSamplingOptions views;
   CompositeOptions composite;
@@ -52,6 +56,9 @@ struct Manifest {
 
   // The output folder, resolved against the manifest's folder.
   fs::path OutputDir() const;
+  // The alignment options for objects of class `name`: `alignment`, with the class's
+  // per-object options when it sets them (class_alignment).
+  AlignmentOptions AlignmentFor(const std::string& name) const;
   // The dataset called `name`; throws InputError when there is none.
   const DatasetSpec& Dataset(const std::string& name) const;
   // Parses "SET" (first dataset) or "DATASET:SET".
@@ -82,6 +89,9 @@ std::vector<std::string> ValidateManifest(const fs::path& path, Manifest* out = 
 
 // The manifest as JSON with every default filled in (for provenance and `validate --print`).
 nlohmann::json ManifestToJson(const Manifest& m);
+// The per-object alignment options (CopyPerObjectAlignment's fields) as the manifest spells
+// them: a class's "alignment" in ManifestToJson, and part of the section's.
+nlohmann::json PerObjectAlignmentJson(const AlignmentOptions& a);
 
 // The dataset loading options a manifest implies: its classes (so a class without a Pascal3D+
 // folder is an error, not a silent lack of viewpoints).

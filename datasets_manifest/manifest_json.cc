@@ -12,6 +12,13 @@ namespace {
 json RangeJson(const Range& r) { return json::array({r[0], r[1]}); }
 }  // namespace
 
+json PerObjectAlignmentJson(const AlignmentOptions& a) {
+  return {{"prune_cells", a.prune_cells}, {"mask", EnumName(a.mask)},
+          {"fine_iterations", a.fine_iterations}, {"fine_params_per_move", a.fine_params_per_move},
+          {"part_passes", a.part_passes}, {"part_iterations", a.part_iterations},
+          {"render_size", a.render_size}, {"min_box_px", a.min_box_px}, {"box_fit", a.box_fit}};
+}
+
 json ManifestToJson(const Manifest& m) {
   json j;
   j["version"] = m.version;
@@ -34,8 +41,12 @@ json ManifestToJson(const Manifest& m) {
     j["datasets"].push_back(dj);
   }
   j["classes"] = json::array();
-  for (const auto& c : m.classes)
-    j["classes"].push_back({{"name", c.name}, {"models", c.models}, {"parts", c.parts}, {"rear_lights", c.rear_lights}});
+  for (const auto& c : m.classes) {
+    json cj = {{"name", c.name}, {"models", c.models}, {"parts", c.parts}, {"rear_lights", c.rear_lights}};
+    const auto it = m.class_alignment.find(c.name);
+    if (it != m.class_alignment.end()) cj["alignment"] = PerObjectAlignmentJson(it->second);
+    j["classes"].push_back(cj);
+  }
   auto sets = [](const std::vector<SetRef>& v) {
     json a = json::array();
     for (const auto& s : v) a.push_back(s.ToString());
@@ -50,11 +61,8 @@ json ManifestToJson(const Manifest& m) {
                     {"samples_per_shape", a.samples_per_shape}, {"vary_view", a.vary_view},
                     {"vary_envmap", a.vary_envmap}, {"vary_roll", a.vary_roll},
                     {"focal_mm", RangeJson(a.focal_mm)}, {"roll", RangeJson(a.roll)},
-                    {"hog_cells", a.hog_cells}, {"prune_cells", a.prune_cells},
-                    {"lda_regularization", a.lda_regularization}, {"mask", EnumName(a.mask)},
-                    {"fine_iterations", a.fine_iterations}, {"fine_params_per_move", a.fine_params_per_move},
-                    {"part_passes", a.part_passes}, {"part_iterations", a.part_iterations},
-                    {"render_size", a.render_size}, {"min_box_px", a.min_box_px}};
+                    {"hog_cells", a.hog_cells}, {"lda_regularization", a.lda_regularization}};
+  j["alignment"].update(PerObjectAlignmentJson(a));
   const auto& s = m.synthesis;
   j["synthesis"] = {{"method", EnumName(s.method)}, {"resolution", s.resolution}, {"inpaint_radius", s.inpaint_radius},
                     {"guided", {{"w_p", s.guided.w_p}, {"w_n", s.guided.w_n}, {"w_r", s.guided.w_r},

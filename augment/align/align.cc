@@ -121,6 +121,10 @@ bool AlignCostOptions::Check(std::string* why) const {
     if (why) *why = Str("AlignCostOptions.border_weight: ", border_weight, " must be >= 0");
     return false;
   }
+  if (!(box_fit_weight >= 0) || !std::isfinite(box_fit_weight)) {
+    if (why) *why = Str("AlignCostOptions.box_fit_weight: ", box_fit_weight, " must be >= 0");
+    return false;
+  }
   if (!(flip_tolerance >= 0) || !std::isfinite(flip_tolerance)) {
     if (why) *why = Str("AlignCostOptions.flip_tolerance: ", flip_tolerance, " must be >= 0");
     return false;
@@ -168,7 +172,8 @@ cv::Mat QueryMask(const cv::Mat& photo, const Box& box, QueryMaskMethod method, 
   mask(r).setTo(1);
   if (excl) mask.setTo(0, exclude);
   if (method == QueryMaskMethod::kBox) return mask;
-  VA_CHECK(method == QueryMaskMethod::kGrabCut, "QueryMask: method ", EnumName(method), " needs the annotation's mask");
+  VA_CHECK(method == QueryMaskMethod::kGrabCut || method == QueryMaskMethod::kGuided, "QueryMask: method ",
+           EnumName(method), " needs the annotation's mask");
   // Work on the box grown by 10% (context for the background model), downscaled.
   const int gx = r.width / 10 + 2, gy = r.height / 10 + 2;
   const cv::Rect roi = cv::Rect(r.x - gx, r.y - gy, r.width + 2 * gx, r.height + 2 * gy) &
@@ -206,6 +211,51 @@ cv::Mat QueryMask(const cv::Mat& photo, const Box& box, QueryMaskMethod method, 
   cv::bitwise_and(out, mask, clipped);  // never outside the box (nor on excluded pixels)
   const int visible = excl ? cv::countNonZero(mask) : r.area();
   if (cv::countNonZero(clipped) < 0.15 * visible) return mask;
+  return clipped;
+}
+
+cv::Mat GuidedQueryMask(const cv::Mat& photo, const Box& box, const cv::Mat& silhouette, const cv::Mat& exclude) {
+  VA_CHECK(silhouette.size() == photo.size() && silhouette.type() == CV_8UC1, "silhouette must be CV_8U photo-size");
+  const bool excl = !exclude.empty();
+  if (excl) VA_CHECK(exclude.size() == photo.size() && exclude.type() == CV_8UC1, "exclude must be CV_8U photo-size");
+  cv::Mat inbox(photo.size(), CV_8UC1, cv::Scalar(0));
+  const cv::Rect r(cv::Point(std::max(0, static_cast<int>(std::lround(box.xmin - 1))),
+                             std::max(0, static_cast<int>(std::lround(box.ymin - 1)))),
+                   cv::Point(std::min(photo.cols, static_cast<int>(std::lround(box.xmax))),
+                             std::min(photo.rows, static_cast<int>(std::lround(box.ymax)))));
+  if (r.width <= 0 || r.height <= 0) throw InputError("query box is outside the photo");
+  inbox(r).setTo(1);
+  if (excl) inbox.setTo(0, exclude);
+  const int gx = r.width / 10 + 2, gy = r.height / 10 + 2;
+  const cv::Rect roi = cv::Rect(r.x - gx, r.y - gy, r.width + 2 * gx, r.height + 2 * gy) &
+                       cv::Rect(0, 0, photo.cols, photo.rows);
+  const double k = std::min(1.0, 240.0 / std::max(roi.width, roi.height));
+  cv::Mat crop, sil, box_c;
+  cv::resize(photo(roi), crop, cv::Size(), k, k, cv::INTER_AREA);
+  cv::resize(silhouette(roi) != 0, sil, crop.size(), 0, 0, cv::INTER_NEAREST);
+  cv::resize(inbox(roi), box_c, crop.size(), 0, 0, cv::INTER_NEAREST);
+  // The silhouette grown by about 3% of the box: a coarse pose is a few pixels off, and a thin
+  // leg rendered one pixel aside must still seed the foreground model.
+  const int grow = std::max(1, static_cast<int>(std::lround(0.03 * k * std::max(r.width, r.height))));
+  cv::dilate(sil, sil, cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * grow + 1, 2 * grow + 1)));
+  cv::Mat gc(crop.size(), CV_8UC1, cv::Scalar(cv::GC_BGD));
+  gc.setTo(cv::GC_PR_BGD, box_c);
+  gc.setTo(cv::GC_PR_FGD, sil & box_c);
+  const int fg0 = cv::countNonZero(gc == cv::GC_PR_FGD), bg0 = cv::countNonZero(gc == cv::GC_PR_BGD);
+  const cv::Mat fallback = QueryMask(photo, box, QueryMaskMethod::kGrabCut, exclude);
+  if (fg0 < 16 || bg0 + cv::countNonZero(gc == cv::GC_BGD) < 16) return fallback;
+  cv::Mat bgd, fgd;
+  cv::setRNGSeed(12345);  // grabCut's GMM init uses OpenCV's RNG (kmeans): keep it repeatable
+  cv::grabCut(crop, gc, cv::Rect(), bgd, fgd, 5, cv::GC_INIT_WITH_MASK);
+  cv::Mat fg = (gc == cv::GC_FGD) | (gc == cv::GC_PR_FGD);
+  cv::Mat full;
+  cv::resize(fg, full, roi.size(), 0, 0, cv::INTER_LINEAR);
+  cv::Mat out(photo.size(), CV_8UC1, cv::Scalar(0));
+  out(roi).setTo(1, full > 127);
+  cv::Mat clipped;
+  cv::bitwise_and(out, inbox, clipped);
+  const int visible = cv::countNonZero(inbox);
+  if (cv::countNonZero(clipped) < 0.05 * visible) return fallback;
   return clipped;
 }
 
@@ -585,7 +635,29 @@ Alignment AlignObject(const ShapeViewDatabase& db, ShapeLibrary& shapes, const A
     detection_stage("nn", coarse.best_nn, coarse.best_distance);
     detection_stage("lda", coarse.best_lda, coarse.best_lda_score);
   }
-  detection_stage("coarse", coarse.best, coarse.best_score);
+  if (options.mask == QueryMaskMethod::kGuided) {
+    // The first coarse alignment's silhouette seeds a second GrabCut, and the coarse search
+    // runs again with that mask (its time counts as the mask's).
+    const auto t1 = Clock::now();
+    const ShapeViewSample& s0 = db.samples[coarse.best];
+    const cv::Mat sil = RenderAlignment(*shapes.Get(s0.shape), SampleToPhoto(s0, q.box, out.width, out.height),
+                                        Eigen::Vector3d::Ones(), {}, cv::Mat())
+                            .mask;
+    const cv::Mat guided = GuidedQueryMask(query.photo, query.box, sil, query.exclude);
+    q.mask_img = MaskImage(guided);
+    if (stages.query_mask) *stages.query_mask = guided;
+    out.mask_seconds += Since(t1);
+    start();
+    const CoarseResult again = CoarseStage(db, q, options, false);
+    StageResult second;
+    finish(&second);
+    timed.seconds += second.seconds;
+    timed.cpu_seconds += second.cpu_seconds;
+    detection_stage("coarse", again.best, again.best_score);
+  } else {
+    if (stages.query_mask) *stages.query_mask = qmask;
+    detection_stage("coarse", coarse.best, coarse.best_score);
+  }
   StageResult cur = out.stages.back();
 
   if (stages.fine || stages.part) {

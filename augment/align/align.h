@@ -97,6 +97,7 @@ struct AlignStages {
   bool baselines = false;  // also run nn and lda
   bool fine = true;
   bool part = true;
+  cv::Mat* query_mask = nullptr;  // optional out: the query mask (CV_8U 0/1) the last coarse, fine and part stages used
 };
 
 // Sides of a box (e.g. those on the image border past which the object continues).
@@ -169,6 +170,15 @@ struct AlignCostOptions {
   bool normalize = true;        // divide each FHOG term by the query's mean squared feature value
   double border_weight = 1.0;   // weight b of the box constraint (0 = off)
   double mask_iou_weight = 1.0; // weight u of the pixel mask term 1 - IoU (0 = the paper's cost)
+  // Weight f of the box-fit term 1 - IoU(bounding box of the silhouette's counted pixels, the
+  // query box): the user's box is tight to the visible object (0 = off; the manifest's
+  // alignment.box_fit). Without it a thin object over a poor query mask (a chair whose GrabCut
+  // mask fell back to its box) costs least annealed out of the window: on viewbench-multi
+  // chairs fine alignment left 5 of 134 with IoU 0. Measured with align_bench (AMD EPYC AVX2),
+  // f = 0 -> 1: viewbench-cars (226) part IoU train_side 0.856 -> 0.879, test_pos 0.914 ->
+  // 0.920, azimuth within 30 unchanged (83.6%), median elevation 5.1 -> 5.5; viewbench-multi
+  // chairs (134) IoU 0.553 -> 0.565, elevation 10.9 -> 8.5, within 30 61.9% -> 61.2%.
+  double box_fit_weight = 0;
   // Weight p of a Gaussian prior about the coarse alignment in the fine stage (an addition to
   // the paper): the annealed cost adds p * sum_i (x_i / bound_i)^2 over the 10 parameters, so
   // that moves along directions the FHOG cost hardly sees do not drift far from the view the
@@ -221,9 +231,24 @@ struct AlignCostOptions {
 // 15% of it. `exclude` (optional, CV_8U photo size, non-zero = not this object's): GrabCut
 // starts with those pixels as sure background, the result (and the box fallback) is 0 there,
 // and the 15% is of the box's pixels outside `exclude`. Without it the result is unchanged.
-// (kAnnotation has no mask to make from a box: a LogicError.)
+// kGuided gives kGrabCut's mask (AlignObject then re-segments with GuidedQueryMask). (kAnnotation
+// has no mask to make from a box: a LogicError.)
 cv::Mat QueryMask(const cv::Mat& photo, const Box& box, QueryMaskMethod method,
                   const cv::Mat& exclude = cv::Mat());
+
+// The query mask re-segmented with a coarse alignment's help (mask "guided"): GrabCut on the
+// box grown by 10% (downscaled as QueryMask), initialised with the silhouette (CV_8U photo
+// size, non-zero = the aligned model; grown by 3% of the box) as probable foreground and the
+// rest of the box as probable background (a thin object such as a chair fills a third of its
+// box, which GrabCut from the box alone takes mostly as foreground or drops), outside the box
+// and `exclude` as sure background. Falls back to QueryMask(kGrabCut) when GrabCut keeps less
+// than 5% of the box. CV_8U 0/1, photo size, never outside the box nor on `exclude`.
+// Measured on viewbench-multi chairs (134 objects, align_bench, with box_fit 1): query mask IoU
+// 0.633 (grabcut) -> 0.657; part IoU 0.565 -> 0.580, azimuth within 30 61.2% -> 65.7% (train
+// 48.5% -> 59.1%); median elevation 8.5 -> 7.3. With the true instance masks (mask
+// "annotation", a ceiling): IoU 0.678, within 30 78.4%.
+cv::Mat GuidedQueryMask(const cv::Mat& photo, const Box& box, const cv::Mat& silhouette,
+                        const cv::Mat& exclude = cv::Mat());
 
 // The fine/part annealing cost (see the header comment and AlignCostOptions) of `mesh` placed
 // by camera (photo size), scale and parts (empty = identity), against the query: its box,

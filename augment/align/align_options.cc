@@ -26,7 +26,21 @@ std::vector<OptionError> AlignmentOptions::Errors() const {
   r.Within("part_iterations", part_iterations, 0, 10000);
   r.Within("render_size", render_size, 32, 4096, "pixels");
   r.Within("min_box_px", min_box_px, 1, 100000, "pixels");
+  if (!std::isfinite(box_fit)) r.Fail("box_fit", Str(Num(box_fit), " is not a finite number"));
+  else r.Within("box_fit", box_fit, 0.0, 1000.0);
   return e;
+}
+
+void CopyPerObjectAlignment(const AlignmentOptions& from, AlignmentOptions* to) {
+  to->mask = from.mask;
+  to->prune_cells = from.prune_cells;
+  to->fine_iterations = from.fine_iterations;
+  to->fine_params_per_move = from.fine_params_per_move;
+  to->part_passes = from.part_passes;
+  to->part_iterations = from.part_iterations;
+  to->render_size = from.render_size;
+  to->min_box_px = from.min_box_px;
+  to->box_fit = from.box_fit;
 }
 
 }  // namespace viewaug

@@ -22,12 +22,18 @@ struct EnumNames<AlignSource> {
       {{AlignSource::kAlign, "align"}, {AlignSource::kAnnotation, "annotation"}}};
 };
 
-// The query's foreground mask: GrabCut from the box, the box itself, or the dataset's mask.
-enum class QueryMaskMethod { kGrabCut, kBox, kAnnotation };
+// The query's foreground mask: GrabCut from the box, the box itself, the dataset's mask, or
+// "guided": GrabCut from the box for a first coarse search, then GrabCut again seeded by that
+// coarse alignment's silhouette (GuidedQueryMask, align.h) for a second coarse search and the
+// fine and part stages.
+enum class QueryMaskMethod { kGrabCut, kBox, kAnnotation, kGuided };
 template <>
 struct EnumNames<QueryMaskMethod> {
-  static constexpr std::array<std::pair<QueryMaskMethod, const char*>, 3> kTable{
-      {{QueryMaskMethod::kGrabCut, "grabcut"}, {QueryMaskMethod::kBox, "box"}, {QueryMaskMethod::kAnnotation, "annotation"}}};
+  static constexpr std::array<std::pair<QueryMaskMethod, const char*>, 4> kTable{
+      {{QueryMaskMethod::kGrabCut, "grabcut"},
+       {QueryMaskMethod::kBox, "box"},
+       {QueryMaskMethod::kAnnotation, "annotation"},
+       {QueryMaskMethod::kGuided, "guided"}}};
 };
 
 // "alignment": 2D-to-3D alignment (paper Sec. 4).
@@ -45,7 +51,7 @@ struct AlignmentOptions : Checkable<AlignmentOptions> {
   int hog_cells = 150;             // approximate HOG cells of an exemplar template
   double prune_cells = 1.0;        // drop samples whose box differs by more than this (HOG cells), in [0, kMaxPruneCells]
   double lda_regularization = 0.01;  // added to the diagonal of Sigma; > 0
-  QueryMaskMethod mask = QueryMaskMethod::kGrabCut;  // query mask: "grabcut" (from the box), "box", "annotation"
+  QueryMaskMethod mask = QueryMaskMethod::kGrabCut;  // query mask: "grabcut" (from the box), "box", "annotation", "guided"
   int fine_iterations = 300;       // simulated annealing iterations (fine)
   int fine_params_per_move = 3;    // parameters changed per move (of 10)
   int part_passes = 20;            // per-part passes
@@ -53,7 +59,15 @@ struct AlignmentOptions : Checkable<AlignmentOptions> {
   int render_size = 120;           // longest side (px) of on-the-fly renders during annealing (above the
                                    // ~100 px a 150-cell FHOG template reads; 160 gave the same IoU, 1.6x slower)
   int min_box_px = 24;             // objects with a smaller box side are skipped
+  // Weight of the fine and part stages' box-fit term (AlignCostOptions::box_fit_weight: 1 - the
+  // IoU of the silhouette's bounding box and the user's box); 0 = off, the paper's cost.
+  double box_fit = 0.0;
   std::vector<OptionError> Errors() const;
 };
+
+// The options above that act per object (mask, prune_cells, fine_*, part_*, render_size,
+// min_box_px, box_fit), which a manifest class may set for its own objects (classes[].alignment); the
+// others describe the shape-view database that every class shares. Copies them from `from`.
+void CopyPerObjectAlignment(const AlignmentOptions& from, AlignmentOptions* to);
 
 }  // namespace viewaug

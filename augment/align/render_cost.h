@@ -35,6 +35,7 @@ struct RenderCost {
   double w_lum = 1, w_mask = 1;  // 1 / E per term when normalising, else 1
   double w_iou = 0;
   double w_border = 0;
+  double w_box = 0;              // weight of 1 - IoU(the visible silhouette's bounding box, the box)
   cv::Mat q_cover;               // CV_8U 0/1 query mask at the render's resolution (w_iou > 0)
   BoxSides truncated;            // ring sides not counted
   cv::Mat ignore;                // CV_8U 0/1 at the render's resolution; empty = nothing ignored

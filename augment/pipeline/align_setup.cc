@@ -33,6 +33,12 @@ DatabaseBuildOptions AlignBuildOptions(const Manifest& m) {
   return bo;
 }
 
+AlignCostOptions ClassCostOptions(const ClassSpec& cls, const AlignmentOptions& options) {
+  AlignCostOptions c = cls.rear_lights ? AlignCostOptions().WithRearLightsCheck() : AlignCostOptions();
+  c.box_fit_weight = options.box_fit;
+  return c;
+}
+
 LdaStats LoadOrLearnLdaStats(const Manifest& m, const std::string& path, bool verbose) {
   if (fs::exists(path)) return LoadLdaStats(path);
   const std::vector<std::string> photos =

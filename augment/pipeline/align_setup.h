@@ -4,6 +4,7 @@
 
 #include <string>
 
+#include "augment/align/align.h"
 #include "augment/align/shapeview_db.h"
 #include "datasets_manifest/manifest.h"
 #include "detectors/lda/whitening.h"
@@ -18,6 +19,10 @@ std::string AlignStatsPath(const Manifest& m);
 // forest.exr when installed, else "" = white sky).
 std::string AlignEnvmap(const Manifest& m);
 DatabaseBuildOptions AlignBuildOptions(const Manifest& m);
+// The fine and part stages' cost options for objects of `cls` aligned with `options`
+// (Manifest::AlignmentFor): the box-fit weight (alignment.box_fit) and, for a class with
+// rear_lights, the red-rear-light front/rear check (AlignCostOptions::WithRearLightsCheck).
+AlignCostOptions ClassCostOptions(const ClassSpec& cls, const AlignmentOptions& options);
 // Loads `path`, or learns the statistics (alignment.lda_photos or DefaultLdaPhotos(), random
 // blob masks; LdaLearnOptions defaults, max_offset 30) and writes them there.
 LdaStats LoadOrLearnLdaStats(const Manifest& m, const std::string& path, bool verbose);

@@ -189,6 +189,8 @@ std::string AlignmentKey(const Manifest& m, const RunKeys& keys, const Work& w, 
     obj["shape"] = {{"model", ob.shape->model}, {"stretch", {ob.shape->stretch.x(), ob.shape->stretch.y(), ob.shape->stretch.z()}}};
   json cls = {{"name", w.cls->name}, {"models", w.cls->models}, {"parts", w.cls->parts}};
   if (w.cls->rear_lights) cls["rear_lights"] = true;  // absent when off: older alignments keep their keys
+  const auto own = m.class_alignment.find(w.cls->name);  // likewise classes[].alignment
+  if (own != m.class_alignment.end()) cls["alignment"] = PerObjectAlignmentJson(own->second);
   return HexKey({{"alignment", mj.at("alignment")},
                  {"render", mj.at("render")},
                  {"class", cls},
@@ -216,7 +218,7 @@ void RemoveViewsFrom(const fs::path& out, const std::string& id, int k, int firs
     const std::string sid = SyntheticId(id, k, v);
     std::error_code ec;
     if (!fs::remove(out / "provenance" / (sid + ".json"), ec)) break;
-    for (const fs::path f : {out / "JPEGImages" / (sid + ".jpg"), out / "Annotations" / (sid + ".xml"),
+    for (const fs::path& f : {out / "JPEGImages" / (sid + ".jpg"), out / "Annotations" / (sid + ".xml"),
                              out / "SegmentationObject" / (sid + ".png")})
       fs::remove(f, ec);
   }
@@ -278,9 +280,10 @@ PreparedObject PrepareObject(const Manifest& m, const Work& w, const fs::path& o
   std::error_code ec;
   const std::string masks_key = p.masks.segmented ? Str(HashString(ReadFile(seg))) : "boxes";
   const Box& box = w.record.objects[w.object].box;
-  if (std::min(box.Width(), box.Height()) < m.alignment.min_box_px)
+  const int min_box_px = m.AlignmentFor(w.cls->name).min_box_px;
+  if (std::min(box.Width(), box.Height()) < min_box_px)
     throw InputError(Str(w.record.id, ": object ", w.object, " box ", box.Width(), "x", box.Height(),
-                         " is smaller than alignment.min_box_px ", m.alignment.min_box_px));
+                         " is smaller than alignment.min_box_px ", min_box_px));
   p.align_file = out / "align" / (ObjectKey(w.record.id, w.object) + ".json");
   const std::string key = AlignmentKey(m, keys, w, photo_bytes);
   bool have = false;

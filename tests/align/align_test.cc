@@ -357,6 +357,44 @@ TEST(QueryMask, NeverClaimsExcludedPixels) {
   EXPECT_ANY_THROW(QueryMask(photo, box, QueryMaskMethod::kBox, bad));
 }
 
+// A thin object (a chair-like frame of bars: a third of its box) over a textured background,
+// where GrabCut from the box alone has no idea which of the box's pixels are the object's.
+TEST(GuidedQueryMask, ASilhouetteSeedFindsAThinObject) {
+  cv::Mat photo(160, 200, CV_8UC3);
+  cv::Mat noise(photo.size(), CV_8UC3);
+  cv::randu(noise, cv::Scalar::all(0), cv::Scalar::all(255));
+  cv::GaussianBlur(noise, photo, cv::Size(0, 0), 2.0);
+  photo = photo * 0.6 + cv::Scalar(40, 70, 40);  // a greenish, textured background
+  // Bright patches in the box between the bars: GrabCut from the box takes them for the
+  // object (they are in the box, not around it).
+  photo(cv::Rect(72, 86, 56, 40)).setTo(cv::Scalar(200, 200, 190));
+  photo(cv::Rect(72, 34, 56, 32)).setTo(cv::Scalar(190, 200, 200));
+  cv::Mat truth(photo.size(), CV_8UC1, cv::Scalar(0));
+  const cv::Scalar red(30, 30, 210);
+  for (const cv::Rect& bar : {cv::Rect(60, 30, 8, 100), cv::Rect(132, 70, 8, 60), cv::Rect(60, 70, 80, 8)}) {
+    photo(bar).setTo(red);
+    truth(bar).setTo(1);
+  }
+  const Box box{61, 31, 140, 130};  // tight to the frame: 80 x 100 px, 27% of it is the object
+  // The seed: the true silhouette two pixels aside, as a coarse alignment would give.
+  cv::Mat seed(photo.size(), CV_8UC1, cv::Scalar(0));
+  truth(cv::Rect(0, 0, 198, 160)).copyTo(seed(cv::Rect(2, 0, 198, 160)));
+  const cv::Mat guided = GuidedQueryMask(photo, box, seed);
+  const cv::Mat from_box = QueryMask(photo, box, QueryMaskMethod::kGrabCut);
+  EXPECT_GT(MaskIoU(guided, truth), 0.85);
+  EXPECT_GT(MaskIoU(guided, truth), MaskIoU(from_box, truth) + 0.1);
+  cv::Mat inside(photo.size(), CV_8UC1, cv::Scalar(0));
+  inside(cv::Rect(60, 30, 80, 100)).setTo(1);
+  EXPECT_EQ(cv::countNonZero(guided & ~inside), 0);  // never outside the box
+  // Excluded pixels are never claimed; an empty seed falls back to GrabCut from the box.
+  cv::Mat exclude(photo.size(), CV_8UC1, cv::Scalar(0));
+  exclude(cv::Rect(120, 60, 40, 80)).setTo(255);
+  EXPECT_EQ(cv::countNonZero(GuidedQueryMask(photo, box, seed, exclude) & exclude), 0);
+  const cv::Mat none(photo.size(), CV_8UC1, cv::Scalar(0));
+  EXPECT_EQ(cv::countNonZero(GuidedQueryMask(photo, box, none) != from_box), 0);
+  EXPECT_ANY_THROW(GuidedQueryMask(photo, box, cv::Mat(10, 10, CV_8UC1, cv::Scalar(0))));
+}
+
 TEST(BorderSides, FindsTheSidesOnTheImageBorder) {
   const BoxSides a = BorderSides({1, 30, 80, 120}, 160, 120);
   EXPECT_TRUE(a.left);
@@ -378,7 +416,9 @@ struct OccludedScene {
   cv::Mat exclude;    // the slab
   cv::Mat visible;    // full_mask minus the slab
   Box box;            // tight to the visible pixels
-  OccludedScene(const std::string& model, const std::string& envmap) {
+  // shift_x: where the car's centre is (0.3: cut by the left border; 0: in the middle).
+  OccludedScene(const std::string& model, const std::string& envmap, double shift_x = 0.3) {
+    truth.shift_x = shift_x;
     Mesh mesh = LoadMesh(model);
     RenderScene scene(mesh);
     const Eigen::Vector3d centre = scene.WorldBounds().Center().cast<double>();
@@ -455,6 +495,48 @@ TEST(AlignmentCost, IgnoresExcludedPixelsAndTheOutsideOfTruncatedSides) {
   bad.mask = o.visible;
   bad.exclude = cv::Mat(10, 10, CV_8UC1, cv::Scalar(0));
   EXPECT_THROW(AlignmentCost(mesh, o.camera, Eigen::Vector3d::Ones(), {}, bad, s.db, ao), InputError);
+}
+
+// The box-fit term (AlignCostOptions::box_fit_weight): about 0 at the true pose, whose
+// silhouette is tight to the box; exactly the weight for a render that left the window; the
+// complement of the boxes' IoU for a render shrunk inside the box.
+TEST(AlignmentCost, BoxFitTermIsOneMinusTheBoxesIoU) {
+  if (!HaveData()) GTEST_SKIP() << "needs sweethome3d-furniture and opencv-doc";
+  const SmallSetup& s = SharedSetup();
+  const OccludedScene o("sh3d:Scopia/peugeot-308", s.envmap, 0.0);
+  const Mesh mesh = LoadMesh("sh3d:Scopia/peugeot-308");
+  AlignmentOptions ao = s.align;
+  ao.mask = QueryMaskMethod::kAnnotation;
+  AlignQuery q;
+  q.photo = o.clean;
+  q.mask = o.full_mask;
+  const PixelBox fb = MaskBox(o.full_mask);
+  ASSERT_GT(fb.x0, 2);  // the whole car in the photo: no truncated side
+  q.box = {fb.x0 + 1, fb.y0 + 1, fb.x0 + fb.w, fb.y0 + fb.h};
+  q.image_id = "box-fit";
+  AlignCostOptions off, on;
+  on.box_fit_weight = 2.0;
+  auto delta = [&](const Camera& cam) {
+    return AlignmentCost(mesh, cam, Eigen::Vector3d::Ones(), {}, q, s.db, ao, s.envmap, on) -
+           AlignmentCost(mesh, cam, Eigen::Vector3d::Ones(), {}, q, s.db, ao, s.envmap, off);
+  };
+  EXPECT_LT(delta(o.camera), 2.0 * 0.08);  // a few pixels of the window's sampling
+  Camera away = o.camera;
+  away.cx += 2 * away.width;  // the car far right of the photo: nothing in the window
+  EXPECT_DOUBLE_EQ(delta(away), 2.0);
+  // Half the focal length about the car's own image centre: half its size, so the boxes' IoU
+  // is about 1/4.
+  Camera half = o.camera;
+  const double ux = fb.x0 + 0.5 * fb.w, uy = fb.y0 + 0.5 * fb.h;
+  half.fx *= 0.5;
+  half.fy *= 0.5;
+  half.cx = ux - 0.5 * (ux - o.camera.cx);
+  half.cy = uy - 0.5 * (uy - o.camera.cy);
+  EXPECT_NEAR(delta(half), 2.0 * 0.75, 2.0 * 0.08);
+  on.box_fit_weight = -1;
+  std::string why;
+  EXPECT_FALSE(on.Check(&why));
+  EXPECT_NE(why.find("box_fit_weight"), std::string::npos);
 }
 
 TEST(AlignObject, AnOccludedTruncatedQueryOfAnotherShapeAlignsOnItsVisiblePart) {

@@ -81,6 +81,15 @@ TEST(Manifest, FullFillsEveryStruct) {
   EXPECT_EQ(m.classes[0].models[1], "sh3d:Scopia/suv");
   EXPECT_EQ(m.classes[0].parts, 6);
   EXPECT_TRUE(m.classes[0].rear_lights);
+  // The class's own alignment options over the section's; other classes get the section's.
+  const AlignmentOptions car = m.AlignmentFor("car");
+  EXPECT_EQ(car.mask, QueryMaskMethod::kGuided);
+  EXPECT_EQ(car.part_passes, 40);
+  EXPECT_DOUBLE_EQ(car.box_fit, 1.0);
+  EXPECT_EQ(car.fine_iterations, 5);        // the section's
+  EXPECT_EQ(car.samples_per_shape, 10);     // the database's: never per class
+  EXPECT_EQ(m.AlignmentFor("bus").mask, QueryMaskMethod::kBox);
+  EXPECT_DOUBLE_EQ(m.alignment.box_fit, 0.0);
   ASSERT_EQ(m.augment_sets.size(), 2u);
   EXPECT_EQ(m.augment_sets[1].ToString(), "other:train");
   EXPECT_EQ(m.negative_sets[0].ToString(), "tiny:neg");

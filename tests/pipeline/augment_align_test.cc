@@ -163,6 +163,39 @@ TEST_F(AugmentAlignTest, ARearLightsClassChecksFrontAgainstRear) {
   }
 }
 
+// classes[].alignment: the class's objects are aligned with its own per-object options (here
+// the guided query mask, the box-fit term and fewer iterations), not the section's.
+TEST_F(AugmentAlignTest, AClassAlignsWithItsOwnOptions) {
+  Manifest m = Load("own");
+  AlignmentOptions own = m.alignment;
+  own.mask = QueryMaskMethod::kGuided;
+  own.box_fit = 1.0;
+  own.fine_iterations = 40;
+  own.part_passes = 3;
+  m.class_alignment[m.classes[0].name] = own;
+  AugmentRunOptions o;
+  o.quiet = true;
+  const AugmentSummary s = RunAugmentation(m, o);
+  ASSERT_EQ(s.skipped, 0) << (s.problems.empty() ? "" : s.problems[0]);
+  const ShapeViewDatabase db = LoadShapeViewDatabase(AlignDatabasePath(m));
+  ShapeLibrary lib(&db);
+  const VocDataset side = LoadVocDataset(root_ / "bench", "train_side");
+  const AlignmentOptions used = m.AlignmentFor(m.classes[0].name);
+  ASSERT_EQ(used.mask, QueryMaskMethod::kGuided);
+  for (const auto& rec : side.images) {
+    SCOPED_TRACE(rec.id);
+    const auto j = nlohmann::json::parse(ReadFile(root_ / "own" / "align" / (rec.id + "_0.json")));
+    const ObjectAlignment a = AlignmentFromJson(j, rec.id);
+    const AlignQuery q = FirstObjectQuery(side, rec);
+    AlignCostOptions cost;
+    cost.box_fit_weight = 1.0;
+    const Alignment ref = AlignObject(db, lib, q, used, m.seed, {}, AlignEnvmap(m), cost);
+    EXPECT_NEAR((ref.camera.R - a.camera.R).norm(), 0.0, 1e-9);
+    const Alignment section = AlignObject(db, lib, q, m.alignment, m.seed, {}, AlignEnvmap(m));
+    EXPECT_GT((section.camera.R - a.camera.R).norm() + (section.camera.t - a.camera.t).norm(), 1e-9);
+  }
+}
+
 TEST_F(AugmentAlignTest, SameBytesForOneAndTwoThreads) {
   Run("t1", 1);
   Run("t2", 2);

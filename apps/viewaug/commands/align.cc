@@ -72,7 +72,8 @@ int RunAlign(const Args& args) {
           bool known = false;
           for (const auto& s : db.shapes) known |= s.class_name == o.name;
           if (!known || (limit > 0 && count >= limit)) continue;
-          if (o.box.Width() < m.alignment.min_box_px || o.box.Height() < m.alignment.min_box_px) continue;
+          const int min_box_px = m.AlignmentFor(o.name).min_box_px;
+          if (o.box.Width() < min_box_px || o.box.Height() < min_box_px) continue;
           items.push_back({&ds, i, k});
           ++count;
         }
@@ -94,14 +95,15 @@ int RunAlign(const Args& args) {
         q.image_id = rec.id;
         q.object_index = it.object;
         q.class_name = rec.objects[it.object].name;
-        if (m.alignment.mask == QueryMaskMethod::kAnnotation) {
+        const AlignmentOptions options = m.AlignmentFor(q.class_name);
+        if (options.mask == QueryMaskMethod::kAnnotation) {
           const cv::Mat idx = ReadIndexMask(it.ds->SegmentationPath(rec.id));
           q.mask = idx == (it.object + 1);
         }
-        AlignCostOptions cost;
+        AlignCostOptions cost = ClassCostOptions(ClassSpec(), options);
         for (const ClassSpec& c : m.classes)
-          if (c.name == q.class_name && c.rear_lights) cost = cost.WithRearLightsCheck();
-        const Alignment a = AlignObject(db, library, q, m.alignment, m.seed, stages, envmap, cost);
+          if (c.name == q.class_name) cost = ClassCostOptions(c, options);
+        const Alignment a = AlignObject(db, library, q, options, m.seed, stages, envmap, cost);
         const auto& fin = a.stages.back();
         const AlignedRender r = RenderAlignment(*library.Get(fin.shape), a.camera, a.scale, a.parts, q.photo);
         WriteAlignmentJson((dir / (stem + ".json")).string(), a);
