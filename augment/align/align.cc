@@ -160,102 +160,108 @@ BoxSides BorderSides(const Box& box, int width, int height, double tolerance_px)
   return s;
 }
 
+namespace {
+
+// What both GrabCut masks work on: the box's pixels (cleared on `exclude`) and GrabCut's frame,
+// the box grown by 10% (context for the background model) downscaled so that its longest side
+// is at most 240 px.
+struct GrabCutFrame {
+  cv::Rect box;   // the box's pixels in the photo
+  cv::Mat inbox;  // CV_8U 0/1 photo size: the box minus `exclude`
+  cv::Rect roi;   // the grown box in the photo
+  double k = 1;   // roi -> crop scale
+  cv::Mat crop;   // photo(roi) downscaled
+  cv::Rect inner; // the box in the crop
+
+  GrabCutFrame(const cv::Mat& photo, const Box& b, const cv::Mat& exclude) {
+    if (!exclude.empty())
+      VA_CHECK(exclude.size() == photo.size() && exclude.type() == CV_8UC1, "exclude must be CV_8U photo-size");
+    box = cv::Rect(cv::Point(std::max(0, static_cast<int>(std::lround(b.xmin - 1))),
+                             std::max(0, static_cast<int>(std::lround(b.ymin - 1)))),
+                   cv::Point(std::min(photo.cols, static_cast<int>(std::lround(b.xmax))),
+                             std::min(photo.rows, static_cast<int>(std::lround(b.ymax)))));
+    if (box.width <= 0 || box.height <= 0) throw InputError("query box is outside the photo");
+    inbox = cv::Mat(photo.size(), CV_8UC1, cv::Scalar(0));
+    inbox(box).setTo(1);
+    if (!exclude.empty()) inbox.setTo(0, exclude);
+    const int gx = box.width / 10 + 2, gy = box.height / 10 + 2;
+    roi = cv::Rect(box.x - gx, box.y - gy, box.width + 2 * gx, box.height + 2 * gy) &
+          cv::Rect(0, 0, photo.cols, photo.rows);
+    k = std::min(1.0, 240.0 / std::max(roi.width, roi.height));
+    cv::resize(photo(roi), crop, cv::Size(), k, k, cv::INTER_AREA);
+    inner = cv::Rect(static_cast<int>((box.x - roi.x) * k), static_cast<int>((box.y - roi.y) * k),
+                     static_cast<int>(box.width * k), static_cast<int>(box.height * k)) &
+            cv::Rect(0, 0, crop.cols, crop.rows);
+  }
+  // A photo-size mask at the crop's resolution.
+  cv::Mat ToCrop(const cv::Mat& m) const {
+    cv::Mat c;
+    cv::resize(m(roi), c, crop.size(), 0, 0, cv::INTER_NEAREST);
+    return c;
+  }
+  // GrabCut's foreground (gc labels over the crop) back in the photo, within the box only.
+  cv::Mat Foreground(const cv::Mat& gc) const {
+    const cv::Mat fg = (gc == cv::GC_FGD) | (gc == cv::GC_PR_FGD);
+    cv::Mat full;
+    cv::resize(fg, full, roi.size(), 0, 0, cv::INTER_LINEAR);
+    cv::Mat out(inbox.size(), CV_8UC1, cv::Scalar(0));
+    out(roi).setTo(1, full > 127);
+    cv::Mat clipped;
+    cv::bitwise_and(out, inbox, clipped);  // never outside the box (nor on excluded pixels)
+    return clipped;
+  }
+};
+
+}  // namespace
+
 cv::Mat QueryMask(const cv::Mat& photo, const Box& box, QueryMaskMethod method, const cv::Mat& exclude) {
   const bool excl = !exclude.empty();
-  if (excl) VA_CHECK(exclude.size() == photo.size() && exclude.type() == CV_8UC1, "exclude must be CV_8U photo-size");
-  cv::Mat mask(photo.size(), CV_8UC1, cv::Scalar(0));
-  const cv::Rect r(cv::Point(std::max(0, static_cast<int>(std::lround(box.xmin - 1))),
-                             std::max(0, static_cast<int>(std::lround(box.ymin - 1)))),
-                   cv::Point(std::min(photo.cols, static_cast<int>(std::lround(box.xmax))),
-                             std::min(photo.rows, static_cast<int>(std::lround(box.ymax)))));
-  if (r.width <= 0 || r.height <= 0) throw InputError("query box is outside the photo");
-  mask(r).setTo(1);
-  if (excl) mask.setTo(0, exclude);
+  const GrabCutFrame f(photo, box, exclude);
+  const cv::Mat& mask = f.inbox;
   if (method == QueryMaskMethod::kBox) return mask;
   VA_CHECK(method == QueryMaskMethod::kGrabCut || method == QueryMaskMethod::kGuided, "QueryMask: method ",
            EnumName(method), " needs the annotation's mask");
-  // Work on the box grown by 10% (context for the background model), downscaled.
-  const int gx = r.width / 10 + 2, gy = r.height / 10 + 2;
-  const cv::Rect roi = cv::Rect(r.x - gx, r.y - gy, r.width + 2 * gx, r.height + 2 * gy) &
-                       cv::Rect(0, 0, photo.cols, photo.rows);
-  const double k = std::min(1.0, 240.0 / std::max(roi.width, roi.height));
-  cv::Mat crop;
-  cv::resize(photo(roi), crop, cv::Size(), k, k, cv::INTER_AREA);
-  cv::Rect inner(static_cast<int>((r.x - roi.x) * k), static_cast<int>((r.y - roi.y) * k),
-                 static_cast<int>(r.width * k), static_cast<int>(r.height * k));
-  inner &= cv::Rect(0, 0, crop.cols, crop.rows);
-  if (inner.width < 4 || inner.height < 4) return mask;
+  if (f.inner.width < 4 || f.inner.height < 4) return mask;
   cv::Mat gc, bgd, fgd;
   cv::setRNGSeed(12345);  // grabCut's GMM init uses OpenCV's RNG (kmeans): keep it repeatable
   if (!excl) {
-    cv::grabCut(crop, gc, inner, bgd, fgd, 5, cv::GC_INIT_WITH_RECT);
+    cv::grabCut(f.crop, gc, f.inner, bgd, fgd, 5, cv::GC_INIT_WITH_RECT);
   } else {
     // What GC_INIT_WITH_RECT sets up (probable foreground inside the box, sure background
     // outside), with the excluded pixels as sure background: the foreground colour model then
     // never learns an occluder's colours.
-    gc = cv::Mat(crop.size(), CV_8UC1, cv::Scalar(cv::GC_BGD));
-    gc(inner).setTo(cv::GC_PR_FGD);
-    cv::Mat ex;
-    cv::resize(exclude(roi), ex, crop.size(), 0, 0, cv::INTER_NEAREST);
-    gc.setTo(cv::GC_BGD, ex);
+    gc = cv::Mat(f.crop.size(), CV_8UC1, cv::Scalar(cv::GC_BGD));
+    gc(f.inner).setTo(cv::GC_PR_FGD);
+    gc.setTo(cv::GC_BGD, f.ToCrop(exclude));
     if (cv::countNonZero(gc == cv::GC_PR_FGD) < 16) return mask;
-    cv::grabCut(crop, gc, inner, bgd, fgd, 5, cv::GC_INIT_WITH_MASK);
+    cv::grabCut(f.crop, gc, f.inner, bgd, fgd, 5, cv::GC_INIT_WITH_MASK);
   }
-  cv::Mat fg = (gc == cv::GC_FGD) | (gc == cv::GC_PR_FGD);
-  cv::Mat full;
-  cv::resize(fg, full, roi.size(), 0, 0, cv::INTER_LINEAR);
-  cv::Mat out(photo.size(), CV_8UC1, cv::Scalar(0));
-  cv::Mat sub = out(roi);
-  sub.setTo(1, full > 127);
-  cv::Mat clipped;
-  cv::bitwise_and(out, mask, clipped);  // never outside the box (nor on excluded pixels)
-  const int visible = excl ? cv::countNonZero(mask) : r.area();
+  const cv::Mat clipped = f.Foreground(gc);
+  const int visible = excl ? cv::countNonZero(mask) : f.box.area();
   if (cv::countNonZero(clipped) < 0.15 * visible) return mask;
   return clipped;
 }
 
 cv::Mat GuidedQueryMask(const cv::Mat& photo, const Box& box, const cv::Mat& silhouette, const cv::Mat& exclude) {
   VA_CHECK(silhouette.size() == photo.size() && silhouette.type() == CV_8UC1, "silhouette must be CV_8U photo-size");
-  const bool excl = !exclude.empty();
-  if (excl) VA_CHECK(exclude.size() == photo.size() && exclude.type() == CV_8UC1, "exclude must be CV_8U photo-size");
-  cv::Mat inbox(photo.size(), CV_8UC1, cv::Scalar(0));
-  const cv::Rect r(cv::Point(std::max(0, static_cast<int>(std::lround(box.xmin - 1))),
-                             std::max(0, static_cast<int>(std::lround(box.ymin - 1)))),
-                   cv::Point(std::min(photo.cols, static_cast<int>(std::lround(box.xmax))),
-                             std::min(photo.rows, static_cast<int>(std::lround(box.ymax)))));
-  if (r.width <= 0 || r.height <= 0) throw InputError("query box is outside the photo");
-  inbox(r).setTo(1);
-  if (excl) inbox.setTo(0, exclude);
-  const int gx = r.width / 10 + 2, gy = r.height / 10 + 2;
-  const cv::Rect roi = cv::Rect(r.x - gx, r.y - gy, r.width + 2 * gx, r.height + 2 * gy) &
-                       cv::Rect(0, 0, photo.cols, photo.rows);
-  const double k = std::min(1.0, 240.0 / std::max(roi.width, roi.height));
-  cv::Mat crop, sil, box_c;
-  cv::resize(photo(roi), crop, cv::Size(), k, k, cv::INTER_AREA);
-  cv::resize(silhouette(roi) != 0, sil, crop.size(), 0, 0, cv::INTER_NEAREST);
-  cv::resize(inbox(roi), box_c, crop.size(), 0, 0, cv::INTER_NEAREST);
+  const GrabCutFrame f(photo, box, exclude);
+  const cv::Mat box_c = f.ToCrop(f.inbox);
+  cv::Mat sil = f.ToCrop(silhouette != 0);
   // The silhouette grown by about 3% of the box: a coarse pose is a few pixels off, and a thin
   // leg rendered one pixel aside must still seed the foreground model.
-  const int grow = std::max(1, static_cast<int>(std::lround(0.03 * k * std::max(r.width, r.height))));
+  const int grow = std::max(1, static_cast<int>(std::lround(0.03 * f.k * std::max(f.box.width, f.box.height))));
   cv::dilate(sil, sil, cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * grow + 1, 2 * grow + 1)));
-  cv::Mat gc(crop.size(), CV_8UC1, cv::Scalar(cv::GC_BGD));
+  cv::Mat gc(f.crop.size(), CV_8UC1, cv::Scalar(cv::GC_BGD));
   gc.setTo(cv::GC_PR_BGD, box_c);
   gc.setTo(cv::GC_PR_FGD, sil & box_c);
   const int fg0 = cv::countNonZero(gc == cv::GC_PR_FGD), bg0 = cv::countNonZero(gc == cv::GC_PR_BGD);
   const cv::Mat fallback = QueryMask(photo, box, QueryMaskMethod::kGrabCut, exclude);
   if (fg0 < 16 || bg0 + cv::countNonZero(gc == cv::GC_BGD) < 16) return fallback;
   cv::Mat bgd, fgd;
-  cv::setRNGSeed(12345);  // grabCut's GMM init uses OpenCV's RNG (kmeans): keep it repeatable
-  cv::grabCut(crop, gc, cv::Rect(), bgd, fgd, 5, cv::GC_INIT_WITH_MASK);
-  cv::Mat fg = (gc == cv::GC_FGD) | (gc == cv::GC_PR_FGD);
-  cv::Mat full;
-  cv::resize(fg, full, roi.size(), 0, 0, cv::INTER_LINEAR);
-  cv::Mat out(photo.size(), CV_8UC1, cv::Scalar(0));
-  out(roi).setTo(1, full > 127);
-  cv::Mat clipped;
-  cv::bitwise_and(out, inbox, clipped);
-  const int visible = cv::countNonZero(inbox);
-  if (cv::countNonZero(clipped) < 0.05 * visible) return fallback;
+  cv::setRNGSeed(12345);
+  cv::grabCut(f.crop, gc, cv::Rect(), bgd, fgd, 5, cv::GC_INIT_WITH_MASK);
+  const cv::Mat clipped = f.Foreground(gc);
+  if (cv::countNonZero(clipped) < 0.05 * cv::countNonZero(f.inbox)) return fallback;
   return clipped;
 }
 

@@ -5,6 +5,8 @@
 // the same photo, box and seed), that the result is a real alignment of the photographed car
 // (mask IoU against the benchmark's SegmentationObject), and that the output is byte-identical
 // for 1 and 2 threads.
+#include <functional>
+
 #include <gtest/gtest.h>
 
 #include <nlohmann/json.hpp>
@@ -139,28 +141,37 @@ TEST_F(AugmentAlignTest, AlignsEveryObjectAndSynthesizesFromThatAlignment) {
   }
 }
 
-TEST_F(AugmentAlignTest, ARearLightsClassChecksFrontAgainstRear) {
-  Manifest m = Load("rear");
-  m.classes[0].rear_lights = true;
+// Runs augment on `m` (loaded as Load(name)), then calls check(a, q, db, lib) for each
+// train_side image's object 0: its alignment file and the query AlignObject would get.
+void CheckEachAlignment(const fs::path& root, const Manifest& m, const std::string& name,
+                        const std::function<void(const ObjectAlignment&, const AlignQuery&,
+                                                 const ShapeViewDatabase&, ShapeLibrary&)>& check) {
   AugmentRunOptions o;
   o.quiet = true;
   const AugmentSummary s = RunAugmentation(m, o);
   ASSERT_EQ(s.skipped, 0) << (s.problems.empty() ? "" : s.problems[0]);
   const ShapeViewDatabase db = LoadShapeViewDatabase(AlignDatabasePath(m));
   ShapeLibrary lib(&db);
-  const VocDataset side = LoadVocDataset(root_ / "bench", "train_side");
+  const VocDataset side = LoadVocDataset(root / "bench", "train_side");
   for (const auto& rec : side.images) {
     SCOPED_TRACE(rec.id);
-    const auto j = nlohmann::json::parse(ReadFile(root_ / "rear" / "align" / (rec.id + "_0.json")));
-    const ObjectAlignment a = AlignmentFromJson(j, rec.id);
+    const auto j = nlohmann::json::parse(ReadFile(root / name / "align" / (rec.id + "_0.json")));
+    check(AlignmentFromJson(j, rec.id), FirstObjectQuery(side, rec), db, lib);
+  }
+}
+
+TEST_F(AugmentAlignTest, ARearLightsClassChecksFrontAgainstRear) {
+  Manifest m = Load("rear");
+  m.classes[0].rear_lights = true;
+  CheckEachAlignment(root_, m, "rear", [&](const ObjectAlignment& a, const AlignQuery& q,
+                                           const ShapeViewDatabase& db, ShapeLibrary& lib) {
     std::vector<std::string> names;
     for (const auto& st : a.details.at("stages")) names.push_back(st.at("name"));
     EXPECT_EQ(names, (std::vector<std::string>{"coarse", "fine", "flip", "part"}));
-    const AlignQuery q = FirstObjectQuery(side, rec);
     const Alignment ref =
         AlignObject(db, lib, q, m.alignment, m.seed, {}, AlignEnvmap(m), AlignCostOptions().WithRearLightsCheck());
     EXPECT_NEAR((ref.camera.R - a.camera.R).norm(), 0.0, 1e-9);
-  }
+  });
 }
 
 // classes[].alignment: the class's objects are aligned with its own per-object options (here
@@ -173,27 +184,17 @@ TEST_F(AugmentAlignTest, AClassAlignsWithItsOwnOptions) {
   own.fine_iterations = 40;
   own.part_passes = 3;
   m.class_alignment[m.classes[0].name] = own;
-  AugmentRunOptions o;
-  o.quiet = true;
-  const AugmentSummary s = RunAugmentation(m, o);
-  ASSERT_EQ(s.skipped, 0) << (s.problems.empty() ? "" : s.problems[0]);
-  const ShapeViewDatabase db = LoadShapeViewDatabase(AlignDatabasePath(m));
-  ShapeLibrary lib(&db);
-  const VocDataset side = LoadVocDataset(root_ / "bench", "train_side");
   const AlignmentOptions used = m.AlignmentFor(m.classes[0].name);
   ASSERT_EQ(used.mask, QueryMaskMethod::kGuided);
-  for (const auto& rec : side.images) {
-    SCOPED_TRACE(rec.id);
-    const auto j = nlohmann::json::parse(ReadFile(root_ / "own" / "align" / (rec.id + "_0.json")));
-    const ObjectAlignment a = AlignmentFromJson(j, rec.id);
-    const AlignQuery q = FirstObjectQuery(side, rec);
+  CheckEachAlignment(root_, m, "own", [&](const ObjectAlignment& a, const AlignQuery& q,
+                                          const ShapeViewDatabase& db, ShapeLibrary& lib) {
     AlignCostOptions cost;
     cost.box_fit_weight = 1.0;
     const Alignment ref = AlignObject(db, lib, q, used, m.seed, {}, AlignEnvmap(m), cost);
     EXPECT_NEAR((ref.camera.R - a.camera.R).norm(), 0.0, 1e-9);
     const Alignment section = AlignObject(db, lib, q, m.alignment, m.seed, {}, AlignEnvmap(m));
     EXPECT_GT((section.camera.R - a.camera.R).norm() + (section.camera.t - a.camera.t).norm(), 1e-9);
-  }
+  });
 }
 
 TEST_F(AugmentAlignTest, SameBytesForOneAndTwoThreads) {
