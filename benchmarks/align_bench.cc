@@ -19,21 +19,23 @@
 // fine + part), plus align_[GROUP_]iou_query_<stage>: IoU against the query mask the method sees;
 // GROUP = SET_CLASS or CLASS (no prefix: all objects).
 //
-// Environment: ALIGN_BENCH_ROOT (the benchmark folder, default SHARED/benchmarks/viewbench-cars),
-// ALIGN_BENCH_SETS, ALIGN_BENCH_CLASSES (comma-separated), ALIGN_BENCH_IMAGES (first images
-// per set other than test_pos, default all), ALIGN_BENCH_SAMPLES (shape-view samples per shape,
-// default 128),
-// ALIGN_BENCH_CELLS (HOG cells per template, default 150), ALIGN_BENCH_PARTS (parts per shape, default 8), ALIGN_BENCH_TEST_POS (default 30),
-// ALIGN_BENCH_CACHE (folder for the LDA statistics and the database, default
-// /tmp/viewaug-align-bench; delete it to rebuild), ALIGN_BENCH_MASK (grabcut | box | guided | annotation: the true instance mask, a ceiling),
-// ALIGN_BENCH_RENDER_SIZE (AlignmentOptions::render_size, the annealing renders' longest side;
-// unset = its default), ALIGN_BENCH_NORMALIZE (0 | 1), ALIGN_BENCH_MASK_IOU, ALIGN_BENCH_BORDER, ALIGN_BENCH_BOX_FIT and ALIGN_BENCH_PRIOR (weights), ALIGN_BENCH_FINE_ROT and
-// ALIGN_BENCH_FINE_STRETCH (FineSpace's rotation and log-stretch bounds): the
-// annealing cost (AlignCostOptions; unset = its defaults), ALIGN_BENCH_FLIP (0 | 1),
-// ALIGN_BENCH_FLIP_TOL, _ITER, _CHROMA, _LUM (the front/rear check, AlignCostOptions::flip_*),
-// ALIGN_BENCH_OUT (folder: per object
-// a PNG with the photo, the query mask and each stage's overlay, and objects.csv with every
-// object's figures per stage).
+// Environment:
+// - ALIGN_BENCH_ROOT (the benchmark folder, default SHARED/benchmarks/viewbench-cars),
+//   ALIGN_BENCH_SETS, ALIGN_BENCH_CLASSES (comma-separated), ALIGN_BENCH_IMAGES (first images per
+//   set other than test_pos, default all), ALIGN_BENCH_TEST_POS (default 30);
+// - the database: ALIGN_BENCH_SAMPLES (shape-view samples per shape, default 128),
+//   ALIGN_BENCH_CELLS (HOG cells per template, default 150), ALIGN_BENCH_PARTS (parts per shape,
+//   default 8), ALIGN_BENCH_CACHE (folder for the LDA statistics and the database, default
+//   /tmp/viewaug-align-bench; delete it to rebuild);
+// - AlignmentOptions: ALIGN_BENCH_MASK (grabcut | box | guided | annotation: the true instance
+//   mask, a ceiling), ALIGN_BENCH_RENDER_SIZE (the annealing renders' longest side);
+// - the annealing cost (AlignCostOptions; unset = its defaults): ALIGN_BENCH_NORMALIZE (0 | 1),
+//   the weights ALIGN_BENCH_MASK_IOU, _BORDER, _BOX_FIT and _PRIOR, FineSpace's rotation and
+//   log-stretch bounds ALIGN_BENCH_FINE_ROT and _FINE_STRETCH, the front/rear check
+//   ALIGN_BENCH_FLIP (0 | 1), _FLIP_TOL, _FLIP_ITER, _FLIP_CHROMA, _FLIP_LUM, _FLIP_RED,
+//   _FLIP_END, _FLIP_LIGHTS, _FLIP_MIN_PIXELS (AlignCostOptions::flip_*);
+// - ALIGN_BENCH_OUT (folder: per object a PNG with the photo, the query mask and each stage's
+//   overlay, and objects.csv with every object's figures per stage).
 // Objects are aligned one after another (each stage's renders use both cores), so the seconds are
 // per object on this machine; align_<stage>_cpu_s is the process CPU time of the stage (all
 // threads), which a loaded machine inflates less than the wall time.

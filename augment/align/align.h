@@ -97,7 +97,9 @@ struct AlignStages {
   bool baselines = false;  // also run nn and lda
   bool fine = true;
   bool part = true;
-  cv::Mat* query_mask = nullptr;  // optional out: the query mask (CV_8U 0/1) the last coarse, fine and part stages used
+  // Optional out: the query mask (CV_8U, non-zero = object) the last coarse, the fine and the
+  // part stages used.
+  cv::Mat* query_mask = nullptr;
 };
 
 // Sides of a box (e.g. those on the image border past which the object continues).
