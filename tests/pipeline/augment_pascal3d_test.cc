@@ -65,7 +65,7 @@ TEST(AugmentPascal3d, ViewpointsFromRecordsAndRecordsWritten) {
     EXPECT_NEAR(a["view"]["shift_x"].get<double>(), v.shift_x, 1e-12) << r.id;
   }
   // Every image of the augmented set has a record that says what its VOC annotation says.
-  const VocDataset all = LoadVocDataset(out, "train_side+synth", {.check_images = true});
+  const VocDataset all = LoadVocDataset(out, "train_side+synth", {.read = {}, .check_images = true});
   ASSERT_EQ(all.images.size(), 12u);
   for (const ImageRecord& x : all.images) {
     const ImageRecord y = ReadPascal3dAnnotation(out / "PASCAL3D" / "Annotations" / "car_pascal" / (x.id + ".mat"));
@@ -86,7 +86,9 @@ TEST(AugmentPascal3d, ViewpointsFromRecordsAndRecordsWritten) {
       EXPECT_NEAR(a.viewpoint->roll, b.viewpoint->roll, 1e-9) << x.id;
       EXPECT_NEAR(a.viewpoint->shift_y, b.viewpoint->shift_y, 1e-12) << x.id;
       ASSERT_EQ(a.shape.has_value(), b.shape.has_value()) << x.id;
-      if (a.shape) EXPECT_EQ(a.shape->model, b.shape->model);
+      if (a.shape) {
+        EXPECT_EQ(a.shape->model, b.shape->model);
+      }
     }
   }
 }

@@ -62,7 +62,7 @@ TEST_F(AugmentTest, WritesAConsistentVocDataset) {
   EXPECT_EQ(s.skipped, 0) << (s.problems.empty() ? "" : s.problems[0]);
   EXPECT_EQ(s.views_written, 9);
   const fs::path out = root_ / "one";
-  const VocDataset synth = LoadVocDataset(out, "synth", {.check_images = true});
+  const VocDataset synth = LoadVocDataset(out, "synth", {.read = {}, .check_images = true});
   ASSERT_EQ(synth.images.size(), 9u);
   for (const auto& r : synth.images) {
     ASSERT_EQ(r.objects.size(), 1u);
@@ -74,7 +74,7 @@ TEST_F(AugmentTest, WritesAConsistentVocDataset) {
     EXPECT_TRUE(fs::exists(out / "provenance" / (r.id + ".json")));
   }
   EXPECT_EQ(LoadVocDataset(out, "train_side").images.size(), 3u);
-  EXPECT_EQ(LoadVocDataset(out, "train_side+synth", {.check_images = true}).images.size(), 12u);
+  EXPECT_EQ(LoadVocDataset(out, "train_side+synth", {.read = {}, .check_images = true}).images.size(), 12u);
   EXPECT_TRUE(fs::exists(out / "coco.json"));
   EXPECT_TRUE(fs::exists(out / "yolo" / "classes.txt"));
   EXPECT_TRUE(fs::exists(out / "contact_sheet.png"));

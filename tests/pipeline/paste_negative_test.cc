@@ -127,7 +127,7 @@ TEST_F(PasteNegativeTest, PastesTheViewOverANegativeWithABoxTightToItsMask) {
   const fs::path out = root_ / "one";
   const VocDataset negs = LoadVocDataset(root_ / "bench", "train_neg");
   ASSERT_EQ(negs.images.size(), 3u);
-  const VocDataset synth = LoadVocDataset(out, "synth", {.check_images = true});
+  const VocDataset synth = LoadVocDataset(out, "synth", {.read = {}, .check_images = true});
   ASSERT_EQ(synth.images.size(), 9u);
   MeshCache meshes;
   std::set<std::string> used;
@@ -176,8 +176,9 @@ TEST_F(PasteNegativeTest, PastesTheViewOverANegativeWithABoxTightToItsMask) {
     ASSERT_TRUE(best.count(neg_id)) << neg_id << " is not a negative of the set";
     const cv::Mat bg = best[neg_id].image;
     for (const auto& [id, c] : best)
-      if (id != neg_id && c.rms < 50)  // identical negatives would match equally: not the case here
+      if (id != neg_id && c.rms < 50) {  // identical negatives would match equally: not the case here
         EXPECT_GT(c.rms, 3 * best[neg_id].rms) << "negative " << id << " matches as well as the named " << neg_id;
+      }
     cv::Mat inner;
     cv::erode(g.mask * 255, inner, cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(7, 7)));
     ASSERT_GT(cv::countNonZero(far), 1000);

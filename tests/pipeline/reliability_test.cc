@@ -80,7 +80,9 @@ TEST_F(ReliabilityTest, ThrowingObjectsDoNotCostTheOthers) {
     auto it = failing.find(Str(r.record.id, "_", r.object_index));
     if (it != failing.end()) {
       if (it->second == 0) CV_Error(cv::Error::StsBadArg, "planted OpenCV failure");
-      if (it->second == 1) (void)json::parse("{\"half-written\": ");
+      if (it->second == 1) {
+        [[maybe_unused]] const json half = json::parse("{\"half-written\": ");  // throws
+      }
       throw LogicError("planted broken invariant");
     }
     return inner(r);
