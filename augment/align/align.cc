@@ -255,13 +255,14 @@ cv::Mat GuidedQueryMask(const cv::Mat& photo, const Box& box, const cv::Mat& sil
   gc.setTo(cv::GC_PR_BGD, box_c);
   gc.setTo(cv::GC_PR_FGD, sil & box_c);
   const int fg0 = cv::countNonZero(gc == cv::GC_PR_FGD), bg0 = cv::countNonZero(gc == cv::GC_PR_BGD);
-  const cv::Mat fallback = QueryMask(photo, box, QueryMaskMethod::kGrabCut, exclude);
-  if (fg0 < 16 || bg0 + cv::countNonZero(gc == cv::GC_BGD) < 16) return fallback;
+  // The fallback is a GrabCut run of its own: made only when it is returned.
+  const auto fallback = [&] { return QueryMask(photo, box, QueryMaskMethod::kGrabCut, exclude); };
+  if (fg0 < 16 || bg0 + cv::countNonZero(gc == cv::GC_BGD) < 16) return fallback();
   cv::Mat bgd, fgd;
   cv::setRNGSeed(12345);
   cv::grabCut(f.crop, gc, cv::Rect(), bgd, fgd, 5, cv::GC_INIT_WITH_MASK);
   const cv::Mat clipped = f.Foreground(gc);
-  if (cv::countNonZero(clipped) < 0.05 * cv::countNonZero(f.inbox)) return fallback;
+  if (cv::countNonZero(clipped) < 0.05 * cv::countNonZero(f.inbox)) return fallback();
   return clipped;
 }
 
@@ -643,7 +644,8 @@ Alignment AlignObject(const ShapeViewDatabase& db, ShapeLibrary& shapes, const A
   }
   if (options.mask == QueryMaskMethod::kGuided) {
     // The first coarse alignment's silhouette seeds a second GrabCut, and the coarse search
-    // runs again with that mask (its time counts as the mask's).
+    // runs again with that mask (the render and GrabCut count as the mask's time, the second
+    // search as the coarse stage's).
     const auto t1 = Clock::now();
     const ShapeViewSample& s0 = db.samples[coarse.best];
     const cv::Mat sil = RenderAlignment(*shapes.Get(s0.shape), SampleToPhoto(s0, q.box, out.width, out.height),

@@ -93,12 +93,12 @@ Aligner PaperAligner(const Manifest& m) {
   auto db = std::make_shared<ShapeViewDatabase>(LoadShapeViewDatabase(path));
   auto library = std::make_shared<ShapeLibrary>(db.get());
   const std::string envmap = AlignEnvmap(m);
-  // Per class: the "alignment" section with the class's own per-object options.
+  // Per class (a request's class is always one of the manifest's): the "alignment" section with
+  // the class's own per-object options.
   std::map<std::string, AlignmentOptions> options;
   for (const ClassSpec& c : m.classes) options[c.name] = m.AlignmentFor(c.name);
-  const AlignmentOptions section = m.alignment;
   const uint64_t seed = m.seed;
-  return [db, library, envmap, options, section, seed](const AlignRequest& req) {
+  return [db, library, envmap, options, seed](const AlignRequest& req) {
     AlignQuery q;
     q.photo = req.photo;
     const Object& ob = req.record.objects.at(req.object_index);
@@ -110,8 +110,7 @@ Aligner PaperAligner(const Manifest& m) {
     q.image_id = req.record.id;
     q.object_index = req.object_index;
     q.class_name = req.cls.name;
-    const auto it = options.find(req.cls.name);
-    const AlignmentOptions& ao = it != options.end() ? it->second : section;
+    const AlignmentOptions& ao = options.at(req.cls.name);
     const Alignment r = AlignObject(*db, *library, q, ao, seed, {}, envmap, ClassCostOptions(req.cls, ao));
     ObjectAlignment a;
     a.shape = r.shape_spec;
