@@ -30,10 +30,12 @@
 // - AlignmentOptions: ALIGN_BENCH_MASK (grabcut | box | guided | annotation: the true instance
 //   mask, a ceiling), ALIGN_BENCH_RENDER_SIZE (the annealing renders' longest side);
 // - the annealing cost (AlignCostOptions; unset = its defaults): ALIGN_BENCH_NORMALIZE (0 | 1),
-//   the weights ALIGN_BENCH_MASK_IOU, _BORDER, _BOX_FIT and _PRIOR, FineSpace's rotation and
-//   log-stretch bounds ALIGN_BENCH_FINE_ROT and _FINE_STRETCH, the front/rear check
+//   the weights ALIGN_BENCH_MASK_IOU, _BORDER, _BOX_FIT and _PRIOR, ALIGN_BENCH_MIN_BOX_IOU,
+//   FineSpace's rotation and log-stretch bounds ALIGN_BENCH_FINE_ROT and _FINE_STRETCH, the front/rear check
 //   ALIGN_BENCH_FLIP (0 | 1), _FLIP_TOL, _FLIP_ITER, _FLIP_CHROMA, _FLIP_LUM, _FLIP_RED,
-//   _FLIP_END, _FLIP_LIGHTS, _FLIP_MIN_PIXELS (AlignCostOptions::flip_*);
+//   _FLIP_END, _FLIP_LIGHTS, _FLIP_MIN_PIXELS (AlignCostOptions::flip_*), the per-part limits
+//   ALIGN_BENCH_PART_ROT, _PART_SHIFT, _PART_SCALE (PartLimits) and passes ALIGN_BENCH_PART_PASSES,
+//   _PART_ITER (AlignmentOptions::part_*);
 // - ALIGN_BENCH_OUT (folder: per object a PNG with the photo, the query mask and each stage's
 //   overlay, and objects.csv with every object's figures per stage).
 // Objects are aligned one after another (each stage's renders use both cores), so the seconds are
@@ -68,6 +70,10 @@ namespace {
 int EnvInt(const char* name, int def) {
   const char* v = std::getenv(name);
   return v ? std::atoi(v) : def;
+}
+double EnvDouble(const char* name, double def) {
+  const char* v = std::getenv(name);
+  return v && *v ? std::atof(v) : def;
 }
 std::string EnvStr(const char* name, const std::string& def) {
   const char* v = std::getenv(name);
@@ -194,6 +200,12 @@ void BM_AlignViewbench(benchmark::State& state) {
       std::atof(EnvStr("ALIGN_BENCH_FINE_ROT", std::to_string(cost.fine_space.rotation_bound)).c_str());
   cost.fine_space.log_stretch_bound =
       std::atof(EnvStr("ALIGN_BENCH_FINE_STRETCH", std::to_string(cost.fine_space.log_stretch_bound)).c_str());
+  cost.min_box_iou = EnvDouble("ALIGN_BENCH_MIN_BOX_IOU", cost.min_box_iou);
+  cost.part_limits.rotation = EnvDouble("ALIGN_BENCH_PART_ROT", cost.part_limits.rotation);
+  cost.part_limits.translation = EnvDouble("ALIGN_BENCH_PART_SHIFT", cost.part_limits.translation);
+  cost.part_limits.log_scale = EnvDouble("ALIGN_BENCH_PART_SCALE", cost.part_limits.log_scale);
+  align.part_passes = EnvInt("ALIGN_BENCH_PART_PASSES", align.part_passes);
+  align.part_iterations = EnvInt("ALIGN_BENCH_PART_ITER", align.part_iterations);
   cost.prior_weight = std::atof(EnvStr("ALIGN_BENCH_PRIOR", std::to_string(cost.prior_weight)).c_str());
   cost.flip_check = EnvInt("ALIGN_BENCH_FLIP", cost.flip_check) != 0;
   cost.flip_tolerance = std::atof(EnvStr("ALIGN_BENCH_FLIP_TOL", std::to_string(cost.flip_tolerance)).c_str());

@@ -121,6 +121,10 @@ bool AlignCostOptions::Check(std::string* why) const {
     if (why) *why = Str("AlignCostOptions.border_weight: ", border_weight, " must be >= 0");
     return false;
   }
+  if (!(min_box_iou >= 0 && min_box_iou < 1)) {
+    if (why) *why = Str("AlignCostOptions.min_box_iou: ", min_box_iou, " must be in [0, 1)");
+    return false;
+  }
   if (!(box_fit_weight >= 0) || !std::isfinite(box_fit_weight)) {
     if (why) *why = Str("AlignCostOptions.box_fit_weight: ", box_fit_weight, " must be >= 0");
     return false;

@@ -181,6 +181,14 @@ struct AlignCostOptions {
   // 0.920, azimuth within 30 unchanged (83.6%), median elevation 5.1 -> 5.5; viewbench-multi
   // chairs (134) IoU 0.553 -> 0.565, elevation 10.9 -> 8.5, within 30 61.9% -> 61.2%.
   double box_fit_weight = 0;
+  // A render whose counted silhouette's bounding box meets the query box with an IoU below
+  // this (or not at all, whatever the value) is no hypothesis: it costs
+  // RenderCost::kUnseenCost. By its terms it would cost little more than the query's own
+  // FHOG energies (1 each when normalising), less than a thin object's render in place but
+  // imperfect: fine alignment left 2 of viewbench-multi's 134 chairs (guided mask, box fit 1)
+  // annealed out of the window, IoU 0, cost exactly 4 = 1 + 1 + box fit 1 + mask IoU 1.
+  // In [0, 1).
+  double min_box_iou = 0;
   // Weight p of a Gaussian prior about the coarse alignment in the fine stage (an addition to
   // the paper): the annealed cost adds p * sum_i (x_i / bound_i)^2 over the 10 parameters, so
   // that moves along directions the FHOG cost hardly sees do not drift far from the view the

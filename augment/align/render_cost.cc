@@ -100,7 +100,31 @@ void RenderCost::Init(const cv::Mat& qlum, const cv::Mat& qmask_img, const Pixel
   w_iou = co.mask_iou_weight;
   w_border = co.border_weight;
   w_box = co.box_fit_weight;
+  min_box_iou = co.min_box_iou;
   if (w_iou > 0) q_cover = SampleWindow(qmask_img, window, grid, cell) > 127.0f;
+}
+
+double RenderCost::BoxIoU(const cv::Mat& mask) const {
+  const int w = mask.cols, h = mask.rows;
+  int x0 = w, y0 = h, x1 = -1, y1 = -1;
+  for (int y = 0; y < h; ++y) {
+    const uint8_t* a = mask.ptr<uint8_t>(y);
+    const uint8_t* ig = ignore.empty() ? nullptr : ignore.ptr<uint8_t>(y);
+    for (int x = 0; x < w; ++x) {
+      if (!a[x] || (ig && ig[x])) continue;
+      x0 = std::min(x0, x);
+      x1 = std::max(x1, x);
+      y0 = std::min(y0, y);
+      y1 = std::max(y1, y);
+    }
+  }
+  if (x1 < 0) return 0.0;
+  const double bx0 = cell, by0 = cell, bx1 = w - cell, by1 = h - cell;
+  const double ix = std::max(0.0, std::min<double>(x1 + 1, bx1) - std::max<double>(x0, bx0));
+  const double iy = std::max(0.0, std::min<double>(y1 + 1, by1) - std::max<double>(y0, by0));
+  const double inter = ix * iy;
+  const double uni = (x1 + 1.0 - x0) * (y1 + 1.0 - y0) + (bx1 - bx0) * (by1 - by0) - inter;
+  return uni > 0 ? inter / uni : 0.0;
 }
 
 double RenderCost::Distance(const FhogMap& a, const FhogMap& b) const {
@@ -110,6 +134,8 @@ double RenderCost::Distance(const FhogMap& a, const FhogMap& b) const {
 double RenderCost::operator()(const Camera& photo_cam) const {
   const int w = Width(), h = Height();
   const GBuffer g = Render(*scene, WindowCamera(photo_cam, window, w, h), ro);
+  const double fit = BoxIoU(g.mask);
+  if (fit < min_box_iou || fit == 0) return kUnseenCost;
   const FhogMap lum = ComputeFhog(RenderLuminance(g.radiance, g.mask), cell);
   const FhogMap msk = ComputeFhog(MaskImage(g.mask), cell);
   double c = w_lum * Distance(lum, q_lum) + w_mask * Distance(msk, q_mask);
@@ -139,34 +165,10 @@ double RenderCost::operator()(const Camera& photo_cam) const {
       for (int y = 1; y + 1 < h; ++y) at(w - 1, y);
     if (n > 0) c += w_border * static_cast<double>(on) / n;
   }
-  if (w_box > 0) {
-    // The box is tight to the object's visible pixels: the bounding box of the silhouette's
-    // counted pixels should be the query box, which the window maps to [cell, w - cell) x
-    // [cell, h - cell). Without this term a thin object (a chair against its box-like query
-    // mask) costs least when annealed out of the window.
-    int x0 = w, y0 = h, x1 = -1, y1 = -1;
-    for (int y = 0; y < h; ++y) {
-      const uint8_t* a = g.mask.ptr<uint8_t>(y);
-      const uint8_t* ig = ignore.empty() ? nullptr : ignore.ptr<uint8_t>(y);
-      for (int x = 0; x < w; ++x) {
-        if (!a[x] || (ig && ig[x])) continue;
-        x0 = std::min(x0, x);
-        x1 = std::max(x1, x);
-        y0 = std::min(y0, y);
-        y1 = std::max(y1, y);
-      }
-    }
-    double fit = 0;
-    if (x1 >= 0) {
-      const double bx0 = cell, by0 = cell, bx1 = w - cell, by1 = h - cell;
-      const double ix = std::max(0.0, std::min<double>(x1 + 1, bx1) - std::max<double>(x0, bx0));
-      const double iy = std::max(0.0, std::min<double>(y1 + 1, by1) - std::max<double>(y0, by0));
-      const double inter = ix * iy;
-      const double uni = (x1 + 1.0 - x0) * (y1 + 1.0 - y0) + (bx1 - bx0) * (by1 - by0) - inter;
-      fit = uni > 0 ? inter / uni : 0.0;
-    }
-    c += w_box * (1.0 - fit);
-  }
+  // The box is tight to the object's visible pixels: the bounding box of the silhouette's
+  // counted pixels should be the query box. Without this term a thin object (a chair against
+  // its box-like query mask) costs least when annealed out of the window.
+  if (w_box > 0) c += w_box * (1.0 - fit);
   if (w_iou > 0) {
     int64_t inter = 0, uni = 0;
     for (int y = 0; y < h; ++y) {

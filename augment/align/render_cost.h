@@ -36,6 +36,7 @@ struct RenderCost {
   double w_iou = 0;
   double w_border = 0;
   double w_box = 0;              // weight of 1 - IoU(the visible silhouette's bounding box, the box)
+  double min_box_iou = 0;        // below it a render is no hypothesis (kUnseenCost)
   cv::Mat q_cover;               // CV_8U 0/1 query mask at the render's resolution (w_iou > 0)
   BoxSides truncated;            // ring sides not counted
   cv::Mat ignore;                // CV_8U 0/1 at the render's resolution; empty = nothing ignored
@@ -50,8 +51,16 @@ struct RenderCost {
             const cv::Mat& exclude, const BoxSides& trunc);
   // Mean squared FHOG distance, weighted by cell_w when set.
   double Distance(const FhogMap& a, const FhogMap& b) const;
-  // The cost of the scene seen by photo_cam (photo size), rendered in the window.
+  // The cost of the scene seen by photo_cam (photo size), rendered in the window; kUnseenCost
+  // when the counted silhouette's bounding box meets the box with an IoU below min_box_iou, or
+  // not at all (AlignCostOptions::min_box_iou).
   double operator()(const Camera& photo_cam) const;
+  // IoU of the bounding box of mask's counted (not ignored) pixels (mask: the render's size)
+  // with the box, which the window maps to [cell, w - cell) x [cell, h - cell); 0 when none.
+  double BoxIoU(const cv::Mat& mask) const;
+  // Far above what a render in place costs (2 to 6 on the viewbench sets with the default
+  // weights), and finite, so that the annealing's acceptance test and temperature stay defined.
+  static constexpr double kUnseenCost = 1e3;
 };
 
 }  // namespace viewaug::align_internal

@@ -10,6 +10,7 @@
 #include "augment/align/anneal.h"
 #include "augment/align/cues.h"
 #include "augment/align/metrics.h"
+#include "augment/align/render_cost.h"
 #include "augment/mesh/import.h"
 #include "augment/render/gbuffer.h"
 #include "augment/render/preview.h"
@@ -498,8 +499,10 @@ TEST(AlignmentCost, IgnoresExcludedPixelsAndTheOutsideOfTruncatedSides) {
 }
 
 // The box-fit term (AlignCostOptions::box_fit_weight): about 0 at the true pose, whose
-// silhouette is tight to the box; exactly the weight for a render that left the window; the
-// complement of the boxes' IoU for a render shrunk inside the box.
+// silhouette is tight to the box; the complement of the boxes' IoU for a render shrunk inside
+// the box. A render that left the box is no hypothesis: it costs RenderCost::kUnseenCost
+// whatever the weights, more than any render in place (by its terms it would cost only the
+// query's FHOG energies: a thin chair annealed out of the window that way).
 TEST(AlignmentCost, BoxFitTermIsOneMinusTheBoxesIoU) {
   if (!HaveData()) GTEST_SKIP() << "needs sweethome3d-furniture and opencv-doc";
   const SmallSetup& s = SharedSetup();
@@ -523,7 +526,9 @@ TEST(AlignmentCost, BoxFitTermIsOneMinusTheBoxesIoU) {
   EXPECT_LT(delta(o.camera), 2.0 * 0.08);  // a few pixels of the window's sampling
   Camera away = o.camera;
   away.cx += 2 * away.width;  // the car far right of the photo: nothing in the window
-  EXPECT_DOUBLE_EQ(delta(away), 2.0);
+  const double unseen = AlignmentCost(mesh, away, Eigen::Vector3d::Ones(), {}, q, s.db, ao, s.envmap, on);
+  EXPECT_DOUBLE_EQ(unseen, align_internal::RenderCost::kUnseenCost);
+  EXPECT_DOUBLE_EQ(delta(away), 0.0);
   // Half the focal length about the car's own image centre: half its size, so the boxes' IoU
   // is about 1/4.
   Camera half = o.camera;
@@ -533,6 +538,13 @@ TEST(AlignmentCost, BoxFitTermIsOneMinusTheBoxesIoU) {
   half.cx = ux - 0.5 * (ux - o.camera.cx);
   half.cy = uy - 0.5 * (uy - o.camera.cy);
   EXPECT_NEAR(delta(half), 2.0 * 0.75, 2.0 * 0.08);
+  // Shifted right by 90% of the box's width: a sliver of the car is left in the box, and it
+  // is a hypothesis, costing more than the true pose and less than none.
+  Camera sliver = o.camera;
+  sliver.cx += 0.9 * fb.w;
+  const double c_sliver = AlignmentCost(mesh, sliver, Eigen::Vector3d::Ones(), {}, q, s.db, ao, s.envmap, on);
+  EXPECT_GT(c_sliver, AlignmentCost(mesh, o.camera, Eigen::Vector3d::Ones(), {}, q, s.db, ao, s.envmap, on));
+  EXPECT_LT(c_sliver, 0.1 * unseen);
   on.box_fit_weight = -1;
   std::string why;
   EXPECT_FALSE(on.Check(&why));
