@@ -6,6 +6,7 @@
 #include <map>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <set>
 
 #include <nlohmann/json.hpp>
@@ -16,6 +17,7 @@
 #include "augment/mesh/import.h"
 #include "augment/mesh/parts.h"
 #include "augment/pipeline/augment.h"
+#include "augment/pipeline/instances.h"
 #include "augment/render/gbuffer.h"
 #include "augment/synth/synth.h"
 #include "core/color.h"
@@ -104,6 +106,7 @@ void SetObject(ImageRecord* rec, const Replaced& o, const cv::Mat& mask255, cv::
 
 struct Source {
   fs::path image;
+  fs::path segmentation;  // SegmentationObject/<id>.png (need not exist)
   ImageRecord record;
 };
 
@@ -137,7 +140,7 @@ std::vector<PilotSet> BuildPilotSets(const Manifest& m, const fs::path& out, con
     for (const auto& r : ds.images) {
       bool has = false;
       for (const auto& ob : r.objects) has |= class_of(ob) != nullptr;
-      if (has && seen.insert(r.id).second) sources.push_back({ds.ImagePath(r), r});
+      if (has && seen.insert(r.id).second) sources.push_back({ds.ImagePath(r), ds.SegmentationPath(r.id), r});
     }
   }
 
@@ -200,6 +203,7 @@ std::vector<PilotSet> BuildPilotSets(const Manifest& m, const fs::path& out, con
         throw InputError(Str(id, ": image is ", photo.cols, "x", photo.rows, " but the annotation says ",
                              src.record.width, "x", src.record.height));
       std::vector<Replaced> objs;
+      std::optional<InstanceMasks> masks;  // read when an object needs aligning
       for (int k = 0; k < static_cast<int>(src.record.objects.size()); ++k) {
         const Object& ob = src.record.objects[k];
         const ClassSpec* cls = class_of(ob);
@@ -211,7 +215,10 @@ std::vector<PilotSet> BuildPilotSets(const Manifest& m, const fs::path& out, con
         if (found) {
           r.a = AlignmentFromJson(json::parse(ReadFile(file)), file.string());
         } else {
-          r.a = aligner(AlignRequest{photo, src.record, k, *cls, {}});
+          // The question augment asks: the other instances excluded, the instance's own mask.
+          if (!masks) masks = LoadInstanceMasks(src.segmentation, src.record);
+          r.a = aligner(AlignRequest{photo, src.record, k, *cls, OtherInstancesMask(*masks, k),
+                                     masks->segmented ? masks->masks.at(k) : cv::Mat()});
           WriteFileAtomic(file, AlignmentToJson(r.a).dump(2) + "\n");
         }
         if (r.a.camera.width != photo.cols || r.a.camera.height != photo.rows)

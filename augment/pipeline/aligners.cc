@@ -106,11 +106,16 @@ Aligner PaperAligner(const Manifest& m) {
     // Only the visible part is matched: other instances' pixels are not this object's, and a
     // box side on the border of a truncated object is no silhouette edge.
     q.exclude = req.exclude;
+    q.mask = req.mask;
+    const AlignmentOptions& ao = options.at(req.cls.name);
+    if (ao.mask == QueryMaskMethod::kAnnotation && req.mask.empty())
+      throw InputError(Str(req.record.id, " object ", req.object_index, ": alignment mask \"annotation\" (class ",
+                           req.cls.name, ") needs the dataset's instance masks, SegmentationObject/",
+                           req.record.id, ".png, which it lacks"));
     if (ob.truncated) q.truncated = BorderSides(ob.box, req.photo.cols, req.photo.rows);
     q.image_id = req.record.id;
     q.object_index = req.object_index;
     q.class_name = req.cls.name;
-    const AlignmentOptions& ao = options.at(req.cls.name);
     const Alignment r = AlignObject(*db, *library, q, ao, seed, {}, envmap, ClassCostOptions(req.cls, ao));
     ObjectAlignment a;
     a.shape = r.shape_spec;

@@ -172,7 +172,9 @@ std::string HexKey(const json& j) { return HexHash(j.dump()); }
 
 // What an object's alignment depends on (its cache key, stored in align/<key>.json): the
 // alignment options, the class's CAD list and parts, the photo's bytes, the object's annotation
-// (box, and viewpoint/shape for "annotation"), the seed and the shape-view database's bytes.
+// (box, and viewpoint/shape for "annotation"), the instance masks (SegmentationObject's bytes:
+// the exclude mask, and the query mask "annotation"), the seed and the shape-view database's
+// bytes.
 // What every cache key of one run shares, computed once per run: the effective manifest and
 // the shape-view database's hash.
 struct RunKeys {
@@ -180,7 +182,8 @@ struct RunKeys {
   std::string db = "none";    // "align": hash of the database's bytes
 };
 
-std::string AlignmentKey(const Manifest& m, const RunKeys& keys, const Work& w, const std::string& photo_bytes) {
+std::string AlignmentKey(const Manifest& m, const RunKeys& keys, const Work& w, const std::string& photo_bytes,
+                         const std::string& masks_key) {
   const json& mj = keys.manifest;
   const Object& ob = w.record.objects[w.object];
   json obj = {{"name", ob.name}, {"box", {ob.box.xmin, ob.box.ymin, ob.box.xmax, ob.box.ymax}}};
@@ -195,6 +198,7 @@ std::string AlignmentKey(const Manifest& m, const RunKeys& keys, const Work& w, 
                  {"render", mj.at("render")},
                  {"class", cls},
                  {"photo", HashString(photo_bytes)},
+                 {"masks", masks_key},  // the exclude mask, and the query mask "annotation"
                  {"size", {w.record.width, w.record.height}},
                  {"object", obj},
                  {"seed", m.seed},
@@ -285,7 +289,7 @@ PreparedObject PrepareObject(const Manifest& m, const Work& w, const fs::path& o
     throw InputError(Str(w.record.id, ": object ", w.object, " box ", box.Width(), "x", box.Height(),
                          " is smaller than alignment.min_box_px ", min_box_px));
   p.align_file = out / "align" / (ObjectKey(w.record.id, w.object) + ".json");
-  const std::string key = AlignmentKey(m, keys, w, photo_bytes);
+  const std::string key = AlignmentKey(m, keys, w, photo_bytes, masks_key);
   bool have = false;
   if (fs::exists(p.align_file, ec)) {
     // Reused only when made from the same inputs; a corrupt or stale file is recomputed.
@@ -304,7 +308,8 @@ PreparedObject PrepareObject(const Manifest& m, const Work& w, const fs::path& o
   if (!have) {
     t0 = clock->Add(times->read, t0);
     *stage = "align";
-    AlignRequest req{p.photo, w.record, w.object, *w.cls, OtherInstancesMask(p.masks, w.object)};
+    AlignRequest req{p.photo, w.record, w.object, *w.cls, OtherInstancesMask(p.masks, w.object),
+                     p.masks.segmented ? p.masks.masks.at(w.object) : cv::Mat()};
     p.alignment = aligner(req);
     t0 = clock->Add(times->align, t0);
     json j = AlignmentToJson(p.alignment);

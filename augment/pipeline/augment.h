@@ -68,7 +68,8 @@ struct AlignRequest {
   const ImageRecord& record;
   int object_index;
   const ClassSpec& cls;
-  cv::Mat exclude;
+  cv::Mat exclude;  // CV_8U 255 on the other instances (their boxes without segmentation)
+  cv::Mat mask;     // CV_8U 255 on this instance, from SegmentationObject; empty without it
 };
 
 // Aligns the requested object. Throws InputError when it cannot (the pipeline then skips the

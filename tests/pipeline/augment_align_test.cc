@@ -197,6 +197,45 @@ TEST_F(AugmentAlignTest, AClassAlignsWithItsOwnOptions) {
   });
 }
 
+// "mask": "annotation": the query mask is the object's own instance mask from SegmentationObject
+// (the pipeline used to leave it empty, so every object was skipped); a dataset without that
+// folder is an input error naming the file it needs.
+TEST_F(AugmentAlignTest, AnAnnotationMaskClassAlignsOnItsInstanceMask) {
+  Manifest m = Load("annot");
+  AlignmentOptions own = m.alignment;
+  own.mask = QueryMaskMethod::kAnnotation;
+  m.class_alignment[m.classes[0].name] = own;
+  const fs::path seg_dir = root_ / "bench" / "SegmentationObject";
+  CheckEachAlignment(root_, m, "annot", [&](const ObjectAlignment& a, const AlignQuery& q,
+                                            const ShapeViewDatabase& db, ShapeLibrary& lib) {
+    AlignQuery with = q;
+    with.mask = ReadIndexMask(seg_dir / (q.image_id + ".png")) == 1;
+    const Alignment ref = AlignObject(db, lib, with, own, m.seed, {}, AlignEnvmap(m));
+    EXPECT_NEAR((ref.camera.R - a.camera.R).norm(), 0.0, 1e-9);
+    EXPECT_NEAR((ref.camera.t - a.camera.t).norm(), 0.0, 1e-9);
+    EXPECT_THROW(AlignObject(db, lib, q, own, m.seed, {}, AlignEnvmap(m)), InputError);  // no mask
+  });
+  // The same dataset without its instance masks.
+  const fs::path bare = root_ / "bench_bare";
+  fs::remove_all(bare);
+  fs::copy(root_ / "bench", bare, fs::copy_options::recursive);
+  fs::remove_all(bare / "SegmentationObject");
+  Manifest b = Load("annot_bare");
+  b.class_alignment = m.class_alignment;
+  int moved = 0;
+  for (DatasetSpec& d : b.datasets)
+    if (d.root.lexically_normal() == (root_ / "bench").lexically_normal()) d.root = bare, ++moved;
+  ASSERT_GT(moved, 0);
+  AugmentRunOptions o;
+  o.quiet = true;
+  const AugmentSummary s = RunAugmentation(b, o);
+  EXPECT_EQ(s.aligned, 0);
+  ASSERT_EQ(s.skipped, 3);
+  ASSERT_FALSE(s.problems.empty());
+  EXPECT_NE(s.problems[0].find("SegmentationObject/"), std::string::npos) << s.problems[0];
+  EXPECT_NE(s.problems[0].find("\"annotation\""), std::string::npos) << s.problems[0];
+}
+
 TEST_F(AugmentAlignTest, SameBytesForOneAndTwoThreads) {
   Run("t1", 1);
   Run("t2", 2);
