@@ -460,6 +460,44 @@ TEST(FhogPyramid, FirstLevelSkipsOnlyTheFinerLevels) {
   EXPECT_NE(why.find("first_level"), std::string::npos);
 }
 
+// The first octave's 2x level and root level are one scaled image's FHOG with cells of 4 and 8
+// px, computed from shared gradients: each equals ComputeFhog of that image. The colour image
+// has B = 255 - R (every pixel ties R against B in magnitude, opposite in direction), so dlib's
+// two tie rules pick different bins; at width 322 the rules' boundary column is 321 for the
+// 4-px grid and 313 for the 8-px one, so the 8-px level must recompute columns 313..318.
+TEST(FhogPyramid, FirstOctaveLevelsShareGradientsExactly) {
+  cv::Mat grey = SyntheticScene(181, 322, CV_8UC1, 21);
+  std::vector<cv::Mat> ch = {255 - grey, cv::Mat(grey.size(), CV_8UC1, cv::Scalar(128)), grey};
+  cv::Mat ties;
+  cv::merge(ch, ties);
+  cv::Mat ties_f;
+  ties.convertTo(ties_f, CV_32FC3);
+  for (const auto& [name, img] : {std::pair<const char*, cv::Mat>{"grey", grey}, {"colour ties", ties},
+                                  {"float colour ties", ties_f}, {"scene", SyntheticScene(133, 171, CV_8UC3, 5)}}) {
+    for (const PyramidResize resize : {PyramidResize::kArea, PyramidResize::kLinear}) {
+      SCOPED_TRACE(name);
+      PyramidOptions o;
+      o.interval = 3;
+      o.pad_x = 2;
+      o.pad_y = 1;
+      o.resize = resize;
+      const FhogPyramid p = BuildPyramid(img, o);
+      ASSERT_GT(p.num_levels(), 2 * o.interval);
+      for (int i = 0; i < o.interval; ++i) {
+        cv::Mat scaled = img;
+        if (i > 0) {
+          const double f = std::pow(2.0, -i / 3.0);
+          cv::resize(img, scaled, cv::Size((int)std::lround(img.cols * f), (int)std::lround(img.rows * f)), 0, 0,
+                     resize == PyramidResize::kArea ? cv::INTER_AREA : cv::INTER_LINEAR);
+        }
+        ASSERT_EQ(p.levels[i].image_size, scaled.size());
+        EXPECT_EQ(p.levels[i].map.data, PadFhog(ComputeFhog(scaled, 4), 2, 1, false).data) << i;
+        EXPECT_EQ(p.levels[i + 3].map.data, PadFhog(ComputeFhog(scaled, 8), 2, 1, false).data) << i;
+      }
+    }
+  }
+}
+
 TEST(FhogPyramid, RejectsBadOptions) {
   PyramidOptions o;
   std::string why;
