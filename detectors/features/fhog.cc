@@ -153,10 +153,8 @@ struct RowScratch {
   std::vector<float> best;       // float snapping
   std::vector<int> ibin;
   std::vector<float> even, odd;  // row histograms, (cells_c + 2) x 18 each
-  explicit RowScratch(const Grid& g) : RowScratch(g.visible_c + 1, g.cells_c) {}
-  // Rows of n pixels voting into cells_c + 2 histogram columns.
-  RowScratch(int pixels, int cells_c) {
-    const size_t n = std::max(pixels, 2);
+  explicit RowScratch(const Grid& g) {
+    const size_t n = std::max(g.visible_c + 1, 2);
     gx.resize(n);
     gy.resize(n);
     fgx.resize(n);
@@ -167,7 +165,7 @@ struct RowScratch {
     idx.resize(n);
     best.resize(n);
     ibin.resize(n);
-    even.resize(static_cast<size_t>(cells_c + 2) * kBins);
+    even.resize(static_cast<size_t>(g.cells_c + 2) * kBins);
     odd.resize(even.size());
   }
 };
@@ -247,10 +245,8 @@ void ColourRow(const Planes& pl, int y, G* gx, G* gy, G* len2, int lo, int hi) {
   }
 }
 
-// Row y's gradients at pixels [lo, hi) (1 <= lo, hi <= cols - 1): s.mag[x] and s.idx[x] =
-// base[x] + orientation bin; colour pixels x < simd_end take dlib's SIMD tie rule, the others
-// its scalar one.
-void RowGradients8(const Planes& pl, int y, int lo, int hi, int simd_end, const int* base, RowScratch& s) {
+void RowGradients8(const Planes& pl, const Grid& g, int y, const int* base, RowScratch& s) {
+  const int n = g.visible_c;
   int* __restrict gx = s.gx.data();
   int* __restrict gy = s.gy.data();
   int* __restrict len2 = s.len2.data();
@@ -258,7 +254,7 @@ void RowGradients8(const Planes& pl, int y, int lo, int hi, int simd_end, const 
     const uint8_t* __restrict c = pl.p[0].ptr<uint8_t>(y);
     const uint8_t* __restrict u = pl.p[0].ptr<uint8_t>(y - 1);
     const uint8_t* __restrict d = pl.p[0].ptr<uint8_t>(y + 1);
-    for (int x = lo; x < hi; ++x) {
+    for (int x = 1; x < n; ++x) {
       const int a = (int)c[x + 1] - (int)c[x - 1];
       const int b = (int)d[x] - (int)u[x];
       gx[x] = a;
@@ -266,16 +262,16 @@ void RowGradients8(const Planes& pl, int y, int lo, int hi, int simd_end, const 
       len2[x] = a * a + b * b;
     }
   } else {
-    const int e = std::clamp(simd_end, lo, std::max(lo, hi));
-    ColourRow<true>(pl, y, gx, gy, len2, lo, e);
-    ColourRow<false>(pl, y, gx, gy, len2, e, hi);
+    const int e = std::min(g.simd_end, n);
+    ColourRow<true>(pl, y, gx, gy, len2, 1, e);
+    ColourRow<false>(pl, y, gx, gy, len2, std::max(e, 1), n);
   }
-  SqrtRow(len2, s.mag.data(), lo, hi);
-  LookupBins(gx, gy, base, s.idx.data(), lo, hi);
+  SqrtRow(len2, s.mag.data(), 1, n);
+  LookupBins(gx, gy, base, s.idx.data(), 1, n);
 }
 
-void RowGradientsF(const Planes& pl, int y, int lo, int hi, int simd_end, const int* __restrict base,
-                   RowScratch& s) {
+void RowGradientsF(const Planes& pl, const Grid& g, int y, const int* __restrict base, RowScratch& s) {
+  const int n = g.visible_c;
   float* __restrict gx = s.fgx.data();
   float* __restrict gy = s.fgy.data();
   float* __restrict len2 = s.flen2.data();
@@ -283,28 +279,28 @@ void RowGradientsF(const Planes& pl, int y, int lo, int hi, int simd_end, const 
     const float* c = pl.p[0].ptr<float>(y);
     const float* u = pl.p[0].ptr<float>(y - 1);
     const float* d = pl.p[0].ptr<float>(y + 1);
-    for (int x = lo; x < hi; ++x) {
+    for (int x = 1; x < n; ++x) {
       const float a = c[x + 1] - c[x - 1], b = d[x] - u[x];
       gx[x] = a;
       gy[x] = b;
       len2[x] = a * a + b * b;
     }
   } else {
-    const int e = std::clamp(simd_end, lo, std::max(lo, hi));
-    ColourRow<true>(pl, y, gx, gy, len2, lo, e);
-    ColourRow<false>(pl, y, gx, gy, len2, e, hi);
+    const int e = std::min(g.simd_end, n);
+    ColourRow<true>(pl, y, gx, gy, len2, 1, e);
+    ColourRow<false>(pl, y, gx, gy, len2, std::max(e, 1), n);
   }
-  SqrtRow(len2, s.mag.data(), lo, hi);
+  SqrtRow(len2, s.mag.data(), 1, n);
   // Branch-free SnapOrientation across the row (vectorises over x).
   float* __restrict best = s.best.data();
   int* __restrict ib = s.ibin.data();
-  for (int x = lo; x < hi; ++x) {
+  for (int x = 1; x < n; ++x) {
     best[x] = 0;
     ib[x] = 0;
   }
   for (int o = 0; o < 9; ++o) {
     const float dx = kDirX[o], dy = kDirY[o];
-    for (int x = lo; x < hi; ++x) {
+    for (int x = 1; x < n; ++x) {
       const float dot = dx * gx[x] + dy * gy[x];
       const bool c1 = dot > best[x];
       float b = c1 ? dot : best[x];
@@ -315,49 +311,7 @@ void RowGradientsF(const Planes& pl, int y, int lo, int hi, int simd_end, const 
     }
   }
   int* __restrict idx = s.idx.data();
-  for (int x = lo; x < hi; ++x) idx[x] = base[x] + ib[x];
-}
-
-void RowGradients(const Planes& pl, int y, int lo, int hi, int simd_end, const int* base, RowScratch& s) {
-  if (pl.is_float)
-    RowGradientsF(pl, y, lo, hi, simd_end, base, s);
-  else
-    RowGradients8(pl, y, lo, hi, simd_end, base, s);
-}
-
-// Every pixel's gradient magnitude and orientation bin (x in [1, cols - 1), y in [1, rows - 1)),
-// for the grids of one image: BuildPyramid's first octave computes FHOG twice on each scaled
-// image, with cell_size / 2 and with cell_size, from the same gradients. Colour pixels
-// x < simd_end carry dlib's SIMD tie rule; a grid whose rule boundary is elsewhere recomputes
-// the columns between the two (GridRows).
-struct GradientField {
-  int rows = 0, cols = 0, simd_end = 1;
-  std::vector<float> mag;     // rows x cols
-  std::vector<uint8_t> bin;   // rows x cols, 0..17
-};
-
-GradientField MakeGradientField(const Planes& pl, int rows, int cols, int simd_end) {
-  GradientField f;
-  f.rows = rows;
-  f.cols = cols;
-  f.simd_end = simd_end;
-  f.mag.assign(static_cast<size_t>(rows) * cols, 0.f);
-  f.bin.assign(f.mag.size(), 0);
-  if (rows < 3 || cols < 3) return f;
-  const std::vector<int> zero(cols, 0);
-  ParallelForRange(1, rows - 1, [&](int64_t lo, int64_t hi) {
-    RowScratch s(cols, 0);
-    for (int64_t y = lo; y < hi; ++y) {
-      RowGradients(pl, static_cast<int>(y), 1, cols - 1, simd_end, zero.data(), s);
-      float* m = f.mag.data() + y * cols;
-      uint8_t* b = f.bin.data() + y * cols;
-      for (int x = 1; x < cols - 1; ++x) {
-        m[x] = s.mag[x];
-        b[x] = static_cast<uint8_t>(s.idx[x]);
-      }
-    }
-  }, 8);
-  return f;
+  for (int x = 1; x < n; ++x) idx[x] = base[x] + ib[x];
 }
 
 Planes ToPlanes(const cv::Mat& image) {
@@ -389,55 +343,13 @@ struct FhogPad {
   int x = 0, y = 0;
   bool truncation_channel = false;
 };
-bool EmptyGrid(const Grid& g) { return g.cells_r == 0 || g.cells_c == 0 || g.hog_r == 0 || g.hog_c == 0; }
-
-FhogMap EmptyFhog(const FhogPad* pad) {
-  return pad ? PadFhog(FhogMap(), pad->x, pad->y, pad->truncation_channel) : FhogMap();
-}
-
-// The FHOG of grid g (not empty) from its pixel rows: row(y, base, s) fills s.idx[x] = base[x] +
-// bin for x in [1, g.visible_c) of row y and returns that row's magnitudes (indexable by x).
-template <typename RowFn>
-FhogMap FhogFromRows(const Grid& g, const FhogPad* pad, const RowFn& row);
-
 FhogMap ComputeFhogImpl(const cv::Mat& image, int cell_size, const FhogPad* pad) {
   if (cell_size < 2)
     throw InputError(Str("ComputeFhog: cell_size ", cell_size, " must be >= 2"));
   const Planes pl = ToPlanes(image);
   const Grid g = MakeGrid(image.rows, image.cols, cell_size);
-  if (EmptyGrid(g)) return EmptyFhog(pad);
-  return FhogFromRows(g, pad, [&](int y, const int* base, RowScratch& s) -> const float* {
-    RowGradients(pl, y, 1, g.visible_c, g.simd_end, base, s);
-    return s.mag.data();
-  });
-}
-
-// FHOG of the grid with cells of cell_size on the field's image (pl) from the field's gradients:
-// the same values as ComputeFhogImpl on that image.
-FhogMap FhogFromField(const Planes& pl, const GradientField& f, int cell_size, const FhogPad* pad) {
-  const Grid g = MakeGrid(f.rows, f.cols, cell_size);
-  if (EmptyGrid(g)) return EmptyFhog(pad);
-  // Colour columns whose tie rule differs from the field's.
-  int patch_lo = 1, patch_hi = 1;
-  if (pl.p.size() == 3) {
-    patch_lo = std::max(1, std::min(g.simd_end, f.simd_end));
-    patch_hi = std::min(g.visible_c, std::max(g.simd_end, f.simd_end));
-  }
-  return FhogFromRows(g, pad, [&](int y, const int* __restrict base, RowScratch& s) -> const float* {
-    const uint8_t* __restrict b = f.bin.data() + static_cast<size_t>(y) * f.cols;
-    const float* m = f.mag.data() + static_cast<size_t>(y) * f.cols;
-    int* __restrict idx = s.idx.data();
-    for (int x = 1; x < g.visible_c; ++x) idx[x] = base[x] + b[x];
-    if (patch_lo >= patch_hi) return m;
-    std::copy(m + 1, m + g.visible_c, s.mag.data() + 1);
-    RowGradients(pl, y, patch_lo, patch_hi, g.simd_end, base, s);
-    return s.mag.data();
-  });
-}
-
-template <typename RowFn>
-FhogMap FhogFromRows(const Grid& g, const FhogPad* pad, const RowFn& row) {
-  const int cell_size = g.cs;
+  if (g.cells_r == 0 || g.cells_c == 0 || g.hog_r == 0 || g.hog_c == 0)
+    return pad ? PadFhog(FhogMap(), pad->x, pad->y, pad->truncation_channel) : FhogMap();
 
   const ColumnVote cv_votes = MakeColumnVotes(g);
   const int hist_c = g.cells_c + 2;
@@ -474,12 +386,16 @@ FhogMap FhogFromRows(const Grid& g, const FhogPad* pad, const RowFn& row) {
       float* __restrict a1 = acc1.data() + b * hrow;
       float* __restrict a0 = acc0.data() + b * hrow;
       for (int y = band_begin[b]; y < band_begin[b + 1]; ++y) {
-        const float* mag = row(y, cv_votes.base.data(), s);
+        if (pl.is_float)
+          RowGradientsF(pl, g, y, cv_votes.base.data(), s);
+        else
+          RowGradients8(pl, g, y, cv_votes.base.data(), s);
         float* __restrict ev = s.even.data();
         float* __restrict od = s.odd.data();
         std::fill(ev, ev + hrow, 0.f);
         std::fill(od, od + hrow, 0.f);
-        VoteRow(s.idx.data(), mag, cv_votes.w1.data(), cv_votes.w0.data(), 1, g.visible_c, ev, od);
+        VoteRow(s.idx.data(), s.mag.data(), cv_votes.w1.data(), cv_votes.w0.data(), 1, g.visible_c,
+                ev, od);
         const float f1 = vy1[y], f0 = vy0[y];
         for (size_t i = 0; i < hrow; ++i) {
           const float h = ev[i] + od[i];
@@ -639,12 +555,10 @@ FhogPyramid BuildPyramid(const cv::Mat& image, const PyramidOptions& o) {
   pyr.levels.resize(o.interval + max_scale);
   const int total = pyr.num_levels();
 
-  const FhogPad pad{o.pad_x, o.pad_y, o.truncation_channel};
-  // field: the scaled image's gradients when the caller has them (the first octave's pairs).
-  auto finish = [&](int l, const cv::Mat& scaled, int cs, const Planes* pl = nullptr,
-                    const GradientField* field = nullptr) {
+  auto finish = [&](int l, const cv::Mat& scaled, int cs) {
     FhogLevel& lv = pyr.levels[l];
-    if (l >= o.first_level) lv.map = field ? FhogFromField(*pl, *field, cs, &pad) : ComputeFhogImpl(scaled, cs, &pad);
+    const FhogPad pad{o.pad_x, o.pad_y, o.truncation_channel};
+    if (l >= o.first_level) lv.map = ComputeFhogImpl(scaled, cs, &pad);
     lv.scale = std::pow(2.0, 1.0 - static_cast<double>(l) / o.interval);
     lv.cell_size = o.cell_size;
     lv.pad_x = o.pad_x;
@@ -660,24 +574,12 @@ FhogPyramid BuildPyramid(const cv::Mat& image, const PyramidOptions& o) {
     cv::resize(src, dst, cv::Size(w, h), 0, 0, interpolation);
     return dst;
   };
-  // One chain per level of the first octave: (2x level, root level, then halvings). The 2x
-  // level and the root level are the same image's FHOG with two cell sizes: when both are
-  // computed, they share its gradients (the same values as computing each on its own).
+  // One chain per level of the first octave: (2x level, root level, then halvings).
   ParallelFor(0, o.interval, [&](int64_t i) {
     cv::Mat scaled = i == 0 ? image : resized(image, std::pow(sc, -static_cast<double>(i)));
-    const int root = static_cast<int>(i + o.interval);
-    if (i >= o.first_level && root < total) {
-      const Planes pl = ToPlanes(scaled);
-      const GradientField field =
-          MakeGradientField(pl, scaled.rows, scaled.cols, MakeGrid(scaled.rows, scaled.cols, o.cell_size / 2).simd_end);
-      finish(static_cast<int>(i), scaled, o.cell_size / 2, &pl, &field);
-      finish(root, scaled, o.cell_size, &pl, &field);
-    } else {
-      finish(static_cast<int>(i), scaled, o.cell_size / 2);
-      if (root < total) finish(root, scaled, o.cell_size);
-    }
-    for (int64_t l = i + 2 * o.interval; l < total; l += o.interval) {
-      scaled = resized(scaled, 0.5);
+    finish(static_cast<int>(i), scaled, o.cell_size / 2);
+    for (int64_t l = i + o.interval; l < total; l += o.interval) {
+      if (l >= i + 2 * o.interval) scaled = resized(scaled, 0.5);
       finish(static_cast<int>(l), scaled, o.cell_size);
     }
   });
