@@ -123,18 +123,21 @@ void BM_FhogRatio(benchmark::State& state) {
 }
 BENCHMARK(BM_FhogRatio)->ArgName("threads")->Arg(1)->Arg(2)->Unit(benchmark::kMicrosecond)->MinTime(1.0);
 
-// A full voc-release5 pyramid (interval 10, pad 8x8 cells) of the same image.
+// A full voc-release5 pyramid (interval 10, pad 8x8 cells) of the same image; threads, then
+// the resampling: 0 = area averaging (voc-release5's), 1 = linear (DpmModel's default).
 void BM_FhogPyramid(benchmark::State& state) {
   const cv::Mat& img = TestImage(true);
   viewaug::ThreadScope threads(static_cast<int>(state.range(0)));
   viewaug::PyramidOptions o;
   o.pad_x = o.pad_y = 8;
+  o.resize = state.range(1) ? viewaug::PyramidResize::kLinear : viewaug::PyramidResize::kArea;
   for (auto _ : state) {
     viewaug::FhogPyramid p = viewaug::BuildPyramid(img, o);
     benchmark::DoNotOptimize(p.levels.data());
   }
 }
-BENCHMARK(BM_FhogPyramid)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_FhogPyramid)->ArgNames({"threads", "linear"})->Args({1, 0})->Args({2, 0})->Args({1, 1})->Args({2, 1})
+    ->Unit(benchmark::kMillisecond);
 
 }  // namespace
 

@@ -461,11 +461,12 @@ TEST(FhogPyramid, FirstLevelSkipsOnlyTheFinerLevels) {
 }
 
 // The first octave's 2x level and root level are one scaled image's FHOG with cells of 4 and 8
-// px, computed from shared gradients: each equals ComputeFhog of that image. The colour image
-// has B = 255 - R (every pixel ties R against B in magnitude, opposite in direction), so dlib's
-// two tie rules pick different bins; at width 322 the rules' boundary column is 321 for the
-// 4-px grid and 313 for the 8-px one, so the 8-px level must recompute columns 313..318.
-TEST(FhogPyramid, FirstOctaveLevelsShareGradientsExactly) {
+// px: each equals ComputeFhog of that image. The colour image has B = 255 - R (every pixel ties
+// R against B in magnitude, opposite in direction), so dlib's two tie rules pick different
+// bins; at width 322 the rules' boundary column is 321 for the 4-px grid and 313 for the 8-px
+// one. (A version sharing the pair's gradients passed this only when it recomputed columns
+// 313..318 of the 8-px level; it was measured no faster and reverted.)
+TEST(FhogPyramid, FirstOctaveLevelsAreTheirImagesFhog) {
   cv::Mat grey = SyntheticScene(181, 322, CV_8UC1, 21);
   std::vector<cv::Mat> ch = {255 - grey, cv::Mat(grey.size(), CV_8UC1, cv::Scalar(128)), grey};
   cv::Mat ties;
