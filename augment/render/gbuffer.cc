@@ -319,7 +319,39 @@ GBuffer Render(const RenderScene& scene, const Camera& camera, const RenderOptio
     }
   }
 
+  // The planes' pixels by index y * w + x (freshly created, hence continuous): Mat::at reloads
+  // each plane's data and step for every write (its stores may alias them), which with the
+  // per-pixel seeding of an unused Rng was a third of a 512 x 512 G-buffer's time.
+  struct Planes {
+    uint8_t* mask = nullptr;
+    cv::Vec3f *radiance = nullptr, *position = nullptr, *normal = nullptr, *normal_view = nullptr, *kd = nullptr,
+              *ks = nullptr;
+    float *alpha = nullptr, *shadow = nullptr, *ns = nullptr, *depth = nullptr;
+    int *material = nullptr, *part = nullptr, *triangle = nullptr;
+  } pl;
+  for (const cv::Mat* m : {&g.radiance, &g.alpha, &g.shadow, &g.mask, &g.position, &g.normal, &g.normal_view, &g.kd,
+                           &g.ks, &g.ns, &g.material, &g.part, &g.triangle, &g.depth})
+    VA_CHECK(m->empty() || m->isContinuous());
+  pl.mask = g.mask.ptr<uint8_t>();
+  pl.radiance = g.radiance.ptr<cv::Vec3f>();
+  pl.alpha = g.alpha.ptr<float>();
+  pl.shadow = g.shadow.ptr<float>();
+  if (geometry) {
+    pl.position = g.position.ptr<cv::Vec3f>();
+    pl.normal = g.normal.ptr<cv::Vec3f>();
+    pl.normal_view = g.normal_view.ptr<cv::Vec3f>();
+    pl.kd = g.kd.ptr<cv::Vec3f>();
+    pl.ks = g.ks.ptr<cv::Vec3f>();
+    pl.ns = g.ns.ptr<float>();
+    pl.depth = g.depth.ptr<float>();
+    pl.material = g.material.ptr<int>();
+    pl.part = g.part.ptr<int>();
+    pl.triangle = g.triangle.ptr<int>();
+  }
+
   ParallelForRange(0, static_cast<int64_t>(tiles_x) * tiles_y, [&](int64_t lo, int64_t hi) {
+    const Planes q = pl;  // local copies of the pointers: no reload after each store
+    Rng rng;
     for (int64_t tile = lo; tile < hi; ++tile) {
       const int x0 = static_cast<int>(tile % tiles_x) * kTile, y0 = static_cast<int>(tile / tiles_x) * kTile;
       const int x1 = std::min(w, x0 + kTile), y1 = std::min(h, y0 + kTile);
@@ -350,15 +382,15 @@ GBuffer Render(const RenderScene& scene, const Camera& camera, const RenderOptio
         for (int k = 0; k < np; ++k) {
           const int x = px[k], y = py[k];
           const uint64_t pixel = static_cast<uint64_t>(y) * w + x;
-          // Only AO draws from it: without AO rays the seeding is skipped (same values).
-          Rng rng(ao_per_sample > 0 ? Mix64(options.seed ^ Mix64(pixel + 0x632be59bd9b4e019ull)) : 0);
+          // Only AO (in shading) draws from it: otherwise it is not seeded at all (same values).
+          if (options.shade && ao_per_sample > 0) rng = Rng(Mix64(options.seed ^ Mix64(pixel + 0x632be59bd9b4e019ull)));
           const V3& d = dirs[k];
           // Geometry of the pixel centre ray. Every plane of every pixel is written here (the
           // planes are allocated unfilled): the "nothing hit" values unless something is.
           const SurfaceHit& hit = hits[k];
           V3 p, n;
           bool defined = false;
-          g.mask.at<uint8_t>(y, x) = found[k] ? 1 : 0;
+          q.mask[pixel] = found[k] ? 1 : 0;
           if (!geometry) {
             defined = found[k] || (options.background_sphere && [&] {
                         float tb;
@@ -390,24 +422,24 @@ GBuffer Render(const RenderScene& scene, const Camera& camera, const RenderOptio
                 defined = true;
               }
             }
-            g.kd.at<cv::Vec3f>(y, x) = kd;
-            g.ks.at<cv::Vec3f>(y, x) = ks;
-            g.ns.at<float>(y, x) = ns;
-            g.material.at<int>(y, x) = material;
-            g.part.at<int>(y, x) = part;
-            g.triangle.at<int>(y, x) = triangle;
+            q.kd[pixel] = kd;
+            q.ks[pixel] = ks;
+            q.ns[pixel] = ns;
+            q.material[pixel] = material;
+            q.part[pixel] = part;
+            q.triangle[pixel] = triangle;
             if (defined) {
-              g.position.at<cv::Vec3f>(y, x) = cv::Vec3f(p.x(), p.y(), p.z());
-              g.normal.at<cv::Vec3f>(y, x) = cv::Vec3f(n.x(), n.y(), n.z());
+              q.position[pixel] = cv::Vec3f(p.x(), p.y(), p.z());
+              q.normal[pixel] = cv::Vec3f(n.x(), n.y(), n.z());
               const V3 nv = rot * n;
-              g.normal_view.at<cv::Vec3f>(y, x) = cv::Vec3f(nv.x(), nv.y(), nv.z());
-              g.depth.at<float>(y, x) = rot.row(2).dot(p) + tr.z();
+              q.normal_view[pixel] = cv::Vec3f(nv.x(), nv.y(), nv.z());
+              q.depth[pixel] = rot.row(2).dot(p) + tr.z();
             } else {
               const float nan = std::numeric_limits<float>::quiet_NaN();
-              g.position.at<cv::Vec3f>(y, x) = cv::Vec3f(nan, nan, nan);
-              g.normal.at<cv::Vec3f>(y, x) = cv::Vec3f(0, 0, 0);
-              g.normal_view.at<cv::Vec3f>(y, x) = cv::Vec3f(0, 0, 0);
-              g.depth.at<float>(y, x) = kInf;
+              q.position[pixel] = cv::Vec3f(nan, nan, nan);
+              q.normal[pixel] = cv::Vec3f(0, 0, 0);
+              q.normal_view[pixel] = cv::Vec3f(0, 0, 0);
+              q.depth[pixel] = kInf;
             }
           }
           // Radiance, alpha, shadow.
@@ -429,13 +461,13 @@ GBuffer Render(const RenderScene& scene, const Camera& camera, const RenderOptio
               }
             const float inv = 1.0f / (ss * ss);
             l *= inv;
-            g.radiance.at<cv::Vec3f>(y, x) = cv::Vec3f(l.x(), l.y(), l.z());
-            g.alpha.at<float>(y, x) = a * inv;
-            g.shadow.at<float>(y, x) = ground > 0 ? sh / ground : 0.0f;
+            q.radiance[pixel] = cv::Vec3f(l.x(), l.y(), l.z());
+            q.alpha[pixel] = a * inv;
+            q.shadow[pixel] = ground > 0 ? sh / ground : 0.0f;
           } else {
-            g.radiance.at<cv::Vec3f>(y, x) = cv::Vec3f(0, 0, 0);
-            g.alpha.at<float>(y, x) = defined ? 1.0f : 0.0f;
-            g.shadow.at<float>(y, x) = 0.0f;
+            q.radiance[pixel] = cv::Vec3f(0, 0, 0);
+            q.alpha[pixel] = defined ? 1.0f : 0.0f;
+            q.shadow[pixel] = 0.0f;
           }
         }
       }
