@@ -348,6 +348,9 @@ void RmView(benchmark::State& state, bool full) {
   const cv::Mat src_mask = MaskPreview(gs.mask);
   const ReflectanceMaps maps =
       BuildReflectanceMaps(f1, gs, static_cast<int>(c.scene->mesh().materials.size()), ReflectanceMapOptions{});
+  // A view renders only what its shading (and AO) reads.
+  RenderOptions view = o;
+  view.planes = kReflectanceMapPlanes | (full ? kAmbientOcclusionPlanes : 0u);
   double total = 0;
   int frame = 0;
   const double cpu0 = ProcessCpuSeconds();
@@ -355,7 +358,7 @@ void RmView(benchmark::State& state, bool full) {
     const auto t0 = std::chrono::steady_clock::now();
     // A turntable: every frame a new azimuth.
     const Camera cam = View(*c.scene, 30 + 7 * (frame++ % 50), 20, 512, 512);
-    const GBuffer gt = Render(*c.scene, cam, o);
+    const GBuffer gt = Render(*c.scene, cam, view);
     cv::Mat ao;
     if (full) ao = AmbientOcclusion(*c.scene, gt, 4, 0.5, 0);
     cv::Mat f2 = ShadeWithReflectanceMaps(maps, gt, ao);

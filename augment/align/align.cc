@@ -25,6 +25,7 @@ namespace viewaug {
 
 using align_internal::RenderCost;
 using align_internal::WindowCamera;
+using align_internal::ScreenRect;
 
 namespace {
 
@@ -561,22 +562,56 @@ void PartStage(RefineState& st, const Mesh& mesh, const AlignmentOptions& option
   }
   AnnealOptions po = st.anneal;
   po.iterations = options.part_iterations;
+  // A move of part j changes only the pixels whose rays meet j's bounds before or after it (no
+  // AO, shadows or supersampling in the cost's renders): each proposal re-renders those tiles
+  // of the current state's render (RenderRegion), which equal a full render's bit for bit.
+  const RenderCost& cost = st.cost;
+  VA_CHECK(cost.ro.ao_samples == 0 && cost.ro.supersample == 1 && !cost.ro.photo && !cost.ro.background_sphere,
+           "the part stage's incremental renders need a cost without AO, supersampling, ground or background");
+  const auto env = SharedEnvironment(cost.ro.envmap, cost.ro.envmap_rotation_deg);
+  const Camera wcam = WindowCamera(cur->camera, cost.window, cost.Width(), cost.Height());
+  GBuffer base, scratch;  // the current state's render; base plus the last proposal's tiles
+  bool base_valid = false;
+  cv::Rect dirty;  // where scratch differs from base
   for (int pass = 0; pass < options.part_passes; ++pass) {
     const int j = static_cast<int>(st.rng.UniformInt(P));
     const Eigen::Vector3d centre = infos[j].bounds.Center().cast<double>();
+    tr.parts = mats;
+    st.scene.SetTransforms(tr);
+    if (!base_valid) {
+      base = Render(st.scene, wcam, cost.ro, *env);
+      scratch = base;
+      scratch.radiance = base.radiance.clone();
+      scratch.alpha = base.alpha.clone();
+      scratch.shadow = base.shadow.clone();
+      scratch.mask = base.mask.clone();
+      dirty = cv::Rect();
+      base_valid = true;
+    }
+    const std::optional<cv::Rect> before = ScreenRect(wcam, st.scene.PartWorldBounds(j));
     const AnnealResult res = Anneal(
         px[j], step, lo, hi,
         [&](const std::vector<double>& x) {
           tr.parts = mats;
           tr.parts[j] = PartMatrix(centre, x);
           st.scene.SetTransforms(tr);
-          return st.cost(cur->camera);
+          const std::optional<cv::Rect> after = ScreenRect(wcam, st.scene.PartWorldBounds(j));
+          if (!before || !after) return cost(cur->camera);  // a corner behind the camera
+          if (!dirty.empty()) {  // back to the current state
+            base.radiance(dirty).copyTo(scratch.radiance(dirty));
+            base.alpha(dirty).copyTo(scratch.alpha(dirty));
+            base.shadow(dirty).copyTo(scratch.shadow(dirty));
+            base.mask(dirty).copyTo(scratch.mask(dirty));
+          }
+          dirty = RenderRegion(st.scene, wcam, cost.ro, *env, *before | *after, &scratch);
+          return cost.Evaluate(scratch);
         },
         po, &st.rng, current);  // the pass starts from the current state, whose cost is known
     if (res.best_cost < current) {
       current = res.best_cost;
       px[j] = res.best;
       mats[j] = PartMatrix(centre, res.best);
+      base_valid = false;
     }
   }
   cur->name = "part";

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <limits>
 
 #include <opencv2/imgproc.hpp>
 
@@ -131,9 +132,37 @@ double RenderCost::Distance(const FhogMap& a, const FhogMap& b) const {
   return cell_w.empty() ? MeanSquaredDistance(a, b) : WeightedMeanSquaredDistance(a, b, cell_w);
 }
 
-double RenderCost::operator()(const Camera& photo_cam) const {
+std::optional<cv::Rect> ScreenRect(const Camera& camera, const BoundingBox& b) {
+  if (!(b.min.array() <= b.max.array()).all()) return cv::Rect();  // no vertices
+  // Grown by 0.1% of its size, as Render's culling does, against float rounding in the rays.
+  const Eigen::Vector3d lo = b.min.cast<double>(), hi = b.max.cast<double>();
+  const double margin = 1e-3 * std::max((hi - lo).norm(), 1e-6);
+  double u0 = std::numeric_limits<double>::infinity(), u1 = -u0, v0 = u0, v1 = -u0;
+  for (int corner = 0; corner < 8; ++corner) {
+    const Eigen::Vector3d pw((corner & 1) ? hi.x() + margin : lo.x() - margin,
+                             (corner & 2) ? hi.y() + margin : lo.y() - margin,
+                             (corner & 4) ? hi.z() + margin : lo.z() - margin);
+    const Eigen::Vector3d pc = camera.R * pw + camera.t;
+    if (!(pc.z() > margin)) return std::nullopt;
+    const double u = camera.fx * pc.x() / pc.z() + camera.cx, v = camera.fy * pc.y() / pc.z() + camera.cy;
+    u0 = std::min(u0, u), u1 = std::max(u1, u), v0 = std::min(v0, v), v1 = std::max(v1, v);
+  }
+  if (!(std::isfinite(u0) && std::isfinite(u1) && std::isfinite(v0) && std::isfinite(v1))) return std::nullopt;
+  const auto clampi = [](double x, int hi_) { return static_cast<int>(std::clamp(x, -1.0, hi_ + 1.0)); };
+  const int x0 = clampi(std::floor(u0) - 1, camera.width), x1 = clampi(std::ceil(u1) + 1, camera.width);
+  const int y0 = clampi(std::floor(v0) - 1, camera.height), y1 = clampi(std::ceil(v1) + 1, camera.height);
+  return cv::Rect(x0, y0, std::max(0, x1 - x0), std::max(0, y1 - y0)) & cv::Rect(0, 0, camera.width, camera.height);
+}
+
+GBuffer RenderCost::RenderWindow(const Camera& photo_cam) const {
+  return Render(*scene, WindowCamera(photo_cam, window, Width(), Height()), ro);
+}
+
+double RenderCost::operator()(const Camera& photo_cam) const { return Evaluate(RenderWindow(photo_cam)); }
+
+double RenderCost::Evaluate(const GBuffer& g) const {
   const int w = Width(), h = Height();
-  const GBuffer g = Render(*scene, WindowCamera(photo_cam, window, w, h), ro);
+  VA_CHECK(g.mask.cols == w && g.mask.rows == h, "RenderCost::Evaluate: not a window render");
   const double fit = BoxIoU(g.mask);
   if (fit < min_box_iou || fit == 0) return kUnseenCost;
   const FhogMap lum = ComputeFhog(RenderLuminance(g.radiance, g.mask), cell);

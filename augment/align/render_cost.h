@@ -3,6 +3,7 @@
 // occluded and truncated objects that take part in no term). Internal to augment/align.
 #pragma once
 
+#include <optional>
 #include <vector>
 
 #include <opencv2/core.hpp>
@@ -18,6 +19,12 @@ namespace viewaug::align_internal {
 
 // The photo camera restricted to `window` and resampled to w x h pixels.
 Camera WindowCamera(const Camera& photo, const PixelBox& window, int w, int h);
+
+// The pixels of a w x h render by `camera` whose centre rays can meet the box `b` (world):
+// the bounding rectangle of its 8 projected corners, grown by a pixel, clipped to the image
+// (empty when b is empty or lies outside). nullopt when a corner is not in front of the camera
+// (the projection is unbounded: the caller renders everything).
+std::optional<cv::Rect> ScreenRect(const Camera& camera, const BoundingBox& b);
 
 // Squared FHOG distance weighted per cell (w: rows * cols weights in [0, 1]), divided by the
 // weighted number of values; 0 when every weight is 0.
@@ -55,6 +62,10 @@ struct RenderCost {
   // when the counted silhouette's bounding box meets the box with an IoU below min_box_iou, or
   // not at all (AlignCostOptions::min_box_iou).
   double operator()(const Camera& photo_cam) const;
+  // The window render that operator() scores (its camera: WindowCamera(photo_cam, window,
+  // Width(), Height())), and the cost of such a render (of this scene, camera and ro).
+  GBuffer RenderWindow(const Camera& photo_cam) const;
+  double Evaluate(const GBuffer& g) const;
   // IoU of the bounding box of mask's counted (not ignored) pixels (mask: the render's size)
   // with the box, which the window maps to [cell, w - cell) x [cell, h - cell); 0 when none.
   double BoxIoU(const cv::Mat& mask) const;

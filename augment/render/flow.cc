@@ -32,6 +32,9 @@ Flow ComputeFlow(const GBuffer& target, const GBuffer& source, const Camera& sou
   VA_CHECK(options.Check(&why), why);
   VA_CHECK(source.depth.cols == source_cam.width && source.depth.rows == source_cam.height,
            "source G-buffer and camera sizes differ");
+  VA_CHECK(target.position.size() == target.mask.size() && target.triangle.size() == target.mask.size() &&
+               source.triangle.size() == source.depth.size(),
+           "ComputeFlow: the target needs kFlowTargetPlanes, the source its triangle and depth planes");
   const float nan = std::numeric_limits<float>::quiet_NaN();
   const int w = target.width(), h = target.height();
   Flow f;

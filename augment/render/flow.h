@@ -38,8 +38,11 @@ struct Flow {
   cv::Mat Displacement() const;
 };
 
+// The target planes ComputeFlow reads besides the mask (of the source: triangle and depth).
+constexpr uint32_t kFlowTargetPlanes = kPlanePosition | kPlaneTriangle;
+
 // Requires: source.camera has source_cam's size; target and source rendered from the same
-// scene transforms. Ensures: Flow planes have the target's size.
+// scene transforms; the target's kFlowTargetPlanes. Ensures: Flow planes have the target's size.
 Flow ComputeFlow(const GBuffer& target, const GBuffer& source, const Camera& source_cam,
                  const FlowOptions& options = {});
 

@@ -61,14 +61,15 @@ struct Surface {
   int material = -1;
 };
 
-Surface SurfaceOf(const Context& c, const SurfaceHit& h) {
+// texture = false leaves a textured material's kd at its Kd (for callers that do not read kd).
+Surface SurfaceOf(const Context& c, const SurfaceHit& h, bool texture = true) {
   Surface s;
   const int mid = c.mesh->material_ids.empty() ? -1 : c.mesh->material_ids[h.triangle];
   const Material& m = (mid >= 0 && mid < static_cast<int>(c.mesh->materials.size()))
                           ? c.mesh->materials[mid] : c.default_material;
   s.material = mid;
   s.kd = m.kd;
-  if (m.texture >= 0 && m.texture < static_cast<int>(c.mesh->textures.size()) &&
+  if (texture && m.texture >= 0 && m.texture < static_cast<int>(c.mesh->textures.size()) &&
       !c.mesh->textures[m.texture].image.empty())
     s.kd = SampleTexture(c.mesh->textures[m.texture].image, h.uv);  // replaces Kd (see header)
   s.ks = m.ks;
@@ -211,56 +212,67 @@ bool RenderOptions::Check(std::string* why) const {
   if (!std::isfinite(envmap_rotation_deg)) return fail("envmap_rotation_deg: not finite");
   if (!(background_radius > 0) || !std::isfinite(background_radius))
     return fail(Str("background_radius: ", background_radius, " must be > 0"));
+  if (planes & ~static_cast<uint32_t>(kAllPlanes)) return fail(Str("planes: ", planes, " has bits that are no RenderPlane"));
   if (photo && background_sphere) return fail("photo: photo mode renders no background sphere (set background_sphere = false)");
   return true;
 }
 
 void GBuffer::Allocate(const Camera& cam, bool geometry, bool fill) {
-  camera = cam;
-  const int h = cam.height, w = cam.width;
-  radiance.create(h, w, CV_32FC3);
-  alpha.create(h, w, CV_32F);
-  shadow.create(h, w, CV_32F);
-  mask.create(h, w, CV_8U);
-  if (geometry) {
-    position.create(h, w, CV_32FC3);
-    normal.create(h, w, CV_32FC3);
-    normal_view.create(h, w, CV_32FC3);
-    kd.create(h, w, CV_32FC3);
-    ks.create(h, w, CV_32FC3);
-    ns.create(h, w, CV_32F);
-    material.create(h, w, CV_32S);
-    part.create(h, w, CV_32S);
-    triangle.create(h, w, CV_32S);
-    depth.create(h, w, CV_32F);
-  }
-  if (!fill) return;
-  radiance.setTo(0);
-  alpha.setTo(0);
-  shadow.setTo(0);
-  mask.setTo(0);
-  if (!geometry) return;
-  const float nan = std::numeric_limits<float>::quiet_NaN();
-  position.setTo(cv::Scalar(nan, nan, nan));
-  normal.setTo(0);
-  normal_view.setTo(0);
-  kd.setTo(0);
-  ks.setTo(0);
-  ns.setTo(0);
-  material.setTo(-1);
-  part.setTo(-1);
-  triangle.setTo(-1);
-  depth.setTo(kInf);
+  AllocatePlanes(cam, geometry ? kAllPlanes : kAllPlanes & ~static_cast<uint32_t>(kGeometryPlanes), fill);
 }
 
-GBuffer Render(const RenderScene& scene, const Camera& camera, const RenderOptions& options,
-               const EnvironmentLight& env) {
+void GBuffer::AllocatePlanes(const Camera& cam, uint32_t planes, bool fill) {
+  camera = cam;
+  const int h = cam.height, w = cam.width;
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  // (plane, bit, type, "nothing hit" value)
+  const auto make = [&](cv::Mat* m, uint32_t bit, int type, const cv::Scalar& empty) {
+    if (bit != 0 && !(planes & bit)) {  // bit 0: the mask, always there
+      m->release();
+      return;
+    }
+    m->create(h, w, type);
+    if (fill) m->setTo(empty);
+  };
+  make(&mask, 0, CV_8U, cv::Scalar(0));
+  make(&radiance, kPlaneRadiance, CV_32FC3, cv::Scalar(0));
+  make(&alpha, kPlaneAlpha, CV_32F, cv::Scalar(0));
+  make(&shadow, kPlaneShadow, CV_32F, cv::Scalar(0));
+  make(&position, kPlanePosition, CV_32FC3, cv::Scalar(nan, nan, nan));
+  make(&normal, kPlaneNormal, CV_32FC3, cv::Scalar(0));
+  make(&normal_view, kPlaneNormalView, CV_32FC3, cv::Scalar(0));
+  make(&kd, kPlaneKd, CV_32FC3, cv::Scalar(0));
+  make(&ks, kPlaneKs, CV_32FC3, cv::Scalar(0));
+  make(&ns, kPlaneNs, CV_32F, cv::Scalar(0));
+  make(&material, kPlaneMaterial, CV_32S, cv::Scalar(-1));
+  make(&part, kPlanePart, CV_32S, cv::Scalar(-1));
+  make(&triangle, kPlaneTriangle, CV_32S, cv::Scalar(-1));
+  make(&depth, kPlaneDepth, CV_32F, cv::Scalar(kInf));
+}
+
+cv::Rect RenderRegion(const RenderScene& scene, const Camera& camera, const RenderOptions& options,
+                      const EnvironmentLight& env, const cv::Rect& region, GBuffer* out) {
   std::string why;
   VA_CHECK(options.Check(&why), why);
   VA_CHECK(camera.width > 0 && camera.height > 0, "empty camera");
-  GBuffer g;
-  const bool geometry = options.geometry;
-  g.Allocate(camera, geometry, /*fill=*/false);  // the loop below writes every pixel
+  VA_CHECK(out != nullptr);
+  GBuffer& g = *out;
+  const uint32_t planes = options.Planes();
+  const bool geometry = (planes & kGeometryPlanes) != 0;
+  {
+    const cv::Size size(camera.width, camera.height);
+    bool ok = g.mask.size() == size;
+    for (const auto& [m, bit] : {std::pair{&g.radiance, kPlaneRadiance}, {&g.alpha, kPlaneAlpha},
+                                 {&g.shadow, kPlaneShadow}, {&g.position, kPlanePosition}, {&g.normal, kPlaneNormal},
+                                 {&g.normal_view, kPlaneNormalView}, {&g.kd, kPlaneKd}, {&g.ks, kPlaneKs},
+                                 {&g.ns, kPlaneNs}, {&g.material, kPlaneMaterial}, {&g.part, kPlanePart},
+                                 {&g.triangle, kPlaneTriangle}, {&g.depth, kPlaneDepth}})
+      ok = ok && (!(planes & bit) || m->size() == size);
+    VA_CHECK(ok, "RenderRegion: the G-buffer's planes are not allocated for this camera and options");
+  }
+  const cv::Rect clipped = region & cv::Rect(0, 0, camera.width, camera.height);
+  if (clipped.empty()) return cv::Rect();
+  g.camera = camera;
 
   Context c;
   c.scene = &scene;
@@ -285,7 +297,13 @@ GBuffer Render(const RenderScene& scene, const Camera& camera, const RenderOptio
   auto ray_dir = [&](float u, float v) { return (rt * V3((u - cx) / fx, (v - cy) / fy, 1.0f)).normalized(); };
 
   const int w = camera.width, h = camera.height;
-  const int tiles_x = (w + kTile - 1) / kTile, tiles_y = (h + kTile - 1) / kTile;
+  // The 16 x 16 tiles that overlap the region (all of them for Render), each traced as in a
+  // full render: the same 4 x 4 packets, so the same rays in the same order.
+  const int tx0 = clipped.x / kTile, ty0 = clipped.y / kTile;
+  const int tiles_x = (clipped.x + clipped.width + kTile - 1) / kTile - tx0;
+  const int tiles_y = (clipped.y + clipped.height + kTile - 1) / kTile - ty0;
+  const cv::Rect written = cv::Rect(tx0 * kTile, ty0 * kTile, tiles_x * kTile, tiles_y * kTile) &
+                           cv::Rect(0, 0, camera.width, camera.height);
   const int ss = options.supersample;
   const int ao_per_sample = options.ao_samples == 0 ? 0 : std::max(1, (options.ao_samples + ss * ss - 1) / (ss * ss));
 
@@ -319,7 +337,7 @@ GBuffer Render(const RenderScene& scene, const Camera& camera, const RenderOptio
     }
   }
 
-  // The planes' pixels by index y * w + x (freshly created, hence continuous): Mat::at reloads
+  // The planes' pixels by index y * w + x (continuous: checked below): Mat::at reloads
   // each plane's data and step for every write (its stores may alias them), which with the
   // per-pixel seeding of an unused Rng was a third of a 512 x 512 G-buffer's time.
   struct Planes {
@@ -332,28 +350,36 @@ GBuffer Render(const RenderScene& scene, const Camera& camera, const RenderOptio
   for (const cv::Mat* m : {&g.radiance, &g.alpha, &g.shadow, &g.mask, &g.position, &g.normal, &g.normal_view, &g.kd,
                            &g.ks, &g.ns, &g.material, &g.part, &g.triangle, &g.depth})
     VA_CHECK(m->empty() || m->isContinuous());
+  // A plane not asked for keeps a null pointer: nothing is written to it.
+  const auto ptr = [&](cv::Mat& m, uint32_t bit) { return (planes & bit) ? m.data : nullptr; };
   pl.mask = g.mask.ptr<uint8_t>();
-  pl.radiance = g.radiance.ptr<cv::Vec3f>();
-  pl.alpha = g.alpha.ptr<float>();
-  pl.shadow = g.shadow.ptr<float>();
-  if (geometry) {
-    pl.position = g.position.ptr<cv::Vec3f>();
-    pl.normal = g.normal.ptr<cv::Vec3f>();
-    pl.normal_view = g.normal_view.ptr<cv::Vec3f>();
-    pl.kd = g.kd.ptr<cv::Vec3f>();
-    pl.ks = g.ks.ptr<cv::Vec3f>();
-    pl.ns = g.ns.ptr<float>();
-    pl.depth = g.depth.ptr<float>();
-    pl.material = g.material.ptr<int>();
-    pl.part = g.part.ptr<int>();
-    pl.triangle = g.triangle.ptr<int>();
-  }
+  pl.radiance = reinterpret_cast<cv::Vec3f*>(ptr(g.radiance, kPlaneRadiance));
+  pl.alpha = reinterpret_cast<float*>(ptr(g.alpha, kPlaneAlpha));
+  pl.shadow = reinterpret_cast<float*>(ptr(g.shadow, kPlaneShadow));
+  pl.position = reinterpret_cast<cv::Vec3f*>(ptr(g.position, kPlanePosition));
+  pl.normal = reinterpret_cast<cv::Vec3f*>(ptr(g.normal, kPlaneNormal));
+  pl.normal_view = reinterpret_cast<cv::Vec3f*>(ptr(g.normal_view, kPlaneNormalView));
+  pl.kd = reinterpret_cast<cv::Vec3f*>(ptr(g.kd, kPlaneKd));
+  pl.ks = reinterpret_cast<cv::Vec3f*>(ptr(g.ks, kPlaneKs));
+  pl.ns = reinterpret_cast<float*>(ptr(g.ns, kPlaneNs));
+  pl.depth = reinterpret_cast<float*>(ptr(g.depth, kPlaneDepth));
+  pl.material = reinterpret_cast<int*>(ptr(g.material, kPlaneMaterial));
+  pl.part = reinterpret_cast<int*>(ptr(g.part, kPlanePart));
+  pl.triangle = reinterpret_cast<int*>(ptr(g.triangle, kPlaneTriangle));
+  const bool surface = (planes & (kPlaneKd | kPlaneKs | kPlaneNs | kPlaneMaterial)) != 0;  // reads the material
+  const bool point = (planes & (kPlanePosition | kPlaneNormal | kPlaneNormalView | kPlaneDepth)) != 0;
 
   ParallelForRange(0, static_cast<int64_t>(tiles_x) * tiles_y, [&](int64_t lo, int64_t hi) {
-    const Planes q = pl;  // local copies of the pointers: no reload after each store
+    // Local copies of the pointers and switches read per pixel: the mask's byte stores may alias
+    // anything reached through a reference, which the compiler then reloads after each of them.
+    const Planes q = pl;
+    const bool shade = options.shade, bg_sphere = options.background_sphere, with_geometry = geometry;
+    const bool with_surface = surface, with_point = point, seeded = options.shade && ao_per_sample > 0;
+    const uint64_t seed = options.seed;
     Rng rng;
     for (int64_t tile = lo; tile < hi; ++tile) {
-      const int x0 = static_cast<int>(tile % tiles_x) * kTile, y0 = static_cast<int>(tile / tiles_x) * kTile;
+      const int x0 = (tx0 + static_cast<int>(tile % tiles_x)) * kTile;
+      const int y0 = (ty0 + static_cast<int>(tile / tiles_x)) * kTile;
       const int x1 = std::min(w, x0 + kTile), y1 = std::min(h, y0 + kTile);
       for (int by = y0; by < y1; by += 4)
       for (int bx = x0; bx < x1; bx += 4) {
@@ -363,17 +389,17 @@ GBuffer Render(const RenderScene& scene, const Camera& camera, const RenderOptio
         SurfaceHit hits[kP];
         bool found[kP];
         int px[kP], py[kP], np = 0;
+        // A packet whose rays all pass outside the scene's screen bounds hits nothing; without
+        // shading or a background sphere nothing else is traced for it, nor reads its directions.
+        const bool skip = cull && (bx + 4 <= cull_x0 || bx >= cull_x1 || by + 4 <= cull_y0 || by >= cull_y1);
         for (int y = by; y < std::min(y1, by + 4); ++y)
           for (int x = bx; x < std::min(x1, bx + 4); ++x) {
             px[np] = x;
             py[np] = y;
             orgs[np] = c.eye;
-            dirs[np] = ray_dir(x + 0.5f, y + 0.5f);
+            dirs[np] = skip ? V3::Zero() : ray_dir(x + 0.5f, y + 0.5f);
             ++np;
           }
-        // A packet whose rays all pass outside the scene's screen bounds hits nothing; without
-        // shading or a background sphere nothing else is traced for it either.
-        const bool skip = cull && (bx + 4 <= cull_x0 || bx >= cull_x1 || by + 4 <= cull_y0 || by >= cull_y1);
         if (skip) {
           for (int k = 0; k < np; ++k) found[k] = false;
         } else {
@@ -383,16 +409,16 @@ GBuffer Render(const RenderScene& scene, const Camera& camera, const RenderOptio
           const int x = px[k], y = py[k];
           const uint64_t pixel = static_cast<uint64_t>(y) * w + x;
           // Only AO (in shading) draws from it: otherwise it is not seeded at all (same values).
-          if (options.shade && ao_per_sample > 0) rng = Rng(Mix64(options.seed ^ Mix64(pixel + 0x632be59bd9b4e019ull)));
+          if (seeded) rng = Rng(Mix64(seed ^ Mix64(pixel + 0x632be59bd9b4e019ull)));
           const V3& d = dirs[k];
-          // Geometry of the pixel centre ray. Every plane of every pixel is written here (the
-          // planes are allocated unfilled): the "nothing hit" values unless something is.
+          // Geometry of the pixel centre ray. Every plane asked for is written at every pixel here
+          // (the planes are allocated unfilled): the "nothing hit" values unless something is.
           const SurfaceHit& hit = hits[k];
-          V3 p, n;
+          V3 p = V3::Zero(), n = V3::Zero();  // read only where defined (quiets -Wmaybe-uninitialized)
           bool defined = false;
           q.mask[pixel] = found[k] ? 1 : 0;
-          if (!geometry) {
-            defined = found[k] || (options.background_sphere && [&] {
+          if (!with_geometry) {
+            defined = found[k] || (bg_sphere && [&] {
                         float tb;
                         return HitBackground(c, c.eye, d, &tb);
                       }());
@@ -401,20 +427,23 @@ GBuffer Render(const RenderScene& scene, const Camera& camera, const RenderOptio
             float ns = 0;
             int material = -1, part = -1, triangle = -1;
             if (found[k]) {
-              const Surface s = SurfaceOf(c, hit);
+              if (with_surface) {
+                // The texture lookup only when Kd is asked for (its cost is the sampling).
+                const Surface s = SurfaceOf(c, hit, q.kd != nullptr);
+                kd = cv::Vec3f(s.kd.x(), s.kd.y(), s.kd.z());
+                ks = cv::Vec3f(s.ks.x(), s.ks.y(), s.ks.z());
+                ns = s.ns;
+                material = s.material;
+              }
               p = hit.position;
               n = hit.shading_normal;
               if (n.dot(d) > 0) n = -n;
-              kd = cv::Vec3f(s.kd.x(), s.kd.y(), s.kd.z());
-              ks = cv::Vec3f(s.ks.x(), s.ks.y(), s.ks.z());
-              ns = s.ns;
-              material = s.material;
               part = hit.part;
               triangle = hit.triangle;
               defined = true;
             } else {
               float tb;
-              if (options.background_sphere && HitBackground(c, c.eye, d, &tb)) {
+              if (bg_sphere && HitBackground(c, c.eye, d, &tb)) {
                 p = c.eye + tb * d;
                 n = (c.bg_center - p).normalized();
                 kd = cv::Vec3f(1, 1, 1);
@@ -422,28 +451,33 @@ GBuffer Render(const RenderScene& scene, const Camera& camera, const RenderOptio
                 defined = true;
               }
             }
-            q.kd[pixel] = kd;
-            q.ks[pixel] = ks;
-            q.ns[pixel] = ns;
-            q.material[pixel] = material;
-            q.part[pixel] = part;
-            q.triangle[pixel] = triangle;
-            if (defined) {
-              q.position[pixel] = cv::Vec3f(p.x(), p.y(), p.z());
-              q.normal[pixel] = cv::Vec3f(n.x(), n.y(), n.z());
-              const V3 nv = rot * n;
-              q.normal_view[pixel] = cv::Vec3f(nv.x(), nv.y(), nv.z());
-              q.depth[pixel] = rot.row(2).dot(p) + tr.z();
-            } else {
+            if (q.kd) q.kd[pixel] = kd;
+            if (q.ks) q.ks[pixel] = ks;
+            if (q.ns) q.ns[pixel] = ns;
+            if (q.material) q.material[pixel] = material;
+            if (q.part) q.part[pixel] = part;
+            if (q.triangle) q.triangle[pixel] = triangle;
+            if (with_point && defined) {
+              if (q.position) q.position[pixel] = cv::Vec3f(p.x(), p.y(), p.z());
+              if (q.normal) q.normal[pixel] = cv::Vec3f(n.x(), n.y(), n.z());
+              if (q.normal_view) {
+                const V3 nv = rot * n;
+                q.normal_view[pixel] = cv::Vec3f(nv.x(), nv.y(), nv.z());
+              }
+              if (q.depth) q.depth[pixel] = rot.row(2).dot(p) + tr.z();
+            } else if (with_point) {
               const float nan = std::numeric_limits<float>::quiet_NaN();
-              q.position[pixel] = cv::Vec3f(nan, nan, nan);
-              q.normal[pixel] = cv::Vec3f(0, 0, 0);
-              q.normal_view[pixel] = cv::Vec3f(0, 0, 0);
-              q.depth[pixel] = kInf;
+              if (q.position) q.position[pixel] = cv::Vec3f(nan, nan, nan);
+              if (q.normal) q.normal[pixel] = cv::Vec3f(0, 0, 0);
+              if (q.normal_view) q.normal_view[pixel] = cv::Vec3f(0, 0, 0);
+              if (q.depth) q.depth[pixel] = kInf;
             }
           }
           // Radiance, alpha, shadow.
-          if (options.shade) {
+          if (!q.radiance && !q.alpha && !q.shadow) {
+            continue;  // none of them asked for: nothing to trace
+          }
+          if (shade) {
             V3 l = V3::Zero();
             float a = 0, sh = 0;
             int ground = 0;
@@ -461,18 +495,29 @@ GBuffer Render(const RenderScene& scene, const Camera& camera, const RenderOptio
               }
             const float inv = 1.0f / (ss * ss);
             l *= inv;
-            q.radiance[pixel] = cv::Vec3f(l.x(), l.y(), l.z());
-            q.alpha[pixel] = a * inv;
-            q.shadow[pixel] = ground > 0 ? sh / ground : 0.0f;
+            if (q.radiance) q.radiance[pixel] = cv::Vec3f(l.x(), l.y(), l.z());
+            if (q.alpha) q.alpha[pixel] = a * inv;
+            if (q.shadow) q.shadow[pixel] = ground > 0 ? sh / ground : 0.0f;
           } else {
-            q.radiance[pixel] = cv::Vec3f(0, 0, 0);
-            q.alpha[pixel] = defined ? 1.0f : 0.0f;
-            q.shadow[pixel] = 0.0f;
+            if (q.radiance) q.radiance[pixel] = cv::Vec3f(0, 0, 0);
+            if (q.alpha) q.alpha[pixel] = defined ? 1.0f : 0.0f;
+            if (q.shadow) q.shadow[pixel] = 0.0f;
           }
         }
       }
     }
   });
+  return written;
+}
+
+GBuffer Render(const RenderScene& scene, const Camera& camera, const RenderOptions& options,
+               const EnvironmentLight& env) {
+  std::string why;
+  VA_CHECK(options.Check(&why), why);
+  VA_CHECK(camera.width > 0 && camera.height > 0, "empty camera");
+  GBuffer g;
+  g.AllocatePlanes(camera, options.Planes(), /*fill=*/false);  // RenderRegion writes every pixel
+  RenderRegion(scene, camera, options, env, cv::Rect(0, 0, camera.width, camera.height), &g);
   return g;
 }
 

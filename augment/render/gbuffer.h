@@ -38,6 +38,25 @@
 
 namespace viewaug {
 
+// The planes of a GBuffer, as bits of RenderOptions::planes (mask is always rendered).
+enum RenderPlane : uint32_t {
+  kPlanePosition = 1u << 0,
+  kPlaneNormal = 1u << 1,
+  kPlaneNormalView = 1u << 2,
+  kPlaneKd = 1u << 3,
+  kPlaneKs = 1u << 4,
+  kPlaneNs = 1u << 5,
+  kPlaneMaterial = 1u << 6,
+  kPlanePart = 1u << 7,
+  kPlaneTriangle = 1u << 8,
+  kPlaneDepth = 1u << 9,
+  kPlaneRadiance = 1u << 10,
+  kPlaneAlpha = 1u << 11,
+  kPlaneShadow = 1u << 12,
+  kGeometryPlanes = (1u << 10) - 1,  // position .. depth
+  kAllPlanes = (1u << 13) - 1,
+};
+
 struct RenderOptions {
   // 1: one ray through each pixel centre; 2: radiance, alpha and shadow averaged over 2x2
   // stratified sub-pixel rays (geometry planes still come from the pixel centre ray).
@@ -65,7 +84,14 @@ struct RenderOptions {
   // radiance, alpha, shadow and mask, with the same values as a full render: for callers that
   // read nothing else (alignment's annealing renders, which make thousands per object).
   bool geometry = true;
+  // Which planes to allocate and fill (RenderPlane bits; the mask always), for callers that read
+  // only some: a reflectance-map view reads mask, material and normal_view, a twelfth of the
+  // bytes of a full G-buffer. Every plane rendered has the value a full render gives it; the
+  // others stay empty. geometry = false removes the kGeometryPlanes bits.
+  uint32_t planes = kAllPlanes;
 
+  // The planes a render with these options fills: planes, less kGeometryPlanes when !geometry.
+  uint32_t Planes() const { return geometry ? planes : planes & ~static_cast<uint32_t>(kGeometryPlanes); }
   bool Check(std::string* why) const;
 };
 
@@ -98,6 +124,8 @@ struct GBuffer {
   // filled with the "nothing hit" values above; with fill = false left unwritten (for a
   // caller that writes every pixel of every plane itself).
   void Allocate(const Camera& cam, bool geometry = true, bool fill = true);
+  // As Allocate, for the planes of `planes` (RenderPlane bits) and the mask.
+  void AllocatePlanes(const Camera& cam, uint32_t planes, bool fill = true);
 };
 
 // Renders `scene` (with its current transforms) seen by `camera`. Camera rays are traced as
@@ -111,5 +139,15 @@ GBuffer Render(const RenderScene& scene, const Camera& camera, const RenderOptio
 // As above with the environment of options.envmap / envmap_rotation_deg, loaded once per
 // (path, rotation) and cached for the process (see SharedEnvironment).
 GBuffer Render(const RenderScene& scene, const Camera& camera, const RenderOptions& options);
+// Re-renders the pixels of `region` into `g`, exactly as Render would render them: the 16 x 16
+// tiles that overlap the region (clipped to the camera) are traced with the same 4 x 4 packets
+// and the same per-pixel seeds, so every pixel of them equals Render's for this scene state, bit
+// for bit; every other pixel of `g` is left as it is. Requires options.Check(); g's planes
+// allocated (continuous) for `camera` and options.Planes(), as GBuffer::AllocatePlanes does them.
+// For a caller that knows which pixels a change of the scene can reach: a moved part changes
+// only pixels whose rays meet its bounds before or after the move (the part stage, align.cc).
+// Returns the rectangle of the pixels written (the tiles' union, clipped; empty for none).
+cv::Rect RenderRegion(const RenderScene& scene, const Camera& camera, const RenderOptions& options,
+                      const EnvironmentLight& env, const cv::Rect& region, GBuffer* g);
 
 }  // namespace viewaug

@@ -91,6 +91,7 @@ struct RenderScene::Impl {
   std::vector<Eigen::Matrix4f> xfm;     // object -> world per part
   std::vector<Eigen::Matrix3f> nrm;     // inverse transpose of xfm's 3x3 per part
   BoundingBox world_bounds;
+  std::vector<BoundingBox> part_bounds;  // per part; world_bounds is their union
 
   ~Impl() {
     if (top) rtcReleaseScene(top);
@@ -101,20 +102,22 @@ struct RenderScene::Impl {
 namespace {
 // Bounds of each part's vertices (part_vertices: the distinct vertices of its triangles, made
 // once by the constructor) under its transform.
-BoundingBox ComputeWorldBounds(const Mesh& mesh, int num_parts,
-                               const std::vector<std::vector<int>>& part_vertices,
-                               const std::vector<Eigen::Matrix4f>& xfm) {
-  BoundingBox b;
-  b.min.setConstant(std::numeric_limits<float>::infinity());
-  b.max.setConstant(-std::numeric_limits<float>::infinity());
+// Bounds of each part's transformed vertices (empty: +inf min, -inf max, for a part without any).
+std::vector<BoundingBox> ComputePartBounds(const Mesh& mesh, int num_parts,
+                                           const std::vector<std::vector<int>>& part_vertices,
+                                           const std::vector<Eigen::Matrix4f>& xfm) {
+  std::vector<BoundingBox> out(num_parts);
   for (int p = 0; p < num_parts; ++p) {
+    BoundingBox& b = out[p];
+    b.min.setConstant(std::numeric_limits<float>::infinity());
+    b.max.setConstant(-std::numeric_limits<float>::infinity());
     for (int i : part_vertices[p]) {
       const Eigen::Vector3f w = (xfm[p] * mesh.positions[i].homogeneous()).head<3>();
       b.min = b.min.cwiseMin(w);
       b.max = b.max.cwiseMax(w);
     }
   }
-  return b;
+  return out;
 }
 }  // namespace
 
@@ -217,10 +220,21 @@ void RenderScene::SetTransforms(const SceneTransforms& t) {
   }
   rtcCommitScene(m.top);
   ThrowIfEmbreeError("committing the instance transforms");
-  m.world_bounds = ComputeWorldBounds(m.mesh, m.num_parts, m.part_vertices, m.xfm);
+  m.part_bounds = ComputePartBounds(m.mesh, m.num_parts, m.part_vertices, m.xfm);
+  BoundingBox& b = m.world_bounds;
+  b.min.setConstant(std::numeric_limits<float>::infinity());
+  b.max.setConstant(-std::numeric_limits<float>::infinity());
+  for (const BoundingBox& pb : m.part_bounds) {
+    b.min = b.min.cwiseMin(pb.min);
+    b.max = b.max.cwiseMax(pb.max);
+  }
 }
 
 BoundingBox RenderScene::WorldBounds() const { return impl_->world_bounds; }
+BoundingBox RenderScene::PartWorldBounds(int part) const {
+  VA_CHECK(part >= 0 && part < impl_->num_parts, Str("part ", part, " of ", impl_->num_parts));
+  return impl_->part_bounds[part];
+}
 
 
 namespace {

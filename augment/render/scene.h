@@ -64,6 +64,9 @@ class RenderScene {
   const SceneTransforms& transforms() const;
   // Bounds of the transformed mesh vertices (world).
   BoundingBox WorldBounds() const;
+  // Bounds of part `part`'s transformed vertices (world); min > max (infinite) for a part
+  // without vertices. Requires 0 <= part < num_parts().
+  BoundingBox PartWorldBounds(int part) const;
 
   // Closest hit along org + t dir, t in (tnear, tfar). dir must be unit. Thread-safe.
   bool Intersect(const Eigen::Vector3f& org, const Eigen::Vector3f& dir, float tnear, float tfar,

@@ -37,8 +37,9 @@ void RequireValid(const SynthesisInput& input) {
 }
 
 GBuffer RenderGuide(const SynthesisInput& input, const Camera& cam, bool background_sphere,
-                    bool shade, int ao_samples) {
+                    bool shade, int ao_samples, uint32_t planes) {
   RenderOptions o = input.render;
+  o.planes = planes;
   o.photo = false;
   o.background_sphere = background_sphere;
   o.shade = shade;

@@ -47,9 +47,9 @@ bool CacheHoldsSource(const SynthesisCache::Impl& cache, const SynthesisInput& i
 GBuffer SourceGeometry(const SynthesisInput& input);
 
 // Renders the model for camera `cam` with input.render, forcing photo = false and the given
-// background sphere / shading switches.
+// background sphere / shading switches, and only `planes` (RenderOptions::planes).
 GBuffer RenderGuide(const SynthesisInput& input, const Camera& cam, bool background_sphere,
-                    bool shade, int ao_samples);
+                    bool shade, int ao_samples, uint32_t planes = kAllPlanes);
 
 // Throws LogicError unless input.Check().
 void RequireValid(const SynthesisInput& input);

@@ -151,6 +151,8 @@ ReflectanceMaps BuildReflectanceMaps(const cv::Mat& photo, const GBuffer& source
 
 cv::Mat ShadeWithReflectanceMaps(const ReflectanceMaps& maps, const GBuffer& target, const cv::Mat& ao) {
   VA_CHECK(ao.empty() || (ao.type() == CV_32F && ao.size() == target.mask.size()), "bad AO plane");
+  VA_CHECK(target.material.size() == target.mask.size() && target.normal_view.size() == target.mask.size(),
+           "ShadeWithReflectanceMaps: the target needs its material and normal_view planes (kReflectanceMapPlanes)");
   cv::Mat out(target.height(), target.width(), CV_32FC3);  // every pixel written below
   const int nm = static_cast<int>(maps.maps.size());
   ParallelForRange(0, target.height(), [&](int64_t lo, int64_t hi) {
@@ -178,6 +180,8 @@ cv::Mat AmbientOcclusion(const RenderScene& scene, const GBuffer& target, int sa
   VA_CHECK(samples >= 0 && distance > 0, "bad AO parameters");
   cv::Mat ao(target.height(), target.width(), CV_32F, cv::Scalar(1.0f));
   if (samples == 0) return ao;
+  VA_CHECK(target.position.size() == target.mask.size() && target.normal.size() == target.mask.size(),
+           "AmbientOcclusion: the target needs its position and normal planes (kAmbientOcclusionPlanes)");
   const int W = target.width();
   const float dist = static_cast<float>(distance);
   ParallelForRange(0, target.height(), [&](int64_t lo, int64_t hi) {
@@ -222,7 +226,10 @@ SynthesisResult ReflectanceMapSynthesis(const SynthesisInput& input, const Refle
   std::string why;
   VA_CHECK(options.Check(&why), why);
   const GBuffer gs = synth_internal::SourceGeometry(input);  // cached per source when input.cache
-  const GBuffer gt = synth_internal::RenderGuide(input, input.target, false, false, 0);
+  // Only the planes read below: shading, AO, and the flow's visibility test.
+  const GBuffer gt = synth_internal::RenderGuide(
+      input, input.target, false, false, 0,
+      kReflectanceMapPlanes | (input.render.ao_samples > 0 ? kAmbientOcclusionPlanes : 0u) | kFlowTargetPlanes);
   cv::Mat f1, ref_lab;  // ref_lab: the photo's object pixels in Lab (histogram matching)
   std::shared_ptr<const ReflectanceMaps> maps;
   SynthesisCache::Impl* cache = input.cache ? &input.cache->impl() : nullptr;

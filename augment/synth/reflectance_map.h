@@ -60,6 +60,11 @@ struct ReflectanceMaps {
 ReflectanceMaps BuildReflectanceMaps(const cv::Mat& photo_linear_rgb, const GBuffer& source,
                                      int num_materials, const ReflectanceMapOptions& options);
 
+// The target planes ShadeWithReflectanceMaps reads (besides the mask), and AmbientOcclusion's:
+// what RenderOptions::planes needs for a view (the interactive setting renders no more).
+constexpr uint32_t kReflectanceMapPlanes = kPlaneMaterial | kPlaneNormalView;
+constexpr uint32_t kAmbientOcclusionPlanes = kPlanePosition | kPlaneNormal;
+
 // f2 = A_i(n_view) per object pixel of `target` (linear RGB; 0 elsewhere), times `ao` when
 // not empty (CV_32F of the target's size, in [0, 1]).
 cv::Mat ShadeWithReflectanceMaps(const ReflectanceMaps& maps, const GBuffer& target, const cv::Mat& ao);

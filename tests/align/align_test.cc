@@ -276,6 +276,13 @@ TEST(AlignObject, RecoversAKnownPoseOverAPhoto) {
   EXPECT_LE(a.Stage("fine")->score, a.Stage("fine")->start_score);
   EXPECT_LE(a.Stage("part")->score, a.Stage("fine")->score);
   EXPECT_DOUBLE_EQ(a.Stage("part")->start_score, a.Stage("fine")->score);
+  // The part stage scores its moves on incremental renders: its final score is the cost of a
+  // full render of its final state, exactly.
+  {
+    const StageResult& p = *a.Stage("part");
+    EXPECT_EQ(p.score, AlignmentCost(*lib.Get(p.shape), p.camera, p.scale, p.parts, q, s.db, s.align, s.envmap));
+    EXPECT_TRUE(std::any_of(p.parts.begin(), p.parts.end(), [](const Eigen::Matrix4d& m) { return !m.isIdentity(); }));
+  }
 
   // JSON round trip.
   const Alignment b = AlignmentResultFromJson(AlignmentResultToJson(a), "test");
@@ -338,6 +345,81 @@ TEST(AlignObject, RecoversAKnownPoseOverAPhoto) {
     EXPECT_FALSE(bad.Check(&why));
     EXPECT_NE(why.find("flip_"), std::string::npos) << why;
   }
+}
+
+// The part stage's incremental renders (align.cc): a move of part j re-renders only the tiles
+// over ScreenRect of j's bounds before and after it, and the result equals a full render of the
+// moved scene bit for bit, for moves of every part (in front, behind, off the image).
+TEST(ScreenRect, ReRenderingAMovedPartsRectsEqualsAFullRender) {
+  Mesh m;
+  m.source = "three parts";
+  testing::AddBox(&m, Eigen::Vector3f(-0.5f, -0.2f, 0), Eigen::Vector3f(-0.1f, 0.2f, 0.3f), 0, 0);
+  testing::AddBox(&m, Eigen::Vector3f(-0.15f, -0.1f, 0.1f), Eigen::Vector3f(0.3f, 0.15f, 0.45f), 0, 1);
+  testing::AddBox(&m, Eigen::Vector3f(0.2f, -0.25f, 0), Eigen::Vector3f(0.5f, 0.25f, 0.2f), 0, 2);
+  m.materials[0].ks = Eigen::Vector3f(0.4f, 0.4f, 0.4f);  // the specular term too
+  m.materials[0].ns = 30.0f;
+  RenderScene scene(std::move(m));
+  const Camera cam = CameraFromView({30, 20, 2.5, 45, 3, 0, 0}, Eigen::Vector3d(0, 0, 0.2), 96, 80);
+  RenderOptions ro;  // the cost's renders: shaded, no AO
+  ro.ao_samples = 0;
+  ro.geometry = false;
+  const auto env = SharedEnvironment("", 0.0);
+  // Analytic: a box straight ahead projects into its rect; one behind the camera has none;
+  // a part without vertices has an empty one.
+  {
+    const Camera front = CameraFromView({0, 0, 3, 50, 0, 0, 0}, Eigen::Vector3d::Zero(), 100, 100);
+    BoundingBox b;
+    b.min = Eigen::Vector3f(-0.1f, -0.1f, -0.1f);
+    b.max = Eigen::Vector3f(0.1f, 0.1f, 0.1f);
+    const std::optional<cv::Rect> r = align_internal::ScreenRect(front, b);
+    ASSERT_TRUE(r.has_value());
+    for (int c = 0; c < 8; ++c) {
+      const Eigen::Vector3d p((c & 1) ? 0.1 : -0.1, (c & 2) ? 0.1 : -0.1, (c & 4) ? 0.1 : -0.1);
+      const Eigen::Vector2d uv = front.Project(p);
+      EXPECT_TRUE(r->contains(cv::Point(static_cast<int>(uv.x()), static_cast<int>(uv.y())))) << *r;
+    }
+    EXPECT_LT(r->area(), 60 * 60);
+    BoundingBox behind = b;
+    behind.min = front.Center().cast<float>() - Eigen::Vector3f::Constant(0.05f);
+    behind.max = behind.min + Eigen::Vector3f::Constant(0.1f);
+    EXPECT_FALSE(align_internal::ScreenRect(front, behind).has_value());
+    BoundingBox none;
+    none.min.setConstant(std::numeric_limits<float>::infinity());
+    none.max.setConstant(-std::numeric_limits<float>::infinity());
+    EXPECT_TRUE(align_internal::ScreenRect(front, none)->empty());
+  }
+  Rng rng(5);
+  int partial = 0;
+  for (int trial = 0; trial < 40; ++trial) {
+    SceneTransforms t;
+    t.parts.assign(3, Eigen::Matrix4d::Identity());
+    for (auto& p : t.parts) p.topRightCorner<3, 1>() = 0.05 * Eigen::Vector3d(rng.Normal(), rng.Normal(), rng.Normal());
+    scene.SetTransforms(t);
+    const GBuffer base = Render(scene, cam, ro, *env);
+    const int j = trial % 3;
+    const std::optional<cv::Rect> before = align_internal::ScreenRect(cam, scene.PartWorldBounds(j));
+    Eigen::Matrix4d move = Eigen::Matrix4d::Identity();
+    const double a = 0.3 * rng.Normal();
+    move.topLeftCorner<2, 2>() << std::cos(a), -std::sin(a), std::sin(a), std::cos(a);
+    move.topRightCorner<3, 1>() = (trial < 36 ? 0.1 : 1.5) * Eigen::Vector3d(rng.Normal(), rng.Normal(), rng.Normal());
+    t.parts[j] = move * t.parts[j];
+    scene.SetTransforms(t);
+    const GBuffer full = Render(scene, cam, ro, *env);
+    const std::optional<cv::Rect> after = align_internal::ScreenRect(cam, scene.PartWorldBounds(j));
+    if (!before || !after) continue;  // the part stage renders such moves in full
+    GBuffer g = base;
+    g.radiance = base.radiance.clone();
+    g.alpha = base.alpha.clone();
+    g.shadow = base.shadow.clone();
+    g.mask = base.mask.clone();
+    const cv::Rect w = RenderRegion(scene, cam, ro, *env, *before | *after, &g);
+    partial += w.area() < cam.width * cam.height;
+    EXPECT_EQ(cv::norm(g.radiance, full.radiance, cv::NORM_INF), 0.0) << "trial " << trial;
+    EXPECT_EQ(cv::norm(g.mask, full.mask, cv::NORM_INF), 0.0) << "trial " << trial;
+    EXPECT_EQ(cv::norm(g.alpha, full.alpha, cv::NORM_INF), 0.0) << "trial " << trial;
+    EXPECT_GT(cv::norm(base.mask, full.mask, cv::NORM_L1), 0.0) << "trial " << trial << ": the move changed nothing";
+  }
+  EXPECT_GE(partial, 20);  // most moves re-render less than the image
 }
 
 TEST(QueryMask, NeverClaimsExcludedPixels) {

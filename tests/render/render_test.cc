@@ -6,6 +6,8 @@
 #include <limits>
 #include <map>
 #include <thread>
+#include <tuple>
+#include <vector>
 
 #include <gtest/gtest.h>
 #include <opencv2/imgproc.hpp>
@@ -334,7 +336,7 @@ TEST(RenderLighting, ShIrradianceOfALinearSkyIsExact) {
       map.at<cv::Vec3f>(y, x) = cv::Vec3f(v, v, v);
     }
   const EnvironmentLight env(map, 0.0, "linear sky");
-  for (const V3 n : {V3(0, 0, 1), V3(1, 0, 0), V3(0.6f, 0.0f, -0.8f), V3(0, 1, 0)}) {
+  for (const V3& n : {V3(0, 0, 1), V3(1, 0, 0), V3(0.6f, 0.0f, -0.8f), V3(0, 1, 0)}) {
     const float e = static_cast<float>(kPi + 2 * kPi / 3 * (0.5 * n.z() + 0.3 * n.x()));
     EXPECT_NEAR(env.Irradiance(n).x(), e, 2e-3f * e) << n.transpose();
   }
@@ -406,6 +408,16 @@ TEST(RenderScene, PartTransformsMoveParts) {
   const BoundingBox b = scene.WorldBounds();
   EXPECT_NEAR(b.max.z(), 0.5f, 1e-6f);
   EXPECT_NEAR(b.min.y(), -0.2f, 1e-6f);
+  // Each part's bounds (x: part 0 in [-0.6, -0.4], part 1 in [0.4, 0.6]; part 1 lifted), whose
+  // union is the world bounds exactly.
+  const BoundingBox b0 = scene.PartWorldBounds(0), b1 = scene.PartWorldBounds(1);
+  EXPECT_NEAR(b0.max.x(), -0.4f, 1e-6f);
+  EXPECT_NEAR(b0.max.z(), 0.2f, 1e-6f);
+  EXPECT_NEAR(b1.min.x(), 0.4f, 1e-6f);
+  EXPECT_NEAR(b1.min.z(), 0.3f, 1e-6f);
+  EXPECT_EQ(b0.min.cwiseMin(b1.min), b.min);
+  EXPECT_EQ(b0.max.cwiseMax(b1.max), b.max);
+  EXPECT_THROW(scene.PartWorldBounds(2), LogicError);
   const Camera cam = CameraFromView({0, 0, 4, 50, 0, 0, 0}, Eigen::Vector3d(0, 0, 0.25), 200, 120);
   const GBuffer g = Render(scene, cam, GeometryOnly());
   int n[2] = {0, 0};
@@ -417,9 +429,14 @@ TEST(RenderScene, PartTransformsMoveParts) {
       const V3 p = At3(g.position, y, x);
       // Front faces (y = -0.1 scaled by 2): normal -Y.
       const V3 nn = At3(g.normal, y, x);
-      if (nn.y() < -0.99f) ASSERT_NEAR(p.y(), -0.2f, 1e-4f);
-      if (part == 1) ASSERT_GE(p.z(), 0.3f - 1e-4f);
-      if (part == 0) ASSERT_LE(p.z(), 0.2f + 1e-4f);
+      if (nn.y() < -0.99f) {
+        ASSERT_NEAR(p.y(), -0.2f, 1e-4f);
+      }
+      if (part == 1) {
+        ASSERT_GE(p.z(), 0.3f - 1e-4f);
+      } else {
+        ASSERT_LE(p.z(), 0.2f + 1e-4f);
+      }
     }
   EXPECT_GT(n[0], 50);
   EXPECT_GT(n[1], 50);
@@ -536,6 +553,117 @@ TEST(RenderDeterminism, NoGeometryPlanesGiveTheSameShading) {
   }
   EXPECT_EQ(scene.WorldBounds().min, lo);
   EXPECT_EQ(scene.WorldBounds().max, hi);
+}
+
+// RenderOptions::planes: each plane asked for has a full render's bytes, in every mode; the
+// others stay empty (a reflectance-map view asks for mask, material and normal_view only).
+TEST(RenderDeterminism, APlaneSubsetHasTheFullRendersBytes) {
+  RenderScene scene(TestScene());
+  const Camera cam = CameraFromView({35, 25, 3, 45, 5, 0, 0}, Eigen::Vector3d(0, 0, 0.2), 64, 48);
+  const EnvironmentLight env = TestSky();
+  for (const int mode : {0, 1, 2, 3}) {
+    RenderOptions o = Shaded(mode == 1 ? 8 : 0);
+    o.background_sphere = mode == 3;
+    o.photo = mode == 2;
+    o.shade = mode != 0;
+    o.seed = 5;
+    const GBuffer full = Render(scene, cam, o, env);
+    for (const uint32_t planes : {0u, uint32_t{kPlaneMaterial | kPlaneNormalView}, uint32_t{kPlaneKd},
+                                  uint32_t{kPlaneRadiance | kPlaneDepth}, uint32_t{kPlaneAlpha | kPlanePart},
+                                  uint32_t{kPlaneShadow | kPlanePosition | kPlaneTriangle}, uint32_t{kPlaneNs | kPlaneKs},
+                                  uint32_t{kPlaneNormal}}) {
+      o.planes = planes;
+      const GBuffer sub = Render(scene, cam, o, env);
+      const std::vector<std::tuple<uint32_t, const cv::Mat*, const cv::Mat*>> all = {
+          {kPlanePosition, &sub.position, &full.position}, {kPlaneNormal, &sub.normal, &full.normal},
+          {kPlaneNormalView, &sub.normal_view, &full.normal_view}, {kPlaneKd, &sub.kd, &full.kd},
+          {kPlaneKs, &sub.ks, &full.ks}, {kPlaneNs, &sub.ns, &full.ns},
+          {kPlaneMaterial, &sub.material, &full.material}, {kPlanePart, &sub.part, &full.part},
+          {kPlaneTriangle, &sub.triangle, &full.triangle}, {kPlaneDepth, &sub.depth, &full.depth},
+          {kPlaneRadiance, &sub.radiance, &full.radiance}, {kPlaneAlpha, &sub.alpha, &full.alpha},
+          {kPlaneShadow, &sub.shadow, &full.shadow}, {~0u, &sub.mask, &full.mask}};
+      for (const auto& [bit, got, want] : all) {
+        if (bit != ~0u && !(planes & bit)) {  // ~0u: the mask, always there
+          EXPECT_TRUE(got->empty()) << "mode " << mode << " planes " << planes << " bit " << bit;
+          continue;
+        }
+        ASSERT_EQ(got->type(), want->type());
+        ASSERT_EQ(got->size(), want->size());
+        EXPECT_EQ(std::memcmp(got->data, want->data, got->total() * got->elemSize()), 0)
+            << "mode " << mode << " planes " << planes << " bit " << bit;
+      }
+      EXPECT_GT(cv::countNonZero(sub.mask), 100);
+    }
+  }
+  RenderOptions bad;
+  bad.planes = kAllPlanes + 1;
+  std::string why;
+  EXPECT_FALSE(bad.Check(&why));
+  EXPECT_NE(why.find("planes"), std::string::npos) << why;
+}
+
+// RenderRegion re-renders exactly the 16 x 16 tiles that overlap its region, with Render's
+// values bit for bit (geometry planes included), and leaves every other pixel as it was.
+TEST(RenderRegion, WritesTheTilesOverItsRegionAsRenderDoes) {
+  RenderScene scene(TestScene());
+  const Camera cam = CameraFromView({35, 25, 3, 45, 5, 0, 0}, Eigen::Vector3d(0, 0, 0.2), 75, 53);
+  const EnvironmentLight env = TestSky();
+  for (const bool geometry : {true, false}) {
+    RenderOptions o = Shaded(8);
+    o.seed = 3;
+    o.geometry = geometry;
+    const GBuffer full = Render(scene, cam, o, env);
+    struct Case {
+      cv::Rect region, written;
+    };
+    // Tile-aligned, straddling tiles, on the clipped right and bottom edge tiles, partly outside.
+    for (const Case& c : {Case{{16, 16, 16, 16}, {16, 16, 16, 16}}, Case{{20, 5, 20, 30}, {16, 0, 32, 48}},
+                          Case{{70, 50, 3, 2}, {64, 48, 11, 5}}, Case{{-10, 40, 30, 100}, {0, 32, 32, 21}}}) {
+      // Every plane starts at 7, which no render writes to all of a pixel's bytes.
+      GBuffer g;
+      g.Allocate(cam, geometry, /*fill=*/false);
+      for (cv::Mat* m : {&g.radiance, &g.alpha, &g.shadow, &g.mask, &g.position, &g.normal, &g.normal_view, &g.kd,
+                         &g.ks, &g.ns, &g.material, &g.part, &g.triangle, &g.depth})
+        if (!m->empty()) m->setTo(cv::Scalar::all(7));
+      GBuffer ref;  // the values that the pixels outside must keep
+      for (auto [from, to] : {std::pair{&g.radiance, &ref.radiance}, {&g.alpha, &ref.alpha}, {&g.mask, &ref.mask},
+                              {&g.normal, &ref.normal}, {&g.depth, &ref.depth}, {&g.material, &ref.material}})
+        *to = from->clone();
+      const cv::Rect w = RenderRegion(scene, cam, o, env, c.region, &g);
+      EXPECT_EQ(w, c.written) << c.region;
+      const std::vector<std::pair<const cv::Mat*, const cv::Mat*>> planes = {
+          {&g.radiance, &full.radiance}, {&g.alpha, &full.alpha}, {&g.mask, &full.mask},
+          {&g.normal, &full.normal},     {&g.depth, &full.depth}, {&g.material, &full.material}};
+      const std::vector<const cv::Mat*> fresh = {&ref.radiance, &ref.alpha, &ref.mask,
+                                                 &ref.normal,   &ref.depth, &ref.material};
+      for (size_t i = 0; i < planes.size(); ++i) {
+        const cv::Mat &got = *planes[i].first, &want = *planes[i].second;
+        if (!geometry && i >= 3) {
+          EXPECT_TRUE(got.empty());
+          continue;
+        }
+        for (int y = 0; y < cam.height; ++y) {
+          for (int x = 0; x < cam.width; ++x) {
+            const bool in = w.contains(cv::Point(x, y));
+            const cv::Mat& e = in ? want : *fresh[i];
+            ASSERT_EQ(std::memcmp(got.ptr(y, x), e.ptr(y, x), got.elemSize()), 0)
+                << "plane " << i << " pixel " << x << "," << y << " region " << c.region << (in ? " inside" : " outside");
+          }
+        }
+      }
+      if (c.region.x < 64) {  // they see the scene
+        EXPECT_GT(cv::countNonZero(full.mask(w)), 0) << c.region;
+      }
+    }
+    // Nothing to do outside the image; a buffer of another size is refused.
+    GBuffer g;
+    g.Allocate(cam, geometry, true);
+    EXPECT_TRUE(RenderRegion(scene, cam, o, env, cv::Rect(100, 0, 10, 10), &g).empty());
+    EXPECT_EQ(cv::countNonZero(g.mask), 0);
+    GBuffer small;
+    small.Allocate(CameraFromView({35, 25, 3, 45, 5, 0, 0}, Eigen::Vector3d(0, 0, 0.2), 40, 30), geometry, true);
+    EXPECT_THROW(RenderRegion(scene, cam, o, env, cv::Rect(0, 0, 8, 8), &small), LogicError);
+  }
 }
 
 TEST(RenderDeterminism, ConcurrentRendersOfOneSceneMatchSerial) {
