@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <vector>
 
 #include "core/error.h"
 #include "core/parallel.h"
@@ -48,6 +49,10 @@ struct Context {
   const EnvironmentLight* env;
   const RenderOptions* opt;
   Material default_material;
+  // Per material (then the default's, last): cosines below which max(0, R.l)^Ns is exactly 0
+  // in float (below 2^-170, far under half the least subnormal whatever powf's last-ulp error),
+  // so the specular loop skips those powf calls (their underflow path is the slow one).
+  std::vector<float> min_cos;
   V3 eye;
   V3 bg_center;
   float bg_radius;
@@ -58,15 +63,22 @@ struct Context {
 struct Surface {
   V3 kd, ks;
   float ns = 1, opacity = 1;
+  float min_cos = 0;  // Context::min_cos of its material
   int material = -1;
 };
+
+float MinSpecularCos(float ns) {
+  if (!(ns > 0)) return 0.0f;
+  return static_cast<float>(std::exp2(-170.0 / ns));
+}
 
 // texture = false leaves a textured material's kd at its Kd (for callers that do not read kd).
 Surface SurfaceOf(const Context& c, const SurfaceHit& h, bool texture = true) {
   Surface s;
   const int mid = c.mesh->material_ids.empty() ? -1 : c.mesh->material_ids[h.triangle];
-  const Material& m = (mid >= 0 && mid < static_cast<int>(c.mesh->materials.size()))
-                          ? c.mesh->materials[mid] : c.default_material;
+  const bool known = mid >= 0 && mid < static_cast<int>(c.mesh->materials.size());
+  const Material& m = known ? c.mesh->materials[mid] : c.default_material;
+  s.min_cos = c.min_cos[known ? mid : c.mesh->materials.size()];
   s.material = mid;
   s.kd = m.kd;
   if (texture && m.texture >= 0 && m.texture < static_cast<int>(c.mesh->textures.size()) &&
@@ -123,7 +135,7 @@ V3 Shade(const Context& c, const V3& p, const V3& ng, const V3& ns, const V3& vi
       V3 spec = V3::Zero();
       for (const DirectionalLight& li : c.env->lights()) {
         const float cr = refl.dot(li.direction), cn = ns.dot(li.direction);
-        if (cr > 0 && cn > 0) spec += (norm * std::pow(cr, s.ns) * cn) * li.power;
+        if (cr > 0 && cn > 0 && cr >= s.min_cos) spec += (norm * std::pow(cr, s.ns) * cn) * li.power;
       }
       l += s.ks.cwiseProduct(spec);
     }
@@ -279,6 +291,8 @@ cv::Rect RenderRegion(const RenderScene& scene, const Camera& camera, const Rend
   c.mesh = &scene.mesh();
   c.env = &env;
   c.opt = &options;
+  for (const Material& m : c.mesh->materials) c.min_cos.push_back(MinSpecularCos(m.ns));
+  c.min_cos.push_back(MinSpecularCos(c.default_material.ns));
   const BoundingBox wb = scene.WorldBounds();
   c.bg_center = wb.Center();
   c.bg_radius = static_cast<float>(options.background_radius);
