@@ -322,9 +322,10 @@ cv::Rect RenderRegion(const RenderScene& scene, const Camera& camera, const Rend
   const int ao_per_sample = options.ao_samples == 0 ? 0 : std::max(1, (options.ao_samples + ss * ss - 1) / (ss * ss));
 
   // Screen bounds of the scene's world box (enlarged by 0.1% of its size and a pixel): pixel
-  // centre rays outside them cannot hit. Only used when nothing but the hits is traced (no
-  // shading, no background sphere) and the whole box is in front of the camera.
-  bool cull = !options.shade && !options.background_sphere;
+  // centre rays outside them cannot hit (nor a supersampled pixel's rays, which stay inside
+  // their pixel). Used when a miss is all black and nothing else is traced for it (no background
+  // sphere, no photo-mode ground) and the whole box is in front of the camera.
+  bool cull = !options.background_sphere && !options.photo;
   int cull_x0 = 0, cull_x1 = w, cull_y0 = 0, cull_y1 = h;
   if (cull) {
     const Eigen::Vector3d lo3 = wb.min.cast<double>(), hi3 = wb.max.cast<double>();
@@ -403,8 +404,9 @@ cv::Rect RenderRegion(const RenderScene& scene, const Camera& camera, const Rend
         SurfaceHit hits[kP];
         bool found[kP];
         int px[kP], py[kP], np = 0;
-        // A packet whose rays all pass outside the scene's screen bounds hits nothing; without
-        // shading or a background sphere nothing else is traced for it, nor reads its directions.
+        // A packet whose rays all pass outside the scene's screen bounds hits nothing; without a
+        // background sphere or ground, nothing else is traced for it, nor reads its directions
+        // (a supersampled pixel's shading traces its own sub-pixel rays, which miss too).
         const bool skip = cull && (bx + 4 <= cull_x0 || bx >= cull_x1 || by + 4 <= cull_y0 || by >= cull_y1);
         for (int y = by; y < std::min(y1, by + 4); ++y)
           for (int x = bx; x < std::min(x1, bx + 4); ++x) {

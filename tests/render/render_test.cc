@@ -602,6 +602,40 @@ TEST(RenderDeterminism, APlaneSubsetHasTheFullRendersBytes) {
   EXPECT_NE(why.find("planes"), std::string::npos) << why;
 }
 
+// Culling (packets off the scene's screen box are not traced) changes no byte of a shaded
+// render, supersampled or not: the same scene plus a triangle behind the camera, whose world
+// box then has a corner behind it and so is never culled, renders the same radiance and alpha.
+TEST(RenderDeterminism, CullingPacketsOffTheSceneChangesNothing) {
+  const Camera cam = CameraFromView({35, 25, 2.2, 45, 5, 0, 0}, Eigen::Vector3d(0.3, 0, 0.2), 96, 72);
+  // TestScene without its ground quad, which would fill the image.
+  const auto objects = [] {
+    Mesh m = MakeSphere(V3(0.2f, 0, 0.25f), 0.25f, 24, 48, 1);
+    m.materials[1].kd = V3(0.8f, 0.2f, 0.1f);
+    m.materials[1].ks = V3(0.5f, 0.5f, 0.5f);
+    m.materials[1].ns = 40.0f;
+    AddBox(&m, V3(-0.5f, -0.2f, 0), V3(-0.1f, 0.2f, 0.3f), 0);
+    m.materials[0].kd = V3(0.3f, 0.6f, 0.9f);
+    return m;
+  };
+  RenderScene culled(objects());
+  Mesh m = objects();
+  const Eigen::Vector3f behind = (cam.Center() + 3.0 * (cam.Center() - Eigen::Vector3d(0.3, 0, 0.2))).cast<float>();
+  AddQuad(&m, behind, behind + V3(0.01f, 0, 0), behind + V3(0.01f, 0.01f, 0), behind + V3(0, 0.01f, 0), 0);
+  RenderScene whole(std::move(m));
+  const EnvironmentLight env = TestSky();
+  for (const int ss : {1, 2}) {
+    RenderOptions o = Shaded(0);  // no AO: its ray offsets scale with the scene's size
+    o.supersample = ss;
+    const GBuffer a = Render(culled, cam, o, env), b = Render(whole, cam, o, env);
+    EXPECT_EQ(cv::norm(a.radiance, b.radiance, cv::NORM_INF), 0.0) << "supersample " << ss;
+    EXPECT_EQ(cv::norm(a.alpha, b.alpha, cv::NORM_INF), 0.0) << "supersample " << ss;
+    EXPECT_EQ(cv::norm(a.mask, b.mask, cv::NORM_INF), 0.0) << "supersample " << ss;
+    const int covered = cv::countNonZero(a.mask);
+    EXPECT_GT(covered, 300);
+    EXPECT_LT(covered, a.mask.total() - 300);  // the scene does not fill the image: some packets are culled
+  }
+}
+
 // RenderRegion re-renders exactly the 16 x 16 tiles that overlap its region, with Render's
 // values bit for bit (geometry planes included), and leaves every other pixel as it was.
 TEST(RenderRegion, WritesTheTilesOverItsRegionAsRenderDoes) {
