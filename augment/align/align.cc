@@ -25,7 +25,7 @@ namespace viewaug {
 
 using align_internal::RenderCost;
 using align_internal::WindowCamera;
-using align_internal::ScreenRect;
+using align_internal::PartMoveCost;
 
 namespace {
 
@@ -538,8 +538,9 @@ void FlipStage(RefineState& st, const QueryFeatures& q, StageResult* cur) {
 }
 
 // c) per part: part_passes passes, each annealing one random part's 9 parameters (PartLimits)
-// with the camera fixed; a pass keeps its result only if it lowers the cost. `start_cost` is
-// the render cost of `cur` as it is when known (after fine); rendered when not.
+// with the camera fixed; a pass keeps its result only if it lowers the cost (scored on
+// incremental renders, PartMoveCost: the same costs). `start_cost` is the render cost of `cur`
+// as it is when known (after fine); rendered when not.
 void PartStage(RefineState& st, const Mesh& mesh, const AlignmentOptions& options, std::optional<double> start_cost,
                StageResult* cur) {
   const PartLimits& lim = st.cost_options.part_limits;
@@ -562,56 +563,29 @@ void PartStage(RefineState& st, const Mesh& mesh, const AlignmentOptions& option
   }
   AnnealOptions po = st.anneal;
   po.iterations = options.part_iterations;
-  // A move of part j changes only the pixels whose rays meet j's bounds before or after it (no
-  // AO, shadows or supersampling in the cost's renders): each proposal re-renders those tiles
-  // of the current state's render (RenderRegion), which equal a full render's bit for bit.
-  const RenderCost& cost = st.cost;
-  VA_CHECK(cost.ro.ao_samples == 0 && cost.ro.supersample == 1 && !cost.ro.photo && !cost.ro.background_sphere,
-           "the part stage's incremental renders need a cost without AO, supersampling, ground or background");
-  const auto env = SharedEnvironment(cost.ro.envmap, cost.ro.envmap_rotation_deg);
-  const Camera wcam = WindowCamera(cur->camera, cost.window, cost.Width(), cost.Height());
-  GBuffer base, scratch;  // the current state's render; base plus the last proposal's tiles
-  bool base_valid = false;
-  cv::Rect dirty;  // where scratch differs from base
+  PartMoveCost moves(st.cost, cur->camera);  // incremental renders of one part's moves
+  bool moved = true;                          // mats changed since moves' last Begin
   for (int pass = 0; pass < options.part_passes; ++pass) {
     const int j = static_cast<int>(st.rng.UniformInt(P));
     const Eigen::Vector3d centre = infos[j].bounds.Center().cast<double>();
     tr.parts = mats;
     st.scene.SetTransforms(tr);
-    if (!base_valid) {
-      base = Render(st.scene, wcam, cost.ro, *env);
-      scratch = base;
-      scratch.radiance = base.radiance.clone();
-      scratch.alpha = base.alpha.clone();
-      scratch.shadow = base.shadow.clone();
-      scratch.mask = base.mask.clone();
-      dirty = cv::Rect();
-      base_valid = true;
-    }
-    const std::optional<cv::Rect> before = ScreenRect(wcam, st.scene.PartWorldBounds(j));
+    moves.Begin(j, moved);
+    moved = false;
     const AnnealResult res = Anneal(
         px[j], step, lo, hi,
         [&](const std::vector<double>& x) {
           tr.parts = mats;
           tr.parts[j] = PartMatrix(centre, x);
           st.scene.SetTransforms(tr);
-          const std::optional<cv::Rect> after = ScreenRect(wcam, st.scene.PartWorldBounds(j));
-          if (!before || !after) return cost(cur->camera);  // a corner behind the camera
-          if (!dirty.empty()) {  // back to the current state
-            base.radiance(dirty).copyTo(scratch.radiance(dirty));
-            base.alpha(dirty).copyTo(scratch.alpha(dirty));
-            base.shadow(dirty).copyTo(scratch.shadow(dirty));
-            base.mask(dirty).copyTo(scratch.mask(dirty));
-          }
-          dirty = RenderRegion(st.scene, wcam, cost.ro, *env, *before | *after, &scratch);
-          return cost.Evaluate(scratch);
+          return moves();
         },
         po, &st.rng, current);  // the pass starts from the current state, whose cost is known
     if (res.best_cost < current) {
       current = res.best_cost;
       px[j] = res.best;
       mats[j] = PartMatrix(centre, res.best);
-      base_valid = false;
+      moved = true;
     }
   }
   cur->name = "part";

@@ -216,4 +216,41 @@ double RenderCost::Evaluate(const GBuffer& g) const {
   return c;
 }
 
+PartMoveCost::PartMoveCost(const RenderCost& cost, const Camera& photo_cam)
+    : cost_(cost),
+      photo_cam_(photo_cam),
+      window_cam_(WindowCamera(photo_cam, cost.window, cost.Width(), cost.Height())),
+      env_(SharedEnvironment(cost.ro.envmap, cost.ro.envmap_rotation_deg)) {
+  const RenderOptions& ro = cost.ro;
+  VA_CHECK(cost.scene != nullptr && ro.ao_samples == 0 && ro.supersample == 1 && !ro.photo && !ro.background_sphere,
+           "PartMoveCost: incremental renders need a cost without AO, supersampling, ground or background");
+}
+
+void PartMoveCost::Begin(int part, bool changed) {
+  const RenderScene& scene = *cost_.scene;
+  if (changed || !have_base_) {
+    base_ = Render(scene, window_cam_, cost_.ro, *env_);
+    scratch_ = base_;  // shallow, then its planes copied
+    for (auto [from, to] : {std::pair{&base_.radiance, &scratch_.radiance}, {&base_.alpha, &scratch_.alpha},
+                            {&base_.shadow, &scratch_.shadow}, {&base_.mask, &scratch_.mask}})
+      *to = from->clone();
+    dirty_ = cv::Rect();
+    have_base_ = true;
+  }
+  part_ = part;
+  before_ = ScreenRect(window_cam_, scene.PartWorldBounds(part));
+}
+
+double PartMoveCost::operator()() {
+  VA_CHECK(part_ >= 0, "PartMoveCost: Begin first");
+  const std::optional<cv::Rect> after = ScreenRect(window_cam_, cost_.scene->PartWorldBounds(part_));
+  if (!before_ || !after) return cost_(photo_cam_);  // a corner behind the camera: in full
+  if (!dirty_.empty())  // back to the unmoved state
+    for (auto [from, to] : {std::pair{&base_.radiance, &scratch_.radiance}, {&base_.alpha, &scratch_.alpha},
+                            {&base_.shadow, &scratch_.shadow}, {&base_.mask, &scratch_.mask}})
+      (*from)(dirty_).copyTo((*to)(dirty_));
+  dirty_ = RenderRegion(*cost_.scene, window_cam_, cost_.ro, *env_, *before_ | *after, &scratch_);
+  return cost_.Evaluate(scratch_);
+}
+
 }  // namespace viewaug::align_internal

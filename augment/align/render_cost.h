@@ -3,6 +3,7 @@
 // occluded and truncated objects that take part in no term). Internal to augment/align.
 #pragma once
 
+#include <memory>
 #include <optional>
 #include <vector>
 
@@ -72,6 +73,32 @@ struct RenderCost {
   // Far above what a render in place costs (2 to 6 on the viewbench sets with the default
   // weights), and finite, so that the annealing's acceptance test and temperature stay defined.
   static constexpr double kUnseenCost = 1e3;
+};
+
+// The cost of moves of one part at a time (the per-part stage) on incremental renders. A move of
+// part j changes only the pixels whose rays meet j's bounds before or after it (the cost's renders
+// have no AO, shadows, ground or supersampling), so each move re-renders just those tiles of the
+// unmoved state's window render (RenderRegion), which equal a full render's bit for bit:
+// operator() returns exactly cost(photo_cam). Requires cost's render options as SetUpCost makes
+// them (checked) and cost.scene outliving this.
+class PartMoveCost {
+ public:
+  PartMoveCost(const RenderCost& cost, const Camera& photo_cam);
+  // Starts the moves of `part` from the scene's current transforms, rendered in full when
+  // `changed` (they differ from the previous Begin's) or on the first call.
+  void Begin(int part, bool changed);
+  // The cost of the scene's current transforms, which differ from Begin's in `part` only.
+  double operator()();
+
+ private:
+  const RenderCost& cost_;
+  Camera photo_cam_, window_cam_;
+  std::shared_ptr<const EnvironmentLight> env_;
+  GBuffer base_, scratch_;  // the unmoved state's render; base_ plus the last move's tiles
+  bool have_base_ = false;
+  int part_ = -1;
+  std::optional<cv::Rect> before_;  // part_'s screen rectangle in the unmoved state
+  cv::Rect dirty_;                  // where scratch_ differs from base_
 };
 
 }  // namespace viewaug::align_internal
