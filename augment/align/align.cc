@@ -317,6 +317,7 @@ void SetUpCost(RenderCost* cost, const RenderScene& scene, const AlignQuery& que
   cost->Init(qlum, qmask_img, qbox, cost_options, query.exclude, query.truncated);
   cost->ro.ao_samples = 0;
   cost->ro.geometry = false;  // the cost reads radiance and mask only
+  cost->ro.planes = kPlaneRadiance;
   cost->ro.envmap = envmap;
 }
 

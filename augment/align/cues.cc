@@ -108,6 +108,7 @@ EndRedness RedRearEnds(RenderScene& scene, const Camera& window_camera, const Ei
   scene.SetTransforms(tr);
   RenderOptions o = ro;
   o.geometry = true;
+  o.planes = kPlanePosition;  // and the mask: all that is read below
   o.shade = false;
   const GBuffer g = Render(scene, window_camera, o);
   const BoundingBox b = scene.mesh().Bounds();

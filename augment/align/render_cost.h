@@ -5,6 +5,7 @@
 
 #include <memory>
 #include <optional>
+#include <utility>
 #include <vector>
 
 #include <opencv2/core.hpp>
@@ -99,6 +100,8 @@ class PartMoveCost {
   int part_ = -1;
   std::optional<cv::Rect> before_;  // part_'s screen rectangle in the unmoved state
   cv::Rect dirty_;                  // where scratch_ differs from base_
+  // (base_ plane, scratch_ plane) of every plane rendered.
+  std::vector<std::pair<const cv::Mat*, cv::Mat*>> Planes();
 };
 
 }  // namespace viewaug::align_internal

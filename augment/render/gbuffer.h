@@ -85,7 +85,7 @@ struct RenderOptions {
   // read nothing else (alignment's annealing renders, which make thousands per object).
   bool geometry = true;
   // Which planes to allocate and fill (RenderPlane bits; the mask always), for callers that read
-  // only some: a reflectance-map view reads mask, material and normal_view, a twelfth of the
+  // only some: a reflectance-map view reads mask, material and normal_view, a sixth of the
   // bytes of a full G-buffer. Every plane rendered has the value a full render gives it; the
   // others stay empty. geometry = false removes the kGeometryPlanes bits.
   uint32_t planes = kAllPlanes;
