@@ -226,20 +226,18 @@ PartMoveCost::PartMoveCost(const RenderCost& cost, const Camera& photo_cam)
            "PartMoveCost: incremental renders need a cost without AO, supersampling, ground or background");
 }
 
-std::vector<std::pair<const cv::Mat*, cv::Mat*>> PartMoveCost::Planes() {
-  std::vector<std::pair<const cv::Mat*, cv::Mat*>> out;
-  for (auto [from, to] : {std::pair{&base_.radiance, &scratch_.radiance}, {&base_.alpha, &scratch_.alpha},
-                          {&base_.shadow, &scratch_.shadow}, {&base_.mask, &scratch_.mask}})
-    if (!from->empty()) out.emplace_back(from, to);  // the planes the cost's options render
-  return out;
-}
-
 void PartMoveCost::Begin(int part, bool changed) {
   const RenderScene& scene = *cost_.scene;
   if (changed || !have_base_) {
     base_ = Render(scene, window_cam_, cost_.ro, *env_);
     scratch_ = base_;  // shallow, then its planes copied
-    for (auto [from, to] : Planes()) *to = from->clone();
+    planes_.clear();
+    for (auto [from, to] : {std::pair{&base_.radiance, &scratch_.radiance}, {&base_.alpha, &scratch_.alpha},
+                            {&base_.shadow, &scratch_.shadow}, {&base_.mask, &scratch_.mask}})
+      if (!from->empty()) {  // the planes the cost's options render
+        *to = from->clone();
+        planes_.emplace_back(from, to);
+      }
     dirty_ = cv::Rect();
     have_base_ = true;
   }
@@ -252,7 +250,7 @@ double PartMoveCost::operator()() {
   const std::optional<cv::Rect> after = ScreenRect(window_cam_, cost_.scene->PartWorldBounds(part_));
   if (!before_ || !after) return cost_(photo_cam_);  // a corner behind the camera: in full
   if (!dirty_.empty())  // back to the unmoved state
-    for (auto [from, to] : Planes()) (*from)(dirty_).copyTo((*to)(dirty_));
+    for (auto [from, to] : planes_) (*from)(dirty_).copyTo((*to)(dirty_));
   dirty_ = RenderRegion(*cost_.scene, window_cam_, cost_.ro, *env_, *before_ | *after, &scratch_);
   return cost_.Evaluate(scratch_);
 }

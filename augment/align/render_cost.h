@@ -100,8 +100,8 @@ class PartMoveCost {
   int part_ = -1;
   std::optional<cv::Rect> before_;  // part_'s screen rectangle in the unmoved state
   cv::Rect dirty_;                  // where scratch_ differs from base_
-  // (base_ plane, scratch_ plane) of every plane rendered.
-  std::vector<std::pair<const cv::Mat*, cv::Mat*>> Planes();
+  // (base_ plane, scratch_ plane) of every plane rendered, set with base_.
+  std::vector<std::pair<const cv::Mat*, cv::Mat*>> planes_;
 };
 
 }  // namespace viewaug::align_internal

@@ -459,13 +459,15 @@ void ExpectIdentical(const GBuffer& a, const GBuffer& b) {
   }
 }
 
-Mesh TestScene() {
+// A sphere and a box on a 2 x 2 ground quad (without it when !ground).
+Mesh TestScene(bool ground = true) {
   Mesh m = MakeSphere(V3(0.2f, 0, 0.25f), 0.25f, 24, 48, 1);
   m.materials[1].kd = V3(0.8f, 0.2f, 0.1f);
   m.materials[1].ks = V3(0.5f, 0.5f, 0.5f);
   m.materials[1].ns = 40.0f;
   AddBox(&m, V3(-0.5f, -0.2f, 0), V3(-0.1f, 0.2f, 0.3f), 0);
   m.materials[0].kd = V3(0.3f, 0.6f, 0.9f);
+  if (!ground) return m;
   AddQuad(&m, V3(-1, -1, 0), V3(1, -1, 0), V3(1, 1, 0), V3(-1, 1, 0), 2);
   m.materials[2].kd = V3(0.9f, 0.9f, 0.9f);
   m.materials[2].opacity = 1.0f;
@@ -607,18 +609,8 @@ TEST(RenderDeterminism, APlaneSubsetHasTheFullRendersBytes) {
 // box then has a corner behind it and so is never culled, renders the same radiance and alpha.
 TEST(RenderDeterminism, CullingPacketsOffTheSceneChangesNothing) {
   const Camera cam = CameraFromView({35, 25, 2.2, 45, 5, 0, 0}, Eigen::Vector3d(0.3, 0, 0.2), 96, 72);
-  // TestScene without its ground quad, which would fill the image.
-  const auto objects = [] {
-    Mesh m = MakeSphere(V3(0.2f, 0, 0.25f), 0.25f, 24, 48, 1);
-    m.materials[1].kd = V3(0.8f, 0.2f, 0.1f);
-    m.materials[1].ks = V3(0.5f, 0.5f, 0.5f);
-    m.materials[1].ns = 40.0f;
-    AddBox(&m, V3(-0.5f, -0.2f, 0), V3(-0.1f, 0.2f, 0.3f), 0);
-    m.materials[0].kd = V3(0.3f, 0.6f, 0.9f);
-    return m;
-  };
-  RenderScene culled(objects());
-  Mesh m = objects();
+  RenderScene culled(TestScene(/*ground=*/false));  // the ground quad would fill the image
+  Mesh m = TestScene(false);
   const Eigen::Vector3f behind = (cam.Center() + 3.0 * (cam.Center() - Eigen::Vector3d(0.3, 0, 0.2))).cast<float>();
   AddQuad(&m, behind, behind + V3(0.01f, 0, 0), behind + V3(0.01f, 0.01f, 0), behind + V3(0, 0.01f, 0), 0);
   RenderScene whole(std::move(m));
