@@ -123,6 +123,151 @@ LevelScores ScoreComponentLevel(const DpmModel& model, const FhogPyramid& pyr, i
   return std::move(ScoreLevel(model, pyr, level, {component})[0]);
 }
 
+namespace {
+
+// Cells [r0, r0 + rows) x [c0, c0 + cols) of `map`, all inside it (CropFhog without the
+// per-cell bounds test: whole rows are contiguous).
+FhogMap CropInside(const FhogMap& map, int r0, int c0, int rows, int cols) {
+  VA_CHECK(r0 >= 0 && c0 >= 0 && r0 + rows <= map.rows && c0 + cols <= map.cols);
+  FhogMap out(rows, cols, map.channels);
+  const size_t n = static_cast<size_t>(cols) * map.channels;
+  for (int r = 0; r < rows; ++r) std::copy(map.cell(r0 + r, c0), map.cell(r0 + r, c0) + n, out.cell(r, 0));
+  return out;
+}
+
+// min over real t <= T (le) or t >= T (!le) of a t + b t^2 (b > 0): a lower bound of the cost
+// of every integer displacement on that side.
+double MinCostBeyond(double a, double b, double T, bool le) {
+  const double t_star = -a / (2 * b);
+  const double t = le ? std::min(T, t_star) : std::max(T, t_star);
+  return a * t + b * t * t;
+}
+
+// The smallest margin m (cells) such that a t + b t^2 > delta for every |t| >= m + 1.
+int MarginFor(double a, double b, double delta) {
+  const double r = (std::fabs(a) + std::sqrt(a * a + 4.0 * b * std::max(0.0, delta))) / (2.0 * b);
+  if (!(r < 1e6)) return std::numeric_limits<int>::max() / 4;
+  return static_cast<int>(std::ceil(r));
+}
+
+}  // namespace
+
+LevelScores ScoreLevelWindow(const DpmModel& model, const FhogPyramid& pyr, int level, int component,
+                             const cv::Rect& roots, WindowScoreStats* stats) {
+  VA_CHECK(level >= pyr.interval && level < pyr.num_levels());
+  VA_CHECK(component >= 0 && component < static_cast<int>(model.components.size()));
+  const FhogLevel& rl = pyr.levels[level];
+  const FhogLevel& pl = pyr.levels[level - pyr.interval];
+  const DpmComponent& c = model.components[component];
+  VA_CHECK(roots.width > 0 && roots.height > 0 && roots.x >= 0 && roots.y >= 0 &&
+               roots.x + roots.width <= rl.map.cols - c.root.cols + 1 &&
+               roots.y + roots.height <= rl.map.rows - c.root.rows + 1,
+           "ScoreLevelWindow: the rectangle must lie inside the level's root positions");
+  LevelScores ls;
+  ls.level = level;
+  ls.component = component;
+  ls.x0 = roots.x;
+  ls.y0 = roots.y;
+  {
+    const FhogMap crop = CropInside(rl.map, roots.y, roots.x, roots.height + c.root.rows - 1,
+                                    roots.width + c.root.cols - 1);
+    std::vector<ScoreMap> resp;
+    CorrelateBatch(crop, {&c.root}, &resp);
+    ls.score = std::move(resp[0]);
+  }
+  VA_CHECK(ls.score.rows == roots.height && ls.score.cols == roots.width);
+  const float bias = static_cast<float>(c.bias * model.bias_feature);
+  for (float& s : ls.score.v) s += bias;
+  const size_t npos = ls.score.v.size();
+  ls.part_x.resize(c.parts.size());
+  ls.part_y.resize(c.parts.size());
+  const int off_x = PartLevelCell(0, rl.pad_x, pl.pad_x), off_y = PartLevelCell(0, rl.pad_y, pl.pad_y);
+  ScoreMap d;
+  d.rows = ls.score.rows;
+  d.cols = ls.score.cols;
+  for (size_t i = 0; i < c.parts.size(); ++i) {
+    const DpmPart& part = c.parts[i];
+    std::vector<int>& px = ls.part_x[i];
+    std::vector<int>& py = ls.part_y[i];
+    // The full response grid of this part on the part level.
+    const int prows = pl.map.rows - part.filter.rows + 1, pcols = pl.map.cols - part.filter.cols + 1;
+    const int ox = off_x + part.anchor_x, oy = off_y + part.anchor_y;
+    // Anchors of the rectangle, clipped to the grid (those outside it score -infinity).
+    const int ax_lo = std::max(0, 2 * roots.x + ox), ax_hi = std::min(pcols - 1, 2 * (roots.x + roots.width - 1) + ox);
+    const int ay_lo = std::max(0, 2 * roots.y + oy), ay_hi = std::min(prows - 1, 2 * (roots.y + roots.height - 1) + oy);
+    if (prows <= 0 || pcols <= 0 || ax_lo > ax_hi || ay_lo > ay_hi) {
+      px.assign(npos, -1);
+      py.assign(npos, -1);
+      std::fill(ls.score.v.begin(), ls.score.v.end(), kNegInf);
+      continue;
+    }
+    VA_CHECK(part.def[1] > 0 && part.def[3] > 0, "quadratic deformation weights must be positive");
+    const double upper = FilterScoreUpperBound(part.filter);
+    const double bonus_x = part.def[0] * part.def[0] / (4 * part.def[1]);
+    const double bonus_y = part.def[2] * part.def[2] / (4 * part.def[3]);
+    // First guess: the margins that would do if the transform's value were 0 everywhere.
+    int mx = MarginFor(part.def[0], part.def[1], upper + bonus_y);
+    int my = MarginFor(part.def[2], part.def[3], upper + bonus_x);
+    if (stats) ++stats->parts;
+    int win_x0 = 0, win_y0 = 0;  // the last window's origin (part positions are relative to it)
+    for (int attempt = 0;; ++attempt) {
+      const int wx0 = std::max(0, ax_lo - mx), wx1 = std::min(pcols - 1, ax_hi + mx);
+      const int wy0 = std::max(0, ay_lo - my), wy1 = std::min(prows - 1, ay_hi + my);
+      win_x0 = wx0;
+      win_y0 = wy0;
+      ScoreMap resp;
+      {
+        const FhogMap crop = CropInside(pl.map, wy0, wx0, wy1 - wy0 + part.filter.rows,
+                                        wx1 - wx0 + part.filter.cols);
+        std::vector<ScoreMap> r;
+        CorrelateBatch(crop, {&part.filter}, &r);
+        resp = std::move(r[0]);
+      }
+      if (stats) stats->cells += static_cast<int64_t>(resp.v.size());
+      d.v.assign(npos, 0.f);
+      AddPartAtAnchors(resp, part, off_x + 2 * roots.x - wx0, off_y + 2 * roots.y - wy0, &d, &px, &py);
+      const bool left = wx0 > 0, right = wx1 < pcols - 1, top = wy0 > 0, bottom = wy1 < prows - 1;
+      bool ok = true;
+      double need_x = 0, need_y = 0;  // the largest (bound - value) seen, per axis
+      if (left || right || top || bottom) {
+        for (int ry = 0; ry < d.rows; ++ry) {
+          const double ay = 2 * (roots.y + ry) + oy;
+          for (int rx = 0; rx < d.cols; ++rx) {
+            const float v = d.v[static_cast<size_t>(ry) * d.cols + rx];
+            if (!std::isfinite(v)) continue;
+            const double ax = 2 * (roots.x + rx) + ox;
+            // The least cost of a part position outside the window (integer displacements on
+            // one side of it, anything along the other axis).
+            double least = std::numeric_limits<double>::infinity();
+            if (left) least = std::min(least, MinCostBeyond(part.def[0], part.def[1], wx0 - 1 - ax, true) - bonus_y);
+            if (right) least = std::min(least, MinCostBeyond(part.def[0], part.def[1], wx1 + 1 - ax, false) - bonus_y);
+            if (top) least = std::min(least, MinCostBeyond(part.def[2], part.def[3], wy0 - 1 - ay, true) - bonus_x);
+            if (bottom) least = std::min(least, MinCostBeyond(part.def[2], part.def[3], wy1 + 1 - ay, false) - bonus_x);
+            const double margin = 1e-4 * (1 + std::fabs(v) + upper);
+            if (upper - least < v - margin) continue;
+            ok = false;
+            need_x = std::max(need_x, upper - v + margin + bonus_y);
+            need_y = std::max(need_y, upper - v + margin + bonus_x);
+          }
+        }
+      }
+      if (ok) break;
+      if (stats && attempt == 0) ++stats->widened;
+      // Margins for the worst value seen, and at least twice the last ones (so the loop ends:
+      // at the latest the window is the whole grid, which has nothing outside it).
+      mx = std::max(2 * mx + 1, MarginFor(part.def[0], part.def[1], need_x));
+      my = std::max(2 * my + 1, MarginFor(part.def[2], part.def[3], need_y));
+    }
+    for (size_t k = 0; k < npos; ++k) {
+      ls.score.v[k] += d.v[k];
+      if (px[k] < 0) continue;
+      px[k] += win_x0;
+      py[k] += win_y0;
+    }
+  }
+  return ls;
+}
+
 LevelScores ScoreComponentLevelReference(const DpmModel& model, const FhogPyramid& pyr,
                                          int level, int component, bool naive) {
   const DpmComponent& c = model.components[component];
@@ -186,8 +331,9 @@ Placement PlacementAt(const DpmModel& model, const FhogPyramid& pyr, const Level
   p.level = ls.level;
   p.rx = rx;
   p.ry = ry;
-  p.score = ls.score.at(ry, rx);
-  const size_t pos = static_cast<size_t>(ry) * ls.score.cols + rx;
+  VA_CHECK(rx >= ls.x0 && ry >= ls.y0 && rx - ls.x0 < ls.score.cols && ry - ls.y0 < ls.score.rows);
+  p.score = ls.score.at(ry - ls.y0, rx - ls.x0);
+  const size_t pos = static_cast<size_t>(ry - ls.y0) * ls.score.cols + (rx - ls.x0);
   for (size_t i = 0; i < c.parts.size(); ++i) {
     p.px.push_back(ls.part_x[i][pos]);
     p.py.push_back(ls.part_y[i][pos]);

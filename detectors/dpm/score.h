@@ -4,6 +4,7 @@
 #pragma once
 
 #include <array>
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -102,8 +103,10 @@ FhogPyramid BuildDpmPyramid(const cv::Mat& image, const DpmModel& model);
 // sum over parts of the distance-transformed part response at the part's anchor on level
 // l - interval + bias * bias_feature; -infinity where an anchor falls outside the part level.
 // part_x/part_y[i][ry * cols + rx] hold the chosen position of part i (part-level cells).
+// score(ry - y0, rx - x0) is root position (rx, ry): x0 = y0 = 0 except for ScoreLevelWindow.
 struct LevelScores {
   int level = -1, component = -1;
+  int x0 = 0, y0 = 0;
   ScoreMap score;
   std::vector<std::vector<int>> part_x, part_y;
 };
@@ -116,6 +119,27 @@ LevelScores ScoreComponentLevel(const DpmModel& model, const FhogPyramid& pyrami
 // same envelope arithmetic as DistanceTransform. out[i] is for components[i].
 std::vector<LevelScores> ScoreLevel(const DpmModel& model, const FhogPyramid& pyramid, int level,
                                     const std::vector<int>& components);
+
+// ScoreComponentLevel at the root positions of `roots` only (a non-empty rectangle of
+// positions of the level's response grid, rx in [roots.x, roots.x + roots.width), likewise ry):
+// for callers that need a few placements, such as training's latent positives (the placements
+// overlapping a box). Out: x0 = roots.x, y0 = roots.y, a roots.height x roots.width map.
+// Each part's response is computed only on a window of the part level around the rectangle's
+// anchors, and the window is widened until no part position outside it can reach the value
+// found inside: responses outside are at most FilterScoreUpperBound, and the deformation
+// cost of reaching them exceeds that bound less the value found, with a margin for rounding
+// (the window is the whole level at the latest). So every score equals ScoreComponentLevel's
+// bit for bit (filter responses have per-output arithmetic, correlate.cc; the transform's
+// value is the maximum's own expression), and so does the argmax but at exact ties between
+// two part positions, where the lower envelope and the windowed maximum may differ anyway.
+// `stats` (may be null) counts the windows widened.
+struct WindowScoreStats {
+  int64_t parts = 0;       // part transforms computed
+  int64_t widened = 0;     // of them, widened at least once
+  int64_t cells = 0;       // part-response cells computed (all windows, widened ones too)
+};
+LevelScores ScoreLevelWindow(const DpmModel& model, const FhogPyramid& pyramid, int level,
+                             int component, const cv::Rect& roots, WindowScoreStats* stats = nullptr);
 
 // The straightforward reference for the tests: CorrelateNaive (double accumulation) and the
 // full-map DistanceTransform, then the anchors read out. ScoreComponentLevel must agree with
@@ -138,6 +162,7 @@ Box PlacementBox(const FhogLevel& level, int rx, int ry, int rows, int cols, cv:
 
 // The placement of ls.component at root position (rx, ry) of level ls.level, as scored by
 // ScoreLevel: its score, part positions and box (PlacementBox; image = the original size).
+// Requires (rx, ry) inside ls's map (offset by ls.x0, ls.y0).
 Placement PlacementAt(const DpmModel& model, const FhogPyramid& pyramid, const LevelScores& ls, int rx,
                       int ry, cv::Size image);
 

@@ -142,6 +142,39 @@ double SolveSvm(const std::vector<const SvmExample*>& ex, double C,
 
 namespace {
 
+// The bounding rectangle of the root positions of a rows x cols filter on `level` whose
+// placement box (PlacementBox, clipped to `image`) overlaps `box` by at least `overlap`
+// (BoxOverlap); empty if none does. A box overlapping by o covers at least o of the box's
+// width and of its height (intersection >= o x the box's area), which rules out most
+// columns and rows before the exact test.
+cv::Rect OverlappingRoots(const FhogLevel& level, int rows, int cols, cv::Size image, const Box& box,
+                          double overlap) {
+  const int nx = level.map.cols - cols + 1, ny = level.map.rows - rows + 1;
+  if (nx <= 0 || ny <= 0) return {};
+  std::vector<int> xs, ys;
+  for (int rx = 0; rx < nx; ++rx) {
+    const Box b = PlacementBox(level, rx, 0, rows, cols, image);
+    const double iw = std::min(b.xmax, box.xmax) - std::max(b.xmin, box.xmin) + 1;
+    if (iw >= 0.999 * overlap * (box.xmax - box.xmin + 1)) xs.push_back(rx);
+  }
+  for (int ry = 0; ry < ny; ++ry) {
+    const Box b = PlacementBox(level, 0, ry, rows, cols, image);
+    const double ih = std::min(b.ymax, box.ymax) - std::max(b.ymin, box.ymin) + 1;
+    if (ih >= 0.999 * overlap * (box.ymax - box.ymin + 1)) ys.push_back(ry);
+  }
+  int x0 = nx, x1 = -1, y0 = ny, y1 = -1;
+  for (int ry : ys)
+    for (int rx : xs)
+      if (BoxOverlap(PlacementBox(level, rx, ry, rows, cols, image), box) >= overlap) {
+        x0 = std::min(x0, rx);
+        x1 = std::max(x1, rx);
+        y0 = std::min(y0, ry);
+        y1 = std::max(y1, ry);
+      }
+  if (x1 < x0) return {};
+  return {x0, y0, x1 - x0 + 1, y1 - y0 + 1};
+}
+
 struct Trainer {
   const std::vector<DpmTrainImage>& pos;
   const std::vector<DpmTrainImage>& neg;
@@ -387,8 +420,6 @@ struct Trainer {
       const auto& boxes = pos[i].boxes;
       std::vector<Placement> best(boxes.size());
       for (auto& b : best) b.score = -std::numeric_limits<double>::infinity();
-      // All components of a level in one batched pass (ScoreLevel), then visited component
-      // by component, level by level: the order of the strict "better" test below decides ties.
       // Exact pruning: a root placement's box is at most cols x rows cells of cell_size / scale
       // pixels (clipping only shrinks it), so its overlap with a box of area B is at most
       // A_root / B. Levels where A_root < overlap * B for every box cannot hold a valid placement
@@ -413,38 +444,32 @@ struct Trainer {
       }
       po.first_level -= model.interval;
       const FhogPyramid pyr = BuildPyramid(img, po);
-      std::vector<std::vector<LevelScores>> by_level;  // [level - interval][comp]; empty = not scored
-      std::vector<std::vector<char>> scored;
-      for (int l = pyr.interval; l < pyr.num_levels(); ++l) {
-        std::vector<int> comps;
-        std::vector<char> use(nc, 0);
-        for (int comp = 0; comp < nc; ++comp)
-          if (can_overlap(comp, l)) comps.push_back(comp), use[comp] = 1;
-        VA_CHECK(comps.empty() || l - pyr.interval >= po.first_level);
-        std::vector<LevelScores> all(nc);
-        if (!comps.empty()) {
-          std::vector<LevelScores> got = ScoreLevel(model, pyr, l, comps);
-          for (size_t k = 0; k < comps.size(); ++k) all[comps[k]] = std::move(got[k]);
-        }
-        by_level.push_back(std::move(all));
-        scored.push_back(std::move(use));
-      }
-      for (int comp = 0; comp < nc; ++comp)
+      // Only placements overlapping a box by positive_overlap can be chosen: per box, the
+      // rectangle of root positions that do is scored (ScoreLevelWindow: the same scores and
+      // part positions as the whole level's). Visited component by component, level by
+      // level, position by position: the order of the strict "better" test below decides ties.
+      for (int comp = 0; comp < nc; ++comp) {
+        const DpmComponent& c = model.components[comp];
         for (int l = pyr.interval; l < pyr.num_levels(); ++l) {
-          if (!scored[l - pyr.interval][comp]) continue;
-          const LevelScores& ls = by_level[l - pyr.interval][comp];
-          const DpmComponent& c = model.components[comp];
-          for (int ry = 0; ry < ls.score.rows; ++ry)
-            for (int rx = 0; rx < ls.score.cols; ++rx) {
-              const float s = ls.score.at(ry, rx);
-              if (!std::isfinite(s)) continue;
-              const Box rb = PlacementBox(pyr.levels[l], rx, ry, c.root.rows, c.root.cols, img.size());
-              for (size_t j = 0; j < boxes.size(); ++j) {
-                if (!(s > best[j].score) || BoxOverlap(rb, boxes[j]) < opt.positive_overlap) continue;
+          if (!can_overlap(comp, l)) continue;
+          VA_CHECK(l - pyr.interval >= po.first_level);
+          const FhogLevel& rl = pyr.levels[l];
+          for (size_t j = 0; j < boxes.size(); ++j) {
+            const cv::Rect rect = OverlappingRoots(rl, c.root.rows, c.root.cols, img.size(), boxes[j],
+                                                   opt.positive_overlap);
+            if (rect.empty()) continue;
+            const LevelScores ls = ScoreLevelWindow(model, pyr, l, comp, rect);
+            for (int ry = rect.y; ry < rect.y + rect.height; ++ry)
+              for (int rx = rect.x; rx < rect.x + rect.width; ++rx) {
+                const float sc = ls.score.at(ry - rect.y, rx - rect.x);
+                if (!std::isfinite(sc)) continue;
+                const Box rb = PlacementBox(rl, rx, ry, c.root.rows, c.root.cols, img.size());
+                if (!(sc > best[j].score) || BoxOverlap(rb, boxes[j]) < opt.positive_overlap) continue;
                 best[j] = PlacementAt(model, pyr, ls, rx, ry, img.size());
               }
-            }
+          }
         }
+      }
       for (size_t j = 0; j < boxes.size(); ++j) {
         if (best[j].component < 0) continue;
         LatentPositive lp;

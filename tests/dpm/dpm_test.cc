@@ -4,6 +4,7 @@
 #include <unistd.h>
 
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -473,6 +474,78 @@ TEST(DpmScoring, FastPathMatchesReference) {
   cv::Mat small;
   cv::resize(img, small, cv::Size(180, 135), 0, 0, cv::INTER_AREA);
   EXPECT_GT(ExpectFastScoringMatchesReference(m8, small), 1000u);
+}
+
+// ScoreLevelWindow against the whole level's scores (ScoreComponentLevel) on every root level
+// and component, for rectangles of root positions from one position to the whole grid: the
+// same bits (scores, -infinity pattern, part positions). With weak quadratic deformation
+// weights the first window is too small for the bound and must be widened: the test then
+// fails if the widening is skipped (a maximum outside the window is missed).
+void ExpectWindowScoresEqualLevel(const DpmModel& m, const cv::Mat& img, Rng& rng, WindowScoreStats* stats) {
+  const FhogPyramid pyr = BuildDpmPyramid(img, m);
+  for (int l = pyr.interval; l < pyr.num_levels(); ++l)
+    for (int comp = 0; comp < static_cast<int>(m.components.size()); ++comp) {
+      const LevelScores full = ScoreComponentLevel(m, pyr, l, comp);
+      if (full.score.v.empty()) continue;
+      const int nx = full.score.cols, ny = full.score.rows;
+      std::vector<cv::Rect> rects = {{0, 0, nx, ny}, {0, 0, 1, 1}, {nx - 1, ny - 1, 1, 1}};
+      for (int k = 0; k < 6; ++k) {
+        const int x = static_cast<int>(rng.UniformInt(nx)), y = static_cast<int>(rng.UniformInt(ny));
+        rects.push_back({x, y, 1 + static_cast<int>(rng.UniformInt(nx - x)), 1 + static_cast<int>(rng.UniformInt(ny - y))});
+      }
+      for (const cv::Rect& r : rects) {
+        const LevelScores w = ScoreLevelWindow(m, pyr, l, comp, r, stats);
+        ASSERT_EQ(w.x0, r.x);
+        ASSERT_EQ(w.y0, r.y);
+        ASSERT_EQ(w.score.rows, r.height);
+        ASSERT_EQ(w.score.cols, r.width);
+        int bad = 0;
+        for (int ry = r.y; ry < r.y + r.height; ++ry)
+          for (int rx = r.x; rx < r.x + r.width; ++rx) {
+            const size_t i = static_cast<size_t>(ry) * nx + rx;
+            const size_t j = static_cast<size_t>(ry - r.y) * r.width + (rx - r.x);
+            bool same = std::memcmp(&full.score.v[i], &w.score.v[j], sizeof(float)) == 0;
+            for (size_t q = 0; q < full.part_x.size(); ++q)
+              same &= full.part_x[q][i] == w.part_x[q][j] && full.part_y[q][i] == w.part_y[q][j];
+            bad += !same;
+          }
+        EXPECT_EQ(bad, 0) << "level " << l << " component " << comp << " rect " << r;
+        if (r.width > 0 && r.height > 0) {
+          const Placement a = PlacementAt(m, pyr, full, r.x, r.y, img.size());
+          const Placement b = PlacementAt(m, pyr, w, r.x, r.y, img.size());
+          EXPECT_EQ(a.px, b.px);
+          EXPECT_EQ(a.py, b.py);
+        }
+      }
+    }
+}
+
+TEST(DpmScoring, WindowScoresEqualTheLevelsBitForBit) {
+  Rng rng(31);
+  const cv::Mat noise = NoiseImage(rng, 150, 110);
+  WindowScoreStats stiff, weak;
+  ExpectWindowScoresEqualLevel(RandomModel(13, 8), noise, rng, &stiff);
+  // Weak quadratic weights (and a linear term) and mostly negative part weights (responses
+  // far below the bound): the first window is too small and must be widened.
+  DpmModel soft = RandomModel(14, 3);
+  for (DpmComponent& c : soft.components)
+    for (DpmPart& p : c.parts) {
+      p.def = {0.004, 0.002, -0.003, 0.003};
+      for (float& v : p.filter.data) v -= 0.03f;
+    }
+  SyncMirrors(&soft);
+  ExpectWindowScoresEqualLevel(soft, noise, rng, &weak);
+  EXPECT_GT(stiff.parts, 1000);
+  EXPECT_GT(weak.widened, 0) << "the weak model's windows must be widened";
+  std::cerr << "windows: stiff " << stiff.widened << "/" << stiff.parts << " widened, weak " << weak.widened
+            << "/" << weak.parts << "\n";
+  const char* photo = "/usr/share/doc/opencv-doc/examples/data/fruits.jpg";
+  const cv::Mat img = fs::exists(photo) ? cv::imread(photo, cv::IMREAD_COLOR) : cv::Mat();
+  if (img.empty()) GTEST_SKIP() << "noise checked; " << photo << " is absent or unreadable (opencv-doc, scripts/setup.sh)";
+  cv::Mat small;
+  cv::resize(img, small, cv::Size(180, 135), 0, 0, cv::INTER_AREA);
+  ExpectWindowScoresEqualLevel(RandomModel(13, 8), small, rng, nullptr);
+  ExpectWindowScoresEqualLevel(soft, small, rng, nullptr);
 }
 
 // ComponentScoreUpperBound bounds every placement's score (on noise, where FHOG cells reach
