@@ -126,6 +126,28 @@ std::vector<Placement> DetectBaseline(const DpmModel& model, const cv::Mat& imag
 // the median wall ms per call and the median process-CPU ms per call (all threads; on a loaded
 // machine the CPU figure is the stable one). Only the current path at 2 threads writes
 // dpm_detect_ms (the bench.json figure); the others are named by path and thread count.
+// The filter kernel alone: 8 part filters of 6 x 6 cells x 32 channels (CorrelateBatch, two
+// batches of 4) over a 125 x 94-cell map (a 500 x 375 image's finest part level), 1 thread:
+// correlate_gfma_s = multiply-adds per second / 1e9 (the kernel's share of the machine's peak).
+void BM_CorrelateBatch(benchmark::State& state) {
+  Rng rng(3);
+  FhogMap map(94, 125, kFhogChannels + 1);
+  for (float& v : map.data) v = static_cast<float>(rng.Uniform(0, 0.4));
+  std::vector<FhogMap> filters(8, FhogMap(6, 6, kFhogChannels + 1));
+  for (FhogMap& f : filters)
+    for (float& v : f.data) v = static_cast<float>(rng.Uniform(-0.1, 0.1));
+  std::vector<const FhogMap*> fs;
+  for (const FhogMap& f : filters) fs.push_back(&f);
+  std::vector<ScoreMap> out;
+  for (auto _ : state) {
+    CorrelateBatch(map, fs, &out);
+    benchmark::DoNotOptimize(out.data());
+  }
+  const double fma = static_cast<double>(out[0].v.size()) * fs.size() * 6 * 6 * map.channels;
+  state.counters["correlate_gfma_s"] = benchmark::Counter(fma * 1e-9, benchmark::Counter::kIsIterationInvariantRate);
+}
+BENCHMARK(BM_CorrelateBatch)->Unit(benchmark::kMillisecond);
+
 void BM_DpmDetect(benchmark::State& state) {
   const int threads = static_cast<int>(state.range(0));
   const bool fast = state.range(1) == 1;
