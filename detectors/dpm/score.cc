@@ -323,6 +323,37 @@ Box PlacementBox(const FhogLevel& l, int rx, int ry, int rows, int cols, cv::Siz
   return b;
 }
 
+cv::Rect OverlappingRoots(const FhogLevel& level, int rows, int cols, cv::Size image, const Box& box,
+                          double overlap) {
+  const int nx = level.map.cols - cols + 1, ny = level.map.rows - rows + 1;
+  if (nx <= 0 || ny <= 0) return {};
+  // An overlap of o needs an intersection of at least o x the box's area, so at least o of
+  // its width and of its height: that rules out most columns and rows before the exact test
+  // (with a little slack for the rounding of the widths).
+  std::vector<int> xs, ys;
+  for (int rx = 0; rx < nx; ++rx) {
+    const Box b = PlacementBox(level, rx, 0, rows, cols, image);
+    const double iw = std::min(b.xmax, box.xmax) - std::max(b.xmin, box.xmin) + 1;
+    if (iw >= 0.999 * overlap * (box.xmax - box.xmin + 1)) xs.push_back(rx);
+  }
+  for (int ry = 0; ry < ny; ++ry) {
+    const Box b = PlacementBox(level, 0, ry, rows, cols, image);
+    const double ih = std::min(b.ymax, box.ymax) - std::max(b.ymin, box.ymin) + 1;
+    if (ih >= 0.999 * overlap * (box.ymax - box.ymin + 1)) ys.push_back(ry);
+  }
+  int x0 = nx, x1 = -1, y0 = ny, y1 = -1;
+  for (int ry : ys)
+    for (int rx : xs)
+      if (BoxOverlap(PlacementBox(level, rx, ry, rows, cols, image), box) >= overlap) {
+        x0 = std::min(x0, rx);
+        x1 = std::max(x1, rx);
+        y0 = std::min(y0, ry);
+        y1 = std::max(y1, ry);
+      }
+  if (x1 < x0) return {};
+  return {x0, y0, x1 - x0 + 1, y1 - y0 + 1};
+}
+
 Placement PlacementAt(const DpmModel& model, const FhogPyramid& pyr, const LevelScores& ls, int rx,
                       int ry, cv::Size image) {
   const DpmComponent& c = model.components[ls.component];

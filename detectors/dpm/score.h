@@ -160,6 +160,13 @@ struct Placement {
 // The root box of a placement in image pixels, 1-based inclusive, clipped to the image.
 Box PlacementBox(const FhogLevel& level, int rx, int ry, int rows, int cols, cv::Size image);
 
+// The bounding rectangle of the root positions (rx, ry) of a rows x cols filter on `level`
+// whose placement box (PlacementBox, clipped to `image`) overlaps `box` by at least
+// `overlap` (BoxOverlap); empty when none does (or the filter does not fit the level).
+// Every such position lies inside it, and each of its four edges holds one.
+cv::Rect OverlappingRoots(const FhogLevel& level, int rows, int cols, cv::Size image, const Box& box,
+                          double overlap);
+
 // The placement of ls.component at root position (rx, ry) of level ls.level, as scored by
 // ScoreLevel: its score, part positions and box (PlacementBox; image = the original size).
 // Requires (rx, ry) inside ls's map (offset by ls.x0, ls.y0).

@@ -142,39 +142,6 @@ double SolveSvm(const std::vector<const SvmExample*>& ex, double C,
 
 namespace {
 
-// The bounding rectangle of the root positions of a rows x cols filter on `level` whose
-// placement box (PlacementBox, clipped to `image`) overlaps `box` by at least `overlap`
-// (BoxOverlap); empty if none does. A box overlapping by o covers at least o of the box's
-// width and of its height (intersection >= o x the box's area), which rules out most
-// columns and rows before the exact test.
-cv::Rect OverlappingRoots(const FhogLevel& level, int rows, int cols, cv::Size image, const Box& box,
-                          double overlap) {
-  const int nx = level.map.cols - cols + 1, ny = level.map.rows - rows + 1;
-  if (nx <= 0 || ny <= 0) return {};
-  std::vector<int> xs, ys;
-  for (int rx = 0; rx < nx; ++rx) {
-    const Box b = PlacementBox(level, rx, 0, rows, cols, image);
-    const double iw = std::min(b.xmax, box.xmax) - std::max(b.xmin, box.xmin) + 1;
-    if (iw >= 0.999 * overlap * (box.xmax - box.xmin + 1)) xs.push_back(rx);
-  }
-  for (int ry = 0; ry < ny; ++ry) {
-    const Box b = PlacementBox(level, 0, ry, rows, cols, image);
-    const double ih = std::min(b.ymax, box.ymax) - std::max(b.ymin, box.ymin) + 1;
-    if (ih >= 0.999 * overlap * (box.ymax - box.ymin + 1)) ys.push_back(ry);
-  }
-  int x0 = nx, x1 = -1, y0 = ny, y1 = -1;
-  for (int ry : ys)
-    for (int rx : xs)
-      if (BoxOverlap(PlacementBox(level, rx, ry, rows, cols, image), box) >= overlap) {
-        x0 = std::min(x0, rx);
-        x1 = std::max(x1, rx);
-        y0 = std::min(y0, ry);
-        y1 = std::max(y1, ry);
-      }
-  if (x1 < x0) return {};
-  return {x0, y0, x1 - x0 + 1, y1 - y0 + 1};
-}
-
 struct Trainer {
   const std::vector<DpmTrainImage>& pos;
   const std::vector<DpmTrainImage>& neg;
@@ -448,6 +415,20 @@ struct Trainer {
       // rectangle of root positions that do is scored (ScoreLevelWindow: the same scores and
       // part positions as the whole level's). Visited component by component, level by
       // level, position by position: the order of the strict "better" test below decides ties.
+      // The reference (latent_windows = false): whole levels, all components in one pass.
+      std::vector<std::vector<LevelScores>> whole;  // [level - interval][comp]
+      if (!opt.latent_windows)
+        for (int l = pyr.interval; l < pyr.num_levels(); ++l) {
+          std::vector<int> comps;
+          for (int comp = 0; comp < nc; ++comp)
+            if (can_overlap(comp, l)) comps.push_back(comp);
+          std::vector<LevelScores> all(nc);
+          if (!comps.empty()) {
+            std::vector<LevelScores> got = ScoreLevel(model, pyr, l, comps);
+            for (size_t k = 0; k < comps.size(); ++k) all[comps[k]] = std::move(got[k]);
+          }
+          whole.push_back(std::move(all));
+        }
       for (int comp = 0; comp < nc; ++comp) {
         const DpmComponent& c = model.components[comp];
         for (int l = pyr.interval; l < pyr.num_levels(); ++l) {
@@ -458,10 +439,12 @@ struct Trainer {
             const cv::Rect rect = OverlappingRoots(rl, c.root.rows, c.root.cols, img.size(), boxes[j],
                                                    opt.positive_overlap);
             if (rect.empty()) continue;
-            const LevelScores ls = ScoreLevelWindow(model, pyr, l, comp, rect);
+            LevelScores windowed;
+            if (opt.latent_windows) windowed = ScoreLevelWindow(model, pyr, l, comp, rect);
+            const LevelScores& ls = opt.latent_windows ? windowed : whole[l - pyr.interval][comp];
             for (int ry = rect.y; ry < rect.y + rect.height; ++ry)
               for (int rx = rect.x; rx < rect.x + rect.width; ++rx) {
-                const float sc = ls.score.at(ry - rect.y, rx - rect.x);
+                const float sc = ls.score.at(ry - ls.y0, rx - ls.x0);
                 if (!std::isfinite(sc)) continue;
                 const Box rb = PlacementBox(rl, rx, ry, c.root.rows, c.root.cols, img.size());
                 if (!(sc > best[j].score) || BoxOverlap(rb, boxes[j]) < opt.positive_overlap) continue;

@@ -70,6 +70,11 @@ struct DpmTrainOptions {
   // pyramid_cache_megabytes. Never changes the model, only how often a pyramid is built.
   int pyramid_cache_megabytes = 4096;
   FhogPyramidCache* negative_pyramids = nullptr;
+  // The latent positives (step a) score only the root positions that overlap a box by
+  // positive_overlap, each part on a window of its level (ScoreLevelWindow). false: every
+  // position of every level is scored (ScoreLevel), the reference the tests compare with.
+  // Never changes the model (but at exact ties of two part positions), only its speed.
+  bool latent_windows = true;
 
   // Takes components, parts, cell_size, interval, C, latent_iterations, mining_rounds,
   // cache_megabytes, positive_overlap, bbox_prediction; the rest keeps the defaults above.

@@ -548,6 +548,43 @@ TEST(DpmScoring, WindowScoresEqualTheLevelsBitForBit) {
   ExpectWindowScoresEqualLevel(soft, small, rng, nullptr);
 }
 
+// OverlappingRoots against every position: the rectangle bounds exactly the positions whose
+// clipped placement box overlaps the box by the threshold, at every level (root filters
+// smaller and larger than the box, boxes at the image border and beyond the padding).
+TEST(DpmScoring, OverlappingRootsBoundsEveryOverlappingPosition) {
+  Rng rng(41);
+  DpmModel m = RandomModel(15, 0);
+  const cv::Mat img = NoiseImage(rng, 200, 150);
+  const FhogPyramid pyr = BuildDpmPyramid(img, m);
+  int nonempty = 0;
+  for (int trial = 0; trial < 40; ++trial) {
+    Box b;
+    b.xmin = 1 + rng.UniformInt(150);
+    b.ymin = 1 + rng.UniformInt(110);
+    b.xmax = std::min(200.0, b.xmin + 10 + rng.UniformInt(150));
+    b.ymax = std::min(150.0, b.ymin + 10 + rng.UniformInt(110));
+    const double o = trial % 2 ? 0.7 : 0.5;
+    for (int l = pyr.interval; l < pyr.num_levels(); ++l)
+      for (const DpmComponent& c : m.components) {
+        const FhogLevel& lv = pyr.levels[l];
+        const cv::Rect r = OverlappingRoots(lv, c.root.rows, c.root.cols, img.size(), b, o);
+        int x0 = 1 << 30, y0 = 1 << 30, x1 = -1, y1 = -1;
+        for (int ry = 0; ry + c.root.rows <= lv.map.rows; ++ry)
+          for (int rx = 0; rx + c.root.cols <= lv.map.cols; ++rx)
+            if (BoxOverlap(PlacementBox(lv, rx, ry, c.root.rows, c.root.cols, img.size()), b) >= o) {
+              x0 = std::min(x0, rx), x1 = std::max(x1, rx), y0 = std::min(y0, ry), y1 = std::max(y1, ry);
+            }
+        if (x1 < 0) {
+          EXPECT_TRUE(r.empty()) << "level " << l;
+          continue;
+        }
+        ++nonempty;
+        EXPECT_EQ(r, cv::Rect(x0, y0, x1 - x0 + 1, y1 - y0 + 1)) << "level " << l;
+      }
+  }
+  EXPECT_GT(nonempty, 40);
+}
+
 // ComponentScoreUpperBound bounds every placement's score (on noise, where FHOG cells reach
 // all kinds of values, and with the padding's truncation channel), and a component whose bound
 // is below the threshold is skipped without changing what the others place.
@@ -846,6 +883,36 @@ std::vector<DpmTrainImage> TrainImages(const VocDataset& ds, size_t limit) {
     out.push_back(std::move(im));
   }
   return out;
+}
+
+// The latent positives' windows (DpmTrainOptions::latent_windows) against whole levels on
+// photographs with one to four cars each (viewbench-multi): the same model, byte for byte,
+// through the root and the part iterations and the box regression (which scores the
+// positives once more).
+TEST(DpmViewbench, LatentWindowsTrainTheModelOfWholeLevels) {
+  const fs::path root = fs::path(VIEWAUG_SHARED_DIR) / "benchmarks" / "viewbench-multi";
+  if (!fs::exists(root / "ImageSets" / "Main" / "train.txt"))
+    GTEST_SKIP() << "viewbench-multi not installed at " << root;
+  std::vector<DpmTrainImage> pos = TrainImages(LoadVocDataset(root, "train"), 40);
+  pos.erase(std::remove_if(pos.begin(), pos.end(), [](const DpmTrainImage& im) { return im.boxes.empty(); }), pos.end());
+  size_t boxes = 0;
+  for (const auto& im : pos) boxes += im.boxes.size();
+  ASSERT_GT(boxes, pos.size()) << "some photographs have several cars";
+  const std::vector<DpmTrainImage> neg = TrainImages(LoadVocDataset(root, "train_neg"), 12);
+  DpmTrainOptions o;
+  o.components = 2;
+  o.parts = 4;
+  o.root_iterations = 1;
+  o.latent_iterations = 1;
+  o.mining_rounds = 1;
+  o.quiet = true;
+  o.latent_windows = false;
+  DpmTrainReport whole_rep, window_rep;
+  const std::string whole = SerializeDpmModel(TrainDpm(pos, neg, o, "car", &whole_rep));
+  o.latent_windows = true;
+  EXPECT_EQ(SerializeDpmModel(TrainDpm(pos, neg, o, "car", &window_rep)), whole);
+  EXPECT_EQ(window_rep.positives_used_last, whole_rep.positives_used_last);
+  EXPECT_GT(whole_rep.positives_used_last, static_cast<int>(pos.size()));
 }
 
 TEST(DpmViewbench, MixtureTrainedOnSideViewsDetectsCars) {
