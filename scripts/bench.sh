@@ -68,7 +68,9 @@ PY
   t1=$(date +%s.%N)
   python3 -c "import sys; print('{\"benchmarks\": [{\"name\": \"$figure\", \"$figure\": %.2f}]}' % ((float(sys.argv[2]) - float(sys.argv[1])) / 60))" \
     "$t0" "$t1" > "$raw/zz_$figure.json"
+  # Kept beside bench.json: the table, and where the minutes went (every stage, model and step).
   cp "$work/out/experiment/results.json" "$root/$figure.results.json" 2>/dev/null || true
+  cp "$work/out/experiment/timing.json" "$root/$figure.timing.json" 2>/dev/null || true
   isa=$("$build/apps/viewaug/viewaug" --version | sed -n 's/^isa //p')
   echo "{\"benchmarks\": [], \"context\": {\"isa\": \"$isa\"}}" > "$raw/zz_${figure}_isa.json"
   rm -rf "$work"
