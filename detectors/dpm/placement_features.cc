@@ -49,12 +49,14 @@ void BlockToComponent(const std::vector<float>& block, DpmComponent* c) {
 
 FhogMap CropFhog(const FhogMap& map, int r0, int c0, int rows, int cols) {
   FhogMap out(rows, cols, map.channels);
-  for (int r = 0; r < rows; ++r)
-    for (int c = 0; c < cols; ++c) {
-      const int mr = r0 + r, mc = c0 + c;
-      if (mr < 0 || mc < 0 || mr >= map.rows || mc >= map.cols) continue;
-      std::copy(map.cell(mr, mc), map.cell(mr, mc) + map.channels, out.cell(r, c));
-    }
+  // Per row, the cells inside the map are contiguous in both: one copy (the rest stays zero).
+  const int lo = std::max(0, -c0), hi = std::min(cols, map.cols - c0);
+  if (hi <= lo) return out;
+  for (int r = 0; r < rows; ++r) {
+    const int mr = r0 + r;
+    if (mr < 0 || mr >= map.rows) continue;
+    std::copy(map.cell(mr, c0 + lo), map.cell(mr, c0 + hi), out.cell(r, lo));
+  }
   return out;
 }
 

@@ -125,16 +125,6 @@ LevelScores ScoreComponentLevel(const DpmModel& model, const FhogPyramid& pyr, i
 
 namespace {
 
-// Cells [r0, r0 + rows) x [c0, c0 + cols) of `map`, all inside it (CropFhog without the
-// per-cell bounds test: whole rows are contiguous).
-FhogMap CropInside(const FhogMap& map, int r0, int c0, int rows, int cols) {
-  VA_CHECK(r0 >= 0 && c0 >= 0 && r0 + rows <= map.rows && c0 + cols <= map.cols);
-  FhogMap out(rows, cols, map.channels);
-  const size_t n = static_cast<size_t>(cols) * map.channels;
-  for (int r = 0; r < rows; ++r) std::copy(map.cell(r0 + r, c0), map.cell(r0 + r, c0) + n, out.cell(r, 0));
-  return out;
-}
-
 // min over real t <= T (le) or t >= T (!le) of a t + b t^2 (b > 0): a lower bound of the cost
 // of every integer displacement on that side.
 double MinCostBeyond(double a, double b, double T, bool le) {
@@ -169,7 +159,7 @@ LevelScores ScoreLevelWindow(const DpmModel& model, const FhogPyramid& pyr, int 
   ls.x0 = roots.x;
   ls.y0 = roots.y;
   {
-    const FhogMap crop = CropInside(rl.map, roots.y, roots.x, roots.height + c.root.rows - 1,
+    const FhogMap crop = CropFhog(rl.map, roots.y, roots.x, roots.height + c.root.rows - 1,
                                     roots.width + c.root.cols - 1);
     std::vector<ScoreMap> resp;
     CorrelateBatch(crop, {&c.root}, &resp);
@@ -217,7 +207,7 @@ LevelScores ScoreLevelWindow(const DpmModel& model, const FhogPyramid& pyr, int 
       win_y0 = wy0;
       ScoreMap resp;
       {
-        const FhogMap crop = CropInside(pl.map, wy0, wx0, wy1 - wy0 + part.filter.rows,
+        const FhogMap crop = CropFhog(pl.map, wy0, wx0, wy1 - wy0 + part.filter.rows,
                                         wx1 - wx0 + part.filter.cols);
         std::vector<ScoreMap> r;
         CorrelateBatch(crop, {&part.filter}, &r);
