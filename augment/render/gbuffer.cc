@@ -352,6 +352,61 @@ cv::Rect RenderRegion(const RenderScene& scene, const Camera& camera, const Rend
     }
   }
 
+  // Finer, where a pass over the triangles is cheap next to the region's rays: the 4 x 4 packets
+  // that some triangle's screen box (grown by a pixel) touches. A ray that hits a triangle passes
+  // through its projection, so the packets outside every box hit nothing: the same bytes, and a
+  // car in a 512 x 512 view covers a tenth of it. Empty: the box test alone (a vertex behind the
+  // camera, or too few pixels per triangle).
+  std::vector<uint8_t> reach;
+  const int gx0 = written.x / 4, gy0 = written.y / 4;
+  const int gw = (written.x + written.width + 3) / 4 - gx0, gh = (written.y + written.height + 3) / 4 - gy0;
+  if (cull && static_cast<int64_t>(written.area()) >= scene.num_triangles()) {
+    const Eigen::Matrix3d R = camera.R;
+    const Eigen::Vector3d t = camera.t;
+    const double zmin = 1e-3 * std::max(static_cast<double>(wb.Size().norm()), 1e-6);
+    // Box corners of each triangle over the packet grid, as a 2-D difference array.
+    std::vector<int> diff(static_cast<size_t>(gw + 1) * (gh + 1), 0);
+    bool bounded = true;
+    scene.ForEachWorldTriangle([&](const Eigen::Vector3f& a, const Eigen::Vector3f& b, const Eigen::Vector3f& cc) {
+      if (!bounded) return;
+      double u0 = kInf, u1 = -kInf, v0 = kInf, v1 = -kInf;
+      for (const Eigen::Vector3f* pv : {&a, &b, &cc}) {
+        const Eigen::Vector3d pc = R * pv->cast<double>() + t;
+        if (!(pc.z() > zmin)) {
+          bounded = false;  // its projection is unbounded
+          return;
+        }
+        const double u = camera.fx * pc.x() / pc.z() + camera.cx, v = camera.fy * pc.y() / pc.z() + camera.cy;
+        u0 = std::min(u0, u), u1 = std::max(u1, u), v0 = std::min(v0, v), v1 = std::max(v1, v);
+      }
+      // Packet (bx, by) holds the rays of pixels [4 bx, 4 bx + 4): it meets [u0 - 1, u1 + 1]
+      // when 4 bx + 4 > u0 - 1 and 4 bx <= u1 + 1.
+      const double lim = 1e8;
+      const int bx0 = std::max(0, static_cast<int>(std::floor(std::clamp((u0 - 1) / 4, -lim, lim))) - gx0);
+      const int bx1 = std::min(gw - 1, static_cast<int>(std::floor(std::clamp((u1 + 1) / 4, -lim, lim))) - gx0);
+      const int by0 = std::max(0, static_cast<int>(std::floor(std::clamp((v0 - 1) / 4, -lim, lim))) - gy0);
+      const int by1 = std::min(gh - 1, static_cast<int>(std::floor(std::clamp((v1 + 1) / 4, -lim, lim))) - gy0);
+      if (bx0 > bx1 || by0 > by1) return;  // not over the region
+      const size_t s = static_cast<size_t>(gw) + 1;
+      ++diff[by0 * s + bx0];
+      --diff[by0 * s + bx1 + 1];
+      --diff[(by1 + 1) * s + bx0];
+      ++diff[(by1 + 1) * s + bx1 + 1];
+    });
+    if (bounded) {
+      reach.assign(static_cast<size_t>(gw) * gh, 0);
+      const size_t s = static_cast<size_t>(gw) + 1;
+      for (int y = 0; y < gh; ++y)
+        for (int x = 0; x < gw; ++x) {
+          int& d = diff[y * s + x];
+          if (x > 0) d += diff[y * s + x - 1];
+          if (y > 0) d += diff[(y - 1) * s + x];
+          if (x > 0 && y > 0) d -= diff[(y - 1) * s + x - 1];
+          reach[static_cast<size_t>(y) * gw + x] = d > 0;
+        }
+    }
+  }
+
   // The planes' pixels by index y * w + x (continuous: checked below): Mat::at reloads
   // each plane's data and step for every write (its stores may alias them), which with the
   // per-pixel seeding of an unused Rng was a third of a 512 x 512 G-buffer's time.
@@ -398,29 +453,52 @@ cv::Rect RenderRegion(const RenderScene& scene, const Camera& camera, const Rend
       const int x1 = std::min(w, x0 + kTile), y1 = std::min(h, y0 + kTile);
       for (int by = y0; by < y1; by += 4)
       for (int bx = x0; bx < x1; bx += 4) {
+        // A packet whose rays all pass outside the scene's screen bounds hits nothing; without a
+        // background sphere or ground, nothing else is traced for it, nor reads its directions
+        // (a supersampled pixel's shading traces its own sub-pixel rays, which miss too).
+        const bool skip = cull && (bx + 4 <= cull_x0 || bx >= cull_x1 || by + 4 <= cull_y0 || by >= cull_y1 ||
+                                   (!reach.empty() && !reach[static_cast<size_t>(by / 4 - gy0) * gw + bx / 4 - gx0]));
+        if (skip) {
+          // What the loop below writes for a miss that traces nothing further: each plane's
+          // "nothing hit" value (radiance, alpha and shadow 0, shaded or not), in one pass.
+          const float nan = std::numeric_limits<float>::quiet_NaN();
+          const int xe = std::min(x1, bx + 4);
+          for (int y = by; y < std::min(y1, by + 4); ++y) {
+            const uint64_t a = static_cast<uint64_t>(y) * w + bx, b = static_cast<uint64_t>(y) * w + xe;
+            std::fill(q.mask + a, q.mask + b, uint8_t{0});
+            if (with_geometry) {
+              if (q.kd) std::fill(q.kd + a, q.kd + b, cv::Vec3f(0, 0, 0));
+              if (q.ks) std::fill(q.ks + a, q.ks + b, cv::Vec3f(0, 0, 0));
+              if (q.ns) std::fill(q.ns + a, q.ns + b, 0.0f);
+              if (q.material) std::fill(q.material + a, q.material + b, -1);
+              if (q.part) std::fill(q.part + a, q.part + b, -1);
+              if (q.triangle) std::fill(q.triangle + a, q.triangle + b, -1);
+              if (q.position) std::fill(q.position + a, q.position + b, cv::Vec3f(nan, nan, nan));
+              if (q.normal) std::fill(q.normal + a, q.normal + b, cv::Vec3f(0, 0, 0));
+              if (q.normal_view) std::fill(q.normal_view + a, q.normal_view + b, cv::Vec3f(0, 0, 0));
+              if (q.depth) std::fill(q.depth + a, q.depth + b, kInf);
+            }
+            if (q.radiance) std::fill(q.radiance + a, q.radiance + b, cv::Vec3f(0, 0, 0));
+            if (q.alpha) std::fill(q.alpha + a, q.alpha + b, 0.0f);
+            if (q.shadow) std::fill(q.shadow + a, q.shadow + b, 0.0f);
+          }
+          continue;
+        }
         // Pixel centre rays of a 4 x 4 block as one coherent packet.
         constexpr int kP = RenderScene::kPacket;
         V3 orgs[kP], dirs[kP];
         SurfaceHit hits[kP];
         bool found[kP];
         int px[kP], py[kP], np = 0;
-        // A packet whose rays all pass outside the scene's screen bounds hits nothing; without a
-        // background sphere or ground, nothing else is traced for it, nor reads its directions
-        // (a supersampled pixel's shading traces its own sub-pixel rays, which miss too).
-        const bool skip = cull && (bx + 4 <= cull_x0 || bx >= cull_x1 || by + 4 <= cull_y0 || by >= cull_y1);
         for (int y = by; y < std::min(y1, by + 4); ++y)
           for (int x = bx; x < std::min(x1, bx + 4); ++x) {
             px[np] = x;
             py[np] = y;
             orgs[np] = c.eye;
-            dirs[np] = skip ? V3::Zero() : ray_dir(x + 0.5f, y + 0.5f);
+            dirs[np] = ray_dir(x + 0.5f, y + 0.5f);
             ++np;
           }
-        if (skip) {
-          for (int k = 0; k < np; ++k) found[k] = false;
-        } else {
-          scene.IntersectPacket(np, orgs, dirs, 0.0f, kInf, true, hits, found);
-        }
+        scene.IntersectPacket(np, orgs, dirs, 0.0f, kInf, true, hits, found);
         for (int k = 0; k < np; ++k) {
           const int x = px[k], y = py[k];
           const uint64_t pixel = static_cast<uint64_t>(y) * w + x;

@@ -236,6 +236,20 @@ BoundingBox RenderScene::PartWorldBounds(int part) const {
   return impl_->part_bounds[part];
 }
 
+void RenderScene::ForEachWorldTriangle(
+    const std::function<void(const Eigen::Vector3f&, const Eigen::Vector3f&, const Eigen::Vector3f&)>& f) const {
+  const Impl& m = *impl_;
+  std::vector<Eigen::Vector3f> world(m.mesh.positions.size());  // this part's vertices, transformed once
+  for (int p = 0; p < m.num_parts; ++p) {
+    for (int i : m.part_vertices[p]) world[i] = (m.xfm[p] * m.mesh.positions[i].homogeneous()).head<3>();
+    for (int t : m.part_triangles[p]) {
+      const Eigen::Vector3i& v = m.mesh.triangles[t];
+      f(world[v[0]], world[v[1]], world[v[2]]);
+    }
+  }
+}
+
+int RenderScene::num_triangles() const { return static_cast<int>(impl_->mesh.triangles.size()); }
 
 namespace {
 void InitRay(RTCRay& r, const Eigen::Vector3f& org, const Eigen::Vector3f& dir, float tnear,

@@ -8,6 +8,7 @@
 // the scene then throws LogicError from the call that raised it.
 #pragma once
 
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -68,6 +69,11 @@ class RenderScene {
   // without vertices. Requires 0 <= part < num_parts().
   BoundingBox PartWorldBounds(int part) const;
 
+  // Calls f(a, b, c) with the world-space vertices (its part's transform applied) of every
+  // triangle, part by part. Thread-safe.
+  void ForEachWorldTriangle(
+      const std::function<void(const Eigen::Vector3f&, const Eigen::Vector3f&, const Eigen::Vector3f&)>& f) const;
+  int num_triangles() const;
   // Closest hit along org + t dir, t in (tnear, tfar). dir must be unit. Thread-safe.
   bool Intersect(const Eigen::Vector3f& org, const Eigen::Vector3f& dir, float tnear, float tfar,
                  SurfaceHit* hit) const;

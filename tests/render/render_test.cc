@@ -18,6 +18,7 @@
 #include "core/camera.h"
 #include "core/error.h"
 #include "core/parallel.h"
+#include "core/rng.h"
 #include "tests/render/test_meshes.h"
 
 namespace viewaug {
@@ -625,6 +626,53 @@ TEST(RenderDeterminism, CullingPacketsOffTheSceneChangesNothing) {
     const int covered = cv::countNonZero(a.mask);
     EXPECT_GT(covered, 300);
     EXPECT_LT(covered, a.mask.total() - 300);  // the scene does not fill the image: some packets are culled
+  }
+}
+
+// The finer culling (packets outside every triangle's screen box are not traced) changes no
+// byte of any plane: a scene of scattered quads a pixel or two wide, in two parts, one of them
+// moved, rendered with every plane, shaded or not, supersampled or not, against the same scene
+// plus a quad behind the camera (which turns every culling off).
+TEST(RenderDeterminism, TriangleFootprintCullingChangesNoPlane) {
+  const Eigen::Vector3d target(0, 0, 0.2);
+  const Camera cam = CameraFromView({35, 25, 3, 45, 5, 0, 0}, target, 96, 72);
+  auto scene_mesh = [&](bool behind) {
+    Mesh m;
+    m.source = "scattered quads";
+    AddBox(&m, V3(0.2f, 0.0f, 0.1f), V3(0.4f, 0.2f, 0.3f), 1, 0);
+    Rng rng(11);
+    for (int i = 0; i < 150; ++i) {
+      const V3 o(static_cast<float>(rng.Uniform(-0.9, 0.9)), static_cast<float>(rng.Uniform(-0.9, 0.9)),
+                 static_cast<float>(rng.Uniform(0, 0.6)));
+      const float e = static_cast<float>(rng.Uniform(0.002, 0.03));  // about 0.1 to 2 pixels
+      AddQuad(&m, o, o + V3(e, 0, 0), o + V3(e, 0, e), o + V3(0, 0, e), i % 3, i % 2);
+    }
+    if (behind) {
+      // In part 0, which stays in place: 3 x the camera's distance behind it.
+      const V3 b = (cam.Center() + 3.0 * (cam.Center() - target)).cast<float>();
+      AddQuad(&m, b, b + V3(0.01f, 0, 0), b + V3(0.01f, 0.01f, 0), b + V3(0, 0.01f, 0), 0, 0);
+    }
+    for (auto& mat : m.materials) mat.kd = V3(0.7f, 0.5f, 0.3f);
+    return m;
+  };
+  RenderScene culled(scene_mesh(false)), whole(scene_mesh(true));
+  SceneTransforms t;
+  t.parts.assign(2, Eigen::Matrix4d::Identity());
+  t.parts[1](0, 3) = 0.05;  // part 1 moved: the footprint must follow the part transforms
+  t.parts[1](2, 3) = 0.1;
+  culled.SetTransforms(t);
+  whole.SetTransforms(t);
+  const EnvironmentLight env = TestSky();
+  for (const int mode : {0, 1, 2}) {
+    RenderOptions o = Shaded(0);  // no AO: its ray offsets scale with the scene's size
+    o.supersample = mode == 1 ? 2 : 1;
+    o.shade = mode != 2;
+    const GBuffer a = Render(culled, cam, o, env), b = Render(whole, cam, o, env);
+    SCOPED_TRACE(::testing::Message() << "mode " << mode);
+    ExpectIdentical(a, b);
+    const int covered = cv::countNonZero(a.mask);
+    EXPECT_GT(covered, 150);
+    EXPECT_LT(covered, a.mask.total() / 4);  // most packets are culled
   }
 }
 
