@@ -44,7 +44,8 @@ done
 # Whole-loop figures (build-db + experiment from scratch, tens of minutes each): only when asked,
 # BENCH_EXPERIMENTS=multi (viewbench-multi: experiment_multi_min) and/or cars (viewbench-cars:
 # experiment_cars_min), comma-separated. Each runs in a fresh temporary output folder.
-for exp in ${BENCH_EXPERIMENTS//,/ }; do
+exps=${BENCH_EXPERIMENTS:-}
+for exp in ${exps//,/ }; do
   case $exp in
     multi) manifest=$root/datasets_manifest/examples/viewbench-multi.json; figure=experiment_multi_min ;;
     cars) manifest=$root/datasets_manifest/examples/viewbench-cars.json; figure=experiment_cars_min ;;
@@ -106,14 +107,14 @@ for f in sorted(glob.glob(os.path.join(raw, "*_bench.json")) + glob.glob(os.path
         for k in ("isa", "cpu_model"):
             if k in ctx:
                 figures[k] = ctx[k]
+        for k in ("cpu_avx512", "cpu_avx2"):
+            if k in ctx:
+                figures[k] = int(ctx[k])
 if "cpu_model" not in figures:  # whole-loop figures only: the CPU from /proc/cpuinfo
     for line in open("/proc/cpuinfo"):
         if line.startswith("model name"):
             figures["cpu_model"] = line.split(":", 1)[1].strip()
             break
-        for k in ("cpu_avx512", "cpu_avx2"):
-            if k in ctx:
-                figures[k] = int(ctx[k])
 json.dump(dict(sorted(figures.items())), open(out, "w"), indent=2)
 print(f"[bench] wrote {out} ({len(figures)} figures)", file=sys.stderr)
 PY
