@@ -451,151 +451,160 @@ cv::Rect RenderRegion(const RenderScene& scene, const Camera& camera, const Rend
       const int x0 = (tx0 + static_cast<int>(tile % tiles_x)) * kTile;
       const int y0 = (ty0 + static_cast<int>(tile / tiles_x)) * kTile;
       const int x1 = std::min(w, x0 + kTile), y1 = std::min(h, y0 + kTile);
-      for (int by = y0; by < y1; by += 4)
-      for (int bx = x0; bx < x1; bx += 4) {
-        // A packet whose rays all pass outside the scene's screen bounds hits nothing; without a
-        // background sphere or ground, nothing else is traced for it, nor reads its directions
-        // (a supersampled pixel's shading traces its own sub-pixel rays, which miss too).
-        const bool skip = cull && (bx + 4 <= cull_x0 || bx >= cull_x1 || by + 4 <= cull_y0 || by >= cull_y1 ||
-                                   (!reach.empty() && !reach[static_cast<size_t>(by / 4 - gy0) * gw + bx / 4 - gx0]));
-        if (skip) {
-          // What the loop below writes for a miss that traces nothing further: each plane's
-          // "nothing hit" value (radiance, alpha and shadow 0, shaded or not), in one pass.
-          const float nan = std::numeric_limits<float>::quiet_NaN();
-          const int xe = std::min(x1, bx + 4);
-          for (int y = by; y < std::min(y1, by + 4); ++y) {
-            const uint64_t a = static_cast<uint64_t>(y) * w + bx, b = static_cast<uint64_t>(y) * w + xe;
-            std::fill(q.mask + a, q.mask + b, uint8_t{0});
-            if (with_geometry) {
-              if (q.kd) std::fill(q.kd + a, q.kd + b, cv::Vec3f(0, 0, 0));
-              if (q.ks) std::fill(q.ks + a, q.ks + b, cv::Vec3f(0, 0, 0));
-              if (q.ns) std::fill(q.ns + a, q.ns + b, 0.0f);
-              if (q.material) std::fill(q.material + a, q.material + b, -1);
-              if (q.part) std::fill(q.part + a, q.part + b, -1);
-              if (q.triangle) std::fill(q.triangle + a, q.triangle + b, -1);
-              if (q.position) std::fill(q.position + a, q.position + b, cv::Vec3f(nan, nan, nan));
-              if (q.normal) std::fill(q.normal + a, q.normal + b, cv::Vec3f(0, 0, 0));
-              if (q.normal_view) std::fill(q.normal_view + a, q.normal_view + b, cv::Vec3f(0, 0, 0));
-              if (q.depth) std::fill(q.depth + a, q.depth + b, kInf);
-            }
-            if (q.radiance) std::fill(q.radiance + a, q.radiance + b, cv::Vec3f(0, 0, 0));
-            if (q.alpha) std::fill(q.alpha + a, q.alpha + b, 0.0f);
-            if (q.shadow) std::fill(q.shadow + a, q.shadow + b, 0.0f);
-          }
-          continue;
-        }
-        // Pixel centre rays of a 4 x 4 block as one coherent packet.
-        constexpr int kP = RenderScene::kPacket;
-        V3 orgs[kP], dirs[kP];
-        SurfaceHit hits[kP];
-        bool found[kP];
-        int px[kP], py[kP], np = 0;
-        for (int y = by; y < std::min(y1, by + 4); ++y)
-          for (int x = bx; x < std::min(x1, bx + 4); ++x) {
-            px[np] = x;
-            py[np] = y;
-            orgs[np] = c.eye;
-            dirs[np] = ray_dir(x + 0.5f, y + 0.5f);
-            ++np;
-          }
-        scene.IntersectPacket(np, orgs, dirs, 0.0f, kInf, true, hits, found);
-        for (int k = 0; k < np; ++k) {
-          const int x = px[k], y = py[k];
-          const uint64_t pixel = static_cast<uint64_t>(y) * w + x;
-          // Only AO (in shading) draws from it: otherwise it is not seeded at all (same values).
-          if (seeded) rng = Rng(Mix64(seed ^ Mix64(pixel + 0x632be59bd9b4e019ull)));
-          const V3& d = dirs[k];
-          // Geometry of the pixel centre ray. Every plane asked for is written at every pixel here
-          // (the planes are allocated unfilled): the "nothing hit" values unless something is.
-          const SurfaceHit& hit = hits[k];
-          V3 p = V3::Zero(), n = V3::Zero();  // read only where defined (quiets -Wmaybe-uninitialized)
-          bool defined = false;
-          q.mask[pixel] = found[k] ? 1 : 0;
-          if (!with_geometry) {
-            defined = found[k] || (bg_sphere && [&] {
-                        float tb;
-                        return HitBackground(c, c.eye, d, &tb);
-                      }());
-          } else {
-            cv::Vec3f kd(0, 0, 0), ks(0, 0, 0);
-            float ns = 0;
-            int material = -1, part = -1, triangle = -1;
-            if (found[k]) {
-              if (with_surface) {
-                // The texture lookup only when Kd is asked for (its cost is the sampling).
-                const Surface s = SurfaceOf(c, hit, q.kd != nullptr);
-                kd = cv::Vec3f(s.kd.x(), s.kd.y(), s.kd.z());
-                ks = cv::Vec3f(s.ks.x(), s.ks.y(), s.ks.z());
-                ns = s.ns;
-                material = s.material;
+      // A packet whose rays all pass outside the scene's screen bounds hits nothing; without a
+      // background sphere or ground, nothing else is traced for it, nor reads its directions
+      // (a supersampled pixel's shading traces its own sub-pixel rays, which miss too).
+      auto skipped = [&](int bx, int by) {
+        return cull && (bx + 4 <= cull_x0 || bx >= cull_x1 || by + 4 <= cull_y0 || by >= cull_y1 ||
+                        (!reach.empty() && !reach[static_cast<size_t>(by / 4 - gy0) * gw + bx / 4 - gx0]));
+      };
+      for (int by = y0; by < y1; by += 4) {
+        int filled_to = x0;  // this packet row's skipped pixels below filled_to are written
+        for (int bx = x0; bx < x1; bx += 4) {
+          if (skipped(bx, by)) {
+            if (bx < filled_to) continue;
+            // What the loop below writes for a miss that traces nothing further: each plane's
+            // "nothing hit" value (radiance, alpha and shadow 0, shaded or not), for the run of
+            // skipped packets from here (a fill per plane and row, not per packet).
+            int xe = bx + 4;
+            while (xe < x1 && skipped(xe, by)) xe += 4;
+            xe = std::min(x1, xe);
+            filled_to = xe;
+            const float nan = std::numeric_limits<float>::quiet_NaN();
+            for (int y = by; y < std::min(y1, by + 4); ++y) {
+              const uint64_t a = static_cast<uint64_t>(y) * w + bx, b = static_cast<uint64_t>(y) * w + xe;
+              std::fill(q.mask + a, q.mask + b, uint8_t{0});
+              if (with_geometry) {
+                if (q.kd) std::fill(q.kd + a, q.kd + b, cv::Vec3f(0, 0, 0));
+                if (q.ks) std::fill(q.ks + a, q.ks + b, cv::Vec3f(0, 0, 0));
+                if (q.ns) std::fill(q.ns + a, q.ns + b, 0.0f);
+                if (q.material) std::fill(q.material + a, q.material + b, -1);
+                if (q.part) std::fill(q.part + a, q.part + b, -1);
+                if (q.triangle) std::fill(q.triangle + a, q.triangle + b, -1);
+                if (q.position) std::fill(q.position + a, q.position + b, cv::Vec3f(nan, nan, nan));
+                if (q.normal) std::fill(q.normal + a, q.normal + b, cv::Vec3f(0, 0, 0));
+                if (q.normal_view) std::fill(q.normal_view + a, q.normal_view + b, cv::Vec3f(0, 0, 0));
+                if (q.depth) std::fill(q.depth + a, q.depth + b, kInf);
               }
-              p = hit.position;
-              n = hit.shading_normal;
-              if (n.dot(d) > 0) n = -n;
-              part = hit.part;
-              triangle = hit.triangle;
-              defined = true;
+              if (q.radiance) std::fill(q.radiance + a, q.radiance + b, cv::Vec3f(0, 0, 0));
+              if (q.alpha) std::fill(q.alpha + a, q.alpha + b, 0.0f);
+              if (q.shadow) std::fill(q.shadow + a, q.shadow + b, 0.0f);
+            }
+            continue;
+          }
+          // Pixel centre rays of a 4 x 4 block as one coherent packet.
+          constexpr int kP = RenderScene::kPacket;
+          V3 orgs[kP], dirs[kP];
+          SurfaceHit hits[kP];
+          bool found[kP];
+          int px[kP], py[kP], np = 0;
+          for (int y = by; y < std::min(y1, by + 4); ++y)
+            for (int x = bx; x < std::min(x1, bx + 4); ++x) {
+              px[np] = x;
+              py[np] = y;
+              orgs[np] = c.eye;
+              dirs[np] = ray_dir(x + 0.5f, y + 0.5f);
+              ++np;
+            }
+          scene.IntersectPacket(np, orgs, dirs, 0.0f, kInf, true, hits, found);
+          for (int k = 0; k < np; ++k) {
+            const int x = px[k], y = py[k];
+            const uint64_t pixel = static_cast<uint64_t>(y) * w + x;
+            // Only AO (in shading) draws from it: otherwise it is not seeded at all (same values).
+            if (seeded) rng = Rng(Mix64(seed ^ Mix64(pixel + 0x632be59bd9b4e019ull)));
+            const V3& d = dirs[k];
+            // Geometry of the pixel centre ray. Every plane asked for is written at every pixel here
+            // (the planes are allocated unfilled): the "nothing hit" values unless something is.
+            const SurfaceHit& hit = hits[k];
+            V3 p = V3::Zero(), n = V3::Zero();  // read only where defined (quiets -Wmaybe-uninitialized)
+            bool defined = false;
+            q.mask[pixel] = found[k] ? 1 : 0;
+            if (!with_geometry) {
+              defined = found[k] || (bg_sphere && [&] {
+                          float tb;
+                          return HitBackground(c, c.eye, d, &tb);
+                        }());
             } else {
-              float tb;
-              if (bg_sphere && HitBackground(c, c.eye, d, &tb)) {
-                p = c.eye + tb * d;
-                n = (c.bg_center - p).normalized();
-                kd = cv::Vec3f(1, 1, 1);
-                ns = 1.0f;
+              cv::Vec3f kd(0, 0, 0), ks(0, 0, 0);
+              float ns = 0;
+              int material = -1, part = -1, triangle = -1;
+              if (found[k]) {
+                if (with_surface) {
+                  // The texture lookup only when Kd is asked for (its cost is the sampling).
+                  const Surface s = SurfaceOf(c, hit, q.kd != nullptr);
+                  kd = cv::Vec3f(s.kd.x(), s.kd.y(), s.kd.z());
+                  ks = cv::Vec3f(s.ks.x(), s.ks.y(), s.ks.z());
+                  ns = s.ns;
+                  material = s.material;
+                }
+                p = hit.position;
+                n = hit.shading_normal;
+                if (n.dot(d) > 0) n = -n;
+                part = hit.part;
+                triangle = hit.triangle;
                 defined = true;
-              }
-            }
-            if (q.kd) q.kd[pixel] = kd;
-            if (q.ks) q.ks[pixel] = ks;
-            if (q.ns) q.ns[pixel] = ns;
-            if (q.material) q.material[pixel] = material;
-            if (q.part) q.part[pixel] = part;
-            if (q.triangle) q.triangle[pixel] = triangle;
-            if (with_point && defined) {
-              if (q.position) q.position[pixel] = cv::Vec3f(p.x(), p.y(), p.z());
-              if (q.normal) q.normal[pixel] = cv::Vec3f(n.x(), n.y(), n.z());
-              if (q.normal_view) {
-                const V3 nv = rot * n;
-                q.normal_view[pixel] = cv::Vec3f(nv.x(), nv.y(), nv.z());
-              }
-              if (q.depth) q.depth[pixel] = rot.row(2).dot(p) + tr.z();
-            } else if (with_point) {
-              const float nan = std::numeric_limits<float>::quiet_NaN();
-              if (q.position) q.position[pixel] = cv::Vec3f(nan, nan, nan);
-              if (q.normal) q.normal[pixel] = cv::Vec3f(0, 0, 0);
-              if (q.normal_view) q.normal_view[pixel] = cv::Vec3f(0, 0, 0);
-              if (q.depth) q.depth[pixel] = kInf;
-            }
-          }
-          // Radiance, alpha, shadow.
-          if (!q.radiance && !q.alpha && !q.shadow) {
-            continue;  // none of them asked for: nothing to trace
-          }
-          if (shade) {
-            V3 l = V3::Zero();
-            float a = 0, sh = 0;
-            int ground = 0;
-            for (int sy = 0; sy < ss; ++sy)
-              for (int sx = 0; sx < ss; ++sx) {
-                const V3 ds = ss == 1 ? d : ray_dir(x + (sx + 0.5f) / ss, y + (sy + 0.5f) / ss);
-                const SampleResult r = ss == 1 ? TraceRadiance(c, c.eye, ds, ao_per_sample, &rng, &hit, found[k])
-                                               : TraceRadiance(c, c.eye, ds, ao_per_sample, &rng);
-                l += r.radiance;
-                a += r.alpha;
-                if (r.ground) {
-                  sh += r.shadow;
-                  ++ground;
+              } else {
+                float tb;
+                if (bg_sphere && HitBackground(c, c.eye, d, &tb)) {
+                  p = c.eye + tb * d;
+                  n = (c.bg_center - p).normalized();
+                  kd = cv::Vec3f(1, 1, 1);
+                  ns = 1.0f;
+                  defined = true;
                 }
               }
-            const float inv = 1.0f / (ss * ss);
-            l *= inv;
-            if (q.radiance) q.radiance[pixel] = cv::Vec3f(l.x(), l.y(), l.z());
-            if (q.alpha) q.alpha[pixel] = a * inv;
-            if (q.shadow) q.shadow[pixel] = ground > 0 ? sh / ground : 0.0f;
-          } else {
-            if (q.radiance) q.radiance[pixel] = cv::Vec3f(0, 0, 0);
-            if (q.alpha) q.alpha[pixel] = defined ? 1.0f : 0.0f;
-            if (q.shadow) q.shadow[pixel] = 0.0f;
+              if (q.kd) q.kd[pixel] = kd;
+              if (q.ks) q.ks[pixel] = ks;
+              if (q.ns) q.ns[pixel] = ns;
+              if (q.material) q.material[pixel] = material;
+              if (q.part) q.part[pixel] = part;
+              if (q.triangle) q.triangle[pixel] = triangle;
+              if (with_point && defined) {
+                if (q.position) q.position[pixel] = cv::Vec3f(p.x(), p.y(), p.z());
+                if (q.normal) q.normal[pixel] = cv::Vec3f(n.x(), n.y(), n.z());
+                if (q.normal_view) {
+                  const V3 nv = rot * n;
+                  q.normal_view[pixel] = cv::Vec3f(nv.x(), nv.y(), nv.z());
+                }
+                if (q.depth) q.depth[pixel] = rot.row(2).dot(p) + tr.z();
+              } else if (with_point) {
+                const float nan = std::numeric_limits<float>::quiet_NaN();
+                if (q.position) q.position[pixel] = cv::Vec3f(nan, nan, nan);
+                if (q.normal) q.normal[pixel] = cv::Vec3f(0, 0, 0);
+                if (q.normal_view) q.normal_view[pixel] = cv::Vec3f(0, 0, 0);
+                if (q.depth) q.depth[pixel] = kInf;
+              }
+            }
+            // Radiance, alpha, shadow.
+            if (!q.radiance && !q.alpha && !q.shadow) {
+              continue;  // none of them asked for: nothing to trace
+            }
+            if (shade) {
+              V3 l = V3::Zero();
+              float a = 0, sh = 0;
+              int ground = 0;
+              for (int sy = 0; sy < ss; ++sy)
+                for (int sx = 0; sx < ss; ++sx) {
+                  const V3 ds = ss == 1 ? d : ray_dir(x + (sx + 0.5f) / ss, y + (sy + 0.5f) / ss);
+                  const SampleResult r = ss == 1 ? TraceRadiance(c, c.eye, ds, ao_per_sample, &rng, &hit, found[k])
+                                                 : TraceRadiance(c, c.eye, ds, ao_per_sample, &rng);
+                  l += r.radiance;
+                  a += r.alpha;
+                  if (r.ground) {
+                    sh += r.shadow;
+                    ++ground;
+                  }
+                }
+              const float inv = 1.0f / (ss * ss);
+              l *= inv;
+              if (q.radiance) q.radiance[pixel] = cv::Vec3f(l.x(), l.y(), l.z());
+              if (q.alpha) q.alpha[pixel] = a * inv;
+              if (q.shadow) q.shadow[pixel] = ground > 0 ? sh / ground : 0.0f;
+            } else {
+              if (q.radiance) q.radiance[pixel] = cv::Vec3f(0, 0, 0);
+              if (q.alpha) q.alpha[pixel] = defined ? 1.0f : 0.0f;
+              if (q.shadow) q.shadow[pixel] = 0.0f;
+            }
           }
         }
       }
