@@ -35,7 +35,10 @@
 //   ALIGN_BENCH_FLIP (0 | 1), _FLIP_TOL, _FLIP_ITER, _FLIP_CHROMA, _FLIP_LUM, _FLIP_RED,
 //   _FLIP_END, _FLIP_LIGHTS, _FLIP_MIN_PIXELS (AlignCostOptions::flip_*), the per-part limits
 //   ALIGN_BENCH_PART_ROT, _PART_SHIFT, _PART_SCALE (PartLimits) and passes ALIGN_BENCH_PART_PASSES,
-//   _PART_ITER (AlignmentOptions::part_*);
+//   _PART_ITER (AlignmentOptions::part_*), the fine stage's starts ALIGN_BENCH_HYPOTHESES and
+//   _HYPOTHESIS_AZ (AlignmentOptions::fine_hypotheses, fine_hypothesis_azimuth);
+// - ALIGN_BENCH_ORACLE=1: also each object's best database shape at the true viewpoint (a ceiling
+//   of what the shapes can give, see below);
 // - ALIGN_BENCH_OUT (folder: per object a PNG with the photo, the query mask and each stage's
 //   overlay, and objects.csv with every object's figures per stage).
 // Objects are aligned one after another (each stage's renders use both cores), so the seconds are
@@ -206,6 +209,8 @@ void BM_AlignViewbench(benchmark::State& state) {
   cost.part_limits.log_scale = EnvDouble("ALIGN_BENCH_PART_SCALE", cost.part_limits.log_scale);
   align.part_passes = EnvInt("ALIGN_BENCH_PART_PASSES", align.part_passes);
   align.part_iterations = EnvInt("ALIGN_BENCH_PART_ITER", align.part_iterations);
+  align.fine_hypotheses = EnvInt("ALIGN_BENCH_HYPOTHESES", align.fine_hypotheses);
+  align.fine_hypothesis_azimuth = EnvDouble("ALIGN_BENCH_HYPOTHESIS_AZ", align.fine_hypothesis_azimuth);
   cost.prior_weight = std::atof(EnvStr("ALIGN_BENCH_PRIOR", std::to_string(cost.prior_weight)).c_str());
   cost.flip_check = EnvInt("ALIGN_BENCH_FLIP", cost.flip_check) != 0;
   cost.flip_tolerance = std::atof(EnvStr("ALIGN_BENCH_FLIP_TOL", std::to_string(cost.flip_tolerance)).c_str());
@@ -287,6 +292,13 @@ void BM_AlignViewbench(benchmark::State& state) {
       csv << "set,image,object,class,stage,iou,iou_query,normal_iou,novel_view,az_err,el_err,score,start_score,"
              "seconds,azimuth,elevation,truth_azimuth,truth_elevation,alt_score,appearance,alt_appearance\n";
     }
+    // ALIGN_BENCH_ORACLE=1: per object, the best database shape's IoU at the true viewpoint
+    // (stretched to the photographed shape's box) and the IoU of the shape alignment chose, at
+    // that viewpoint; CSV rows with stage "oracle" (iou = best, iou_query = chosen's; score and
+    // start_score hold the two shape indices).
+    const bool oracle = EnvInt("ALIGN_BENCH_ORACLE", 0) != 0;
+    std::vector<double> oracle_best, oracle_chosen;
+    int oracle_same = 0;
     std::map<std::string, std::shared_ptr<const Mesh>> truth_meshes;
     std::map<std::string, cv::Mat> seg_cache;
     for (const Query& qr : queries) {
@@ -319,6 +331,32 @@ void BM_AlignViewbench(benchmark::State& state) {
       truth_shape.scale = ref.stretch;
       truth_shape.camera = CameraFromView(truth, ref.stretch.cwiseProduct(tm->Bounds().Center().cast<double>()),
                                           q.photo.cols, q.photo.rows);
+      if (oracle) {
+        // Each database shape of the class seen from the true viewpoint, stretched so that its
+        // bounding box is the photographed shape's: what the database's shapes can reach at the
+        // right pose (a ceiling of the within-class retrieval, not an alignment).
+        const Eigen::Vector3d truth_dims = ref.stretch.cwiseProduct(tm->Bounds().Size().cast<double>());
+        double best = 0, chosen = 0;
+        int best_shape = -1;
+        const int chosen_shape = a.stages.empty() ? -1 : a.stages.back().shape;
+        for (int si = 0; si < static_cast<int>(db.shapes.size()); ++si) {
+          if (db.shapes[si].class_name != obj.name) continue;
+          const auto mesh = lib.Get(si);
+          const Eigen::Vector3d dims = mesh->Bounds().Size().cast<double>().cwiseMax(1e-6);
+          const Eigen::Vector3d sc = truth_dims.cwiseQuotient(dims);
+          const Camera cam =
+              CameraFromView(truth, sc.cwiseProduct(mesh->Bounds().Center().cast<double>()), q.photo.cols, q.photo.rows);
+          const double iou = MaskIoU(RenderAlignment(*mesh, cam, sc, {}, cv::Mat()).mask, gt);
+          if (iou > best) best = iou, best_shape = si;
+          if (si == chosen_shape) chosen = iou;
+        }
+        oracle_best.push_back(best);
+        oracle_chosen.push_back(chosen);
+        oracle_same += best_shape == chosen_shape;
+        if (csv.is_open())
+          csv << qr.ds->set << "," << rec.id << "," << qr.object << "," << obj.name << ",oracle," << best << ","
+              << chosen << ",0,0,0,0," << best_shape << "," << chosen_shape << ",0,0,0,0,0,0,0,0" << std::endl;
+      }
       std::vector<cv::Mat> tiles = {q.photo.clone()};
       {
         cv::Mat m;
@@ -376,6 +414,8 @@ void BM_AlignViewbench(benchmark::State& state) {
                 EnvStr("ALIGN_BENCH_SETS", cars_layout ? "train_side,test_pos" : "train,test_pos").c_str(),
                 cls_key.c_str(), all_objects ? ", all objects" : ", non-occluded non-truncated", EnumName(align.mask),
                 Mean(mask_iou), Mean(mask_s));
+    std::printf("fine hypotheses: %d (apart by %g degrees of azimuth on one shape)\n", align.fine_hypotheses,
+                align.fine_hypothesis_azimuth);
     std::printf("cost: %s FHOG terms, pixel mask term weight %g, border weight %g, box fit %g, prior %g; render_size %d\n",
                 cost.normalize ? "normalised" : "raw", cost.mask_iou_weight, cost.border_weight, cost.box_fit_weight, cost.prior_weight,
                 align.render_size);
@@ -384,6 +424,13 @@ void BM_AlignViewbench(benchmark::State& state) {
                   "lights %d (min %d px)\n",
                   cost.flip_tolerance, cost.flip_iterations, cost.flip_chroma, cost.flip_luminance,
                   cost.flip_red_margin, cost.flip_end_fraction, cost.flip_red_lights ? 1 : 0, cost.flip_red_min_pixels);
+    if (oracle) {
+      std::printf("oracle (true viewpoint, box-stretched database shapes): best shape mean IoU %.3f, the shape "
+                  "alignment chose %.3f; alignment chose the best shape for %d of %zu\n",
+                  Mean(oracle_best), Mean(oracle_chosen), oracle_same, oracle_best.size());
+      state.counters["align_oracle_iou_best"] = Mean(oracle_best);
+      state.counters["align_oracle_iou_chosen"] = Mean(oracle_chosen);
+    }
     Report(state, rows, names, "all", "align_", [](const Row&) { return true; });
     for (const auto& set : sets)
       for (const auto& c : classes)

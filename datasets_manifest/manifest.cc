@@ -51,6 +51,8 @@ void ReadPerObjectAlignment(Obj& o, AlignmentOptions* a) {
   o.Int("render_size", &a->render_size);
   o.Int("min_box_px", &a->min_box_px);
   o.Double("box_fit", &a->box_fit);
+  o.Int("fine_hypotheses", &a->fine_hypotheses);
+  o.Double("fine_hypothesis_azimuth", &a->fine_hypothesis_azimuth);
 }
 
 void ReadAlignment(Obj& o, AlignmentOptions* a) {

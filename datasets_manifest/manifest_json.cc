@@ -16,7 +16,8 @@ json PerObjectAlignmentJson(const AlignmentOptions& a) {
   return {{"prune_cells", a.prune_cells}, {"mask", EnumName(a.mask)},
           {"fine_iterations", a.fine_iterations}, {"fine_params_per_move", a.fine_params_per_move},
           {"part_passes", a.part_passes}, {"part_iterations", a.part_iterations},
-          {"render_size", a.render_size}, {"min_box_px", a.min_box_px}, {"box_fit", a.box_fit}};
+          {"render_size", a.render_size}, {"min_box_px", a.min_box_px}, {"box_fit", a.box_fit},
+          {"fine_hypotheses", a.fine_hypotheses}, {"fine_hypothesis_azimuth", a.fine_hypothesis_azimuth}};
 }
 
 json ManifestToJson(const Manifest& m) {

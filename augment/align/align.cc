@@ -389,6 +389,8 @@ struct QueryFeatures {
 struct CoarseResult {
   int best = -1, best_nn = -1, best_lda = -1;
   double best_score = -1e300, best_distance = 1e300, best_lda_score = -1e300;
+  // The candidates' coarse scores (luminance + mask LDA) and sample indices, for FineStarts.
+  std::vector<std::pair<double, int>> scored;
 };
 
 CoarseResult CoarseStage(const ShapeViewDatabase& db, const QueryFeatures& q, const AlignmentOptions& options,
@@ -414,6 +416,7 @@ CoarseResult CoarseStage(const ShapeViewDatabase& db, const QueryFeatures& q, co
     const double sl = s.lum.Score(f.first);
     const double sc = sl + s.mask.Score(f.second);
     if (sc > r.best_score) r.best_score = sc, r.best = i;
+    r.scored.emplace_back(sc, i);
     if (baselines) {
       if (sl > r.best_lda_score) r.best_lda_score = sl, r.best_lda = i;
       const double d = MeanSquaredDistance(s.luminance, f.first);
@@ -656,6 +659,7 @@ Alignment AlignObject(const ShapeViewDatabase& db, ShapeLibrary& shapes, const A
     detection_stage("nn", coarse.best_nn, coarse.best_distance);
     detection_stage("lda", coarse.best_lda, coarse.best_lda_score);
   }
+  std::vector<int> starts;  // the fine stage's starts (FineStarts)
   if (options.mask == QueryMaskMethod::kGuided) {
     // The first coarse alignment's silhouette seeds a second GrabCut, and the coarse search
     // runs again with that mask (the render and GrabCut count as the mask's time, the second
@@ -676,34 +680,55 @@ Alignment AlignObject(const ShapeViewDatabase& db, ShapeLibrary& shapes, const A
     timed.seconds += second.seconds;
     timed.cpu_seconds += second.cpu_seconds;
     detection_stage("coarse", again.best, again.best_score);
+    starts = FineStarts(db, again.scored, stages.fine ? options.fine_hypotheses : 1, options.fine_hypothesis_azimuth);
   } else {
     if (stages.query_mask) *stages.query_mask = qmask;
     detection_stage("coarse", coarse.best, coarse.best_score);
+    starts = FineStarts(db, coarse.scored, stages.fine ? options.fine_hypotheses : 1, options.fine_hypothesis_azimuth);
   }
   StageResult cur = out.stages.back();
+  VA_CHECK(starts.front() == cur.sample);  // FineStarts' order breaks ties as CoarseStage does
 
   if (stages.fine || stages.part) {
     start();
-    const auto mesh = shapes.Get(cur.shape);
-    RefineState st(*mesh, q, options, cost_options, envmap, seed);
-    // b) fine: view, FOV and stretch.
+    std::shared_ptr<const Mesh> mesh = shapes.Get(cur.shape);
+    auto st = std::make_unique<RefineState>(*mesh, q, options, cost_options, envmap, seed);
+    // b) fine: view, FOV and stretch, from each start (starts[0] = the coarse result, with the
+    // object's own stream: one start is the paper's stage, bit for bit); the lowest fine cost
+    // wins and its state goes on.
     if (stages.fine) {
       cur.name = "fine";
-      cur.score = st.AnnealFine(cur.camera, Eigen::Vector3d::Ones(), options.fine_iterations, &cur.camera,
-                                &cur.scale, &cur.start_score);
+      cur.score = st->AnnealFine(cur.camera, Eigen::Vector3d::Ones(), options.fine_iterations, &cur.camera,
+                                 &cur.scale, &cur.start_score);
+      for (size_t h = 1; h < starts.size(); ++h) {
+        StageResult alt = cur;
+        alt.sample = starts[h];
+        alt.shape = db.samples[starts[h]].shape;
+        const auto alt_mesh = shapes.Get(alt.shape);
+        auto alt_st = std::make_unique<RefineState>(*alt_mesh, q, options, cost_options, envmap,
+                                                    DeriveSeed(seed, "fine hypothesis", static_cast<int64_t>(h)));
+        alt.score = alt_st->AnnealFine(SampleToPhoto(db.samples[starts[h]], q.box, out.width, out.height),
+                                       Eigen::Vector3d::Ones(), options.fine_iterations, &alt.camera, &alt.scale,
+                                       &alt.start_score);
+        if (alt.score < cur.score) {
+          cur = alt;
+          mesh = alt_mesh;
+          st = std::move(alt_st);
+        }
+      }
       finish(&cur);
       out.stages.push_back(cur);
     }
     if (stages.fine && cost_options.flip_check) {
       start();
-      FlipStage(st, q, &cur);
+      FlipStage(*st, q, &cur);
       finish(&cur);
       out.stages.push_back(cur);
     }
-    if (stages.part && st.scene.num_parts() > 1) {
+    if (stages.part && st->scene.num_parts() > 1) {
       start();
       // After fine (and flip) the start state's render cost is known (renders are deterministic).
-      PartStage(st, *mesh, options, stages.fine ? std::optional<double>(cur.score) : std::nullopt, &cur);
+      PartStage(*st, *mesh, options, stages.fine ? std::optional<double>(cur.score) : std::nullopt, &cur);
       finish(&cur);
       out.stages.push_back(cur);
     }
@@ -743,6 +768,24 @@ AlignedRender RenderAlignment(const Mesh& mesh, const Camera& camera, const Eige
     blended.copyTo(out.overlay, g.mask);
   }
   return out;
+}
+
+std::vector<int> FineStarts(const ShapeViewDatabase& db, std::vector<std::pair<double, int>> scored, int count,
+                            double azimuth_deg) {
+  VA_CHECK(!scored.empty() && count >= 1);
+  std::sort(scored.begin(), scored.end(),
+            [](const auto& a, const auto& b) { return a.first != b.first ? a.first > b.first : a.second < b.second; });
+  std::vector<int> starts;
+  for (const auto& [score, i] : scored) {
+    if (static_cast<int>(starts.size()) >= count) break;
+    const ShapeViewSample& s = db.samples.at(i);
+    const bool near = std::any_of(starts.begin(), starts.end(), [&](int j) {
+      const ShapeViewSample& t = db.samples[j];
+      return t.shape == s.shape && AzimuthErrorDeg(s.view.azimuth, t.view.azimuth) < azimuth_deg;
+    });
+    if (!near) starts.push_back(i);
+  }
+  return starts;
 }
 
 double MaskIoU(const cv::Mat& a, const cv::Mat& b) {

@@ -283,8 +283,18 @@ class ShapeLibrary {
   std::map<int, std::shared_ptr<const Mesh>> meshes_;
 };
 
+// The fine stage's starts (AlignmentOptions::fine_hypotheses): `scored` holds coarse scores
+// and sample indices (non-empty); returns up to `count` (>= 1) samples, best first (ties: lower
+// index), each the best remaining one that is not the same shape within azimuth_deg degrees
+// of azimuth (AzimuthErrorDeg) of a start already taken. The first is always the top sample.
+std::vector<int> FineStarts(const ShapeViewDatabase& db, std::vector<std::pair<double, int>> scored, int count,
+                            double azimuth_deg);
+
 // Runs the stages on one object. Requires a non-empty database with shapes of the class.
-// Deterministic: annealing uses Rng(DeriveSeed(seed, image_id, object_index)). Throws
+// Deterministic: annealing uses Rng(DeriveSeed(seed, image_id, object_index)); the fine
+// stage's further starts (options.fine_hypotheses > 1: FineStarts of the coarse scores) anneal
+// with the seed DeriveSeed(seed, "fine hypothesis", h) in its place, and the lowest fine
+// cost wins (ties: the earlier start), its stream going on to flip and part. Throws
 // InputError when the box is outside the photo or smaller than options.min_box_px.
 Alignment AlignObject(const ShapeViewDatabase& db, ShapeLibrary& shapes, const AlignQuery& query,
                       const AlignmentOptions& options, uint64_t seed, const AlignStages& stages = {},

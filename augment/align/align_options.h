@@ -62,11 +62,18 @@ struct AlignmentOptions : Checkable<AlignmentOptions> {
   // Weight of the fine and part stages' box-fit term (AlignCostOptions::box_fit_weight: 1 - the
   // IoU of the silhouette's bounding box and the user's box); 0 = off, the paper's cost.
   double box_fit = 0.0;
+  // Fine hypotheses (an addition to the paper, issue 22): the fine stage anneals from the best
+  // coarse sample and from the next best ones that are not the same shape within
+  // fine_hypothesis_azimuth degrees of azimuth of one already taken, up to this many in all,
+  // and keeps the one of lowest fine cost (then flip and part go on from it). 1 = the paper's
+  // single coarse start. Costs one fine stage per hypothesis.
+  int fine_hypotheses = 1;
+  double fine_hypothesis_azimuth = 45.0;  // degrees, in [0, 180]
   std::vector<OptionError> Errors() const;
 };
 
 // The options above that act per object (mask, prune_cells, fine_*, part_*, render_size,
-// min_box_px, box_fit), which a manifest class may set for its own objects (classes[].alignment); the
+// min_box_px, box_fit, fine_hypotheses, fine_hypothesis_azimuth), which a manifest class may set for its own objects (classes[].alignment); the
 // others describe the shape-view database that every class shares. Copies them from `from`.
 void CopyPerObjectAlignment(const AlignmentOptions& from, AlignmentOptions* to);
 

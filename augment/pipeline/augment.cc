@@ -182,6 +182,18 @@ struct RunKeys {
   std::string db = "none";    // "align": hash of the database's bytes
 };
 
+// The alignment options as an alignment's key sees them: with one fine start (the default)
+// fine_hypotheses and fine_hypothesis_azimuth change nothing and are left out, so alignments
+// stored before those options existed keep their keys.
+json KeyedAlignmentOptions(json j) {
+  const auto h = j.find("fine_hypotheses");
+  if (h == j.end() || *h == 1) {
+    j.erase("fine_hypotheses");
+    j.erase("fine_hypothesis_azimuth");
+  }
+  return j;
+}
+
 std::string AlignmentKey(const Manifest& m, const RunKeys& keys, const Work& w, const std::string& photo_bytes,
                          const std::string& masks_key) {
   const json& mj = keys.manifest;
@@ -193,8 +205,8 @@ std::string AlignmentKey(const Manifest& m, const RunKeys& keys, const Work& w, 
   json cls = {{"name", w.cls->name}, {"models", w.cls->models}, {"parts", w.cls->parts}};
   if (w.cls->rear_lights) cls["rear_lights"] = true;  // absent when off: older alignments keep their keys
   const auto own = m.class_alignment.find(w.cls->name);  // likewise classes[].alignment
-  if (own != m.class_alignment.end()) cls["alignment"] = PerObjectAlignmentJson(own->second);
-  return HexKey({{"alignment", mj.at("alignment")},
+  if (own != m.class_alignment.end()) cls["alignment"] = KeyedAlignmentOptions(PerObjectAlignmentJson(own->second));
+  return HexKey({{"alignment", KeyedAlignmentOptions(mj.at("alignment"))},
                  {"render", mj.at("render")},
                  {"class", cls},
                  {"photo", HashString(photo_bytes)},

@@ -153,6 +153,49 @@ TEST(Pruning, IndexMatchesBruteForce) {
   EXPECT_FALSE(db.Prune({10, 10}, 1).empty());
 }
 
+// FineStarts against a brute-force reading of its contract: best first, then greedily the
+// best remaining sample that is not the same shape within the azimuth of one taken.
+TEST(FineStarts, MatchesTheGreedyRuleByBruteForce) {
+  ShapeViewDatabase db;
+  db.shapes = {{"chair", "a", 8}, {"chair", "b", 8}, {"chair", "c", 8}};
+  Rng rng(5);
+  std::vector<std::pair<double, int>> scored;
+  for (int i = 0; i < 300; ++i) {
+    ShapeViewSample s;
+    s.shape = static_cast<int>(rng.UniformInt(3));
+    s.view.azimuth = rng.Uniform(0.0, 360.0);
+    db.samples.push_back(s);
+    // Coarse scores with ties (rounded), so the index order of ties matters.
+    scored.emplace_back(std::round(rng.Uniform(0.0, 20.0)), i);
+  }
+  for (int count : {1, 2, 3, 5, 12})
+    for (double az : {0.0, 30.0, 45.0, 180.0}) {
+      const std::vector<int> got = FineStarts(db, scored, count, az);
+      // Brute force: repeatedly the highest score (lowest index on ties) among the allowed.
+      std::vector<int> want;
+      std::vector<bool> used(db.samples.size(), false);
+      while (static_cast<int>(want.size()) < count) {
+        int pick = -1;
+        for (const auto& [sc, i] : scored) {
+          bool near = false;
+          for (int j : want)
+            near |= db.samples[j].shape == db.samples[i].shape &&
+                    AzimuthErrorDeg(db.samples[j].view.azimuth, db.samples[i].view.azimuth) < az;
+          if (used[i] || near) continue;
+          if (pick < 0 || sc > scored[pick].first || (sc == scored[pick].first && i < pick)) pick = i;
+        }
+        if (pick < 0) break;
+        used[pick] = true;
+        want.push_back(pick);
+      }
+      EXPECT_EQ(got, want) << "count " << count << " azimuth " << az;
+      // az 180 with 3 shapes: one start per shape at most.
+      if (az == 180.0) {
+        EXPECT_LE(got.size(), 3u);
+      }
+    }
+}
+
 TEST(Features, GridFollowsAspectAndCellCount) {
   const HogGrid g = ChooseGrid(300, 100, 150, 30);
   EXPECT_EQ(g.cols, 21);
@@ -296,6 +339,30 @@ TEST(AlignObject, RecoversAKnownPoseOverAPhoto) {
   const Alignment c = AlignObject(s.db, lib, q, s.align, 1, st, s.envmap);
   EXPECT_EQ(c.camera.R, a.camera.R);
   EXPECT_EQ(c.parts, a.parts);
+
+  // Fine hypotheses: one start is the default path bit for bit; three (the one shape at
+  // azimuths 45 degrees apart) keep the lowest fine cost, which is at most the single start's
+  // since that start is among them with its own stream, and the stages chain as before.
+  {
+    AlignmentOptions one = s.align;
+    one.fine_hypotheses = 1;
+    const Alignment h1 = AlignObject(s.db, lib, q, one, 1, st, s.envmap);
+    EXPECT_EQ(h1.camera.R, a.camera.R);
+    EXPECT_EQ(h1.parts, a.parts);
+    AlignmentOptions three = s.align;
+    three.fine_hypotheses = 3;
+    const Alignment h3 = AlignObject(s.db, lib, q, three, 1, st, s.envmap);
+    ASSERT_NE(h3.Stage("fine"), nullptr);
+    EXPECT_LE(h3.Stage("fine")->score, a.Stage("fine")->score);
+    EXPECT_DOUBLE_EQ(h3.Stage("part")->start_score, h3.Stage("fine")->score);
+    EXPECT_LE(h3.Stage("fine")->score, h3.Stage("fine")->start_score);
+    EXPECT_LT(AzimuthErrorDeg(h3.view.azimuth, truth.azimuth), 10.0);
+    const StageResult& p = *h3.Stage("part");
+    EXPECT_EQ(p.score, AlignmentCost(*lib.Get(p.shape), p.camera, p.scale, p.parts, q, s.db, three, s.envmap));
+    const Alignment again = AlignObject(s.db, lib, q, three, 1, st, s.envmap);
+    EXPECT_EQ(again.camera.R, h3.camera.R);
+    EXPECT_EQ(again.parts, h3.parts);
+  }
 
   // The prior about the coarse start: overwhelming, it keeps fine at the start exactly; the
   // default one lets fine move (the IoU above rose).

@@ -86,6 +86,8 @@ TEST(Manifest, FullFillsEveryStruct) {
   EXPECT_EQ(car.mask, QueryMaskMethod::kGuided);
   EXPECT_EQ(car.part_passes, 40);
   EXPECT_DOUBLE_EQ(car.box_fit, 1.0);
+  EXPECT_EQ(car.fine_hypotheses, 3);
+  EXPECT_EQ(m.AlignmentFor("bus").fine_hypotheses, 1);  // the default
   EXPECT_EQ(car.fine_iterations, 5);        // the section's
   EXPECT_EQ(car.samples_per_shape, 10);     // the database's: never per class
   EXPECT_EQ(m.AlignmentFor("bus").mask, QueryMaskMethod::kBox);
