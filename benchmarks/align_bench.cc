@@ -36,7 +36,7 @@
 //   _FLIP_END, _FLIP_LIGHTS, _FLIP_MIN_PIXELS (AlignCostOptions::flip_*), the per-part limits
 //   ALIGN_BENCH_PART_ROT, _PART_SHIFT, _PART_SCALE (PartLimits) and passes ALIGN_BENCH_PART_PASSES,
 //   _PART_ITER (AlignmentOptions::part_*), the fine stage's starts ALIGN_BENCH_HYPOTHESES and
-//   _HYPOTHESIS_AZ (AlignmentOptions::fine_hypotheses, fine_hypothesis_azimuth);
+//   _HYPOTHESIS_AZ, _HYPOTHESIS_ITER (AlignmentOptions::fine_hypotheses, fine_hypothesis_*);
 // - ALIGN_BENCH_ORACLE=1: also each object's best database shape at the true viewpoint (a ceiling
 //   of what the shapes can give, see below);
 // - ALIGN_BENCH_OUT (folder: per object a PNG with the photo, the query mask and each stage's
@@ -211,6 +211,7 @@ void BM_AlignViewbench(benchmark::State& state) {
   align.part_iterations = EnvInt("ALIGN_BENCH_PART_ITER", align.part_iterations);
   align.fine_hypotheses = EnvInt("ALIGN_BENCH_HYPOTHESES", align.fine_hypotheses);
   align.fine_hypothesis_azimuth = EnvDouble("ALIGN_BENCH_HYPOTHESIS_AZ", align.fine_hypothesis_azimuth);
+  align.fine_hypothesis_iterations = EnvInt("ALIGN_BENCH_HYPOTHESIS_ITER", align.fine_hypothesis_iterations);
   cost.prior_weight = std::atof(EnvStr("ALIGN_BENCH_PRIOR", std::to_string(cost.prior_weight)).c_str());
   cost.flip_check = EnvInt("ALIGN_BENCH_FLIP", cost.flip_check) != 0;
   cost.flip_tolerance = std::atof(EnvStr("ALIGN_BENCH_FLIP_TOL", std::to_string(cost.flip_tolerance)).c_str());
@@ -414,8 +415,8 @@ void BM_AlignViewbench(benchmark::State& state) {
                 EnvStr("ALIGN_BENCH_SETS", cars_layout ? "train_side,test_pos" : "train,test_pos").c_str(),
                 cls_key.c_str(), all_objects ? ", all objects" : ", non-occluded non-truncated", EnumName(align.mask),
                 Mean(mask_iou), Mean(mask_s));
-    std::printf("fine hypotheses: %d (apart by %g degrees of azimuth on one shape)\n", align.fine_hypotheses,
-                align.fine_hypothesis_azimuth);
+    std::printf("fine hypotheses: %d (apart by %g degrees of azimuth on one shape; %d iterations each after the first)\n",
+                align.fine_hypotheses, align.fine_hypothesis_azimuth, align.fine_hypothesis_iterations);
     std::printf("cost: %s FHOG terms, pixel mask term weight %g, border weight %g, box fit %g, prior %g; render_size %d\n",
                 cost.normalize ? "normalised" : "raw", cost.mask_iou_weight, cost.border_weight, cost.box_fit_weight, cost.prior_weight,
                 align.render_size);

@@ -53,6 +53,7 @@ void ReadPerObjectAlignment(Obj& o, AlignmentOptions* a) {
   o.Double("box_fit", &a->box_fit);
   o.Int("fine_hypotheses", &a->fine_hypotheses);
   o.Double("fine_hypothesis_azimuth", &a->fine_hypothesis_azimuth);
+  o.Int("fine_hypothesis_iterations", &a->fine_hypothesis_iterations);
 }
 
 void ReadAlignment(Obj& o, AlignmentOptions* a) {

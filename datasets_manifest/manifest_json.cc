@@ -17,7 +17,8 @@ json PerObjectAlignmentJson(const AlignmentOptions& a) {
           {"fine_iterations", a.fine_iterations}, {"fine_params_per_move", a.fine_params_per_move},
           {"part_passes", a.part_passes}, {"part_iterations", a.part_iterations},
           {"render_size", a.render_size}, {"min_box_px", a.min_box_px}, {"box_fit", a.box_fit},
-          {"fine_hypotheses", a.fine_hypotheses}, {"fine_hypothesis_azimuth", a.fine_hypothesis_azimuth}};
+          {"fine_hypotheses", a.fine_hypotheses}, {"fine_hypothesis_azimuth", a.fine_hypothesis_azimuth},
+          {"fine_hypothesis_iterations", a.fine_hypothesis_iterations}};
 }
 
 json ManifestToJson(const Manifest& m) {

@@ -708,8 +708,10 @@ Alignment AlignObject(const ShapeViewDatabase& db, ShapeLibrary& shapes, const A
         auto alt_st = std::make_unique<RefineState>(*alt_mesh, q, options, cost_options, envmap,
                                                     DeriveSeed(seed, "fine hypothesis", static_cast<int64_t>(h)));
         alt.score = alt_st->AnnealFine(SampleToPhoto(db.samples[starts[h]], q.box, out.width, out.height),
-                                       Eigen::Vector3d::Ones(), options.fine_iterations, &alt.camera, &alt.scale,
-                                       &alt.start_score);
+                                       Eigen::Vector3d::Ones(),
+                                       options.fine_hypothesis_iterations > 0 ? options.fine_hypothesis_iterations
+                                                                              : options.fine_iterations,
+                                       &alt.camera, &alt.scale, &alt.start_score);
         if (alt.score < cur.score) {
           cur = alt;
           mesh = alt_mesh;

@@ -29,6 +29,7 @@ std::vector<OptionError> AlignmentOptions::Errors() const {
   if (!std::isfinite(box_fit)) r.Fail("box_fit", Str(Num(box_fit), " is not a finite number"));
   else r.Within("box_fit", box_fit, 0.0, 1000.0);
   r.Within("fine_hypotheses", fine_hypotheses, 1, 64);
+  r.Within("fine_hypothesis_iterations", fine_hypothesis_iterations, 0, 100000);
   if (!std::isfinite(fine_hypothesis_azimuth)) r.Fail("fine_hypothesis_azimuth", Str(Num(fine_hypothesis_azimuth), " is not a finite number"));
   else r.Within("fine_hypothesis_azimuth", fine_hypothesis_azimuth, 0.0, 180.0, "degrees");
   return e;
@@ -46,6 +47,7 @@ void CopyPerObjectAlignment(const AlignmentOptions& from, AlignmentOptions* to) 
   to->box_fit = from.box_fit;
   to->fine_hypotheses = from.fine_hypotheses;
   to->fine_hypothesis_azimuth = from.fine_hypothesis_azimuth;
+  to->fine_hypothesis_iterations = from.fine_hypothesis_iterations;
 }
 
 }  // namespace viewaug

@@ -69,11 +69,14 @@ struct AlignmentOptions : Checkable<AlignmentOptions> {
   // single coarse start. Costs one fine stage per hypothesis.
   int fine_hypotheses = 1;
   double fine_hypothesis_azimuth = 45.0;  // degrees, in [0, 180]
+  // Annealing iterations of each further start (0 = fine_iterations). Fewer cost less and make
+  // a further start win only when it is clearly better than the first, annealed longer.
+  int fine_hypothesis_iterations = 0;
   std::vector<OptionError> Errors() const;
 };
 
 // The options above that act per object (mask, prune_cells, fine_*, part_*, render_size,
-// min_box_px, box_fit, fine_hypotheses, fine_hypothesis_azimuth), which a manifest class may set for its own objects (classes[].alignment); the
+// min_box_px, box_fit, fine_hypotheses, fine_hypothesis_azimuth, fine_hypothesis_iterations), which a manifest class may set for its own objects (classes[].alignment); the
 // others describe the shape-view database that every class shares. Copies them from `from`.
 void CopyPerObjectAlignment(const AlignmentOptions& from, AlignmentOptions* to);
 

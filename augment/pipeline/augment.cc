@@ -183,13 +183,14 @@ struct RunKeys {
 };
 
 // The alignment options as an alignment's key sees them: with one fine start (the default)
-// fine_hypotheses and fine_hypothesis_azimuth change nothing and are left out, so alignments
+// fine_hypotheses and the other fine_hypothesis_* change nothing and are left out, so alignments
 // stored before those options existed keep their keys.
 json KeyedAlignmentOptions(json j) {
   const auto h = j.find("fine_hypotheses");
   if (h == j.end() || *h == 1) {
     j.erase("fine_hypotheses");
     j.erase("fine_hypothesis_azimuth");
+    j.erase("fine_hypothesis_iterations");
   }
   return j;
 }

@@ -362,6 +362,10 @@ TEST(AlignObject, RecoversAKnownPoseOverAPhoto) {
     const Alignment again = AlignObject(s.db, lib, q, three, 1, st, s.envmap);
     EXPECT_EQ(again.camera.R, h3.camera.R);
     EXPECT_EQ(again.parts, h3.parts);
+    // Shorter further starts: still never above the single start's cost.
+    three.fine_hypothesis_iterations = 10;
+    const Alignment h3s = AlignObject(s.db, lib, q, three, 1, st, s.envmap);
+    EXPECT_LE(h3s.Stage("fine")->score, a.Stage("fine")->score);
   }
 
   // The prior about the coarse start: overwhelming, it keeps fine at the start exactly; the
