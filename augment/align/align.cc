@@ -775,8 +775,12 @@ AlignedRender RenderAlignment(const Mesh& mesh, const Camera& camera, const Eige
 std::vector<int> FineStarts(const ShapeViewDatabase& db, std::vector<std::pair<double, int>> scored, int count,
                             double azimuth_deg) {
   VA_CHECK(!scored.empty() && count >= 1);
-  std::sort(scored.begin(), scored.end(),
-            [](const auto& a, const auto& b) { return a.first != b.first ? a.first > b.first : a.second < b.second; });
+  const auto better = [](const auto& a, const auto& b) {
+    return a.first != b.first ? a.first > b.first : a.second < b.second;
+  };
+  // One start (the default, every object): the top sample, without sorting every candidate.
+  if (count == 1) return {std::min_element(scored.begin(), scored.end(), better)->second};
+  std::sort(scored.begin(), scored.end(), better);
   std::vector<int> starts;
   for (const auto& [score, i] : scored) {
     if (static_cast<int>(starts.size()) >= count) break;

@@ -75,9 +75,10 @@ struct AlignmentOptions : Checkable<AlignmentOptions> {
   std::vector<OptionError> Errors() const;
 };
 
-// The options above that act per object (mask, prune_cells, fine_*, part_*, render_size,
-// min_box_px, box_fit, fine_hypotheses, fine_hypothesis_azimuth, fine_hypothesis_iterations), which a manifest class may set for its own objects (classes[].alignment); the
-// others describe the shape-view database that every class shares. Copies them from `from`.
+// The options above that act per object (mask, prune_cells, fine_* including the
+// fine_hypothesis_* ones, part_*, render_size, min_box_px, box_fit), which a manifest class may
+// set for its own objects (classes[].alignment); the others describe the shape-view database
+// that every class shares. Copies them from `from`.
 void CopyPerObjectAlignment(const AlignmentOptions& from, AlignmentOptions* to);
 
 }  // namespace viewaug
