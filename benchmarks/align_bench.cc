@@ -37,6 +37,12 @@
 //   ALIGN_BENCH_PART_ROT, _PART_SHIFT, _PART_SCALE (PartLimits) and passes ALIGN_BENCH_PART_PASSES,
 //   _PART_ITER (AlignmentOptions::part_*), the fine stage's starts ALIGN_BENCH_HYPOTHESES and
 //   _HYPOTHESIS_AZ, _HYPOTHESIS_ITER (AlignmentOptions::fine_hypotheses, fine_hypothesis_*);
+// - ALIGN_BENCH_MANIFEST (a manifest file): each class's per-object alignment and cost options
+//   are the manifest's, as `viewaug align` sets them (Manifest::AlignmentFor, ClassCostOptions:
+//   classes[].alignment over the "alignment" section, box_fit, rear_lights), and the database
+//   holds the manifest's models and parts per class; the classes default to the manifest's.
+//   The alignment and cost variables above do not apply then; the database's samples and cells
+//   stay ALIGN_BENCH_SAMPLES and _CELLS (the manifest's samples_per_shape: set them alike);
 // - ALIGN_BENCH_ORACLE=1: also each object's best database shape at the true viewpoint (a ceiling
 //   of what the shapes can give, see below);
 // - ALIGN_BENCH_OUT (folder: per object a PNG with the photo, the query mask and each stage's
@@ -51,6 +57,7 @@
 #include <filesystem>
 #include <functional>
 #include <map>
+#include <optional>
 
 #include <benchmark/benchmark.h>
 
@@ -64,6 +71,8 @@
 #include "augment/align/shapeview_db.h"
 #include "core/error.h"
 #include "core/io.h"
+#include "augment/pipeline/align_setup.h"
+#include "datasets_manifest/manifest.h"
 #include "datasets_manifest/voc.h"
 #include "detectors/lda/whitening.h"
 
@@ -174,7 +183,34 @@ void BM_AlignViewbench(benchmark::State& state) {
     return;
   }
   const bool cars_layout = std::filesystem::exists(root / "ImageSets/Main/train_side.txt");
-  const std::vector<std::string> classes = Split(EnvStr("ALIGN_BENCH_CLASSES", "car"));
+  const std::string manifest_path = EnvStr("ALIGN_BENCH_MANIFEST", "");
+  std::optional<Manifest> manifest;
+  if (!manifest_path.empty()) {
+    try {
+      ManifestLoadOptions mo;
+      mo.check_files = false;  // only its classes and alignment options are read
+      manifest = LoadManifest(manifest_path, mo);
+    } catch (const std::exception& e) {
+      state.SkipWithError((std::string("ALIGN_BENCH_MANIFEST: ") + e.what()).c_str());
+      return;
+    }
+  }
+  std::string manifest_classes;
+  if (manifest)
+    for (const ClassSpec& c : manifest->classes) manifest_classes += (manifest_classes.empty() ? "" : ",") + c.name;
+  const std::vector<std::string> classes = Split(EnvStr("ALIGN_BENCH_CLASSES", manifest ? manifest_classes : "car"));
+  // The manifest's class of that name (nullptr without a manifest).
+  const auto class_spec = [&](const std::string& name) -> const ClassSpec* {
+    if (!manifest) return nullptr;
+    for (const ClassSpec& c : manifest->classes)
+      if (c.name == name) return &c;
+    return nullptr;
+  };
+  for (const auto& c : classes)
+    if (manifest && !class_spec(c)) {
+      state.SkipWithError(("ALIGN_BENCH_CLASSES: class '" + c + "' is not in " + manifest_path).c_str());
+      return;
+    }
   const std::vector<std::string> sets =
       Split(EnvStr("ALIGN_BENCH_SETS", cars_layout ? "train_side,test_pos" : "train,test_pos"));
   const int samples = EnvInt("ALIGN_BENCH_SAMPLES", 128);
@@ -222,6 +258,19 @@ void BM_AlignViewbench(benchmark::State& state) {
   cost.flip_end_fraction = std::atof(EnvStr("ALIGN_BENCH_FLIP_END", std::to_string(cost.flip_end_fraction)).c_str());
   cost.flip_red_lights = EnvInt("ALIGN_BENCH_FLIP_LIGHTS", cost.flip_red_lights) != 0;
   cost.flip_red_min_pixels = EnvInt("ALIGN_BENCH_FLIP_MIN_PIXELS", cost.flip_red_min_pixels);
+  // The options each class's objects are aligned with: the variables above, or the manifest's.
+  std::map<std::string, std::pair<AlignmentOptions, AlignCostOptions>> class_options;
+  for (const auto& c : classes) {
+    const ClassSpec* spec = class_spec(c);
+    if (!spec) {
+      class_options[c] = {align, cost};
+      continue;
+    }
+    AlignmentOptions a = manifest->AlignmentFor(c);
+    a.samples_per_shape = align.samples_per_shape;  // the database's, which align_bench builds
+    a.hog_cells = align.hog_cells;
+    class_options[c] = {a, ClassCostOptions(*spec, a)};
+  }
   const std::string envmap = "/usr/share/blender/datafiles/studiolights/world/forest.exr";
   const std::string env = std::filesystem::exists(envmap) ? envmap : "";
   for (auto _ : state) {
@@ -238,10 +287,34 @@ void BM_AlignViewbench(benchmark::State& state) {
     }
     std::string cls_key;
     for (const auto& c : classes) cls_key += (cls_key.empty() ? "" : "+") + c;
-    // The cars-only file keeps its old name, so existing caches stay valid.
+    // Each class's models and parts: the manifest's, else CadModels and ALIGN_BENCH_PARTS.
+    std::vector<ShapeViewShape> shapes;
+    bool default_shapes = true;  // the database align_bench makes without a manifest
+    for (const auto& c : classes) {
+      const ClassSpec* spec = class_spec(c);
+      const std::vector<std::string> models = spec ? spec->models : CadModels(c);
+      const int p = spec ? spec->parts : parts;
+      if (spec && (models != CadModels(c) || p != parts)) default_shapes = false;
+      for (const auto& m : models) shapes.push_back({c, m, p});
+    }
+    // The cars-only file keeps its old name, so existing caches stay valid; other shape lists
+    // (a manifest's) are told apart by a hash of the list.
+    std::string shapes_key;
+    if (!default_shapes) {
+      uint64_t h = 1469598103934665603ull;  // FNV-1a over "class model parts;" per shape
+      for (const auto& sh : shapes)
+        for (char ch : sh.class_name + " " + sh.spec + " " + std::to_string(sh.parts) + ";") {
+          h ^= static_cast<unsigned char>(ch);
+          h *= 1099511628211ull;
+        }
+      char buf[24];
+      std::snprintf(buf, sizeof buf, "_m%016llx", static_cast<unsigned long long>(h));
+      shapes_key = buf;
+    }
     const std::string db_path =
         (cache / ("shapeview_" + (cls_key == "car" ? std::string() : cls_key + "_") + std::to_string(cells) + "_" +
-                  std::to_string(samples) + (parts == 8 ? std::string() : "_p" + std::to_string(parts)) + ".db"))
+                  std::to_string(samples) + (parts == 8 ? std::string() : "_p" + std::to_string(parts)) + shapes_key +
+                  ".db"))
             .string();
     ShapeViewDatabase db;
     if (std::filesystem::exists(db_path)) {
@@ -250,9 +323,6 @@ void BM_AlignViewbench(benchmark::State& state) {
       const LdaWhitener img(stats.image, align.lda_regularization), msk(stats.mask, align.lda_regularization);
       DatabaseBuildOptions bo;
       bo.envmap = env;
-      std::vector<ShapeViewShape> shapes;
-      for (const auto& c : classes)
-        for (const auto& m : CadModels(c)) shapes.push_back({c, m, parts});
       db = BuildShapeViewDatabase(shapes, align, bo, img, msk, 1);
       SaveShapeViewDatabase(db_path, db);
     }
@@ -316,10 +386,11 @@ void BM_AlignViewbench(benchmark::State& state) {
       const cv::Mat gt = ReadIndexMask(qr.ds->SegmentationPath(rec.id)) == qr.object + 1;
       // "annotation": the true instance mask (a ceiling for what a better query mask buys; the
       // benchmark's protocol allows the box only).
-      if (align.mask == QueryMaskMethod::kAnnotation) q.mask = gt;
+      const auto& [obj_align, obj_cost] = class_options.at(obj.name);
+      if (obj_align.mask == QueryMaskMethod::kAnnotation) q.mask = gt;
       cv::Mat qmask;  // the mask the refine stages used
       st.query_mask = &qmask;
-      const Alignment a = AlignObject(db, lib, q, align, 1, st, env, cost);
+      const Alignment a = AlignObject(db, lib, q, obj_align, 1, st, env, obj_cost);
       mask_iou.push_back(MaskIoU(qmask, gt));
       mask_s.push_back(a.mask_seconds);
       const ViewParams& truth = *obj.viewpoint;
@@ -411,20 +482,26 @@ void BM_AlignViewbench(benchmark::State& state) {
                    row);
       }
     }
-    std::printf("%zu objects (%s; classes %s%s); query mask (%s) mean IoU %.3f, %.3f s/object\n", queries.size(),
+    std::printf("%zu objects (%s; classes %s%s); query mask mean IoU %.3f, %.3f s/object\n", queries.size(),
                 EnvStr("ALIGN_BENCH_SETS", cars_layout ? "train_side,test_pos" : "train,test_pos").c_str(),
-                cls_key.c_str(), all_objects ? ", all objects" : ", non-occluded non-truncated", EnumName(align.mask),
-                Mean(mask_iou), Mean(mask_s));
-    std::printf("fine hypotheses: %d (apart by %g degrees of azimuth on one shape; %d iterations each after the first)\n",
-                align.fine_hypotheses, align.fine_hypothesis_azimuth, align.fine_hypothesis_iterations);
-    std::printf("cost: %s FHOG terms, pixel mask term weight %g, border weight %g, box fit %g, prior %g; render_size %d\n",
-                cost.normalize ? "normalised" : "raw", cost.mask_iou_weight, cost.border_weight, cost.box_fit_weight, cost.prior_weight,
-                align.render_size);
-    if (cost.flip_check)
-      std::printf("flip check: tolerance %g, %d iterations, chroma %g, luminance %g, red margin %g, ends %g, "
-                  "lights %d (min %d px)\n",
-                  cost.flip_tolerance, cost.flip_iterations, cost.flip_chroma, cost.flip_luminance,
-                  cost.flip_red_margin, cost.flip_end_fraction, cost.flip_red_lights ? 1 : 0, cost.flip_red_min_pixels);
+                cls_key.c_str(), all_objects ? ", all objects" : ", non-occluded non-truncated", Mean(mask_iou),
+                Mean(mask_s));
+    for (const auto& c : classes) {
+      const auto& [a, co] = class_options.at(c);
+      std::printf("%s (options %s): query mask %s; fine hypotheses: %d (apart by %g degrees of azimuth on one shape; "
+                  "%d iterations each after the first)\n",
+                  c.c_str(), manifest ? manifest_path.c_str() : "ALIGN_BENCH_*", EnumName(a.mask), a.fine_hypotheses,
+                  a.fine_hypothesis_azimuth, a.fine_hypothesis_iterations);
+      std::printf("  cost: %s FHOG terms, pixel mask term weight %g, border weight %g, box fit %g, prior %g; "
+                  "render_size %d\n",
+                  co.normalize ? "normalised" : "raw", co.mask_iou_weight, co.border_weight, co.box_fit_weight,
+                  co.prior_weight, a.render_size);
+      if (co.flip_check)
+        std::printf("  flip check: tolerance %g, %d iterations, chroma %g, luminance %g, red margin %g, ends %g, "
+                    "lights %d (min %d px)\n",
+                    co.flip_tolerance, co.flip_iterations, co.flip_chroma, co.flip_luminance, co.flip_red_margin,
+                    co.flip_end_fraction, co.flip_red_lights ? 1 : 0, co.flip_red_min_pixels);
+    }
     if (oracle) {
       std::printf("oracle (true viewpoint, box-stretched database shapes): best shape mean IoU %.3f, the shape "
                   "alignment chose %.3f; alignment chose the best shape for %d of %zu\n",
