@@ -71,6 +71,7 @@
 #include "augment/align/shapeview_db.h"
 #include "core/error.h"
 #include "core/io.h"
+#include "core/rng.h"
 #include "augment/pipeline/align_setup.h"
 #include "datasets_manifest/manifest.h"
 #include "datasets_manifest/voc.h"
@@ -301,15 +302,9 @@ void BM_AlignViewbench(benchmark::State& state) {
     // (a manifest's) are told apart by a hash of the list.
     std::string shapes_key;
     if (!default_shapes) {
-      uint64_t h = 1469598103934665603ull;  // FNV-1a over "class model parts;" per shape
-      for (const auto& sh : shapes)
-        for (char ch : sh.class_name + " " + sh.spec + " " + std::to_string(sh.parts) + ";") {
-          h ^= static_cast<unsigned char>(ch);
-          h *= 1099511628211ull;
-        }
-      char buf[24];
-      std::snprintf(buf, sizeof buf, "_m%016llx", static_cast<unsigned long long>(h));
-      shapes_key = buf;
+      std::string list;  // "class model parts;" per shape
+      for (const auto& sh : shapes) list += sh.class_name + " " + sh.spec + " " + std::to_string(sh.parts) + ";";
+      shapes_key = "_m" + HexHash(list);
     }
     const std::string db_path =
         (cache / ("shapeview_" + (cls_key == "car" ? std::string() : cls_key + "_") + std::to_string(cells) + "_" +
