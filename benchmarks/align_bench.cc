@@ -45,6 +45,7 @@
 //   stay ALIGN_BENCH_SAMPLES and _CELLS (the manifest's samples_per_shape: set them alike);
 // - ALIGN_BENCH_ORACLE=1: also each object's best database shape at the true viewpoint (a ceiling
 //   of what the shapes can give, see below);
+// - ALIGN_BENCH_SEED (default 1): the annealing's seed, to tell a difference from chance;
 // - ALIGN_BENCH_OUT (folder: per object a PNG with the photo, the query mask and each stage's
 //   overlay, and objects.csv with every object's figures per stage).
 // Objects are aligned one after another (each stage's renders use both cores), so the seconds are
@@ -215,6 +216,8 @@ void BM_AlignViewbench(benchmark::State& state) {
   const std::vector<std::string> sets =
       Split(EnvStr("ALIGN_BENCH_SETS", cars_layout ? "train_side,test_pos" : "train,test_pos"));
   const int samples = EnvInt("ALIGN_BENCH_SAMPLES", 128);
+  // The annealing's seed (AlignObject): other seeds show how much of a difference is chance.
+  const uint64_t seed = static_cast<uint64_t>(EnvInt("ALIGN_BENCH_SEED", 1));
   const int parts = EnvInt("ALIGN_BENCH_PARTS", 8);  // parts per shape (classes[].parts)
   const int cells = EnvInt("ALIGN_BENCH_CELLS", 150);
   const int test_pos = EnvInt("ALIGN_BENCH_TEST_POS", 30);
@@ -385,7 +388,7 @@ void BM_AlignViewbench(benchmark::State& state) {
       if (obj_align.mask == QueryMaskMethod::kAnnotation) q.mask = gt;
       cv::Mat qmask;  // the mask the refine stages used
       st.query_mask = &qmask;
-      const Alignment a = AlignObject(db, lib, q, obj_align, 1, st, env, obj_cost);
+      const Alignment a = AlignObject(db, lib, q, obj_align, seed, st, env, obj_cost);
       mask_iou.push_back(MaskIoU(qmask, gt));
       mask_s.push_back(a.mask_seconds);
       const ViewParams& truth = *obj.viewpoint;
