@@ -494,6 +494,11 @@ void BM_AlignViewbench(benchmark::State& state) {
                   "render_size %d\n",
                   co.normalize ? "normalised" : "raw", co.mask_iou_weight, co.border_weight, co.box_fit_weight,
                   co.prior_weight, a.render_size);
+      std::printf("  ranges: fine rotation %g, shift %g, log depth %g, log focal %g, log stretch %g; part rotation %g, "
+                  "translation %g, log scale %g\n",
+                  co.fine_space.rotation_bound, co.fine_space.shift_bound, co.fine_space.log_depth_bound,
+                  co.fine_space.log_focal_bound, co.fine_space.log_stretch_bound, co.part_limits.rotation,
+                  co.part_limits.translation, co.part_limits.log_scale);
       if (co.flip_check)
         std::printf("  flip check: tolerance %g, %d iterations, chroma %g, luminance %g, red margin %g, ends %g, "
                     "lights %d (min %d px)\n",

@@ -54,6 +54,20 @@ void ReadPerObjectAlignment(Obj& o, AlignmentOptions* a) {
   o.Int("fine_hypotheses", &a->fine_hypotheses);
   o.Double("fine_hypothesis_azimuth", &a->fine_hypothesis_azimuth);
   o.Int("fine_hypothesis_iterations", &a->fine_hypothesis_iterations);
+  {
+    Obj f(o.ctx(), o.Get("fine_ranges"), o.Ptr("fine_ranges"));
+    f.Double("rotation", &a->fine_space.rotation_bound);
+    f.Double("shift", &a->fine_space.shift_bound);
+    f.Double("log_depth", &a->fine_space.log_depth_bound);
+    f.Double("log_focal", &a->fine_space.log_focal_bound);
+    f.Double("log_stretch", &a->fine_space.log_stretch_bound);
+  }
+  {
+    Obj p(o.ctx(), o.Get("part_ranges"), o.Ptr("part_ranges"));
+    p.Double("rotation", &a->part_limits.rotation);
+    p.Double("translation", &a->part_limits.translation);
+    p.Double("log_scale", &a->part_limits.log_scale);
+  }
 }
 
 void ReadAlignment(Obj& o, AlignmentOptions* a) {

@@ -18,7 +18,14 @@ json PerObjectAlignmentJson(const AlignmentOptions& a) {
           {"part_passes", a.part_passes}, {"part_iterations", a.part_iterations},
           {"render_size", a.render_size}, {"min_box_px", a.min_box_px}, {"box_fit", a.box_fit},
           {"fine_hypotheses", a.fine_hypotheses}, {"fine_hypothesis_azimuth", a.fine_hypothesis_azimuth},
-          {"fine_hypothesis_iterations", a.fine_hypothesis_iterations}};
+          {"fine_hypothesis_iterations", a.fine_hypothesis_iterations},
+          {"fine_ranges",
+           {{"rotation", a.fine_space.rotation_bound}, {"shift", a.fine_space.shift_bound},
+            {"log_depth", a.fine_space.log_depth_bound}, {"log_focal", a.fine_space.log_focal_bound},
+            {"log_stretch", a.fine_space.log_stretch_bound}}},
+          {"part_ranges",
+           {{"rotation", a.part_limits.rotation}, {"translation", a.part_limits.translation},
+            {"log_scale", a.part_limits.log_scale}}}};
 }
 
 json ManifestToJson(const Manifest& m) {

@@ -342,36 +342,6 @@ double AlignmentCost(const Mesh& mesh, const Camera& camera, const Eigen::Vector
   return cost(camera);
 }
 
-std::vector<double> FineSpace::Steps() const {
-  const double r = rotation_step, t = shift_step, s = log_stretch_step;
-  return {r, r, r, t, t, log_depth_step, log_focal_step, s, s, s};
-}
-
-std::vector<double> FineSpace::Bounds() const {
-  const double r = rotation_bound, t = shift_bound, s = log_stretch_bound;
-  return {r, r, r, t, t, log_depth_bound, log_focal_bound, s, s, s};
-}
-
-namespace {
-bool AllPositive(const std::vector<double>& v) {
-  for (double x : v)
-    if (!(x > 0) || !std::isfinite(x)) return false;
-  return true;
-}
-}  // namespace
-
-bool FineSpace::Check(std::string* why) const {
-  if (AllPositive(Steps()) && AllPositive(Bounds())) return true;
-  if (why) *why = "FineSpace: every step and bound must be > 0 and finite";
-  return false;
-}
-
-bool PartLimits::Check(std::string* why) const {
-  if (AllPositive({rotation, rotation_step, translation, translation_step, log_scale, log_scale_step})) return true;
-  if (why) *why = "PartLimits: every limit and step must be > 0 and finite";
-  return false;
-}
-
 namespace {
 
 // What every stage of one AlignObject call reads: the query and its features.

@@ -135,35 +135,6 @@ struct AlignQuery {
   std::string class_name;  // restricts the database to this class ("" = all shapes)
 };
 
-// The fine stage's search space (b) above): the 10 parameters x about the coarse camera, each
-// annealed from 0 within [-bound, bound] with initial step `step` (anneal.h shrinks it), and the
-// prior's scale (x_i / bound_i). Values tuned on viewbench-cars with benchmarks/align_bench.
-//   x0..x2  rotation vector, radians, left-multiplied onto the camera's rotation
-//   x3, x4  image-plane shift of the object's centre, as a fraction of its depth
-//   x5      log depth
-//   x6      log focal length, with a dolly of the same factor (the object keeps its size: FOV)
-//   x7..x9  log stretch along the object's x, y, z
-struct FineSpace {
-  double rotation_step = 0.12, rotation_bound = 0.8;
-  double shift_step = 0.03, shift_bound = 0.3;
-  double log_depth_step = 0.05, log_depth_bound = 0.5;
-  double log_focal_step = 0.25, log_focal_bound = 1.2;
-  double log_stretch_step = 0.06, log_stretch_bound = 0.3;
-  std::vector<double> Steps() const;   // x0..x9
-  std::vector<double> Bounds() const;  // x0..x9
-  bool Check(std::string* why) const;  // every step and bound > 0 and finite
-};
-
-// The per-part stage's search space (c) above): per part, rotation (3), translation (3) and log
-// scale (3) about the part's centre, absolute values about the fine alignment, annealed from 0
-// within [-limit, limit] with initial step *_step.
-struct PartLimits {
-  double rotation = 0.08, rotation_step = 0.03;        // radians per axis
-  double translation = 0.03, translation_step = 0.01;  // object units (the shape's longest side is 1)
-  double log_scale = 0.08, log_scale_step = 0.03;
-  bool Check(std::string* why) const;  // every limit and step > 0 and finite
-};
-
 // The annealing cost of fine and per-part alignment (see the header comment). Align-local
 // (not a manifest option). normalize = false, both weights 0 is the cost of the previous
 // version (raw FHOG distances), which let fine alignment lose IoU against coarse on

@@ -1,8 +1,40 @@
 #include "augment/align/align_options.h"
 
+#include <cmath>
+
 namespace viewaug {
 
 using namespace option_rules;
+
+std::vector<double> FineSpace::Steps() const {
+  const double r = rotation_step, t = shift_step, s = log_stretch_step;
+  return {r, r, r, t, t, log_depth_step, log_focal_step, s, s, s};
+}
+
+std::vector<double> FineSpace::Bounds() const {
+  const double r = rotation_bound, t = shift_bound, s = log_stretch_bound;
+  return {r, r, r, t, t, log_depth_bound, log_focal_bound, s, s, s};
+}
+
+namespace {
+bool AllPositive(const std::vector<double>& v) {
+  for (double x : v)
+    if (!(x > 0) || !std::isfinite(x)) return false;
+  return true;
+}
+}  // namespace
+
+bool FineSpace::Check(std::string* why) const {
+  if (AllPositive(Steps()) && AllPositive(Bounds())) return true;
+  if (why) *why = "FineSpace: every step and bound must be > 0 and finite";
+  return false;
+}
+
+bool PartLimits::Check(std::string* why) const {
+  if (AllPositive({rotation, rotation_step, translation, translation_step, log_scale, log_scale_step})) return true;
+  if (why) *why = "PartLimits: every limit and step must be > 0 and finite";
+  return false;
+}
 
 std::vector<OptionError> AlignmentOptions::Errors() const {
   std::vector<OptionError> e;
@@ -32,6 +64,25 @@ std::vector<OptionError> AlignmentOptions::Errors() const {
   r.Within("fine_hypothesis_iterations", fine_hypothesis_iterations, 0, 100000);
   if (!std::isfinite(fine_hypothesis_azimuth)) r.Fail("fine_hypothesis_azimuth", Str(Num(fine_hypothesis_azimuth), " is not a finite number"));
   else r.Within("fine_hypothesis_azimuth", fine_hypothesis_azimuth, 0.0, 180.0, "degrees");
+  // A range is a bound of the annealing (> 0); the upper ends keep it a perturbation of the
+  // coarse start (rotation: half a turn; stretch: a factor e^2).
+  auto range = [&](const std::string& f, double v, double hi, const char* unit) {
+    if (!std::isfinite(v)) return r.Fail(f, Str(Num(v), " is not a finite number"));
+    r.Above(f, v, 0, unit);
+    r.AtMost(f, v, hi, unit);
+  };
+  const size_t before = e.size();
+  range("fine_ranges/rotation", fine_space.rotation_bound, 3.15, "radians");
+  range("fine_ranges/shift", fine_space.shift_bound, 1.0, "of the depth");
+  range("fine_ranges/log_depth", fine_space.log_depth_bound, 3.0, nullptr);
+  range("fine_ranges/log_focal", fine_space.log_focal_bound, 3.0, nullptr);
+  range("fine_ranges/log_stretch", fine_space.log_stretch_bound, 2.0, nullptr);
+  range("part_ranges/rotation", part_limits.rotation, 1.6, "radians");
+  range("part_ranges/translation", part_limits.translation, 0.5, "of the shape's longest side");
+  range("part_ranges/log_scale", part_limits.log_scale, 1.0, nullptr);
+  std::string why;  // then the steps, which no manifest key sets
+  if (e.size() == before && !fine_space.Check(&why)) r.Fail("fine_ranges", why);
+  if (e.size() == before && !part_limits.Check(&why)) r.Fail("part_ranges", why);
   return e;
 }
 
@@ -48,6 +99,8 @@ void CopyPerObjectAlignment(const AlignmentOptions& from, AlignmentOptions* to) 
   to->fine_hypotheses = from.fine_hypotheses;
   to->fine_hypothesis_azimuth = from.fine_hypothesis_azimuth;
   to->fine_hypothesis_iterations = from.fine_hypothesis_iterations;
+  to->fine_space = from.fine_space;
+  to->part_limits = from.part_limits;
 }
 
 }  // namespace viewaug

@@ -36,6 +36,35 @@ struct EnumNames<QueryMaskMethod> {
        {QueryMaskMethod::kGuided, "guided"}}};
 };
 
+// The fine stage's search space (align.h, b): the 10 parameters x about the coarse camera, each
+// annealed from 0 within [-bound, bound] with initial step `step` (anneal.h shrinks it), and the
+// prior's scale (x_i / bound_i). Values tuned on viewbench-cars with benchmarks/align_bench.
+//   x0..x2  rotation vector, radians, left-multiplied onto the camera's rotation
+//   x3, x4  image-plane shift of the object's centre, as a fraction of its depth
+//   x5      log depth
+//   x6      log focal length, with a dolly of the same factor (the object keeps its size: FOV)
+//   x7..x9  log stretch along the object's x, y, z
+struct FineSpace {
+  double rotation_step = 0.12, rotation_bound = 0.8;
+  double shift_step = 0.03, shift_bound = 0.3;
+  double log_depth_step = 0.05, log_depth_bound = 0.5;
+  double log_focal_step = 0.25, log_focal_bound = 1.2;
+  double log_stretch_step = 0.06, log_stretch_bound = 0.3;
+  std::vector<double> Steps() const;   // x0..x9
+  std::vector<double> Bounds() const;  // x0..x9
+  bool Check(std::string* why) const;  // every step and bound > 0 and finite
+};
+
+// The per-part stage's search space (align.h, c): per part, rotation (3), translation (3) and log
+// scale (3) about the part's centre, absolute values about the fine alignment, annealed from 0
+// within [-limit, limit] with initial step *_step.
+struct PartLimits {
+  double rotation = 0.08, rotation_step = 0.03;        // radians per axis
+  double translation = 0.03, translation_step = 0.01;  // object units (the shape's longest side is 1)
+  double log_scale = 0.08, log_scale_step = 0.03;
+  bool Check(std::string* why) const;  // every limit and step > 0 and finite
+};
+
 // "alignment": 2D-to-3D alignment (paper Sec. 4).
 struct AlignmentOptions : Checkable<AlignmentOptions> {
   AlignSource source = AlignSource::kAlign;  // "align" | "annotation" (see AlignSource)
@@ -72,11 +101,18 @@ struct AlignmentOptions : Checkable<AlignmentOptions> {
   // Annealing iterations of each further start (0 = fine_iterations). Fewer cost less and make
   // a further start win only when it is clearly better than the first, annealed longer.
   int fine_hypothesis_iterations = 0;
+  // The annealing ranges (issue 22: a class's own, e.g. finer for chairs): the fine stage's
+  // bounds, manifest "fine_ranges" {rotation, shift, log_depth, log_focal, log_stretch}, and
+  // the part stage's limits, "part_ranges" {rotation, translation, log_scale}; their steps stay.
+  // ClassCostOptions (augment/pipeline/align_setup.h) hands them to AlignCostOptions.
+  FineSpace fine_space;
+  PartLimits part_limits;
   std::vector<OptionError> Errors() const;
 };
 
 // The options above that act per object (mask, prune_cells, fine_* including the
-// fine_hypothesis_* ones, part_*, render_size, min_box_px, box_fit), which a manifest class may
+// fine_hypothesis_* ones, part_*, render_size, min_box_px, box_fit, and the annealing ranges
+// fine_space and part_limits), which a manifest class may
 // set for its own objects (classes[].alignment); the others describe the shape-view database
 // that every class shares. Copies them from `from`.
 void CopyPerObjectAlignment(const AlignmentOptions& from, AlignmentOptions* to);

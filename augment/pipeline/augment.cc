@@ -192,6 +192,12 @@ json KeyedAlignmentOptions(json j) {
     j.erase("fine_hypothesis_azimuth");
     j.erase("fine_hypothesis_iterations");
   }
+  // Likewise the annealing ranges at their defaults.
+  const json defaults = PerObjectAlignmentJson(AlignmentOptions());
+  for (const char* k : {"fine_ranges", "part_ranges"}) {
+    const auto r = j.find(k);
+    if (r != j.end() && *r == defaults.at(k)) j.erase(r);
+  }
   return j;
 }
 

@@ -88,6 +88,18 @@ TEST(Manifest, FullFillsEveryStruct) {
   EXPECT_DOUBLE_EQ(car.box_fit, 1.0);
   EXPECT_EQ(car.fine_hypotheses, 3);
   EXPECT_EQ(m.AlignmentFor("bus").fine_hypotheses, 1);  // the default
+  // The class's annealing ranges: the keys it sets, the defaults beside them.
+  EXPECT_DOUBLE_EQ(car.fine_space.rotation_bound, 0.5);
+  EXPECT_DOUBLE_EQ(car.fine_space.log_stretch_bound, 0.6);
+  EXPECT_DOUBLE_EQ(car.fine_space.shift_bound, FineSpace().shift_bound);
+  EXPECT_DOUBLE_EQ(car.fine_space.rotation_step, FineSpace().rotation_step);
+  EXPECT_DOUBLE_EQ(car.part_limits.translation, 0.05);
+  EXPECT_DOUBLE_EQ(car.part_limits.rotation, PartLimits().rotation);
+  EXPECT_DOUBLE_EQ(m.AlignmentFor("bus").fine_space.log_stretch_bound, FineSpace().log_stretch_bound);
+  // ... and they survive ManifestToJson (what the run's keys and alignments.json see).
+  const auto cj = ManifestToJson(m)["classes"][0]["alignment"];
+  EXPECT_DOUBLE_EQ(cj["fine_ranges"]["log_stretch"].get<double>(), 0.6);
+  EXPECT_DOUBLE_EQ(cj["part_ranges"]["translation"].get<double>(), 0.05);
   EXPECT_EQ(car.fine_iterations, 5);        // the section's
   EXPECT_EQ(car.samples_per_shape, 10);     // the database's: never per class
   EXPECT_EQ(m.AlignmentFor("bus").mask, QueryMaskMethod::kBox);

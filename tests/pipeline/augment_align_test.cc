@@ -175,7 +175,8 @@ TEST_F(AugmentAlignTest, ARearLightsClassChecksFrontAgainstRear) {
 }
 
 // classes[].alignment: the class's objects are aligned with its own per-object options (here
-// the guided query mask, the box-fit term and fewer iterations), not the section's.
+// the guided query mask, the box-fit term, fewer iterations and its own annealing ranges), not
+// the section's.
 TEST_F(AugmentAlignTest, AClassAlignsWithItsOwnOptions) {
   Manifest m = Load("own");
   AlignmentOptions own = m.alignment;
@@ -183,6 +184,8 @@ TEST_F(AugmentAlignTest, AClassAlignsWithItsOwnOptions) {
   own.box_fit = 1.0;
   own.fine_iterations = 40;
   own.part_passes = 3;
+  own.fine_space.log_stretch_bound = 0.5;  // the class's own annealing ranges
+  own.part_limits.rotation = 0.12;
   m.class_alignment[m.classes[0].name] = own;
   const AlignmentOptions used = m.AlignmentFor(m.classes[0].name);
   ASSERT_EQ(used.mask, QueryMaskMethod::kGuided);
@@ -190,6 +193,8 @@ TEST_F(AugmentAlignTest, AClassAlignsWithItsOwnOptions) {
                                           const ShapeViewDatabase& db, ShapeLibrary& lib) {
     AlignCostOptions cost;
     cost.box_fit_weight = 1.0;
+    cost.fine_space.log_stretch_bound = 0.5;
+    cost.part_limits.rotation = 0.12;
     const Alignment ref = AlignObject(db, lib, q, used, m.seed, {}, AlignEnvmap(m), cost);
     EXPECT_NEAR((ref.camera.R - a.camera.R).norm(), 0.0, 1e-9);
     const Alignment section = AlignObject(db, lib, q, m.alignment, m.seed, {}, AlignEnvmap(m));
