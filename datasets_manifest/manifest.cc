@@ -68,6 +68,7 @@ void ReadPerObjectAlignment(Obj& o, AlignmentOptions* a) {
     p.Double("translation", &a->part_limits.translation);
     p.Double("log_scale", &a->part_limits.log_scale);
   }
+  o.Double("fine_prior", &a->fine_prior);
 }
 
 void ReadAlignment(Obj& o, AlignmentOptions* a) {

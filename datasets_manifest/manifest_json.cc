@@ -25,7 +25,8 @@ json PerObjectAlignmentJson(const AlignmentOptions& a) {
             {"log_stretch", a.fine_space.log_stretch_bound}}},
           {"part_ranges",
            {{"rotation", a.part_limits.rotation}, {"translation", a.part_limits.translation},
-            {"log_scale", a.part_limits.log_scale}}}};
+            {"log_scale", a.part_limits.log_scale}}},
+          {"fine_prior", a.fine_prior}};
 }
 
 json ManifestToJson(const Manifest& m) {

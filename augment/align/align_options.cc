@@ -80,6 +80,8 @@ std::vector<OptionError> AlignmentOptions::Errors() const {
   range("part_ranges/rotation", part_limits.rotation, 1.6, "radians");
   range("part_ranges/translation", part_limits.translation, 0.5, "of the shape's longest side");
   range("part_ranges/log_scale", part_limits.log_scale, 1.0, nullptr);
+  if (!std::isfinite(fine_prior)) r.Fail("fine_prior", Str(Num(fine_prior), " is not a finite number"));
+  else r.Within("fine_prior", fine_prior, 0.0, 1000.0);
   std::string why;  // then the steps, which no manifest key sets
   if (e.size() == before && !fine_space.Check(&why)) r.Fail("fine_ranges", why);
   if (e.size() == before && !part_limits.Check(&why)) r.Fail("part_ranges", why);
@@ -101,6 +103,7 @@ void CopyPerObjectAlignment(const AlignmentOptions& from, AlignmentOptions* to) 
   to->fine_hypothesis_iterations = from.fine_hypothesis_iterations;
   to->fine_space = from.fine_space;
   to->part_limits = from.part_limits;
+  to->fine_prior = from.fine_prior;
 }
 
 }  // namespace viewaug

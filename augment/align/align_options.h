@@ -107,12 +107,15 @@ struct AlignmentOptions : Checkable<AlignmentOptions> {
   // ClassCostOptions (augment/pipeline/align_setup.h) hands them to AlignCostOptions.
   FineSpace fine_space;
   PartLimits part_limits;
+  // Weight of the fine stage's prior about the coarse start (AlignCostOptions::prior_weight),
+  // manifest "fine_prior"; >= 0, 0 = the paper's cost (no prior).
+  double fine_prior = 0.3;
   std::vector<OptionError> Errors() const;
 };
 
 // The options above that act per object (mask, prune_cells, fine_* including the
-// fine_hypothesis_* ones, part_*, render_size, min_box_px, box_fit, and the annealing ranges
-// fine_space and part_limits), which a manifest class may
+// fine_hypothesis_* ones, part_*, render_size, min_box_px, box_fit, the annealing ranges
+// fine_space and part_limits, fine_prior), which a manifest class may
 // set for its own objects (classes[].alignment); the others describe the shape-view database
 // that every class shares. Copies them from `from`.
 void CopyPerObjectAlignment(const AlignmentOptions& from, AlignmentOptions* to);

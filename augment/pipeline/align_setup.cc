@@ -38,6 +38,7 @@ AlignCostOptions ClassCostOptions(const ClassSpec& cls, const AlignmentOptions& 
   c.box_fit_weight = options.box_fit;
   c.fine_space = options.fine_space;
   c.part_limits = options.part_limits;
+  c.prior_weight = options.fine_prior;
   return c;
 }
 

@@ -194,7 +194,7 @@ json KeyedAlignmentOptions(json j) {
   }
   // Likewise the annealing ranges at their defaults.
   const json defaults = PerObjectAlignmentJson(AlignmentOptions());
-  for (const char* k : {"fine_ranges", "part_ranges"}) {
+  for (const char* k : {"fine_ranges", "part_ranges", "fine_prior"}) {
     const auto r = j.find(k);
     if (r != j.end() && *r == defaults.at(k)) j.erase(r);
   }

@@ -96,6 +96,8 @@ TEST(Manifest, FullFillsEveryStruct) {
   EXPECT_DOUBLE_EQ(car.part_limits.translation, 0.05);
   EXPECT_DOUBLE_EQ(car.part_limits.rotation, PartLimits().rotation);
   EXPECT_DOUBLE_EQ(m.AlignmentFor("bus").fine_space.log_stretch_bound, FineSpace().log_stretch_bound);
+  EXPECT_DOUBLE_EQ(car.fine_prior, 1.0);
+  EXPECT_DOUBLE_EQ(m.AlignmentFor("bus").fine_prior, 0.3);
   // ... and they survive ManifestToJson (what the run's keys and alignments.json see).
   const auto cj = ManifestToJson(m)["classes"][0]["alignment"];
   EXPECT_DOUBLE_EQ(cj["fine_ranges"]["log_stretch"].get<double>(), 0.6);

@@ -175,7 +175,7 @@ TEST_F(AugmentAlignTest, ARearLightsClassChecksFrontAgainstRear) {
 }
 
 // classes[].alignment: the class's objects are aligned with its own per-object options (here
-// the guided query mask, the box-fit term, fewer iterations and its own annealing ranges), not
+// the guided query mask, the box-fit term, fewer iterations, its own annealing ranges and prior), not
 // the section's.
 TEST_F(AugmentAlignTest, AClassAlignsWithItsOwnOptions) {
   Manifest m = Load("own");
@@ -186,6 +186,7 @@ TEST_F(AugmentAlignTest, AClassAlignsWithItsOwnOptions) {
   own.part_passes = 3;
   own.fine_space.log_stretch_bound = 0.5;  // the class's own annealing ranges
   own.part_limits.rotation = 0.12;
+  own.fine_prior = 1.0;
   m.class_alignment[m.classes[0].name] = own;
   const AlignmentOptions used = m.AlignmentFor(m.classes[0].name);
   ASSERT_EQ(used.mask, QueryMaskMethod::kGuided);
@@ -195,6 +196,7 @@ TEST_F(AugmentAlignTest, AClassAlignsWithItsOwnOptions) {
     cost.box_fit_weight = 1.0;
     cost.fine_space.log_stretch_bound = 0.5;
     cost.part_limits.rotation = 0.12;
+    cost.prior_weight = 1.0;
     const Alignment ref = AlignObject(db, lib, q, used, m.seed, {}, AlignEnvmap(m), cost);
     EXPECT_NEAR((ref.camera.R - a.camera.R).norm(), 0.0, 1e-9);
     const Alignment section = AlignObject(db, lib, q, m.alignment, m.seed, {}, AlignEnvmap(m));
