@@ -166,7 +166,7 @@ struct AlignCostOptions {
   // coarse detector found (0 = none). On viewbench-cars (226 objects, benchmarks/align_bench)
   // p = 0, 0.03, 0.1, 0.3 keep fine's azimuth within 30 degrees for 172, 175, 178, 181 objects
   // (coarse 180) at mean IoU 0.898, 0.900, 0.898, 0.899.
-  double prior_weight = 0.3;
+  double prior_weight = kDefaultFinePrior;  // 0.3
   // Front/rear check (issue 22), a "flip" stage between fine and part: the fine result turned
   // by 180 degrees about the object's vertical axis (after flip_iterations fine iterations of
   // its own) replaces it when its fine cost is at most (1 + flip_tolerance) times fine's and its

@@ -65,6 +65,10 @@ struct PartLimits {
   bool Check(std::string* why) const;  // every limit and step > 0 and finite
 };
 
+// The fine prior's default weight: AlignmentOptions::fine_prior and AlignCostOptions::prior_weight
+// (align.h, where its measurements are) start from this one value.
+constexpr double kDefaultFinePrior = 0.3;
+
 // "alignment": 2D-to-3D alignment (paper Sec. 4).
 struct AlignmentOptions : Checkable<AlignmentOptions> {
   AlignSource source = AlignSource::kAlign;  // "align" | "annotation" (see AlignSource)
@@ -109,7 +113,7 @@ struct AlignmentOptions : Checkable<AlignmentOptions> {
   PartLimits part_limits;
   // Weight of the fine stage's prior about the coarse start (AlignCostOptions::prior_weight),
   // manifest "fine_prior"; >= 0, 0 = the paper's cost (no prior).
-  double fine_prior = 0.3;
+  double fine_prior = kDefaultFinePrior;
   std::vector<OptionError> Errors() const;
 };
 

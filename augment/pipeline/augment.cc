@@ -193,7 +193,7 @@ json KeyedAlignmentOptions(json j) {
     j.erase("fine_hypothesis_iterations");
   }
   // Likewise the annealing ranges and the fine prior at their defaults.
-  const json defaults = PerObjectAlignmentJson(AlignmentOptions());
+  static const json defaults = PerObjectAlignmentJson(AlignmentOptions());
   for (const char* k : {"fine_ranges", "part_ranges", "fine_prior"}) {
     const auto r = j.find(k);
     if (r != j.end() && *r == defaults.at(k)) j.erase(r);
