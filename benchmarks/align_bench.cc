@@ -28,7 +28,8 @@
 //   default 8), ALIGN_BENCH_CACHE (folder for the LDA statistics and the database, default
 //   /tmp/viewaug-align-bench; delete it to rebuild);
 // - AlignmentOptions: ALIGN_BENCH_MASK (grabcut | box | guided | annotation: the true instance
-//   mask, a ceiling), ALIGN_BENCH_RENDER_SIZE (the annealing renders' longest side);
+//   mask, a ceiling), ALIGN_BENCH_MASK_CONTEXT and _MASK_RESOLUTION (MaskFrame: GrabCut's frame),
+//   ALIGN_BENCH_RENDER_SIZE (the annealing renders' longest side);
 // - the annealing cost (AlignCostOptions; unset = its defaults): ALIGN_BENCH_NORMALIZE (0 | 1),
 //   the weights ALIGN_BENCH_MASK_IOU, _BORDER, _BOX_FIT and _PRIOR, ALIGN_BENCH_MIN_BOX_IOU,
 //   FineSpace's rotation and log-stretch bounds ALIGN_BENCH_FINE_ROT and _FINE_STRETCH, the front/rear check
@@ -233,6 +234,8 @@ void BM_AlignViewbench(benchmark::State& state) {
     state.SkipWithError(("ALIGN_BENCH_MASK: " + NotOneOf<QueryMaskMethod>(EnvStr("ALIGN_BENCH_MASK", ""))).c_str());
     return;
   }
+  align.mask_frame.context = EnvDouble("ALIGN_BENCH_MASK_CONTEXT", align.mask_frame.context);
+  align.mask_frame.resolution = EnvInt("ALIGN_BENCH_MASK_RESOLUTION", align.mask_frame.resolution);
   align.render_size = EnvInt("ALIGN_BENCH_RENDER_SIZE", align.render_size);
   AlignCostOptions cost;
   cost.normalize = EnvInt("ALIGN_BENCH_NORMALIZE", cost.normalize) != 0;
@@ -262,6 +265,10 @@ void BM_AlignViewbench(benchmark::State& state) {
   cost.flip_end_fraction = std::atof(EnvStr("ALIGN_BENCH_FLIP_END", std::to_string(cost.flip_end_fraction)).c_str());
   cost.flip_red_lights = EnvInt("ALIGN_BENCH_FLIP_LIGHTS", cost.flip_red_lights) != 0;
   cost.flip_red_min_pixels = EnvInt("ALIGN_BENCH_FLIP_MIN_PIXELS", cost.flip_red_min_pixels);
+  if (std::string why; !align.Check(&why) || !cost.Check(&why)) {
+    state.SkipWithError(("ALIGN_BENCH_*: " + why).c_str());
+    return;
+  }
   // The options each class's objects are aligned with: the variables above, or the manifest's.
   std::map<std::string, std::pair<AlignmentOptions, AlignCostOptions>> class_options;
   for (const auto& c : classes) {
@@ -486,9 +493,10 @@ void BM_AlignViewbench(benchmark::State& state) {
                 Mean(mask_s));
     for (const auto& c : classes) {
       const auto& [a, co] = class_options.at(c);
-      std::printf("%s (options %s): query mask %s; fine hypotheses: %d (apart by %g degrees of azimuth on one shape; "
-                  "%d iterations each after the first)\n",
-                  c.c_str(), manifest ? manifest_path.c_str() : "ALIGN_BENCH_*", EnumName(a.mask), a.fine_hypotheses,
+      std::printf("%s (options %s): query mask %s (context %g, resolution %d); fine hypotheses: %d (apart by %g "
+                  "degrees of azimuth on one shape; %d iterations each after the first)\n",
+                  c.c_str(), manifest ? manifest_path.c_str() : "ALIGN_BENCH_*", EnumName(a.mask),
+                  a.mask_frame.context, a.mask_frame.resolution, a.fine_hypotheses,
                   a.fine_hypothesis_azimuth, a.fine_hypothesis_iterations);
       std::printf("  cost: %s FHOG terms, pixel mask term weight %g, border weight %g, box fit %g, prior %g; "
                   "render_size %d\n",

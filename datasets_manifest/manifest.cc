@@ -44,6 +44,11 @@ void ReadRender(Obj& o, RenderSettings* r) {
 void ReadPerObjectAlignment(Obj& o, AlignmentOptions* a) {
   o.Double("prune_cells", &a->prune_cells);
   o.Enum("mask", &a->mask);
+  {
+    Obj f(o.ctx(), o.Get("mask_frame"), o.Ptr("mask_frame"));
+    f.Double("context", &a->mask_frame.context);
+    f.Int("resolution", &a->mask_frame.resolution);
+  }
   o.Int("fine_iterations", &a->fine_iterations);
   o.Int("fine_params_per_move", &a->fine_params_per_move);
   o.Int("part_passes", &a->part_passes);

@@ -14,6 +14,7 @@ json RangeJson(const Range& r) { return json::array({r[0], r[1]}); }
 
 json PerObjectAlignmentJson(const AlignmentOptions& a) {
   return {{"prune_cells", a.prune_cells}, {"mask", EnumName(a.mask)},
+          {"mask_frame", {{"context", a.mask_frame.context}, {"resolution", a.mask_frame.resolution}}},
           {"fine_iterations", a.fine_iterations}, {"fine_params_per_move", a.fine_params_per_move},
           {"part_passes", a.part_passes}, {"part_iterations", a.part_iterations},
           {"render_size", a.render_size}, {"min_box_px", a.min_box_px}, {"box_fit", a.box_fit},

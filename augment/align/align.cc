@@ -167,9 +167,9 @@ BoxSides BorderSides(const Box& box, int width, int height, double tolerance_px)
 
 namespace {
 
-// What both GrabCut masks work on: the box's pixels (cleared on `exclude`) and GrabCut's frame,
-// the box grown by 10% (context for the background model) downscaled so that its longest side
-// is at most 240 px.
+// What both GrabCut masks work on: the box's pixels (cleared on `exclude`) and GrabCut's frame
+// (MaskFrame), the box grown by frame.context of its sides (the background model's sample)
+// downscaled so that its longest side is at most frame.resolution px.
 struct GrabCutFrame {
   cv::Rect box;   // the box's pixels in the photo
   cv::Mat inbox;  // CV_8U 0/1 photo size: the box minus `exclude`
@@ -178,7 +178,7 @@ struct GrabCutFrame {
   cv::Mat crop;   // photo(roi) downscaled
   cv::Rect inner; // the box in the crop
 
-  GrabCutFrame(const cv::Mat& photo, const Box& b, const cv::Mat& exclude) {
+  GrabCutFrame(const cv::Mat& photo, const Box& b, const cv::Mat& exclude, const MaskFrame& frame) {
     if (!exclude.empty())
       VA_CHECK(exclude.size() == photo.size() && exclude.type() == CV_8UC1, "exclude must be CV_8U photo-size");
     box = cv::Rect(cv::Point(std::max(0, static_cast<int>(std::lround(b.xmin - 1))),
@@ -189,10 +189,10 @@ struct GrabCutFrame {
     inbox = cv::Mat(photo.size(), CV_8UC1, cv::Scalar(0));
     inbox(box).setTo(1);
     if (!exclude.empty()) inbox.setTo(0, exclude);
-    const int gx = box.width / 10 + 2, gy = box.height / 10 + 2;
+    const int gx = static_cast<int>(box.width * frame.context) + 2, gy = static_cast<int>(box.height * frame.context) + 2;
     roi = cv::Rect(box.x - gx, box.y - gy, box.width + 2 * gx, box.height + 2 * gy) &
           cv::Rect(0, 0, photo.cols, photo.rows);
-    k = std::min(1.0, 240.0 / std::max(roi.width, roi.height));
+    k = std::min(1.0, static_cast<double>(frame.resolution) / std::max(roi.width, roi.height));
     cv::resize(photo(roi), crop, cv::Size(), k, k, cv::INTER_AREA);
     inner = cv::Rect(static_cast<int>((box.x - roi.x) * k), static_cast<int>((box.y - roi.y) * k),
                      static_cast<int>(box.width * k), static_cast<int>(box.height * k)) &
@@ -219,9 +219,10 @@ struct GrabCutFrame {
 
 }  // namespace
 
-cv::Mat QueryMask(const cv::Mat& photo, const Box& box, QueryMaskMethod method, const cv::Mat& exclude) {
+cv::Mat QueryMask(const cv::Mat& photo, const Box& box, QueryMaskMethod method, const cv::Mat& exclude,
+                  const MaskFrame& frame) {
   const bool excl = !exclude.empty();
-  const GrabCutFrame f(photo, box, exclude);
+  const GrabCutFrame f(photo, box, exclude, frame);
   const cv::Mat& mask = f.inbox;
   if (method == QueryMaskMethod::kBox) return mask;
   VA_CHECK(method == QueryMaskMethod::kGrabCut || method == QueryMaskMethod::kGuided, "QueryMask: method ",
@@ -247,9 +248,10 @@ cv::Mat QueryMask(const cv::Mat& photo, const Box& box, QueryMaskMethod method, 
   return clipped;
 }
 
-cv::Mat GuidedQueryMask(const cv::Mat& photo, const Box& box, const cv::Mat& silhouette, const cv::Mat& exclude) {
+cv::Mat GuidedQueryMask(const cv::Mat& photo, const Box& box, const cv::Mat& silhouette, const cv::Mat& exclude,
+                        const MaskFrame& frame) {
   VA_CHECK(silhouette.size() == photo.size() && silhouette.type() == CV_8UC1, "silhouette must be CV_8U photo-size");
-  const GrabCutFrame f(photo, box, exclude);
+  const GrabCutFrame f(photo, box, exclude, frame);
   const cv::Mat box_c = f.ToCrop(f.inbox);
   cv::Mat sil = f.ToCrop(silhouette != 0);
   // The silhouette grown by about 3% of the box: a coarse pose is a few pixels off, and a thin
@@ -261,7 +263,7 @@ cv::Mat GuidedQueryMask(const cv::Mat& photo, const Box& box, const cv::Mat& sil
   gc.setTo(cv::GC_PR_FGD, sil & box_c);
   const int fg0 = cv::countNonZero(gc == cv::GC_PR_FGD), bg0 = cv::countNonZero(gc == cv::GC_PR_BGD);
   // The fallback is a GrabCut run of its own: made only when it is returned.
-  const auto fallback = [&] { return QueryMask(photo, box, QueryMaskMethod::kGrabCut, exclude); };
+  const auto fallback = [&] { return QueryMask(photo, box, QueryMaskMethod::kGrabCut, exclude, frame); };
   if (fg0 < 16 || bg0 + cv::countNonZero(gc == cv::GC_BGD) < 16) return fallback();
   cv::Mat bgd, fgd;
   cv::setRNGSeed(12345);
@@ -304,7 +306,7 @@ cv::Mat MakeQueryMask(const AlignQuery& query, const AlignmentOptions& options) 
     if (!query.exclude.empty()) m.setTo(0, query.exclude);
     return m;
   }
-  return QueryMask(query.photo, query.box, options.mask, query.exclude);
+  return QueryMask(query.photo, query.box, options.mask, query.exclude, options.mask_frame);
 }
 
 void SetUpCost(RenderCost* cost, const RenderScene& scene, const AlignQuery& query, const cv::Mat& qlum,
@@ -639,7 +641,7 @@ Alignment AlignObject(const ShapeViewDatabase& db, ShapeLibrary& shapes, const A
     const cv::Mat sil = RenderAlignment(*shapes.Get(s0.shape), SampleToPhoto(s0, q.box, out.width, out.height),
                                         Eigen::Vector3d::Ones(), {}, cv::Mat())
                             .mask;
-    const cv::Mat guided = GuidedQueryMask(query.photo, query.box, sil, query.exclude);
+    const cv::Mat guided = GuidedQueryMask(query.photo, query.box, sil, query.exclude, options.mask_frame);
     q.mask_img = MaskImage(guided);
     if (stages.query_mask) *stages.query_mask = guided;
     out.mask_seconds += Since(t1);

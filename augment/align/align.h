@@ -207,29 +207,30 @@ struct AlignCostOptions {
 
 
 // Foreground mask (CV_8U 0/1, photo size) from a box: kBox fills it; kGrabCut runs
-// cv::grabCut (5 iterations, initialised with the box) on the box grown by 10%, downscaled so
-// its longest side is at most 240 px, and falls back to the box when GrabCut keeps less than
-// 15% of it. `exclude` (optional, CV_8U photo size, non-zero = not this object's): GrabCut
+// cv::grabCut (5 iterations, initialised with the box) on the box grown by frame.context of its
+// sides, downscaled so its longest side is at most frame.resolution px (MaskFrame,
+// align_options.h), and falls back to the box when GrabCut keeps less than 15% of it. `exclude` (optional, CV_8U photo size, non-zero = not this object's): GrabCut
 // starts with those pixels as sure background, the result (and the box fallback) is 0 there,
 // and the 15% is of the box's pixels outside `exclude`. Without it the result is unchanged.
 // kGuided gives kGrabCut's mask (AlignObject then re-segments with GuidedQueryMask). (kAnnotation
 // has no mask to make from a box: a LogicError.)
 cv::Mat QueryMask(const cv::Mat& photo, const Box& box, QueryMaskMethod method,
-                  const cv::Mat& exclude = cv::Mat());
+                  const cv::Mat& exclude = cv::Mat(), const MaskFrame& frame = {});
 
-// The query mask re-segmented with a coarse alignment's help (mask "guided"): GrabCut on the
-// box grown by 10% (downscaled as QueryMask), initialised with the silhouette (CV_8U photo
+// The query mask re-segmented with a coarse alignment's help (mask "guided"): GrabCut on
+// QueryMask's frame (the grown, downscaled box), initialised with the silhouette (CV_8U photo
 // size, non-zero = the aligned model; grown by 3% of the box) as probable foreground and the
 // rest of the box as probable background (a thin object such as a chair fills a third of its
 // box, which GrabCut from the box alone takes mostly as foreground or drops), outside the box
 // and `exclude` as sure background. Falls back to QueryMask(kGrabCut) when GrabCut keeps less
 // than 5% of the box. CV_8U 0/1, photo size, never outside the box nor on `exclude`.
+// (The figures below are with MaskFrame context 0.1, resolution 240.)
 // Measured on viewbench-multi chairs (134 objects, align_bench, with box_fit 1): query mask IoU
 // 0.633 (grabcut) -> 0.657; part IoU 0.565 -> 0.580, azimuth within 30 61.2% -> 65.7% (train
 // 48.5% -> 59.1%); median elevation 8.5 -> 7.3. With the true instance masks (mask
 // "annotation", a ceiling): IoU 0.678, within 30 78.4%.
 cv::Mat GuidedQueryMask(const cv::Mat& photo, const Box& box, const cv::Mat& silhouette,
-                        const cv::Mat& exclude = cv::Mat());
+                        const cv::Mat& exclude = cv::Mat(), const MaskFrame& frame = {});
 
 // The fine/part annealing cost (see the header comment and AlignCostOptions) of `mesh` placed
 // by camera (photo size), scale and parts (empty = identity), against the query: its box,

@@ -52,6 +52,8 @@ std::vector<OptionError> AlignmentOptions::Errors() const {
   if (!std::isfinite(lda_regularization)) r.Fail("lda_regularization", Str(Num(lda_regularization), " is not a finite number"));
   else r.Above("lda_regularization", lda_regularization, 0);
   r.Named("mask", mask);
+  r.Within("mask_frame/context", mask_frame.context, 0.0, 2.0, "of the box's side");
+  r.Within("mask_frame/resolution", mask_frame.resolution, 32, 4096, "pixels");
   r.Within("fine_iterations", fine_iterations, 0, 100000);
   r.Within("fine_params_per_move", fine_params_per_move, 1, 10, "of 10 parameters");
   r.Within("part_passes", part_passes, 0, 10000);
@@ -90,6 +92,7 @@ std::vector<OptionError> AlignmentOptions::Errors() const {
 
 void CopyPerObjectAlignment(const AlignmentOptions& from, AlignmentOptions* to) {
   to->mask = from.mask;
+  to->mask_frame = from.mask_frame;
   to->prune_cells = from.prune_cells;
   to->fine_iterations = from.fine_iterations;
   to->fine_params_per_move = from.fine_params_per_move;

@@ -65,6 +65,19 @@ struct PartLimits {
   bool Check(std::string* why) const;  // every limit and step > 0 and finite
 };
 
+// GrabCut's frame for the query mask (QueryMask and GuidedQueryMask, align.h): the box grown on
+// each side by `context` times its width (left and right) and height (top and bottom), the
+// background model's sample, then downscaled so that its longest side is at most `resolution`
+// pixels. Measured on viewbench-cars (query mask IoU against the true masks; align_bench, part
+// stage, AMD EPYC AVX-512), context 0.1 / resolution 240 (the previous frame) -> 0.3 / 360:
+// train_side (side views: long, low boxes whose 10% margin holds a strip of background a few
+// pixels high) 0.853 -> 0.909 (11 of 24 objects better by more than 0.02, none worse), test_pos
+// 0.940 -> 0.944; alignment in README.md ("Alignment accuracy").
+struct MaskFrame {
+  double context = 0.3;  // in [0, 2]
+  int resolution = 360;  // pixels, in [32, 4096]
+};
+
 // The fine prior's default weight: AlignmentOptions::fine_prior and AlignCostOptions::prior_weight
 // (align.h, where its measurements are) start from this one value.
 constexpr double kDefaultFinePrior = 0.3;
@@ -85,6 +98,7 @@ struct AlignmentOptions : Checkable<AlignmentOptions> {
   double prune_cells = 1.0;        // drop samples whose box differs by more than this (HOG cells), in [0, kMaxPruneCells]
   double lda_regularization = 0.01;  // added to the diagonal of Sigma; > 0
   QueryMaskMethod mask = QueryMaskMethod::kGrabCut;  // query mask: "grabcut" (from the box), "box", "annotation", "guided"
+  MaskFrame mask_frame;            // GrabCut's context and resolution (grabcut, guided), manifest "mask_frame"
   int fine_iterations = 300;       // simulated annealing iterations (fine)
   int fine_params_per_move = 3;    // parameters changed per move (of 10)
   int part_passes = 20;            // per-part passes
@@ -117,7 +131,7 @@ struct AlignmentOptions : Checkable<AlignmentOptions> {
   std::vector<OptionError> Errors() const;
 };
 
-// The options above that act per object (mask, prune_cells, fine_* including the
+// The options above that act per object (mask, mask_frame, prune_cells, fine_* including the
 // fine_hypothesis_* ones, part_*, render_size, min_box_px, box_fit, the annealing ranges
 // fine_space and part_limits, fine_prior), which a manifest class may
 // set for its own objects (classes[].alignment); the others describe the shape-view database

@@ -192,6 +192,8 @@ json KeyedAlignmentOptions(json j) {
     j.erase("fine_hypothesis_azimuth");
     j.erase("fine_hypothesis_iterations");
   }
+  // mask_frame is always keyed: its default changed (context 0.1 -> 0.3, resolution 240 -> 360),
+  // and the alignments made with the old frame, whose keys lack it, are to be made again.
   // Likewise the annealing ranges and the fine prior at their defaults.
   static const json defaults = PerObjectAlignmentJson(AlignmentOptions());
   for (const char* k : {"fine_ranges", "part_ranges", "fine_prior"}) {

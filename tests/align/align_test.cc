@@ -511,6 +511,48 @@ TEST(QueryMask, NeverClaimsExcludedPixels) {
   EXPECT_ANY_THROW(QueryMask(photo, box, QueryMaskMethod::kBox, bad));
 }
 
+// GrabCut's frame (MaskFrame) with a known answer. Context: the background's colour that shows
+// inside the box (a blue sky beside a car's cabin) appears around the box only beyond a thin
+// grey ring, so only a frame wide enough to reach it teaches the background model that blue is
+// not the object. Resolution: slits of background two pixels wide across the object vanish
+// when the frame is downscaled too far.
+TEST(QueryMask, TheFrameSetsContextAndResolution) {
+  cv::Mat photo(300, 400, CV_8UC3);
+  cv::randn(photo, cv::Scalar::all(0), cv::Scalar::all(6));
+  photo += cv::Scalar(170, 60, 20);  // blue background ...
+  const cv::Rect box_px(100, 120, 200, 60);
+  photo(cv::Rect(94, 114, 212, 72)).setTo(cv::Scalar(128, 128, 128));  // ... but for a grey ring
+  cv::Mat truth(photo.size(), CV_8UC1, cv::Scalar(0));
+  // The object: a low body over the box's lower two thirds and a cabin over its middle;
+  // the box's upper corners are sky.
+  const cv::Rect body(100, 140, 200, 40), cabin(160, 120, 80, 20);
+  cv::Mat sky = photo(cv::Rect(100, 120, 200, 20));
+  cv::randn(sky, cv::Scalar::all(0), cv::Scalar::all(6));
+  sky += cv::Scalar(170, 60, 20);
+  for (const cv::Rect& r : {body, cabin}) {
+    cv::Mat paint = photo(r);
+    cv::randn(paint, cv::Scalar::all(0), cv::Scalar::all(6));
+    paint += cv::Scalar(40, 200, 230);  // yellow
+    truth(r).setTo(1);
+  }
+  const Box box{101, 121, 300, 180};
+  const double thin = MaskIoU(QueryMask(photo, box, QueryMaskMethod::kGrabCut, cv::Mat(), {0.0, 400}), truth);
+  const double wide = MaskIoU(QueryMask(photo, box, QueryMaskMethod::kGrabCut, cv::Mat(), {0.5, 400}), truth);
+  EXPECT_GT(wide, 0.95);
+  EXPECT_GT(wide, thin + 0.05) << "thin frame " << thin;
+
+  // Resolution: grey slits through the yellow body every 20 px.
+  cv::Mat slits = truth.clone();
+  for (int x = 110; x < 300; x += 20) {
+    photo(cv::Rect(x, 140, 2, 40)).setTo(cv::Scalar(170, 60, 20));
+    slits(cv::Rect(x, 140, 2, 40)).setTo(0);
+  }
+  const double fine = MaskIoU(QueryMask(photo, box, QueryMaskMethod::kGrabCut, cv::Mat(), {0.5, 4096}), slits);
+  const double coarse = MaskIoU(QueryMask(photo, box, QueryMaskMethod::kGrabCut, cv::Mat(), {0.5, 60}), slits);
+  EXPECT_GT(fine, 0.95);
+  EXPECT_GT(fine, coarse + 0.03) << "coarse frame " << coarse;
+}
+
 // A thin object (a chair-like frame of bars: a third of its box) over a textured background,
 // where GrabCut from the box alone has no idea which of the box's pixels are the object's.
 TEST(GuidedQueryMask, ASilhouetteSeedFindsAThinObject) {

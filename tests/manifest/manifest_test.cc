@@ -98,10 +98,14 @@ TEST(Manifest, FullFillsEveryStruct) {
   EXPECT_DOUBLE_EQ(m.AlignmentFor("bus").fine_space.log_stretch_bound, FineSpace().log_stretch_bound);
   EXPECT_DOUBLE_EQ(car.fine_prior, 1.0);
   EXPECT_DOUBLE_EQ(m.AlignmentFor("bus").fine_prior, 0.3);
+  EXPECT_DOUBLE_EQ(car.mask_frame.context, 0.5);  // GrabCut's frame: the key it sets, the default beside it
+  EXPECT_EQ(car.mask_frame.resolution, MaskFrame().resolution);
+  EXPECT_DOUBLE_EQ(m.AlignmentFor("bus").mask_frame.context, MaskFrame().context);
   // ... and they survive ManifestToJson (what the run's keys and alignments.json see).
   const auto cj = ManifestToJson(m)["classes"][0]["alignment"];
   EXPECT_DOUBLE_EQ(cj["fine_ranges"]["log_stretch"].get<double>(), 0.6);
   EXPECT_DOUBLE_EQ(cj["part_ranges"]["translation"].get<double>(), 0.05);
+  EXPECT_DOUBLE_EQ(cj["mask_frame"]["context"].get<double>(), 0.5);
   EXPECT_EQ(car.fine_iterations, 5);        // the section's
   EXPECT_EQ(car.samples_per_shape, 10);     // the database's: never per class
   EXPECT_EQ(m.AlignmentFor("bus").mask, QueryMaskMethod::kBox);
