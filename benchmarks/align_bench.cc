@@ -242,20 +242,18 @@ void BM_AlignViewbench(benchmark::State& state) {
   cost.mask_iou_weight = std::atof(EnvStr("ALIGN_BENCH_MASK_IOU", std::to_string(cost.mask_iou_weight)).c_str());
   cost.border_weight = std::atof(EnvStr("ALIGN_BENCH_BORDER", std::to_string(cost.border_weight)).c_str());
   cost.box_fit_weight = std::atof(EnvStr("ALIGN_BENCH_BOX_FIT", std::to_string(cost.box_fit_weight)).c_str());
-  cost.fine_space.rotation_bound =
-      std::atof(EnvStr("ALIGN_BENCH_FINE_ROT", std::to_string(cost.fine_space.rotation_bound)).c_str());
-  cost.fine_space.log_stretch_bound =
-      std::atof(EnvStr("ALIGN_BENCH_FINE_STRETCH", std::to_string(cost.fine_space.log_stretch_bound)).c_str());
+  align.fine_space.rotation_bound = EnvDouble("ALIGN_BENCH_FINE_ROT", align.fine_space.rotation_bound);
+  align.fine_space.log_stretch_bound = EnvDouble("ALIGN_BENCH_FINE_STRETCH", align.fine_space.log_stretch_bound);
   cost.min_box_iou = EnvDouble("ALIGN_BENCH_MIN_BOX_IOU", cost.min_box_iou);
-  cost.part_limits.rotation = EnvDouble("ALIGN_BENCH_PART_ROT", cost.part_limits.rotation);
-  cost.part_limits.translation = EnvDouble("ALIGN_BENCH_PART_SHIFT", cost.part_limits.translation);
-  cost.part_limits.log_scale = EnvDouble("ALIGN_BENCH_PART_SCALE", cost.part_limits.log_scale);
+  align.part_limits.rotation = EnvDouble("ALIGN_BENCH_PART_ROT", align.part_limits.rotation);
+  align.part_limits.translation = EnvDouble("ALIGN_BENCH_PART_SHIFT", align.part_limits.translation);
+  align.part_limits.log_scale = EnvDouble("ALIGN_BENCH_PART_SCALE", align.part_limits.log_scale);
   align.part_passes = EnvInt("ALIGN_BENCH_PART_PASSES", align.part_passes);
   align.part_iterations = EnvInt("ALIGN_BENCH_PART_ITER", align.part_iterations);
   align.fine_hypotheses = EnvInt("ALIGN_BENCH_HYPOTHESES", align.fine_hypotheses);
   align.fine_hypothesis_azimuth = EnvDouble("ALIGN_BENCH_HYPOTHESIS_AZ", align.fine_hypothesis_azimuth);
   align.fine_hypothesis_iterations = EnvInt("ALIGN_BENCH_HYPOTHESIS_ITER", align.fine_hypothesis_iterations);
-  cost.prior_weight = std::atof(EnvStr("ALIGN_BENCH_PRIOR", std::to_string(cost.prior_weight)).c_str());
+  align.fine_prior = EnvDouble("ALIGN_BENCH_PRIOR", align.fine_prior);
   cost.flip_check = EnvInt("ALIGN_BENCH_FLIP", cost.flip_check) != 0;
   cost.flip_tolerance = std::atof(EnvStr("ALIGN_BENCH_FLIP_TOL", std::to_string(cost.flip_tolerance)).c_str());
   cost.flip_iterations = EnvInt("ALIGN_BENCH_FLIP_ITER", cost.flip_iterations);
@@ -501,12 +499,12 @@ void BM_AlignViewbench(benchmark::State& state) {
       std::printf("  cost: %s FHOG terms, pixel mask term weight %g, border weight %g, box fit %g, prior %g; "
                   "render_size %d\n",
                   co.normalize ? "normalised" : "raw", co.mask_iou_weight, co.border_weight, co.box_fit_weight,
-                  co.prior_weight, a.render_size);
+                  a.fine_prior, a.render_size);
       std::printf("  ranges: fine rotation %g, shift %g, log depth %g, log focal %g, log stretch %g; part rotation %g, "
                   "translation %g, log scale %g\n",
-                  co.fine_space.rotation_bound, co.fine_space.shift_bound, co.fine_space.log_depth_bound,
-                  co.fine_space.log_focal_bound, co.fine_space.log_stretch_bound, co.part_limits.rotation,
-                  co.part_limits.translation, co.part_limits.log_scale);
+                  a.fine_space.rotation_bound, a.fine_space.shift_bound, a.fine_space.log_depth_bound,
+                  a.fine_space.log_focal_bound, a.fine_space.log_stretch_bound, a.part_limits.rotation,
+                  a.part_limits.translation, a.part_limits.log_scale);
       if (co.flip_check)
         std::printf("  flip check: tolerance %g, %d iterations, chroma %g, luminance %g, red margin %g, ends %g, "
                     "lights %d (min %d px)\n",

@@ -114,10 +114,6 @@ bool AlignCostOptions::Check(std::string* why) const {
     if (why) *why = Str("AlignCostOptions.mask_iou_weight: ", mask_iou_weight, " must be >= 0");
     return false;
   }
-  if (!(prior_weight >= 0) || !std::isfinite(prior_weight)) {
-    if (why) *why = Str("AlignCostOptions.prior_weight: ", prior_weight, " must be >= 0");
-    return false;
-  }
   if (!(border_weight >= 0) || !std::isfinite(border_weight)) {
     if (why) *why = Str("AlignCostOptions.border_weight: ", border_weight, " must be >= 0");
     return false;
@@ -147,7 +143,7 @@ bool AlignCostOptions::Check(std::string* why) const {
     if (why) *why = "AlignCostOptions.flip_chroma, flip_luminance: must be >= 0";
     return false;
   }
-  return fine_space.Check(why) && part_limits.Check(why);
+  return true;
 }
 
 const StageResult* Alignment::Stage(const std::string& name) const {
@@ -407,13 +403,15 @@ struct RefineState {
   Eigen::Vector3d o0;  // the unscaled shape's box centre
   AnnealOptions anneal;
   const AlignCostOptions& cost_options;
+  const AlignmentOptions& options;  // its fine_space, fine_prior and part_limits
 
   RefineState(const Mesh& mesh, const QueryFeatures& q, const AlignmentOptions& options,
               const AlignCostOptions& co, const std::string& envmap, uint64_t seed)
       : scene(mesh),
         rng(DeriveSeed(seed, q.query.image_id, q.query.object_index)),
         o0(mesh.Bounds().Center().cast<double>()),
-        cost_options(co) {
+        cost_options(co),
+        options(options) {
     SetUpCost(&cost, scene, q.query, q.lum, q.mask_img, q.box, q.grid, options, co, envmap);
     anneal.params_per_move = options.fine_params_per_move;
   }
@@ -432,7 +430,7 @@ struct RefineState {
   // score <= start_score still holds.
   double AnnealFine(const Camera& start, const Eigen::Vector3d& s0, int iterations, Camera* cam,
                     Eigen::Vector3d* scale, double* start_cost) {
-    const FineSpace& space = cost_options.fine_space;
+    const FineSpace& space = options.fine_space;
     const std::vector<double> bound = space.Bounds();
     std::vector<double> lo(bound.size());
     for (size_t i = 0; i < bound.size(); ++i) lo[i] = -bound[i];
@@ -446,12 +444,12 @@ struct RefineState {
           const Camera c = FineCamera(base, x, &s);
           double prior = 0;
           for (size_t i = 0; i < x.size(); ++i) prior += (x[i] / bound[i]) * (x[i] / bound[i]);
-          return CostAt(c, s) + cost_options.prior_weight * prior;
+          return CostAt(c, s) + options.fine_prior * prior;
         },
         fo, &rng);
     *cam = FineCamera(base, res.best, scale);
     *start_cost = res.initial_cost;
-    if (cost_options.prior_weight == 0) return res.best_cost;
+    if (options.fine_prior == 0) return res.best_cost;
     return CostAt(*cam, *scale);
   }
 };
@@ -519,7 +517,7 @@ void FlipStage(RefineState& st, const QueryFeatures& q, StageResult* cur) {
 // as it is when known (after fine); rendered when not.
 void PartStage(RefineState& st, const Mesh& mesh, const AlignmentOptions& options, std::optional<double> start_cost,
                StageResult* cur) {
-  const PartLimits& lim = st.cost_options.part_limits;
+  const PartLimits& lim = st.options.part_limits;
   const auto infos = DescribeParts(mesh);
   const int P = st.scene.num_parts();
   std::vector<std::vector<double>> px(P, std::vector<double>(9, 0.0));
@@ -578,6 +576,7 @@ Alignment AlignObject(const ShapeViewDatabase& db, ShapeLibrary& shapes, const A
   {
     std::string why;
     VA_CHECK(cost_options.Check(&why), why);
+    VA_CHECK(options.Check(&why), "AlignmentOptions: ", why);
   }
   Alignment out;
   out.image_id = query.image_id;

@@ -21,7 +21,7 @@
 //     distance is lowest for a shape blown up past the window, whose silhouette edges it
 //     cannot see); IoU = of the rendered coverage and the query mask over the window (a
 //     pixel-level mask term, an addition to the paper); the last term is a prior about the
-//     coarse start over the 10 parameters x (prior_weight). The result is the lowest-cost
+//     coarse start over the 10 parameters x (AlignmentOptions::fine_prior). The result is the lowest-cost
 //     state seen, so never costlier than the coarse start.
 //  c) per part (Sec. 4.2.3): part_passes passes; each picks a random part and anneals its
 //     rotation (3), translation (3) and log scale (3) about the part's centre for
@@ -136,7 +136,8 @@ struct AlignQuery {
 };
 
 // The annealing cost of fine and per-part alignment (see the header comment). Align-local
-// (not a manifest option). normalize = false, both weights 0 is the cost of the previous
+// (not a manifest option; ClassCostOptions, augment/pipeline/align_setup.h, sets a manifest
+// class's). normalize = false, both weights 0 is the cost of the previous
 // version (raw FHOG distances), which let fine alignment lose IoU against coarse on
 // viewbench-cars (benchmarks/align_bench.cc measures each setting).
 struct AlignCostOptions {
@@ -160,13 +161,6 @@ struct AlignCostOptions {
   // annealed out of the window, IoU 0, cost exactly 4 = 1 + 1 + box fit 1 + mask IoU 1.
   // In [0, 1).
   double min_box_iou = 0;
-  // Weight p of a Gaussian prior about the coarse alignment in the fine stage (an addition to
-  // the paper): the annealed cost adds p * sum_i (x_i / bound_i)^2 over the 10 parameters, so
-  // that moves along directions the FHOG cost hardly sees do not drift far from the view the
-  // coarse detector found (0 = none). On viewbench-cars (226 objects, benchmarks/align_bench)
-  // p = 0, 0.03, 0.1, 0.3 keep fine's azimuth within 30 degrees for 172, 175, 178, 181 objects
-  // (coarse 180) at mean IoU 0.898, 0.900, 0.898, 0.899.
-  double prior_weight = kDefaultFinePrior;  // 0.3
   // Front/rear check (issue 22), a "flip" stage between fine and part: the fine result turned
   // by 180 degrees about the object's vertical axis (after flip_iterations fine iterations of
   // its own) replaces it when its fine cost is at most (1 + flip_tolerance) times fine's and its
@@ -197,8 +191,8 @@ struct AlignCostOptions {
   double flip_end_fraction = 0.2;
   bool flip_red_lights = false;
   int flip_red_min_pixels = 20;
-  FineSpace fine_space;    // the fine (and flip) stage's parameters
-  PartLimits part_limits;  // the per-part stage's
+  // (The fine stage's search space, its prior and the per-part limits are AlignmentOptions'
+  // fine_space, fine_prior and part_limits.)
   bool Check(std::string* why) const;
   // These options with the red-rear-light front/rear check on, at the operating point measured
   // above (margin 0.005, tolerance 0.25, lights): a manifest class with rear_lights.

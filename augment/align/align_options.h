@@ -78,10 +78,6 @@ struct MaskFrame {
   int resolution = 360;  // pixels, in [32, 4096]
 };
 
-// The fine prior's default weight: AlignmentOptions::fine_prior and AlignCostOptions::prior_weight
-// (align.h, where its measurements are) start from this one value.
-constexpr double kDefaultFinePrior = 0.3;
-
 // "alignment": 2D-to-3D alignment (paper Sec. 4).
 struct AlignmentOptions : Checkable<AlignmentOptions> {
   AlignSource source = AlignSource::kAlign;  // "align" | "annotation" (see AlignSource)
@@ -122,12 +118,16 @@ struct AlignmentOptions : Checkable<AlignmentOptions> {
   // The annealing ranges (issue 22: a class's own, e.g. finer for chairs): the fine stage's
   // bounds, manifest "fine_ranges" {rotation, shift, log_depth, log_focal, log_stretch}, and
   // the part stage's limits, "part_ranges" {rotation, translation, log_scale}; their steps stay.
-  // ClassCostOptions (augment/pipeline/align_setup.h) hands them to AlignCostOptions.
   FineSpace fine_space;
   PartLimits part_limits;
-  // Weight of the fine stage's prior about the coarse start (AlignCostOptions::prior_weight),
-  // manifest "fine_prior"; >= 0, 0 = the paper's cost (no prior).
-  double fine_prior = kDefaultFinePrior;
+  // Weight p of a Gaussian prior about the coarse alignment in the fine stage (an addition to
+  // the paper), manifest "fine_prior": the annealed cost adds p * sum_i (x_i / bound_i)^2 over
+  // the 10 parameters, so that moves along directions the FHOG cost hardly sees do not drift
+  // far from the view the coarse detector found; >= 0, 0 = the paper's cost (no prior). On
+  // viewbench-cars (226 objects, benchmarks/align_bench) p = 0, 0.03, 0.1, 0.3 keep fine's
+  // azimuth within 30 degrees for 172, 175, 178, 181 objects (coarse 180) at mean IoU 0.898,
+  // 0.900, 0.898, 0.899.
+  double fine_prior = 0.3;
   std::vector<OptionError> Errors() const;
 };
 

@@ -36,9 +36,6 @@ DatabaseBuildOptions AlignBuildOptions(const Manifest& m) {
 AlignCostOptions ClassCostOptions(const ClassSpec& cls, const AlignmentOptions& options) {
   AlignCostOptions c = cls.rear_lights ? AlignCostOptions().WithRearLightsCheck() : AlignCostOptions();
   c.box_fit_weight = options.box_fit;
-  c.fine_space = options.fine_space;
-  c.part_limits = options.part_limits;
-  c.prior_weight = options.fine_prior;
   return c;
 }
 

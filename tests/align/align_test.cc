@@ -372,9 +372,9 @@ TEST(AlignObject, RecoversAKnownPoseOverAPhoto) {
   // default one lets fine move (the IoU above rose).
   AlignStages fine_only;
   fine_only.part = false;
-  AlignCostOptions pinned;
-  pinned.prior_weight = 1e6;
-  const Alignment d = AlignObject(s.db, lib, q, s.align, 1, fine_only, s.envmap, pinned);
+  AlignmentOptions pinned = s.align;
+  pinned.fine_prior = 1000;  // the largest a manifest may set
+  const Alignment d = AlignObject(s.db, lib, q, pinned, 1, fine_only, s.envmap);
   EXPECT_EQ(d.Stage("fine")->camera.R, d.Stage("coarse")->camera.R);
   EXPECT_EQ(d.Stage("fine")->camera.t, d.Stage("coarse")->camera.t);
   EXPECT_DOUBLE_EQ(d.Stage("fine")->score, d.Stage("fine")->start_score);
@@ -402,10 +402,9 @@ TEST(AlignObject, RecoversAKnownPoseOverAPhoto) {
   bad.flip_iterations = -1;
   EXPECT_FALSE(bad.Check(&why));
   EXPECT_NE(why.find("flip_iterations"), std::string::npos);
-  bad = AlignCostOptions();
-  bad.prior_weight = -1;
-  EXPECT_FALSE(bad.Check(&why));
-  EXPECT_NE(why.find("prior_weight"), std::string::npos);
+  AlignmentOptions negative_prior = s.align;
+  negative_prior.fine_prior = -1;
+  EXPECT_ANY_THROW(AlignObject(s.db, lib, q, negative_prior, 1, fine_only, s.envmap));
   for (auto spoil : std::vector<std::function<void(AlignCostOptions&)>>{
            [](AlignCostOptions& o) { o.flip_red_margin = -0.1; },
            [](AlignCostOptions& o) { o.flip_end_fraction = 0.5; },

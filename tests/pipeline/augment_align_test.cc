@@ -194,9 +194,6 @@ TEST_F(AugmentAlignTest, AClassAlignsWithItsOwnOptions) {
                                           const ShapeViewDatabase& db, ShapeLibrary& lib) {
     AlignCostOptions cost;
     cost.box_fit_weight = 1.0;
-    cost.fine_space.log_stretch_bound = 0.5;
-    cost.part_limits.rotation = 0.12;
-    cost.prior_weight = 1.0;
     const Alignment ref = AlignObject(db, lib, q, used, m.seed, {}, AlignEnvmap(m), cost);
     EXPECT_NEAR((ref.camera.R - a.camera.R).norm(), 0.0, 1e-9);
     const Alignment section = AlignObject(db, lib, q, m.alignment, m.seed, {}, AlignEnvmap(m));
