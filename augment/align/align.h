@@ -203,7 +203,8 @@ struct AlignCostOptions {
 // Foreground mask (CV_8U 0/1, photo size) from a box: kBox fills it; kGrabCut runs
 // cv::grabCut (5 iterations, initialised with the box) on the box grown by frame.context of its
 // sides, downscaled so its longest side is at most frame.resolution px (MaskFrame,
-// align_options.h), and falls back to the box when GrabCut keeps less than 15% of it. `exclude` (optional, CV_8U photo size, non-zero = not this object's): GrabCut
+// align_options.h), and falls back to the box when GrabCut keeps less than 15% of it.
+// `exclude` (optional, CV_8U photo size, non-zero = not this object's): GrabCut
 // starts with those pixels as sure background, the result (and the box fallback) is 0 there,
 // and the 15% is of the box's pixels outside `exclude`. Without it the result is unchanged.
 // kGuided gives kGrabCut's mask (AlignObject then re-segments with GuidedQueryMask). (kAnnotation

@@ -60,12 +60,10 @@ std::vector<OptionError> AlignmentOptions::Errors() const {
   r.Within("part_iterations", part_iterations, 0, 10000);
   r.Within("render_size", render_size, 32, 4096, "pixels");
   r.Within("min_box_px", min_box_px, 1, 100000, "pixels");
-  if (!std::isfinite(box_fit)) r.Fail("box_fit", Str(Num(box_fit), " is not a finite number"));
-  else r.Within("box_fit", box_fit, 0.0, 1000.0);
+  r.Within("box_fit", box_fit, 0.0, 1000.0);
   r.Within("fine_hypotheses", fine_hypotheses, 1, 64);
   r.Within("fine_hypothesis_iterations", fine_hypothesis_iterations, 0, 100000);
-  if (!std::isfinite(fine_hypothesis_azimuth)) r.Fail("fine_hypothesis_azimuth", Str(Num(fine_hypothesis_azimuth), " is not a finite number"));
-  else r.Within("fine_hypothesis_azimuth", fine_hypothesis_azimuth, 0.0, 180.0, "degrees");
+  r.Within("fine_hypothesis_azimuth", fine_hypothesis_azimuth, 0.0, 180.0, "degrees");
   // A range is a bound of the annealing (> 0); the upper ends keep it a perturbation of the
   // coarse start (rotation: half a turn; stretch: a factor e^2).
   auto range = [&](const std::string& f, double v, double hi, const char* unit) {
@@ -82,8 +80,7 @@ std::vector<OptionError> AlignmentOptions::Errors() const {
   range("part_ranges/rotation", part_limits.rotation, 1.6, "radians");
   range("part_ranges/translation", part_limits.translation, 0.5, "of the shape's longest side");
   range("part_ranges/log_scale", part_limits.log_scale, 1.0, nullptr);
-  if (!std::isfinite(fine_prior)) r.Fail("fine_prior", Str(Num(fine_prior), " is not a finite number"));
-  else r.Within("fine_prior", fine_prior, 0.0, 1000.0);
+  r.Within("fine_prior", fine_prior, 0.0, 1000.0);
   std::string why;  // then the steps, which no manifest key sets
   if (e.size() == before && !fine_space.Check(&why)) r.Fail("fine_ranges", why);
   if (e.size() == before && !part_limits.Check(&why)) r.Fail("part_ranges", why);
