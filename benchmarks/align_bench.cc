@@ -48,7 +48,9 @@
 //   of what the shapes can give, see below);
 // - ALIGN_BENCH_SEED (default 1): the annealing's seed, to tell a difference from chance;
 // - ALIGN_BENCH_OUT (folder: per object a PNG with the photo, the query mask and each stage's
-//   overlay, and objects.csv with every object's figures per stage).
+//   overlay, and objects.csv with every object's figures per stage: the errors, the found and
+//   the true azimuth, elevation, distance (object lengths) and focal length (mm), so that a bias
+//   can be told from noise).
 // Objects are aligned one after another (each stage's renders use both cores), so the seconds are
 // per object on this machine; align_<stage>_cpu_s is the process CPU time of the stage (all
 // threads), which a loaded machine inflates less than the wall time.
@@ -364,7 +366,8 @@ void BM_AlignViewbench(benchmark::State& state) {
       std::filesystem::create_directories(out_dir);
       csv.open(std::filesystem::path(out_dir) / "objects.csv");
       csv << "set,image,object,class,stage,iou,iou_query,normal_iou,novel_view,az_err,el_err,score,start_score,"
-             "seconds,azimuth,elevation,truth_azimuth,truth_elevation,alt_score,appearance,alt_appearance\n";
+             "seconds,azimuth,elevation,truth_azimuth,truth_elevation,alt_score,appearance,alt_appearance,"
+             "distance,focal_mm,truth_distance,truth_focal_mm\n";
     }
     // ALIGN_BENCH_ORACLE=1: per object, the best database shape's IoU at the true viewpoint
     // (stretched to the photographed shape's box) and the IoU of the shape alignment chose, at
@@ -430,7 +433,7 @@ void BM_AlignViewbench(benchmark::State& state) {
         oracle_same += best_shape == chosen_shape;
         if (csv.is_open())
           csv << qr.ds->set << "," << rec.id << "," << qr.object << "," << obj.name << ",oracle," << best << ","
-              << chosen << ",0,0,0,0," << best_shape << "," << chosen_shape << ",0,0,0,0,0,0,0,0" << std::endl;
+              << chosen << ",0,0,0,0," << best_shape << "," << chosen_shape << ",0,0,0,0,0,0,0,0,0,0,0,0" << std::endl;
       }
       std::vector<cv::Mat> tiles = {q.photo.clone()};
       {
@@ -466,8 +469,8 @@ void BM_AlignViewbench(benchmark::State& state) {
           csv << r.set << "," << rec.id << "," << qr.object << "," << r.cls << "," << s.name << "," << r.iou << ","
               << r.qiou << "," << r.niou << "," << r.nv << "," << r.az << "," << r.el << "," << s.score << ","
               << s.start_score << "," << s.seconds << "," << v.azimuth << "," << v.elevation << "," << truth.azimuth
-              << "," << truth.elevation << "," << s.alt_score << "," << s.appearance << "," << s.alt_appearance
-              << std::endl;
+              << "," << truth.elevation << "," << s.alt_score << "," << s.appearance << "," << s.alt_appearance << ","
+              << v.distance << "," << v.focal_mm << "," << truth.distance << "," << truth.focal_mm << std::endl;
         if (!out_dir.empty() && s.name != "nn" && s.name != "lda") {
           cv::Mat o = ar.overlay.clone();
           cv::putText(o, Str(s.name, " IoU ", cv::format("%.3f", r.iou)), {8, 24}, cv::FONT_HERSHEY_SIMPLEX, 0.7,
