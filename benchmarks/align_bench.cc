@@ -138,6 +138,7 @@ std::vector<std::string> Split(const std::string& s) {
 struct Row {
   std::string set, cls, stage;
   double iou, qiou, niou, nv, az, el, secs, cpu;
+  double el_signed = 0;  // found minus true elevation (degrees): a bias shows as a mean away from 0
 };
 
 // Prints one table (every stage) over the rows that pass `keep` and sets its counters with
@@ -149,21 +150,23 @@ void Report(benchmark::State& state, const std::vector<Row>& rows, const std::ve
     if (keep(r)) by[r.stage].push_back(&r);
   if (by.empty()) return;
   std::printf("\n%s: %zu objects\n", title.c_str(), by.begin()->second.size());
-  std::printf("%-7s %9s %9s %9s %9s %10s %7s %10s %10s %10s\n", "stage", "mean IoU", "IoU(qry)", "n-IoU",
-              "novel-v", "median az", "az<=30", "median el", "s/object", "cpu s/obj");
+  std::printf("%-7s %9s %9s %9s %9s %10s %7s %10s %8s %10s %10s\n", "stage", "mean IoU", "IoU(qry)", "n-IoU",
+              "novel-v", "median az", "az<=30", "median el", "el bias", "s/object", "cpu s/obj");
   double total_s = 0;
   for (const auto& n : names) {
     if (!by.count(n)) continue;
-    std::vector<double> iou, qiou, niou, nv, az, el, secs, cpu;
+    std::vector<double> iou, qiou, niou, nv, az, el, el_signed, secs, cpu;
     for (const Row* r : by[n]) {
       iou.push_back(r->iou), qiou.push_back(r->qiou), niou.push_back(r->niou), nv.push_back(r->nv);
       az.push_back(r->az), el.push_back(r->el), secs.push_back(r->secs), cpu.push_back(r->cpu);
+      el_signed.push_back(r->el_signed);
     }
     double within = 0;
     for (double v : az) within += v <= 30;
     within /= az.size();
-    std::printf("%-7s %9.3f %9.3f %9.3f %9.3f %10.1f %6.0f%% %10.1f %10.3f %10.3f\n", n.c_str(), Mean(iou),
-                Mean(qiou), Mean(niou), Mean(nv), Median(az), 100 * within, Median(el), Mean(secs), Mean(cpu));
+    std::printf("%-7s %9.3f %9.3f %9.3f %9.3f %10.1f %6.0f%% %10.1f %+8.1f %10.3f %10.3f\n", n.c_str(),
+                Mean(iou), Mean(qiou), Mean(niou), Mean(nv), Median(az), 100 * within, Median(el), Mean(el_signed),
+                Mean(secs), Mean(cpu));
     if (n == "coarse" || n == "fine" || n == "flip" || n == "part") total_s += Mean(secs);
     state.counters[prefix + n + "_cpu_s"] = Mean(cpu);
     state.counters[prefix + "iou_" + n] = Mean(iou);
@@ -173,6 +176,7 @@ void Report(benchmark::State& state, const std::vector<Row>& rows, const std::ve
     state.counters[prefix + "az_median_deg_" + n] = Median(az);
     state.counters[prefix + "az_within30_" + n] = within;
     state.counters[prefix + "el_median_deg_" + n] = Median(el);
+    state.counters[prefix + "el_mean_signed_deg_" + n] = Mean(el_signed);
     state.counters[prefix + n + "_s"] = Mean(secs);
   }
   std::printf("coarse + fine + part: %.3f s/object\n", total_s);
@@ -453,7 +457,8 @@ void BM_AlignViewbench(benchmark::State& state) {
         const Eigen::Vector3d centre = s.scale.cwiseProduct(mesh->Bounds().Center().cast<double>());
         const ViewParams v = ViewFromCamera(s.camera, centre);
         r.az = AzimuthErrorDeg(v.azimuth, truth.azimuth);
-        r.el = std::abs(v.elevation - truth.elevation);
+        r.el_signed = v.elevation - truth.elevation;
+        r.el = std::abs(r.el_signed);
         r.secs = s.seconds;
         r.cpu = s.cpu_seconds;
         PlacedShape found;
