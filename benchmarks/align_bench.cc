@@ -38,6 +38,10 @@
 //   ALIGN_BENCH_PART_ROT, _PART_SHIFT, _PART_SCALE (PartLimits) and passes ALIGN_BENCH_PART_PASSES,
 //   _PART_ITER (AlignmentOptions::part_*), the fine stage's starts ALIGN_BENCH_HYPOTHESES and
 //   _HYPOTHESIS_AZ, _HYPOTHESIS_ITER (AlignmentOptions::fine_hypotheses, fine_hypothesis_*);
+// - ALIGN_BENCH_VOTE=1: after every object is aligned, the front/rear vote of each class's
+//   objects (front_rear_vote.h; needs the flip check), and a "vote" stage per object: its last
+//   stage, or for a turned one that of its re-alignment with the flip stage inverted;
+//   FrontRearVoteOptions: ALIGN_BENCH_VOTE_CELLS, _VOTE_THR, _VOTE_ROUNDS, _VOTE_SIGMA_AZ, _VOTE_SIGMA_EL;
 // - ALIGN_BENCH_MANIFEST (a manifest file): each class's per-object alignment and cost options
 //   are the manifest's, as `viewaug align` sets them (Manifest::AlignmentFor, ClassCostOptions:
 //   classes[].alignment over the "alignment" section, box_fit, rear_lights), and the database
@@ -70,12 +74,14 @@
 #include <opencv2/imgproc.hpp>
 
 #include "augment/align/align.h"
+#include "augment/align/front_rear_vote.h"
 #include "augment/align/metrics.h"
 #include "augment/mesh/import.h"
 #include "augment/align/shapeview_db.h"
 #include "core/error.h"
 #include "core/io.h"
 #include "core/rng.h"
+#include "core/stopwatch.h"
 #include "augment/pipeline/align_setup.h"
 #include "datasets_manifest/manifest.h"
 #include "datasets_manifest/voc.h"
@@ -167,7 +173,7 @@ void Report(benchmark::State& state, const std::vector<Row>& rows, const std::ve
     std::printf("%-7s %9.3f %9.3f %9.3f %9.3f %10.1f %6.0f%% %10.1f %+8.1f %10.3f %10.3f\n", n.c_str(),
                 Mean(iou), Mean(qiou), Mean(niou), Mean(nv), Median(az), 100 * within, Median(el), Mean(el_signed),
                 Mean(secs), Mean(cpu));
-    if (n == "coarse" || n == "fine" || n == "flip" || n == "part") total_s += Mean(secs);
+    if (n == "coarse" || n == "fine" || n == "flip" || n == "part" || n == "vote") total_s += Mean(secs);
     state.counters[prefix + n + "_cpu_s"] = Mean(cpu);
     state.counters[prefix + "iou_" + n] = Mean(iou);
     state.counters[prefix + "iou_query_" + n] = Mean(qiou);
@@ -179,7 +185,7 @@ void Report(benchmark::State& state, const std::vector<Row>& rows, const std::ve
     state.counters[prefix + "el_mean_signed_deg_" + n] = Mean(el_signed);
     state.counters[prefix + n + "_s"] = Mean(secs);
   }
-  std::printf("coarse + fine + part: %.3f s/object\n", total_s);
+  std::printf("coarse + fine + part%s: %.3f s/object\n", by.count("vote") ? " + vote" : "", total_s);
   state.counters[prefix + "total_s"] = total_s;
   state.counters[prefix + "objects"] = static_cast<double>(by.begin()->second.size());
 }
@@ -269,7 +275,14 @@ void BM_AlignViewbench(benchmark::State& state) {
   cost.flip_end_fraction = std::atof(EnvStr("ALIGN_BENCH_FLIP_END", std::to_string(cost.flip_end_fraction)).c_str());
   cost.flip_red_lights = EnvInt("ALIGN_BENCH_FLIP_LIGHTS", cost.flip_red_lights) != 0;
   cost.flip_red_min_pixels = EnvInt("ALIGN_BENCH_FLIP_MIN_PIXELS", cost.flip_red_min_pixels);
-  if (std::string why; !align.Check(&why) || !cost.Check(&why)) {
+  const bool vote = EnvInt("ALIGN_BENCH_VOTE", 0) != 0;
+  FrontRearVoteOptions vote_options;
+  vote_options.cells = EnvInt("ALIGN_BENCH_VOTE_CELLS", vote_options.cells);
+  vote_options.threshold = EnvDouble("ALIGN_BENCH_VOTE_THR", vote_options.threshold);
+  vote_options.rounds = EnvInt("ALIGN_BENCH_VOTE_ROUNDS", vote_options.rounds);
+  vote_options.sigma_azimuth = EnvDouble("ALIGN_BENCH_VOTE_SIGMA_AZ", vote_options.sigma_azimuth);
+  vote_options.sigma_elevation = EnvDouble("ALIGN_BENCH_VOTE_SIGMA_EL", vote_options.sigma_elevation);
+  if (std::string why; !align.Check(&why) || !cost.Check(&why) || !vote_options.Check(&why)) {
     state.SkipWithError(("ALIGN_BENCH_*: " + why).c_str());
     return;
   }
@@ -361,7 +374,8 @@ void BM_AlignViewbench(benchmark::State& state) {
         }
     }
 
-    const std::vector<std::string> names = {"nn", "lda", "coarse", "fine", "flip", "part"};
+    std::vector<std::string> names = {"nn", "lda", "coarse", "fine", "flip", "part"};
+    if (vote) names.push_back("vote");
     std::vector<Row> rows;
     std::vector<double> mask_iou, mask_s;
     const std::string out_dir = EnvStr("ALIGN_BENCH_OUT", "");
@@ -382,25 +396,93 @@ void BM_AlignViewbench(benchmark::State& state) {
     int oracle_same = 0;
     std::map<std::string, std::shared_ptr<const Mesh>> truth_meshes;
     std::map<std::string, cv::Mat> seg_cache;
-    for (const Query& qr : queries) {
+    // First every object's alignment, then (ALIGN_BENCH_VOTE=1) the front/rear vote over them,
+    // then the figures.
+    const size_t nq = queries.size();
+    std::vector<AlignQuery> aqs(nq);
+    std::vector<Alignment> aligned(nq);
+    std::vector<cv::Mat> gts(nq), qmasks(nq);
+    auto align_one = [&](size_t qi, bool invert_flip, cv::Mat* qmask) {
+      const AlignQuery& q = aqs[qi];
+      AlignStages st;
+      st.baselines = true;
+      st.invert_flip = invert_flip;
+      st.query_mask = qmask;
+      const auto& [obj_align, obj_cost] = class_options.at(q.class_name);
+      return AlignObject(db, lib, q, obj_align, seed, st, env, obj_cost);
+    };
+    for (size_t qi = 0; qi < nq; ++qi) {
+      const Query& qr = queries[qi];
       const ImageRecord& rec = qr.ds->images[qr.image];
       const Object& obj = rec.objects[qr.object];
-      AlignQuery q;
+      AlignQuery& q = aqs[qi];
       q.photo = ReadImage(qr.ds->ImagePath(rec));
       q.box = obj.box;
       q.image_id = rec.id;
       q.object_index = qr.object;
       q.class_name = obj.name;
-      AlignStages st;
-      st.baselines = true;
-      const cv::Mat gt = ReadIndexMask(qr.ds->SegmentationPath(rec.id)) == qr.object + 1;
+      gts[qi] = ReadIndexMask(qr.ds->SegmentationPath(rec.id)) == qr.object + 1;
       // "annotation": the true instance mask (a ceiling for what a better query mask buys; the
       // benchmark's protocol allows the box only).
-      const auto& [obj_align, obj_cost] = class_options.at(obj.name);
-      if (obj_align.mask == QueryMaskMethod::kAnnotation) q.mask = gt;
-      cv::Mat qmask;  // the mask the refine stages used
-      st.query_mask = &qmask;
-      const Alignment a = AlignObject(db, lib, q, obj_align, seed, st, env, obj_cost);
+      if (class_options.at(obj.name).first.mask == QueryMaskMethod::kAnnotation) q.mask = gts[qi];
+      aligned[qi] = align_one(qi, false, &qmasks[qi]);
+    }
+    if (vote) {
+      // The vote within each class whose alignment has the flip stage (the turn it inverts); a
+      // turnable object is one whose turned pose's fine cost passed the flip tolerance.
+      const Stopwatch vote_clock;
+      std::vector<VoteObject> vo;
+      std::vector<size_t> which;
+      for (size_t qi = 0; qi < nq; ++qi) {
+        const auto& co = class_options.at(aqs[qi].class_name).second;
+        const StageResult* flip = aligned[qi].Stage("flip");
+        if (!co.flip_check || !flip) continue;
+        VoteObject v;
+        v.photo = &aqs[qi].photo;
+        v.box = aqs[qi].box;
+        v.azimuth = aligned[qi].view.azimuth;
+        v.elevation = aligned[qi].view.elevation;
+        v.group = static_cast<int>(std::find(classes.begin(), classes.end(), aqs[qi].class_name) - classes.begin());
+        v.turnable = flip->alt_score <= flip->score * (1 + co.flip_tolerance);
+        vo.push_back(v);
+        which.push_back(qi);
+      }
+      if (vo.size() < nq) std::printf("front/rear vote: %zu of %zu objects (classes without the flip check sit out)\n", vo.size(), nq);
+      const FrontRearVote fv = VoteFrontRear(vo, stats.image, vote_options);
+      const double vote_s = vote_clock.WallSeconds(), vote_cpu = vote_clock.CpuSeconds();
+      int turned = 0;
+      for (size_t k = 0; k < which.size(); ++k) turned += fv.turn[k];
+      std::printf("front/rear vote: %.1f s, %d rounds, %d of %zu objects turned\n", vote_s, fv.rounds, turned, vo.size());
+      // Every object gets a "vote" stage: its last stage, or for a turned one the last stage of
+      // its re-alignment with the flip stage inverted.
+      std::vector<bool> turn(nq, false);
+      for (size_t k = 0; k < which.size(); ++k) turn[which[k]] = fv.turn[k];
+      for (size_t qi = 0; qi < nq; ++qi) {
+        StageResult v = aligned[qi].stages.back();
+        // The pass's time shared by every object, plus a turned one's re-alignment.
+        v.seconds = vote_s / static_cast<double>(nq);
+        v.cpu_seconds = vote_cpu / static_cast<double>(nq);
+        if (turn[qi]) {
+          cv::Mat qm;
+          const Stopwatch again_clock;
+          const Alignment again = align_one(qi, true, &qm);
+          const double s = v.seconds + again_clock.WallSeconds(), cpu = v.cpu_seconds + again_clock.CpuSeconds();
+          v = again.stages.back();
+          v.seconds = s;
+          v.cpu_seconds = cpu;
+        }
+        v.name = "vote";
+        aligned[qi].stages.push_back(v);
+      }
+    }
+    for (size_t qi = 0; qi < nq; ++qi) {
+      const Query& qr = queries[qi];
+      const ImageRecord& rec = qr.ds->images[qr.image];
+      const Object& obj = rec.objects[qr.object];
+      const AlignQuery& q = aqs[qi];
+      const cv::Mat& gt = gts[qi];
+      const cv::Mat& qmask = qmasks[qi];
+      const Alignment& a = aligned[qi];
       mask_iou.push_back(MaskIoU(qmask, gt));
       mask_s.push_back(a.mask_seconds);
       const ViewParams& truth = *obj.viewpoint;

@@ -457,8 +457,8 @@ struct RefineState {
 // The front/rear check (issue 22) after fine: the fine result turned by 180 degrees about its
 // vertical axis has nearly the same silhouette when seen from the side; the turned one replaces
 // `cur` when its fine cost is not much worse and its appearance (cues.h) matches the photo
-// better. `cur` becomes the "flip" stage either way.
-void FlipStage(RefineState& st, const QueryFeatures& q, StageResult* cur) {
+// better (`invert`: the other one). `cur` becomes the "flip" stage either way.
+void FlipStage(RefineState& st, const QueryFeatures& q, bool invert, StageResult* cur) {
   const AlignCostOptions& co = st.cost_options;
   StageResult alt = *cur;
   alt.camera = TurnedCamera(cur->camera, cur->scale.cwiseProduct(st.o0));
@@ -506,7 +506,8 @@ void FlipStage(RefineState& st, const QueryFeatures& q, StageResult* cur) {
   alt.alt_score = cur->score;
   alt.appearance = m_alt;
   alt.alt_appearance = m_cur;
-  if (alt.score <= cur->score * (1 + co.flip_tolerance) && m_cur - m_alt > margin) *cur = alt;
+  const bool take = alt.score <= cur->score * (1 + co.flip_tolerance) && m_cur - m_alt > margin;
+  if (take != invert) *cur = alt;
   cur->name = "flip";
   cur->start_score = start;
 }
@@ -694,7 +695,7 @@ Alignment AlignObject(const ShapeViewDatabase& db, ShapeLibrary& shapes, const A
     }
     if (stages.fine && cost_options.flip_check) {
       start();
-      FlipStage(*st, q, &cur);
+      FlipStage(*st, q, stages.invert_flip, &cur);
       finish(&cur);
       out.stages.push_back(cur);
     }

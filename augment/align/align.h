@@ -100,6 +100,10 @@ struct AlignStages {
   // Optional out: the query mask (CV_8U, non-zero = object) the last coarse, the fine and the
   // part stages used.
   cv::Mat* query_mask = nullptr;
+  // The flip stage (AlignCostOptions::flip_check) takes the other of its two hypotheses than its
+  // cues choose: how a second pass applies the front/rear vote's turn (front_rear_vote.h) to an
+  // object, re-aligned with the same seed (the stages before flip are the same, bit for bit).
+  bool invert_flip = false;
 };
 
 // Sides of a box (e.g. those on the image border past which the object continues).

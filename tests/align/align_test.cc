@@ -387,6 +387,25 @@ TEST(AlignObject, RecoversAKnownPoseOverAPhoto) {
   EXPECT_LT(AzimuthErrorDeg(f.view.azimuth, truth.azimuth), 10.0);
   EXPECT_DOUBLE_EQ(f.Stage("flip")->start_score, f.Stage("fine")->score);
   EXPECT_DOUBLE_EQ(f.Stage("part")->start_score, f.Stage("flip")->score);
+  {
+    // Inverted (the front/rear vote's second pass), the same fine result is turned: the flip
+    // stage holds the pose seen from about 180 degrees round, at the turned pose's cost, and
+    // the part stage starts from it.
+    AlignStages inv = st;
+    inv.invert_flip = true;
+    const Alignment g = AlignObject(s.db, lib, q, s.align, 1, inv, s.envmap, flip);
+    ASSERT_NE(g.Stage("flip"), nullptr);
+    EXPECT_EQ(g.Stage("fine")->camera.R, f.Stage("fine")->camera.R);
+    EXPECT_DOUBLE_EQ(g.Stage("flip")->score, f.Stage("flip")->alt_score);
+    EXPECT_DOUBLE_EQ(g.Stage("flip")->alt_score, f.Stage("flip")->score);
+    const auto centre = [&](const StageResult& r) -> Eigen::Vector3d {
+      return r.scale.cwiseProduct(lib.Get(r.shape)->Bounds().Center().cast<double>());
+    };
+    EXPECT_GT(AzimuthErrorDeg(ViewFromCamera(g.Stage("flip")->camera, centre(*g.Stage("flip"))).azimuth,
+                              ViewFromCamera(f.Stage("flip")->camera, centre(*f.Stage("flip"))).azimuth),
+              150.0);
+    EXPECT_DOUBLE_EQ(g.Stage("part")->start_score, g.Stage("flip")->score);
+  }
   // So does its red-rear cue.
   AlignCostOptions red = flip;
   red.flip_red_margin = 0.002;

@@ -1,0 +1,203 @@
+#include "augment/align/front_rear_vote.h"
+
+#include <algorithm>
+#include <cmath>
+#include <map>
+
+#include <opencv2/imgproc.hpp>
+
+#include "core/camera.h"
+#include "core/error.h"
+#include "core/parallel.h"
+#include "detectors/features/fhog.h"
+
+namespace viewaug {
+
+bool FrontRearVoteOptions::Check(std::string* why) const {
+  if (cells < 9 || cell_size < 2) {
+    if (why) *why = Str("FrontRearVoteOptions: cells ", cells, " must be >= 9 and cell_size ", cell_size, " >= 2");
+    return false;
+  }
+  if (!(sigma_azimuth > 0) || !(sigma_elevation > 0) || !(min_weight >= 0) || !(regularization > 0) ||
+      !(threshold >= 0) || !std::isfinite(sigma_azimuth + sigma_elevation + min_weight + regularization + threshold)) {
+    if (why)
+      *why = "FrontRearVoteOptions: sigma_azimuth, sigma_elevation, regularization must be > 0, min_weight and "
+             "threshold >= 0";
+    return false;
+  }
+  if (rounds < 1) {
+    if (why) *why = Str("FrontRearVoteOptions.rounds: ", rounds, " must be >= 1");
+    return false;
+  }
+  return true;
+}
+
+namespace {
+
+struct Grid {
+  int rows, cols;  // the box's cells (the map has one more ring)
+  bool operator<(const Grid& o) const { return rows != o.rows ? rows < o.rows : cols < o.cols; }
+};
+
+// The box's grid: about `cells` cells of the box's aspect, at most max_side - 2 a side.
+Grid BoxGrid(const Box& b, int cells, int max_side) {
+  const double aspect = b.Width() / std::max(1.0, b.Height());
+  int rows = std::max(1, static_cast<int>(std::lround(std::sqrt(cells / aspect))));
+  int cols = std::max(1, static_cast<int>(std::lround(cells / static_cast<double>(rows))));
+  rows = std::min(rows, max_side - 2);
+  cols = std::min(cols, max_side - 2);
+  return {rows, cols};
+}
+
+// FHOG of the grey crop of the box grown by two cells a side (one is the ring FHOG drops),
+// resampled to (cols + 4) x (rows + 4) cells: a (rows + 2) x (cols + 2) map. Outside the photo
+// the crop repeats its border.
+FhogMap CropFeatures(const cv::Mat& grey, const Box& b, Grid g, int cell_size, bool mirror) {
+  const double cw = b.Width() / g.cols, ch = b.Height() / g.rows;
+  // VOC boxes are 1-based inclusive: pixels [xmin - 1, xmax) 0-based.
+  const int x0 = static_cast<int>(std::floor(b.xmin - 1 - 2 * cw)), y0 = static_cast<int>(std::floor(b.ymin - 1 - 2 * ch));
+  const int x1 = static_cast<int>(std::ceil(b.xmax + 2 * cw)), y1 = static_cast<int>(std::ceil(b.ymax + 2 * ch));
+  const int cx0 = std::clamp(x0, 0, grey.cols - 1), cy0 = std::clamp(y0, 0, grey.rows - 1);
+  const int cx1 = std::clamp(x1, cx0 + 1, grey.cols), cy1 = std::clamp(y1, cy0 + 1, grey.rows);
+  cv::Mat crop;
+  cv::copyMakeBorder(grey(cv::Rect(cx0, cy0, cx1 - cx0, cy1 - cy0)), crop, std::max(0, cy0 - y0),
+                     std::max(0, y1 - cy1), std::max(0, cx0 - x0), std::max(0, x1 - cx1), cv::BORDER_REPLICATE);
+  cv::Mat sized;
+  cv::resize(crop, sized, cv::Size((g.cols + 4) * cell_size, (g.rows + 4) * cell_size), 0, 0, cv::INTER_AREA);
+  if (mirror) cv::flip(sized, sized, 1);
+  FhogMap m = ComputeFhog(sized, cell_size);
+  VA_CHECK(m.rows == g.rows + 2 && m.cols == g.cols + 2);
+  return m;
+}
+
+double Wrap360(double a) {
+  a = std::fmod(a, 360.0);
+  return a < 0 ? a + 360 : a;
+}
+
+// Every object's features (and mirror's) on every grid that an object of its group needs.
+class VoteTables {
+ public:
+  VoteTables(const std::vector<VoteObject>& objects, const LdaWhitener& whitener, const FrontRearVoteOptions& o)
+      : objects_(objects), whitener_(whitener), o_(o) {
+    std::string why;
+    if (!o.Check(&why)) throw InputError(why);
+    const int n = static_cast<int>(objects.size());
+    const int max_side = whitener.stats().max_offset;
+    if (max_side < 3) throw InputError("FrontRearVote: the whitening statistics allow no 3 x 3 template");
+    std::vector<cv::Mat> grey(n);
+    grid_of_.resize(n);
+    for (int i = 0; i < n; ++i) {
+      const VoteObject& ob = objects[i];
+      if (!ob.photo || ob.photo->empty()) throw InputError(Str("FrontRearVote: object ", i, " has no photo"));
+      if (ob.photo->channels() == 3)
+        cv::cvtColor(*ob.photo, grey[i], cv::COLOR_BGR2GRAY);
+      else
+        grey[i] = *ob.photo;
+      if (!(ob.box.Width() >= 1 && ob.box.Height() >= 1))
+        throw InputError(Str("FrontRearVote: object ", i, "'s box is empty"));
+      const auto key = std::make_pair(ob.group, BoxGrid(ob.box, o.cells, max_side));
+      grid_of_[i] = table_.emplace(key, static_cast<int>(table_.size())).first->second;
+    }
+    keys_.resize(table_.size());
+    for (const auto& [k, t] : table_) keys_[t] = k;
+    maps_.assign(keys_.size(), std::vector<FhogMap>(2 * n));
+    std::vector<std::pair<int, int>> jobs;  // (table, object)
+    for (size_t t = 0; t < keys_.size(); ++t)
+      for (int j = 0; j < n; ++j)
+        if (objects[j].group == keys_[t].first) jobs.push_back({static_cast<int>(t), j});
+    ParallelFor(0, static_cast<int64_t>(jobs.size()), [&](int64_t k) {
+      const auto [t, j] = jobs[k];
+      for (int m = 0; m < (o.mirror ? 2 : 1); ++m)
+        maps_[t][2 * j + m] = CropFeatures(grey[j], objects[j].box, keys_[t].second, o.cell_size, m == 1);
+    });
+  }
+
+  // Margins with the objects' labels azimuth[i].
+  std::vector<double> Margins(const std::vector<double>& azimuth) const {
+    const int n = static_cast<int>(objects_.size());
+    std::vector<double> margins(n, 0.0);
+    ParallelFor(0, n, [&](int64_t i) {
+      const VoteObject& ob = objects_[i];
+      const std::vector<FhogMap>& tab = maps_[grid_of_[i]];
+      const FhogMap& x = tab[2 * i];
+      const size_t dim = x.data.size();
+      auto mean = [&](double az0, double* weight) {
+        Eigen::VectorXd mu = Eigen::VectorXd::Zero(dim);
+        double total = 0;
+        for (int j = 0; j < n; ++j) {
+          if (j == i || objects_[j].group != ob.group) continue;
+          for (int m = 0; m < (o_.mirror ? 2 : 1); ++m) {
+            const double az = m == 0 ? azimuth[j] : Wrap360(-azimuth[j]);
+            const double da = AzimuthErrorDeg(az, az0) / o_.sigma_azimuth;
+            const double de = (objects_[j].elevation - ob.elevation) / o_.sigma_elevation;
+            const double w = std::exp(-0.5 * (da * da + de * de));
+            if (w < 1e-4) continue;
+            const float* f = tab[2 * j + m].data.data();
+            for (size_t d = 0; d < dim; ++d) mu[d] += w * f[d];
+            total += w;
+          }
+        }
+        *weight = total;
+        if (total > 0) mu /= total;
+        return mu;
+      };
+      double wa = 0, wb = 0;
+      const Eigen::VectorXd mu_a = mean(azimuth[i], &wa), mu_b = mean(Wrap360(azimuth[i] + 180), &wb);
+      if (wa < o_.min_weight || wb < o_.min_weight) return;
+      const Eigen::VectorXd delta = mu_a - mu_b;
+      const Eigen::VectorXd w = whitener_.Factor(x.rows, x.cols).solve(delta);
+      const double sep = w.dot(delta);
+      if (!(sep > 0)) return;
+      Eigen::VectorXd xv(dim);
+      for (size_t d = 0; d < dim; ++d) xv[d] = x.data[d];
+      margins[i] = w.dot(xv - 0.5 * (mu_a + mu_b)) / std::sqrt(sep);
+    });
+    return margins;
+  }
+
+ private:
+  const std::vector<VoteObject>& objects_;
+  const LdaWhitener& whitener_;
+  const FrontRearVoteOptions& o_;
+  std::map<std::pair<int, Grid>, int> table_;  // (group, grid) -> table
+  std::vector<std::pair<int, Grid>> keys_;
+  std::vector<int> grid_of_;                    // object -> its table
+  std::vector<std::vector<FhogMap>> maps_;      // [table][2 j + mirrored]
+};
+
+}  // namespace
+
+std::vector<double> FrontRearMargins(const std::vector<VoteObject>& objects, const LdaWhitener& whitener,
+                                     const FrontRearVoteOptions& options) {
+  std::vector<double> azimuth;
+  for (const VoteObject& o : objects) azimuth.push_back(o.azimuth);
+  return VoteTables(objects, whitener, options).Margins(azimuth);
+}
+
+FrontRearVote VoteFrontRear(const std::vector<VoteObject>& objects, const WhiteningStats& image_stats,
+                            const FrontRearVoteOptions& options) {
+  std::string why;
+  if (!options.Check(&why)) throw InputError(why);
+  const LdaWhitener whitener(image_stats, options.regularization);
+  const VoteTables tables(objects, whitener, options);
+  const int n = static_cast<int>(objects.size());
+  FrontRearVote out;
+  out.turn.assign(n, false);
+  for (out.rounds = 0; out.rounds < options.rounds;) {
+    std::vector<double> azimuth(n);
+    for (int i = 0; i < n; ++i) azimuth[i] = Wrap360(objects[i].azimuth + (out.turn[i] ? 180 : 0));
+    out.margin = tables.Margins(azimuth);
+    ++out.rounds;
+    int changes = 0;
+    for (int i = 0; i < n; ++i)
+      if ((objects[i].turnable || out.turn[i]) && out.margin[i] < -options.threshold) {
+        out.turn[i] = !out.turn[i];
+        ++changes;
+      }
+    if (changes == 0) break;
+  }
+  return out;
+}
+
+}  // namespace viewaug

@@ -1,0 +1,71 @@
+// A front/rear cue learned from the dataset's own photographs (issue 22): a second pass over a
+// set of aligned objects. The render-based cues (silhouette, luminance HOG, colour, the red rear
+// lights) often cannot tell a car seen from the front from one seen from the rear; the set's
+// other photographs, labelled with their own alignments (mostly right), show what the class
+// looks like from each side. For an object aligned at azimuth a and elevation e, the hypotheses
+// are a and a + 180 (the flip stage's turn, align.h). Each is modelled by the kernel-weighted
+// mean of the other objects' crops about (a, e), resp. (a + 180, e): FHOG of the grey crop of
+// the box plus one ring of cells, resampled to the object's own grid of about `cells` cells,
+// and every crop's mirror image at azimuth -a_j (a left-right symmetric class). The cue is the
+// two-class LDA of the two means with the background covariance of natural images (Sigma,
+// detectors/lda/whitening.h, Hariharan et al. 2012):
+//   w = Sigma^-1 (mu_a - mu_b),   margin = w^T (x - (mu_a + mu_b) / 2) / sqrt(w^T (mu_a - mu_b)),
+// x the object's own crop: positive = it looks more like the set's photos of its own side than
+// like those of the turned one (in standard deviations of the background's projection).
+// Leave-one-out: an object's own crop (and its mirror) never enters its means.
+//
+// VoteFrontRear runs rounds: each computes every margin with the current labels, then turns
+// (relabels a -> a + 180) every turnable object whose margin is below -threshold; it stops after
+// `rounds` rounds or when nothing turns. An object turned once may turn back.
+// Measured on viewbench-cars (align_bench, ALIGN_BENCH_VOTE=1; README "Alignment accuracy").
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "datasets_manifest/dataset.h"
+#include "detectors/lda/whitening.h"
+
+namespace viewaug {
+
+struct FrontRearVoteOptions {
+  int cells = 120;                // cells of an object's grid (its box's aspect), >= 9
+  int cell_size = 8;              // FHOG cell size (px) of the resampled crop
+  double sigma_azimuth = 25;      // kernel widths (degrees) about a hypothesis
+  double sigma_elevation = 15;
+  double min_weight = 2;          // kernel weight each side needs (else margin 0)
+  bool mirror = true;             // also the mirror image of every crop, at -azimuth
+  double regularization = 0.1;    // lambda added to Sigma's diagonal (the alignment's LDA: 0.01)
+  double threshold = 2.0;         // a turnable object turns when its margin < -threshold
+  int rounds = 4;                 // at most this many rounds (>= 1)
+  bool Check(std::string* why) const;
+};
+
+struct VoteObject {
+  const cv::Mat* photo = nullptr;     // BGR or grey 8-bit, non-empty
+  Box box;                            // VOC box, inside the photo
+  double azimuth = 0, elevation = 0;  // its alignment (viewbench convention, degrees)
+  int group = 0;                      // objects vote only within their group (e.g. the class)
+  bool turnable = true;               // may turn (e.g. the turned pose's fit is good enough)
+};
+
+// One margin per object (see the header comment); 0 when either side's kernel weight is below
+// min_weight. `whitener` holds the image statistics (its lambda is used; max_offset >= every
+// grid side + 2). Deterministic; parallel over objects. Throws InputError for bad options.
+std::vector<double> FrontRearMargins(const std::vector<VoteObject>& objects, const LdaWhitener& whitener,
+                                     const FrontRearVoteOptions& options);
+
+struct FrontRearVote {
+  std::vector<bool> turn;       // per object: its final label is its alignment turned by 180
+  std::vector<double> margin;   // per object: its margin in the last round (before that round's turns)
+  int rounds = 0;               // rounds run
+};
+
+// The rounds described above; `objects` keep their azimuths (the labels are internal).
+// Builds its own LdaWhitener from `image_stats` with options.regularization.
+FrontRearVote VoteFrontRear(const std::vector<VoteObject>& objects, const WhiteningStats& image_stats,
+                            const FrontRearVoteOptions& options);
+
+}  // namespace viewaug
