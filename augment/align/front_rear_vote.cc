@@ -4,6 +4,7 @@
 #include <cmath>
 #include <map>
 
+#include <Eigen/Cholesky>
 #include <opencv2/imgproc.hpp>
 
 #include "core/camera.h"
@@ -75,18 +76,25 @@ double Wrap360(double a) {
   return a < 0 ? a + 360 : a;
 }
 
-// Every object's features (and mirror's) on every grid that an object of its group needs.
+// Every object's features (and its mirror's) on every grid that an object of its group needs,
+// whitened: u = L^-1 y with Sigma = L L^T of that grid. In the whitened space the LDA of the
+// header is a dot product: w^T (x - m) = (L^-1 D)^T (L^-1 (x - m)) and w^T D = |L^-1 D|^2 for
+// D = mu_a - mu_b (means commute with L^-1; mu of the statistics cancels). Each grid's Sigma
+// (n^2 doubles, 200 MB for 160 cells) lives only while its crops are whitened (one triangular
+// solve with every crop as a column).
 class VoteTables {
  public:
   VoteTables(const std::vector<VoteObject>& objects, const LdaWhitener& whitener, const FrontRearVoteOptions& o)
-      : objects_(objects), whitener_(whitener), o_(o) {
+      : objects_(objects), o_(o) {
     std::string why;
     if (!o.Check(&why)) throw InputError(why);
     const int n = static_cast<int>(objects.size());
-    const int max_side = whitener.stats().max_offset;
+    const WhiteningStats& stats = whitener.stats();
+    const int max_side = stats.max_offset;
     if (max_side < 3) throw InputError("FrontRearVote: the whitening statistics allow no 3 x 3 template");
     std::vector<cv::Mat> grey(n);
-    grid_of_.resize(n);
+    table_of_.resize(n);
+    std::map<std::pair<int, Grid>, int> table;  // (group, grid) -> table
     for (int i = 0; i < n; ++i) {
       const VoteObject& ob = objects[i];
       if (!ob.photo || ob.photo->empty()) throw InputError(Str("FrontRearVote: object ", i, " has no photo"));
@@ -97,19 +105,33 @@ class VoteTables {
       if (!(ob.box.Width() >= 1 && ob.box.Height() >= 1))
         throw InputError(Str("FrontRearVote: object ", i, "'s box is empty"));
       const auto key = std::make_pair(ob.group, BoxGrid(ob.box, o.cells, max_side));
-      grid_of_[i] = table_.emplace(key, static_cast<int>(table_.size())).first->second;
+      table_of_[i] = table.emplace(key, static_cast<int>(table.size())).first->second;
     }
-    keys_.resize(table_.size());
-    for (const auto& [k, t] : table_) keys_[t] = k;
-    maps_.assign(keys_.size(), std::vector<FhogMap>(2 * n));
-    std::vector<std::pair<int, int>> jobs;  // (table, object)
-    for (size_t t = 0; t < keys_.size(); ++t)
+    std::vector<std::pair<int, Grid>> keys(table.size());
+    for (const auto& [k, t] : table) keys[t] = k;
+    const int mirrors = o.mirror ? 2 : 1;
+    white_.assign(keys.size(), std::vector<Eigen::VectorXd>(2 * n));
+    // One grid at a time per thread: its crops' features, Sigma's factor, the whitening.
+    ParallelFor(0, static_cast<int64_t>(keys.size()), [&](int64_t t) {
+      const auto& [group, g] = keys[t];
+      std::vector<int> cols;  // 2 j + m of every crop of the group
       for (int j = 0; j < n; ++j)
-        if (objects[j].group == keys_[t].first) jobs.push_back({static_cast<int>(t), j});
-    ParallelFor(0, static_cast<int64_t>(jobs.size()), [&](int64_t k) {
-      const auto [t, j] = jobs[k];
-      for (int m = 0; m < (o.mirror ? 2 : 1); ++m)
-        maps_[t][2 * j + m] = CropFeatures(grey[j], objects[j].box, keys_[t].second, o.cell_size, m == 1);
+        if (objects[j].group == group)
+          for (int m = 0; m < mirrors; ++m) cols.push_back(2 * j + m);
+      const int rows = g.rows + 2, cells_c = g.cols + 2;
+      const Eigen::Index dim = static_cast<Eigen::Index>(rows) * cells_c * stats.channels;
+      Eigen::MatrixXd y(dim, static_cast<Eigen::Index>(cols.size()));
+      for (size_t c = 0; c < cols.size(); ++c) {
+        const int j = cols[c] / 2;
+        const FhogMap f = CropFeatures(grey[j], objects[j].box, g, o.cell_size, cols[c] % 2 == 1);
+        VA_CHECK(static_cast<Eigen::Index>(f.data.size()) == dim);
+        for (Eigen::Index d = 0; d < dim; ++d) y(d, static_cast<Eigen::Index>(c)) = f.data[d];
+      }
+      Eigen::MatrixXd sigma = BuildSigma(stats, rows, cells_c, whitener.lambda());
+      Eigen::LLT<Eigen::Ref<Eigen::MatrixXd>> llt(sigma);  // factorised in place: one n^2 matrix
+      VA_CHECK(llt.info() == Eigen::Success, "Sigma is not positive definite; raise the regularization");
+      llt.matrixL().solveInPlace(y);
+      for (size_t c = 0; c < cols.size(); ++c) white_[t][cols[c]] = y.col(static_cast<Eigen::Index>(c));
     });
   }
 
@@ -119,11 +141,11 @@ class VoteTables {
     std::vector<double> margins(n, 0.0);
     ParallelFor(0, n, [&](int64_t i) {
       const VoteObject& ob = objects_[i];
-      const std::vector<FhogMap>& tab = maps_[grid_of_[i]];
-      const FhogMap& x = tab[2 * i];
-      const size_t dim = x.data.size();
+      const std::vector<Eigen::VectorXd>& tab = white_[table_of_[i]];
+      const Eigen::VectorXd& x = tab[2 * i];
+      // The kernel-weighted mean about (az0, the object's elevation) of the other objects' crops.
       auto mean = [&](double az0, double* weight) {
-        Eigen::VectorXd mu = Eigen::VectorXd::Zero(dim);
+        Eigen::VectorXd mu = Eigen::VectorXd::Zero(x.size());
         double total = 0;
         for (int j = 0; j < n; ++j) {
           if (j == i || objects_[j].group != ob.group) continue;
@@ -133,8 +155,7 @@ class VoteTables {
             const double de = (objects_[j].elevation - ob.elevation) / o_.sigma_elevation;
             const double w = std::exp(-0.5 * (da * da + de * de));
             if (w < 1e-4) continue;
-            const float* f = tab[2 * j + m].data.data();
-            for (size_t d = 0; d < dim; ++d) mu[d] += w * f[d];
+            mu += w * tab[2 * j + m];
             total += w;
           }
         }
@@ -146,24 +167,18 @@ class VoteTables {
       const Eigen::VectorXd mu_a = mean(azimuth[i], &wa), mu_b = mean(Wrap360(azimuth[i] + 180), &wb);
       if (wa < o_.min_weight || wb < o_.min_weight) return;
       const Eigen::VectorXd delta = mu_a - mu_b;
-      const Eigen::VectorXd w = whitener_.Factor(x.rows, x.cols).solve(delta);
-      const double sep = w.dot(delta);
+      const double sep = delta.squaredNorm();
       if (!(sep > 0)) return;
-      Eigen::VectorXd xv(dim);
-      for (size_t d = 0; d < dim; ++d) xv[d] = x.data[d];
-      margins[i] = w.dot(xv - 0.5 * (mu_a + mu_b)) / std::sqrt(sep);
+      margins[i] = delta.dot(x - 0.5 * (mu_a + mu_b)) / std::sqrt(sep);
     });
     return margins;
   }
 
  private:
   const std::vector<VoteObject>& objects_;
-  const LdaWhitener& whitener_;
   const FrontRearVoteOptions& o_;
-  std::map<std::pair<int, Grid>, int> table_;  // (group, grid) -> table
-  std::vector<std::pair<int, Grid>> keys_;
-  std::vector<int> grid_of_;                    // object -> its table
-  std::vector<std::vector<FhogMap>> maps_;      // [table][2 j + mirrored]
+  std::vector<int> table_of_;                         // object -> its table
+  std::vector<std::vector<Eigen::VectorXd>> white_;   // [table][2 j + mirrored]: whitened crop
 };
 
 }  // namespace

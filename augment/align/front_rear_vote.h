@@ -52,8 +52,11 @@ struct VoteObject {
 };
 
 // One margin per object (see the header comment); 0 when either side's kernel weight is below
-// min_weight. `whitener` holds the image statistics (its lambda is used; max_offset >= every
-// grid side + 2). Deterministic; parallel over objects. Throws InputError for bad options.
+// min_weight. `whitener` holds the image statistics and lambda (its cached factors are not
+// used: each grid's Sigma is built, factorised and dropped, so the peak memory is about one
+// Sigma per thread, (31 x cells of the map)^2 doubles, 200 MB at 160 cells, plus every crop
+// whitened once per grid of its group). Deterministic; parallel over grids and objects.
+// Throws InputError for bad options or inputs.
 std::vector<double> FrontRearMargins(const std::vector<VoteObject>& objects, const LdaWhitener& whitener,
                                      const FrontRearVoteOptions& options);
 
