@@ -22,6 +22,7 @@
 #include "datasets_manifest/voc.h"
 #include "detectors/lda/whitening.h"
 #include "tests/pipeline/pipeline_helpers.h"
+#include "tests/testing/testutil.h"
 
 namespace viewaug {
 namespace {
@@ -62,6 +63,7 @@ class AugmentAlignTest : public ::testing::Test {
     lo.mask_size = 320;
     const LdaWhitener img(LearnImageStats(DefaultLdaPhotos(), lo), man.alignment.lda_regularization);
     const LdaWhitener msk(LearnMaskStats(lo), man.alignment.lda_regularization);
+    SaveLdaStats((root_ / "tiny_stats.bin").string(), LdaStats{img.stats(), msk.stats()});  // for `viewaug align`
     DatabaseBuildOptions bo = AlignBuildOptions(man);
     bo.render_size = 160;
     bo.max_side = 14;
@@ -244,6 +246,46 @@ TEST_F(AugmentAlignTest, SameBytesForOneAndTwoThreads) {
   Run("t1", 1);
   Run("t2", 2);
   EXPECT_EQ(SnapshotDiff(Snapshot(root_ / "t1"), Snapshot(root_ / "t2")), "");
+}
+
+// `viewaug align --front-rear-vote`: every object of a rear_lights class is aligned, the vote
+// runs over them, and only the turned ones differ from a plain `viewaug align` (each turned one
+// re-aligned with its flip stage inverted). The vote needs the fine stage.
+TEST_F(AugmentAlignTest, AlignCommandRunsTheFrontRearVote) {
+  nlohmann::json j = nlohmann::json::parse(ReadFile(root_ / "m.json"));
+  j["classes"][0]["rear_lights"] = true;
+  j["alignment"]["lda_stats"] = (root_ / "tiny_stats.bin").string();
+  WriteFileAtomic(root_ / "m_vote.json", j.dump(2));
+  const std::string bin = std::string(VIEWAUG_BINARY) + " align " + (root_ / "m_vote.json").string() + " --out ";
+  ASSERT_EQ(testutil::Shell(bin + (root_ / "cli_plain").string() + " --quiet"), 0);
+  std::string out;
+  ASSERT_EQ(testutil::Shell(bin + (root_ / "cli_vote").string() + " --front-rear-vote", &out), 0) << out;
+  const size_t at = out.find("front/rear vote: 3 objects, ");
+  ASSERT_NE(at, std::string::npos) << out;
+  const size_t t = out.find(" rounds, ", at);
+  ASSERT_NE(t, std::string::npos) << out;
+  const int turned = std::stoi(out.substr(t + 9));
+  const auto plain = Snapshot(root_ / "cli_plain"), voted = Snapshot(root_ / "cli_vote");
+  ASSERT_EQ(plain.size(), voted.size());
+  int differ = 0;
+  for (const auto& [name, bytes] : plain) {
+    ASSERT_TRUE(voted.count(name)) << name;
+    if (name.size() > 5 && name.substr(name.size() - 5) == ".json") {
+      // (The files hold each stage's seconds: the poses are compared.)
+      const Alignment a = AlignmentResultFromJson(nlohmann::json::parse(voted.at(name)), name);
+      const Alignment b = AlignmentResultFromJson(nlohmann::json::parse(bytes), name);
+      EXPECT_NE(a.Stage("flip"), nullptr) << name;
+      const bool same = a.camera.R == b.camera.R && a.camera.t == b.camera.t && a.scale == b.scale && a.parts == b.parts;
+      differ += !same;
+      // The rendered mask follows the pose.
+      const std::string mask = name.substr(0, name.size() - 5) + "_mask.png";
+      EXPECT_EQ(same, plain.at(mask) == voted.at(mask)) << name;
+    }
+  }
+  EXPECT_EQ(differ, turned);
+  std::string err;
+  EXPECT_EQ(testutil::Shell(bin + (root_ / "cli_nofine").string() + " --front-rear-vote --no-fine 2>&1", &err), 1);
+  EXPECT_NE(err.find("needs the fine stage"), std::string::npos) << err;
 }
 
 TEST_F(AugmentAlignTest, MissingDatabaseIsAnInputErrorNamingTheFile) {

@@ -4,12 +4,19 @@
 // (augment/align/align.h, AlignmentResultToJson), DIR/<id>_<k>_overlay.png (normal-shaded mesh over
 // the photo) and DIR/<id>_<k>_mask.png (the aligned shape's mask, photo size, 0/255).
 // Objects are aligned in parallel; a failing object is reported and skipped (exit 1 at the end).
+// --front-rear-vote: once every object is aligned, the front/rear vote over each class's objects
+// (augment/align/front_rear_vote.h; classes with rear_lights, whose flip stage it inverts) turns
+// the objects whose front and rear the set's other photographs contradict; they are aligned
+// again with the flip stage inverted, and only then is anything written.
 #include <filesystem>
 #include <iostream>
+#include <map>
 #include <mutex>
+#include <optional>
 
 #include "apps/viewaug/commands/cli_util.h"
 #include "augment/align/align.h"
+#include "augment/align/front_rear_vote.h"
 #include "augment/pipeline/align_setup.h"
 #include "augment/pipeline/augment.h"
 #include "core/error.h"
@@ -27,7 +34,7 @@ int RunAlign(const Args& args) {
                "viewaug align"};
   std::string manifest_path, out, set_name, db_path;
   int limit = 0;
-  bool no_fine = false, no_part = false;
+  bool no_fine = false, no_part = false, vote = false;
   CommonOptions common;
   app.add_option("manifest", manifest_path, "Manifest (JSON)")->required();
   app.add_option("--out", out, "Output folder")->required();
@@ -36,6 +43,9 @@ int RunAlign(const Args& args) {
   app.add_option("--db", db_path, "Shape-view database (default: alignment.database or OUTPUT/shapeview.db)");
   app.add_flag("--no-fine", no_fine, "Stop after the coarse alignment");
   app.add_flag("--no-part", no_part, "Skip the per-part alignment");
+  app.add_flag("--front-rear-vote", vote,
+               "After aligning, turn the objects whose front/rear the other photographs of their class contradict "
+               "(classes with rear_lights; needs the fine stage)");
   AddCommonOptions(app, &common);
   return RunApp(app, args, [&] {
     ApplyCommonOptions(common);
@@ -79,46 +89,121 @@ int RunAlign(const Args& args) {
         }
       }
     }
+    if (vote && no_fine) throw InputError("--front-rear-vote needs the fine stage (it inverts the flip stage's choice)");
     const fs::path dir(out);
     fs::create_directories(dir);
     std::mutex mutex;
     std::vector<std::string> failures;
     int done = 0;
+    // The query of an item (throws InputError for unreadable inputs) and its class's options.
+    auto query = [&](const Item& it) {
+      const ImageRecord& rec = it.ds->images[it.image];
+      AlignQuery q;
+      q.photo = ReadImage(it.ds->ImagePath(rec));
+      q.box = rec.objects[it.object].box;
+      q.image_id = rec.id;
+      q.object_index = it.object;
+      q.class_name = rec.objects[it.object].name;
+      if (m.AlignmentFor(q.class_name).mask == QueryMaskMethod::kAnnotation) {
+        const cv::Mat idx = ReadIndexMask(it.ds->SegmentationPath(rec.id));
+        q.mask = idx == (it.object + 1);
+      }
+      return q;
+    };
+    auto cost_for = [&](const std::string& cls) {
+      const AlignmentOptions options = m.AlignmentFor(cls);
+      AlignCostOptions cost = ClassCostOptions(ClassSpec(), options);
+      for (const ClassSpec& c : m.classes)
+        if (c.name == cls) cost = ClassCostOptions(c, options);
+      return cost;
+    };
+    auto write = [&](const Item& it, const cv::Mat& photo, const Alignment& a) {
+      const std::string stem = Str(a.image_id, "_", it.object);
+      const auto& fin = a.stages.back();
+      const AlignedRender r = RenderAlignment(*library.Get(fin.shape), a.camera, a.scale, a.parts, photo);
+      WriteAlignmentJson((dir / (stem + ".json")).string(), a);
+      WriteImage(dir / (stem + "_overlay.png"), r.overlay);
+      WriteImage(dir / (stem + "_mask.png"), r.mask * 255);
+      std::lock_guard<std::mutex> lock(mutex);
+      ++done;
+      if (!common.quiet)
+        std::cout << stem << ": " << a.shape_spec << " azimuth " << a.view.azimuth << " elevation "
+                  << a.view.elevation << "\n";
+    };
+    // With the vote every alignment waits for the others (and keeps its photo for the vote).
+    std::vector<std::optional<Alignment>> aligned(items.size());
+    std::vector<cv::Mat> photos(vote ? items.size() : 0);
     ParallelFor(0, static_cast<int64_t>(items.size()), [&](int64_t n) {
       const Item& it = items[n];
       const ImageRecord& rec = it.ds->images[it.image];
       const std::string stem = Str(rec.id, "_", it.object);
       try {
-        AlignQuery q;
-        q.photo = ReadImage(it.ds->ImagePath(rec));
-        q.box = rec.objects[it.object].box;
-        q.image_id = rec.id;
-        q.object_index = it.object;
-        q.class_name = rec.objects[it.object].name;
-        const AlignmentOptions options = m.AlignmentFor(q.class_name);
-        if (options.mask == QueryMaskMethod::kAnnotation) {
-          const cv::Mat idx = ReadIndexMask(it.ds->SegmentationPath(rec.id));
-          q.mask = idx == (it.object + 1);
+        const AlignQuery q = query(it);
+        Alignment a = AlignObject(db, library, q, m.AlignmentFor(q.class_name), m.seed, stages, envmap,
+                                  cost_for(q.class_name));
+        if (!vote) {
+          write(it, q.photo, a);
+          return;
         }
-        AlignCostOptions cost = ClassCostOptions(ClassSpec(), options);
-        for (const ClassSpec& c : m.classes)
-          if (c.name == q.class_name) cost = ClassCostOptions(c, options);
-        const Alignment a = AlignObject(db, library, q, options, m.seed, stages, envmap, cost);
-        const auto& fin = a.stages.back();
-        const AlignedRender r = RenderAlignment(*library.Get(fin.shape), a.camera, a.scale, a.parts, q.photo);
-        WriteAlignmentJson((dir / (stem + ".json")).string(), a);
-        WriteImage(dir / (stem + "_overlay.png"), r.overlay);
-        WriteImage(dir / (stem + "_mask.png"), r.mask * 255);
-        std::lock_guard<std::mutex> lock(mutex);
-        ++done;
-        if (!common.quiet)
-          std::cout << stem << ": " << a.shape_spec << " azimuth " << a.view.azimuth << " elevation "
-                    << a.view.elevation << "\n";
+        photos[n] = q.photo;
+        aligned[n] = std::move(a);
       } catch (const InputError& e) {
         std::lock_guard<std::mutex> lock(mutex);
         failures.push_back(Str(stem, ": ", e.what()));
       }
     });
+    if (vote) {
+      // Per class with the flip stage: turnable = the turned pose's fine cost passed the tolerance.
+      std::vector<VoteObject> vo;
+      std::vector<size_t> which;
+      std::map<std::string, int> group;
+      for (size_t n = 0; n < items.size(); ++n) {
+        if (!aligned[n]) continue;
+        const Alignment& a = *aligned[n];
+        const StageResult* flip = a.Stage("flip");
+        if (!flip) continue;
+        VoteObject v;
+        v.photo = &photos[n];
+        v.box = items[n].ds->images[items[n].image].objects[items[n].object].box;
+        v.azimuth = a.view.azimuth;
+        v.elevation = a.view.elevation;
+        v.group = group.emplace(a.class_name, static_cast<int>(group.size())).first->second;
+        v.turnable = flip->alt_score <= flip->score * (1 + cost_for(a.class_name).flip_tolerance);
+        vo.push_back(v);
+        which.push_back(n);
+      }
+      std::vector<bool> turn(items.size(), false);
+      if (vo.empty()) {
+        std::cerr << "viewaug align: warning: --front-rear-vote: no class with rear_lights among the aligned objects; "
+                     "nothing to vote on\n";
+      } else {
+        const FrontRearVote fv = VoteFrontRear(vo, LoadOrLearnLdaStats(m, AlignStatsPath(m), !common.quiet).image,
+                                               FrontRearVoteOptions());
+        int turned = 0;
+        for (size_t k = 0; k < which.size(); ++k) turned += (turn[which[k]] = fv.turn[k]);
+        if (!common.quiet)
+          std::cout << "front/rear vote: " << vo.size() << " objects, " << fv.rounds << " rounds, " << turned
+                    << " turned\n";
+      }
+      ParallelFor(0, static_cast<int64_t>(items.size()), [&](int64_t n) {
+        if (!aligned[n]) return;
+        const Item& it = items[n];
+        const std::string stem = Str(aligned[n]->image_id, "_", it.object);
+        try {
+          if (turn[n]) {
+            const AlignQuery q = query(it);
+            AlignStages again = stages;
+            again.invert_flip = true;
+            *aligned[n] = AlignObject(db, library, q, m.AlignmentFor(q.class_name), m.seed, again, envmap,
+                                      cost_for(q.class_name));
+          }
+          write(it, photos[n], *aligned[n]);
+        } catch (const InputError& e) {
+          std::lock_guard<std::mutex> lock(mutex);
+          failures.push_back(Str(stem, ": ", e.what()));
+        }
+      });
+    }
     for (const auto& f : failures) std::cerr << "viewaug align: error: " << f << "\n";
     if (!common.quiet) std::cout << "aligned " << done << " of " << items.size() << " objects into " << out << "\n";
     return failures.empty() ? 0 : 1;
