@@ -283,6 +283,16 @@ TEST_F(AugmentAlignTest, AlignCommandRunsTheFrontRearVote) {
     }
   }
   EXPECT_EQ(differ, turned);
+  // Without the vote the command asks what the augment job asks: the same pose as augment's.
+  Manifest mv = LoadManifest(root_ / "m_vote.json");
+  mv.output.dir = (root_ / "cli_augment").string();
+  CheckEachAlignment(root_, mv, "cli_augment", [&](const ObjectAlignment& a, const AlignQuery& q,
+                                                    const ShapeViewDatabase&, ShapeLibrary&) {
+    const std::string name = q.image_id + "_0.json";
+    const Alignment c = AlignmentResultFromJson(nlohmann::json::parse(plain.at(name)), name);
+    EXPECT_NEAR((c.camera.R - a.camera.R).norm(), 0.0, 1e-9);
+    EXPECT_NEAR((c.camera.t - a.camera.t).norm(), 0.0, 1e-9);
+  });
   std::string err;
   EXPECT_EQ(testutil::Shell(bin + (root_ / "cli_nofine").string() + " --front-rear-vote --no-fine 2>&1", &err), 1);
   EXPECT_NE(err.find("needs the fine stage"), std::string::npos) << err;

@@ -4,6 +4,8 @@
 // (augment/align/align.h, AlignmentResultToJson), DIR/<id>_<k>_overlay.png (normal-shaded mesh over
 // the photo) and DIR/<id>_<k>_mask.png (the aligned shape's mask, photo size, 0/255).
 // Objects are aligned in parallel; a failing object is reported and skipped (exit 1 at the end).
+// Each is asked what the augment job asks (the other instances' pixels excluded, a truncated
+// object's border sides no silhouette edge), so its alignment is the one augment would make.
 // --front-rear-vote: once every object is aligned, the front/rear vote over each class's objects
 // (augment/align/front_rear_vote.h; classes with rear_lights, whose flip stage it inverts) turns
 // the objects whose front and rear the set's other photographs contradict; they are aligned
@@ -19,6 +21,7 @@
 #include "augment/align/front_rear_vote.h"
 #include "augment/pipeline/align_setup.h"
 #include "augment/pipeline/augment.h"
+#include "augment/pipeline/instances.h"
 #include "core/error.h"
 #include "core/io.h"
 #include "core/parallel.h"
@@ -95,18 +98,27 @@ int RunAlign(const Args& args) {
     std::mutex mutex;
     std::vector<std::string> failures;
     int done = 0;
-    // The query of an item (throws InputError for unreadable inputs) and its class's options.
+    // The query of an item, as the augment job asks it (aligners.cc, PaperAligner): the other
+    // instances' pixels excluded (SegmentationObject, else their boxes), a truncated object's
+    // border sides no silhouette edge. Throws InputError for unreadable inputs.
     auto query = [&](const Item& it) {
       const ImageRecord& rec = it.ds->images[it.image];
+      const Object& ob = rec.objects[it.object];
       AlignQuery q;
       q.photo = ReadImage(it.ds->ImagePath(rec));
-      q.box = rec.objects[it.object].box;
+      q.box = ob.box;
       q.image_id = rec.id;
       q.object_index = it.object;
-      q.class_name = rec.objects[it.object].name;
+      q.class_name = ob.name;
+      const InstanceMasks masks = LoadInstanceMasks(it.ds->SegmentationPath(rec.id), rec);
+      q.exclude = OtherInstancesMask(masks, it.object);
+      if (ob.truncated) q.truncated = BorderSides(ob.box, q.photo.cols, q.photo.rows);
       if (m.AlignmentFor(q.class_name).mask == QueryMaskMethod::kAnnotation) {
-        const cv::Mat idx = ReadIndexMask(it.ds->SegmentationPath(rec.id));
-        q.mask = idx == (it.object + 1);
+        if (!masks.segmented)
+          throw InputError(Str(rec.id, " object ", it.object, ": alignment mask \"annotation\" (class ", ob.name,
+                               ") needs the dataset's instance masks, ", it.ds->SegmentationPath(rec.id).string(),
+                               ", which it lacks"));
+        q.mask = masks.masks.at(it.object);
       }
       return q;
     };
