@@ -26,8 +26,8 @@ bool FrontRearVoteOptions::Check(std::string* why) const {
              "threshold >= 0";
     return false;
   }
-  if (rounds < 1) {
-    if (why) *why = Str("FrontRearVoteOptions.rounds: ", rounds, " must be >= 1");
+  if (rounds < 1 || factor_memory_mb < 1) {
+    if (why) *why = Str("FrontRearVoteOptions: rounds ", rounds, " and factor_memory_mb ", factor_memory_mb, " must be >= 1");
     return false;
   }
   return true;
@@ -92,18 +92,27 @@ class VoteTables {
     const WhiteningStats& stats = whitener.stats();
     const int max_side = stats.max_offset;
     if (max_side < 3) throw InputError("FrontRearVote: the whitening statistics allow no 3 x 3 template");
+    if (stats.channels != kFhogChannels || stats.mu.size() != kFhogChannels)
+      throw InputError(Str("FrontRearVote: the whitening statistics have ", stats.channels, " channels, not FHOG's ",
+                           kFhogChannels));
     std::vector<cv::Mat> grey(n);
     table_of_.resize(n);
     std::map<std::pair<int, Grid>, int> table;  // (group, grid) -> table
     for (int i = 0; i < n; ++i) {
       const VoteObject& ob = objects[i];
       if (!ob.photo || ob.photo->empty()) throw InputError(Str("FrontRearVote: object ", i, " has no photo"));
-      if (ob.photo->channels() == 3)
-        cv::cvtColor(*ob.photo, grey[i], cv::COLOR_BGR2GRAY);
+      const cv::Mat& ph = *ob.photo;
+      if (ph.depth() != CV_8U || (ph.channels() != 1 && ph.channels() != 3 && ph.channels() != 4))
+        throw InputError(Str("FrontRearVote: object ", i, "'s photo is not 8-bit grey, BGR or BGRA"));
+      if (ph.channels() == 1)
+        grey[i] = ph;
       else
-        grey[i] = *ob.photo;
-      if (!(ob.box.Width() >= 1 && ob.box.Height() >= 1))
-        throw InputError(Str("FrontRearVote: object ", i, "'s box is empty"));
+        cv::cvtColor(ph, grey[i], ph.channels() == 3 ? cv::COLOR_BGR2GRAY : cv::COLOR_BGRA2GRAY);
+      const Box& b = ob.box;
+      if (!std::isfinite(b.xmin + b.ymin + b.xmax + b.ymax) || !(b.Width() >= 1 && b.Height() >= 1) ||
+          b.xmax < 1 || b.ymax < 1 || b.xmin > ph.cols || b.ymin > ph.rows)
+        throw InputError(Str("FrontRearVote: object ", i, "'s box (", b.xmin, ", ", b.ymin, ", ", b.xmax, ", ", b.ymax,
+                             ") is empty or outside its ", ph.cols, "x", ph.rows, " photo"));
       const auto key = std::make_pair(ob.group, BoxGrid(ob.box, o.cells, max_side));
       table_of_[i] = table.emplace(key, static_cast<int>(table.size())).first->second;
     }
@@ -111,7 +120,9 @@ class VoteTables {
     for (const auto& [k, t] : table) keys[t] = k;
     const int mirrors = o.mirror ? 2 : 1;
     white_.assign(keys.size(), std::vector<Eigen::VectorXd>(2 * n));
-    // One grid at a time per thread: its crops' features, Sigma's factor, the whitening.
+    // One grid at a time per thread, within the memory bound: its crops' features, Sigma's
+    // factor, the whitening.
+    MemoryBudget budget(static_cast<size_t>(o.factor_memory_mb) << 20);
     ParallelFor(0, static_cast<int64_t>(keys.size()), [&](int64_t t) {
       const auto& [group, g] = keys[t];
       std::vector<int> cols;  // 2 j + m of every crop of the group
@@ -127,9 +138,12 @@ class VoteTables {
         VA_CHECK(static_cast<Eigen::Index>(f.data.size()) == dim);
         for (Eigen::Index d = 0; d < dim; ++d) y(d, static_cast<Eigen::Index>(c)) = f.data[d];
       }
+      const MemoryReservation hold(&budget, whitener.BatchBytes(rows, cells_c));
       Eigen::MatrixXd sigma = BuildSigma(stats, rows, cells_c, whitener.lambda());
       Eigen::LLT<Eigen::Ref<Eigen::MatrixXd>> llt(sigma);  // factorised in place: one n^2 matrix
-      VA_CHECK(llt.info() == Eigen::Success, "Sigma is not positive definite; raise the regularization");
+      if (llt.info() != Eigen::Success)
+        throw InputError(Str("FrontRearVote: Sigma of ", rows, "x", cells_c, " cells is not positive definite; raise "
+                             "the regularization (", whitener.lambda(), ")"));
       llt.matrixL().solveInPlace(y);
       for (size_t c = 0; c < cols.size(); ++c) white_[t][cols[c]] = y.col(static_cast<Eigen::Index>(c));
     });

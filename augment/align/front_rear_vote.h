@@ -15,8 +15,9 @@
 // Leave-one-out: an object's own crop (and its mirror) never enters its means.
 //
 // VoteFrontRear runs rounds: each computes every margin with the current labels, then turns
-// (relabels a -> a + 180) every turnable object whose margin is below -threshold; it stops after
-// `rounds` rounds or when nothing turns. An object turned once may turn back.
+// (relabels a -> a + 180) every turnable object whose margin is below -threshold, all at once;
+// it stops after `rounds` rounds or when nothing turns. An object turned once may turn back (two
+// groups of objects could so keep turning each other until `rounds` ends).
 // Measured on viewbench-cars (align_bench, ALIGN_BENCH_VOTE=1; README "Alignment accuracy").
 #pragma once
 
@@ -40,12 +41,16 @@ struct FrontRearVoteOptions {
   double regularization = 0.1;    // lambda added to Sigma's diagonal (the alignment's LDA: 0.01)
   double threshold = 2.0;         // a turnable object turns when its margin < -threshold
   int rounds = 4;                 // at most this many rounds (>= 1)
+  // Bound on the covariances held at once (MB), whatever the thread count: each grid size
+  // factors one Sigma of (31 x map cells)^2 doubles (about 200 MB at 160 cells); a larger one
+  // is factored alone. Does not change the result.
+  int factor_memory_mb = 1024;
   bool Check(std::string* why) const;
 };
 
 struct VoteObject {
-  const cv::Mat* photo = nullptr;     // BGR or grey 8-bit, non-empty
-  Box box;                            // VOC box, inside the photo
+  const cv::Mat* photo = nullptr;     // 8-bit grey, BGR or BGRA, non-empty
+  Box box;                            // VOC box, finite, meeting the photo
   double azimuth = 0, elevation = 0;  // its alignment (viewbench convention, degrees)
   int group = 0;                      // objects vote only within their group (e.g. the class)
   bool turnable = true;               // may turn (e.g. the turned pose's fit is good enough)
@@ -56,7 +61,8 @@ struct VoteObject {
 // used: each grid's Sigma is built, factorised and dropped, so the peak memory is about one
 // Sigma per thread, (31 x cells of the map)^2 doubles, 200 MB at 160 cells, plus every crop
 // whitened once per grid of its group). Deterministic; parallel over grids and objects.
-// Throws InputError for bad options or inputs.
+// Throws InputError for bad options or inputs (naming the object), or statistics that are not
+// FHOG's 31 channels or allow no 3 x 3 template.
 std::vector<double> FrontRearMargins(const std::vector<VoteObject>& objects, const LdaWhitener& whitener,
                                      const FrontRearVoteOptions& options);
 

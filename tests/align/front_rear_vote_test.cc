@@ -3,7 +3,10 @@
 #include <gtest/gtest.h>
 #include <opencv2/imgproc.hpp>
 
+#include <limits>
+
 #include "core/error.h"
+#include "core/parallel.h"
 #include "core/rng.h"
 #include "detectors/features/fhog.h"
 
@@ -129,6 +132,36 @@ TEST(FrontRearVote, GroupsDoNotMix) {
   for (size_t i = 0; i < all.size(); ++i) EXPECT_FALSE(v.turn[i]) << "object " << i;
 }
 
+TEST(FrontRearVote, SameResultForOneAndTwoThreads) {
+  const ToySet s = MakeToySet(24, {2, 9});
+  const WhiteningStats stats = NoiseStats();
+  FrontRearVote one, two;
+  {
+    ThreadScope t(1);
+    one = VoteFrontRear(s.objects, stats, ToyOptions());
+  }
+  {
+    ThreadScope t(2);
+    two = VoteFrontRear(s.objects, stats, ToyOptions());
+  }
+  EXPECT_EQ(one.turn, two.turn);
+  EXPECT_EQ(one.margin, two.margin);  // bit for bit
+  EXPECT_EQ(one.rounds, two.rounds);
+}
+
+TEST(FrontRearVote, TakesGreyAndBgraPhotosAlike) {
+  ToySet s = MakeToySet(12, {});
+  const LdaWhitener w(NoiseStats(), 0.1);
+  const std::vector<double> bgr = FrontRearMargins(s.objects, w, ToyOptions());
+  std::vector<cv::Mat> other(s.photos.size());
+  for (size_t i = 0; i < s.photos.size(); ++i) {
+    cv::cvtColor(s.photos[i], other[i], i % 2 ? cv::COLOR_BGR2GRAY : cv::COLOR_BGR2BGRA);
+    s.objects[i].photo = &other[i];
+  }
+  const std::vector<double> mixed = FrontRearMargins(s.objects, w, ToyOptions());
+  for (size_t i = 0; i < bgr.size(); ++i) EXPECT_NEAR(mixed[i], bgr[i], 1e-9 * (1 + std::abs(bgr[i]))) << i;
+}
+
 TEST(FrontRearVote, AloneThereIsNoVote) {
   ToySet s = MakeToySet(1, {});
   const LdaWhitener w(NoiseStats(), 0.1);
@@ -144,6 +177,19 @@ TEST(FrontRearVote, RejectsBadOptionsAndInputs) {
   o = ToyOptions();
   o.sigma_azimuth = 0;
   EXPECT_THROW(VoteFrontRear(s.objects, stats, o), InputError);
+  o = ToyOptions();
+  o.factor_memory_mb = 0;
+  EXPECT_THROW(VoteFrontRear(s.objects, stats, o), InputError);
+  ToySet outside = s;
+  outside.objects[1].box = {500, 10, 560, 40};  // right of the 200 px photo
+  EXPECT_THROW(VoteFrontRear(outside.objects, stats, ToyOptions()), InputError);
+  outside.objects[1].box = {10, 10, std::numeric_limits<double>::infinity(), 40};
+  EXPECT_THROW(VoteFrontRear(outside.objects, stats, ToyOptions()), InputError);
+  cv::Mat f32;
+  s.photos[0].convertTo(f32, CV_32F);
+  outside = s;
+  outside.objects[0].photo = &f32;
+  EXPECT_THROW(VoteFrontRear(outside.objects, stats, ToyOptions()), InputError);
   s.objects[1].photo = nullptr;
   EXPECT_THROW(VoteFrontRear(s.objects, stats, ToyOptions()), InputError);
 }

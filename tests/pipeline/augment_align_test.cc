@@ -259,12 +259,20 @@ TEST_F(AugmentAlignTest, AlignCommandRunsTheFrontRearVote) {
   const std::string bin = std::string(VIEWAUG_BINARY) + " align " + (root_ / "m_vote.json").string() + " --out ";
   ASSERT_EQ(testutil::Shell(bin + (root_ / "cli_plain").string() + " --quiet"), 0);
   std::string out;
-  ASSERT_EQ(testutil::Shell(bin + (root_ / "cli_vote").string() + " --front-rear-vote", &out), 0) << out;
+  // Three side views are too few for the default vote (each side needs a kernel weight of 2, so
+  // every margin is 0); with no weight or margin asked for, the vote turns some of them, and the
+  // turned path (re-alignment with the flip stage inverted) runs end to end.
+  ASSERT_EQ(testutil::Shell(bin + (root_ / "cli_vote").string() +
+                                " --front-rear-vote --vote-threshold 0 --vote-min-weight 0",
+                            &out),
+            0)
+      << out;
   const size_t at = out.find("front/rear vote: 3 objects, ");
   ASSERT_NE(at, std::string::npos) << out;
   const size_t t = out.find(" rounds, ", at);
   ASSERT_NE(t, std::string::npos) << out;
   const int turned = std::stoi(out.substr(t + 9));
+  EXPECT_GT(turned, 0) << out;
   const auto plain = Snapshot(root_ / "cli_plain"), voted = Snapshot(root_ / "cli_vote");
   ASSERT_EQ(plain.size(), voted.size());
   int differ = 0;

@@ -38,6 +38,7 @@ int RunAlign(const Args& args) {
   std::string manifest_path, out, set_name, db_path;
   int limit = 0;
   bool no_fine = false, no_part = false, vote = false;
+  FrontRearVoteOptions vote_options;
   CommonOptions common;
   app.add_option("manifest", manifest_path, "Manifest (JSON)")->required();
   app.add_option("--out", out, "Output folder")->required();
@@ -49,6 +50,12 @@ int RunAlign(const Args& args) {
   app.add_flag("--front-rear-vote", vote,
                "After aligning, turn the objects whose front/rear the other photographs of their class contradict "
                "(classes with rear_lights; needs the fine stage)");
+  app.add_option("--vote-threshold", vote_options.threshold,
+                 "With --front-rear-vote: an object turns when its margin is below minus this (standard deviations)")
+      ->capture_default_str();
+  app.add_option("--vote-min-weight", vote_options.min_weight,
+                 "With --front-rear-vote: kernel weight each side of an object needs to vote")
+      ->capture_default_str();
   AddCommonOptions(app, &common);
   return RunApp(app, args, [&] {
     ApplyCommonOptions(common);
@@ -93,6 +100,7 @@ int RunAlign(const Args& args) {
       }
     }
     if (vote && no_fine) throw InputError("--front-rear-vote needs the fine stage (it inverts the flip stage's choice)");
+    if (std::string why; !vote_options.Check(&why)) throw InputError(why);
     const fs::path dir(out);
     fs::create_directories(dir);
     std::mutex mutex;
@@ -189,13 +197,19 @@ int RunAlign(const Args& args) {
         std::cerr << "viewaug align: warning: --front-rear-vote: no class with rear_lights among the aligned objects; "
                      "nothing to vote on\n";
       } else {
-        const FrontRearVote fv = VoteFrontRear(vo, LoadOrLearnLdaStats(m, AlignStatsPath(m), !common.quiet).image,
-                                               FrontRearVoteOptions());
-        int turned = 0;
-        for (size_t k = 0; k < which.size(); ++k) turned += (turn[which[k]] = fv.turn[k]);
-        if (!common.quiet)
-          std::cout << "front/rear vote: " << vo.size() << " objects, " << fv.rounds << " rounds, " << turned
-                    << " turned\n";
+        // A failed vote (e.g. unusable whitening statistics) loses no alignment: they are written
+        // as aligned, and the run fails at the end.
+        try {
+          const FrontRearVote fv =
+              VoteFrontRear(vo, LoadOrLearnLdaStats(m, AlignStatsPath(m), !common.quiet).image, vote_options);
+          int turned = 0;
+          for (size_t k = 0; k < which.size(); ++k) turned += (turn[which[k]] = fv.turn[k]);
+          if (!common.quiet)
+            std::cout << "front/rear vote: " << vo.size() << " objects, " << fv.rounds << " rounds, " << turned
+                      << " turned\n";
+        } catch (const std::exception& e) {
+          failures.push_back(Str("--front-rear-vote: ", e.what(), " (alignments written without the vote)"));
+        }
       }
       ParallelFor(0, static_cast<int64_t>(items.size()), [&](int64_t n) {
         if (!aligned[n]) return;
