@@ -435,16 +435,11 @@ void BM_AlignViewbench(benchmark::State& state) {
       std::vector<size_t> which;
       for (size_t qi = 0; qi < nq; ++qi) {
         const auto& co = class_options.at(aqs[qi].class_name).second;
-        const StageResult* flip = aligned[qi].Stage("flip");
-        if (!co.flip_check || !flip) continue;
-        VoteObject v;
-        v.photo = &aqs[qi].photo;
-        v.box = aqs[qi].box;
-        v.azimuth = aligned[qi].view.azimuth;
-        v.elevation = aligned[qi].view.elevation;
-        v.group = static_cast<int>(std::find(classes.begin(), classes.end(), aqs[qi].class_name) - classes.begin());
-        v.turnable = flip->alt_score <= flip->score * (1 + co.flip_tolerance);
-        vo.push_back(v);
+        const int group =
+            static_cast<int>(std::find(classes.begin(), classes.end(), aqs[qi].class_name) - classes.begin());
+        const auto v = VoteObjectOf(aligned[qi], &aqs[qi].photo, co.flip_tolerance, group);
+        if (!co.flip_check || !v) continue;
+        vo.push_back(*v);
         which.push_back(qi);
       }
       if (vo.size() < nq) std::printf("front/rear vote: %zu of %zu objects (classes without the flip check sit out)\n", vo.size(), nq);

@@ -197,6 +197,19 @@ class VoteTables {
 
 }  // namespace
 
+std::optional<VoteObject> VoteObjectOf(const Alignment& a, const cv::Mat* photo, double flip_tolerance, int group) {
+  const StageResult* flip = a.Stage("flip");
+  if (!flip) return std::nullopt;
+  VoteObject v;
+  v.photo = photo;
+  v.box = a.box;
+  v.azimuth = a.view.azimuth;
+  v.elevation = a.view.elevation;
+  v.group = group;
+  v.turnable = flip->alt_score <= flip->score * (1 + flip_tolerance);
+  return v;
+}
+
 std::vector<double> FrontRearMargins(const std::vector<VoteObject>& objects, const LdaWhitener& whitener,
                                      const FrontRearVoteOptions& options) {
   std::vector<double> azimuth;

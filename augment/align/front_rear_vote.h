@@ -21,11 +21,13 @@
 // Measured on viewbench-cars (align_bench, ALIGN_BENCH_VOTE=1; README "Alignment accuracy").
 #pragma once
 
+#include <optional>
 #include <string>
 #include <vector>
 
 #include <opencv2/core.hpp>
 
+#include "augment/align/align.h"
 #include "datasets_manifest/dataset.h"
 #include "detectors/lda/whitening.h"
 
@@ -55,6 +57,12 @@ struct VoteObject {
   int group = 0;                      // objects vote only within their group (e.g. the class)
   bool turnable = true;               // may turn (e.g. the turned pose's fit is good enough)
 };
+
+// The vote's view of alignment `a` of an object in `photo` (kept alive by the caller): its box
+// and final view, in `group`, turnable when the flip stage's turned pose cost at most (1 +
+// flip_tolerance) times its choice (AlignCostOptions::flip_tolerance, the stage's own test).
+// nullopt when the flip stage did not run (the vote has no turn to invert).
+std::optional<VoteObject> VoteObjectOf(const Alignment& a, const cv::Mat* photo, double flip_tolerance, int group);
 
 // One margin per object (see the header comment); 0 when either side's kernel weight is below
 // min_weight. `whitener` holds the image statistics and lambda (its cached factors are not

@@ -180,16 +180,10 @@ int RunAlign(const Args& args) {
       for (size_t n = 0; n < items.size(); ++n) {
         if (!aligned[n]) continue;
         const Alignment& a = *aligned[n];
-        const StageResult* flip = a.Stage("flip");
-        if (!flip) continue;
-        VoteObject v;
-        v.photo = &photos[n];
-        v.box = items[n].ds->images[items[n].image].objects[items[n].object].box;
-        v.azimuth = a.view.azimuth;
-        v.elevation = a.view.elevation;
-        v.group = group.emplace(a.class_name, static_cast<int>(group.size())).first->second;
-        v.turnable = flip->alt_score <= flip->score * (1 + cost_for(a.class_name).flip_tolerance);
-        vo.push_back(v);
+        if (!a.Stage("flip")) continue;  // the class has no flip stage: it sits out
+        const auto v = VoteObjectOf(a, &photos[n], cost_for(a.class_name).flip_tolerance,
+                                    group.emplace(a.class_name, static_cast<int>(group.size())).first->second);
+        vo.push_back(*v);
         which.push_back(n);
       }
       std::vector<bool> turn(items.size(), false);
