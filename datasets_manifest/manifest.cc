@@ -483,6 +483,39 @@ std::vector<std::string> ValidateManifest(const fs::path& path, Manifest* out,
           if (o.Int("parts", &c.parts) && (c.parts < 1 || c.parts > 64))
             ctx.Error(o.Ptr("parts"), Str(c.parts, " is outside [1, 64] (parts per shape)"));
           o.Bool("rear_lights", &c.rear_lights);
+          if (const json* fv = o.Get("front_rear_vote")) {
+            // true = the default vote, an object = the vote with these options, false = none.
+            std::optional<FrontRearVoteOptions> vote;
+            if (fv->is_boolean()) {
+              if (fv->get<bool>()) vote.emplace();
+            } else if (fv->is_object()) {
+              Obj vo(ctx, fv, o.Ptr("front_rear_vote"));
+              vote.emplace();
+              auto at_least = [&](const char* key, double v, double low) {
+                if (v < low) ctx.Error(vo.Ptr(key), Str(v, " is below ", low));
+              };
+              auto positive = [&](const char* key, double v) {
+                if (!(v > 0)) ctx.Error(vo.Ptr(key), Str(v, " must be greater than 0"));
+              };
+              if (vo.Int("cells", &vote->cells)) at_least("cells", vote->cells, 9);
+              if (vo.Double("sigma_azimuth", &vote->sigma_azimuth)) positive("sigma_azimuth", vote->sigma_azimuth);
+              if (vo.Double("sigma_elevation", &vote->sigma_elevation)) positive("sigma_elevation", vote->sigma_elevation);
+              if (vo.Double("min_weight", &vote->min_weight)) at_least("min_weight", vote->min_weight, 0);
+              vo.Bool("mirror", &vote->mirror);
+              if (vo.Double("regularization", &vote->regularization)) positive("regularization", vote->regularization);
+              if (vo.Double("threshold", &vote->threshold)) at_least("threshold", vote->threshold, 0);
+              if (vo.Int("rounds", &vote->rounds)) at_least("rounds", vote->rounds, 1);
+            } else {
+              ctx.Error(o.Ptr("front_rear_vote"), Str("expected true, false or an object of vote options, got ",
+                                                      TypeName(*fv), " (", Shown(*fv), ")"));
+            }
+            if (vote && !c.rear_lights)
+              ctx.Error(o.Ptr("front_rear_vote"),
+                        "needs \"rear_lights\": true (the vote turns the front/rear choice of the flip stage, "
+                        "which only classes with rear_lights run)");
+            else if (vote && !c.name.empty())
+              m.class_vote[c.name] = *vote;
+          }
           if (const json* al = o.Get("alignment")) {
             Obj ao(ctx, al, o.Ptr("alignment"));
             if (ao.present()) {

@@ -44,6 +44,10 @@ struct Manifest {
   // classes[].alignment: per class, the "alignment" section with the class's own per-object
   // options (CopyPerObjectAlignment's fields) over it. Classes without one are absent.
   std::map<std::string, AlignmentOptions> class_alignment;
+  // classes[].front_rear_vote: the classes whose objects the front/rear vote turns (after every
+  // object of the class is aligned, augment/align/front_rear_vote.h), with the class's vote
+  // options. Only classes with rear_lights (the flip stage the vote inverts); absent = no vote.
+  std::map<std::string, FrontRearVoteOptions> class_vote;
   SynthesisOptions synthesis;
   ViewSamplingOptions views;
   CompositeOptions composite;

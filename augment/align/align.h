@@ -64,7 +64,8 @@ struct StageResult {
   double start_score = 0;             // annealing stages: the cost of the stage's start state
   double seconds = 0;                 // wall time of the stage
   double cpu_seconds = 0;             // process CPU time during the stage (all threads; a per-object
-                                      // figure only when objects are aligned one at a time)  // "flip" stage only (diagnostics, not in the JSON): the turned hypothesis's fine cost and the
+                                      // figure only when objects are aligned one at a time)
+  // "flip" stage only (diagnostics, not in the JSON): the turned hypothesis's fine cost and the
   // appearance distances (cues.h) of the fine result and of the turned one.
   double alt_score = 0, appearance = 0, alt_appearance = 0;
 };

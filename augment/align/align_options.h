@@ -131,6 +131,26 @@ struct AlignmentOptions : Checkable<AlignmentOptions> {
   std::vector<OptionError> Errors() const;
 };
 
+// The front/rear vote (augment/align/front_rear_vote.h, issue 22): a second pass over every
+// aligned object of a class that turns the ones the class's other photographs say are seen
+// from the other side. The manifest's classes[].front_rear_vote.
+struct FrontRearVoteOptions {
+  int cells = 120;                // cells of an object's grid (its box's aspect), >= 9
+  int cell_size = 8;              // FHOG cell size (px) of the resampled crop
+  double sigma_azimuth = 25;      // kernel widths (degrees) about a hypothesis
+  double sigma_elevation = 15;
+  double min_weight = 2;          // kernel weight each side needs (else margin 0)
+  bool mirror = true;             // also the mirror image of every crop, at -azimuth
+  double regularization = 0.1;    // lambda added to Sigma's diagonal (the alignment's LDA: 0.01)
+  double threshold = 2.0;         // a turnable object turns when its margin < -threshold
+  int rounds = 4;                 // at most this many rounds (>= 1)
+  // Bound on the covariances held at once (MB), whatever the thread count: each grid size
+  // factors one Sigma of (31 x map cells)^2 doubles (about 200 MB at 160 cells); a larger one
+  // is factored alone. Does not change the result.
+  int factor_memory_mb = 1024;
+  bool Check(std::string* why) const;
+};
+
 // The options above that act per object (mask, mask_frame, prune_cells, fine_* including the
 // fine_hypothesis_* ones, part_*, render_size, min_box_px, box_fit, the annealing ranges
 // fine_space and part_limits, fine_prior), which a manifest class may

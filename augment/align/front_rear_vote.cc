@@ -197,6 +197,38 @@ class VoteTables {
 
 }  // namespace
 
+bool FlipTurnable(double score, double alt_score, double flip_tolerance) {
+  return alt_score <= score * (1 + flip_tolerance);
+}
+
+cv::Mat VoteCrop(const cv::Mat& photo, const Box& box, Box* crop_box) {
+  if (photo.empty() || photo.depth() != CV_8U ||
+      (photo.channels() != 1 && photo.channels() != 3 && photo.channels() != 4))
+    throw InputError("VoteCrop: the photo is not 8-bit grey, BGR or BGRA");
+  const Box& b = box;
+  if (!std::isfinite(b.xmin + b.ymin + b.xmax + b.ymax) || !(b.Width() >= 1 && b.Height() >= 1) || b.xmax < 1 ||
+      b.ymax < 1 || b.xmin > photo.cols || b.ymin > photo.rows)
+    throw InputError(Str("VoteCrop: box (", b.xmin, ", ", b.ymin, ", ", b.xmax, ", ", b.ymax, ") is empty or outside the ",
+                         photo.cols, "x", photo.rows, " photo"));
+  // CropFeatures reads [floor(xmin - 1 - 2 cw), ceil(xmax + 2 cw)) with cw = width / cols <= width.
+  const int x0 = std::clamp(static_cast<int>(std::floor(b.xmin - 2 - 2 * b.Width())), 0, photo.cols - 1);
+  const int y0 = std::clamp(static_cast<int>(std::floor(b.ymin - 2 - 2 * b.Height())), 0, photo.rows - 1);
+  const int x1 = std::clamp(static_cast<int>(std::ceil(b.xmax + 1 + 2 * b.Width())), x0 + 1, photo.cols);
+  const int y1 = std::clamp(static_cast<int>(std::ceil(b.ymax + 1 + 2 * b.Height())), y0 + 1, photo.rows);
+  const cv::Mat part = photo(cv::Rect(x0, y0, x1 - x0, y1 - y0));
+  cv::Mat grey;
+  if (photo.channels() == 1)
+    grey = part.clone();
+  else
+    cv::cvtColor(part, grey, photo.channels() == 3 ? cv::COLOR_BGR2GRAY : cv::COLOR_BGRA2GRAY);
+  *crop_box = b;
+  crop_box->xmin -= x0;
+  crop_box->xmax -= x0;
+  crop_box->ymin -= y0;
+  crop_box->ymax -= y0;
+  return grey;
+}
+
 std::optional<VoteObject> VoteObjectOf(const Alignment& a, const cv::Mat* photo, double flip_tolerance, int group) {
   const StageResult* flip = a.Stage("flip");
   if (!flip) return std::nullopt;
@@ -206,7 +238,7 @@ std::optional<VoteObject> VoteObjectOf(const Alignment& a, const cv::Mat* photo,
   v.azimuth = a.view.azimuth;
   v.elevation = a.view.elevation;
   v.group = group;
-  v.turnable = flip->alt_score <= flip->score * (1 + flip_tolerance);
+  v.turnable = FlipTurnable(flip->score, flip->alt_score, flip_tolerance);
   return v;
 }
 

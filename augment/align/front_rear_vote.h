@@ -28,27 +28,11 @@
 #include <opencv2/core.hpp>
 
 #include "augment/align/align.h"
+#include "augment/align/align_options.h"
 #include "datasets_manifest/dataset.h"
 #include "detectors/lda/whitening.h"
 
 namespace viewaug {
-
-struct FrontRearVoteOptions {
-  int cells = 120;                // cells of an object's grid (its box's aspect), >= 9
-  int cell_size = 8;              // FHOG cell size (px) of the resampled crop
-  double sigma_azimuth = 25;      // kernel widths (degrees) about a hypothesis
-  double sigma_elevation = 15;
-  double min_weight = 2;          // kernel weight each side needs (else margin 0)
-  bool mirror = true;             // also the mirror image of every crop, at -azimuth
-  double regularization = 0.1;    // lambda added to Sigma's diagonal (the alignment's LDA: 0.01)
-  double threshold = 2.0;         // a turnable object turns when its margin < -threshold
-  int rounds = 4;                 // at most this many rounds (>= 1)
-  // Bound on the covariances held at once (MB), whatever the thread count: each grid size
-  // factors one Sigma of (31 x map cells)^2 doubles (about 200 MB at 160 cells); a larger one
-  // is factored alone. Does not change the result.
-  int factor_memory_mb = 1024;
-  bool Check(std::string* why) const;
-};
 
 struct VoteObject {
   const cv::Mat* photo = nullptr;     // 8-bit grey, BGR or BGRA, non-empty
@@ -57,6 +41,19 @@ struct VoteObject {
   int group = 0;                      // objects vote only within their group (e.g. the class)
   bool turnable = true;               // may turn (e.g. the turned pose's fit is good enough)
 };
+
+// Whether the flip stage's turned pose passed the stage's own cost test: its fine cost
+// `alt_score` at most (1 + flip_tolerance) times the chosen one's `score`
+// (AlignCostOptions::flip_tolerance).
+bool FlipTurnable(double score, double alt_score, double flip_tolerance);
+
+// The part of `photo` the vote reads for `box`, grey: the box grown by twice its width and
+// height a side, within the photo (the vote's crop, box plus two cells a side, never reaches
+// further). *crop_box = `box` in the crop. Margins with {crop, *crop_box} equal those with
+// {photo, box} bit for bit, at a fraction of the memory: for votes over many photos, whose
+// crops must all be held at once. Requires a photo FrontRearMargins accepts and a finite box
+// meeting it (else InputError).
+cv::Mat VoteCrop(const cv::Mat& photo, const Box& box, Box* crop_box);
 
 // The vote's view of alignment `a` of an object in `photo` (kept alive by the caller): its box
 // and final view, in `group`, turnable when the flip stage's turned pose cost at most (1 +

@@ -116,7 +116,9 @@ Aligner PaperAligner(const Manifest& m) {
     q.image_id = req.record.id;
     q.object_index = req.object_index;
     q.class_name = req.cls.name;
-    const Alignment r = AlignObject(*db, *library, q, ao, seed, {}, envmap, ClassCostOptions(req.cls, ao));
+    AlignStages stages;
+    stages.invert_flip = req.invert_flip;
+    const Alignment r = AlignObject(*db, *library, q, ao, seed, stages, envmap, ClassCostOptions(req.cls, ao));
     ObjectAlignment a;
     a.shape = r.shape_spec;
     a.camera = r.camera;
@@ -131,9 +133,14 @@ Aligner PaperAligner(const Manifest& m) {
     const BoundingBox bb = library->Get(shape)->Bounds();
     a.target = Eigen::Vector3d(bb.Center().x() * r.scale.x(), bb.Center().y() * r.scale.y(), bb.Center().z() * r.scale.z());
     // Scores only: timings would make the output depend on the machine.
-    json stages = json::array();
-    for (const auto& st : r.stages) stages.push_back({{"name", st.name}, {"score", st.score}});
-    a.details = {{"source", "align"}, {"stages", stages}};
+    json stage_scores = json::array();
+    for (const auto& st : r.stages) {
+      json sj = {{"name", st.name}, {"score", st.score}};
+      if (st.name == "flip") sj["alt_score"] = st.alt_score;  // the turned pose's cost: the vote's turnable test
+      stage_scores.push_back(sj);
+    }
+    a.details = {{"source", "align"}, {"stages", stage_scores}};
+    if (req.invert_flip) a.details["flip_inverted"] = true;
     return a;
   };
 }

@@ -15,6 +15,7 @@
 #include <opencv2/photo.hpp>
 
 #include "augment/align/align.h"
+#include "augment/align/front_rear_vote.h"
 #include "augment/pipeline/align_setup.h"
 #include "augment/align/shapeview_db.h"
 #include "augment/mesh/parts.h"
@@ -213,6 +214,9 @@ std::string AlignmentKey(const Manifest& m, const RunKeys& keys, const Work& w, 
     obj["shape"] = {{"model", ob.shape->model}, {"stretch", {ob.shape->stretch.x(), ob.shape->stretch.y(), ob.shape->stretch.z()}}};
   json cls = {{"name", w.cls->name}, {"models", w.cls->models}, {"parts", w.cls->parts}};
   if (w.cls->rear_lights) cls["rear_lights"] = true;  // absent when off: older alignments keep their keys
+  // A voting class's alignments hold the flip stage's alt_score (the vote's turnable test), which
+  // older files lack: keyed anew. The vote's options are not keyed: they decide only the turn.
+  if (m.class_vote.count(w.cls->name)) cls["front_rear_vote"] = true;
   const auto own = m.class_alignment.find(w.cls->name);  // likewise classes[].alignment
   if (own != m.class_alignment.end()) cls["alignment"] = KeyedAlignmentOptions(PerObjectAlignmentJson(own->second));
   return HexKey({{"alignment", KeyedAlignmentOptions(mj.at("alignment"))},
@@ -277,66 +281,108 @@ struct PreparedObject {
   std::unique_ptr<RenderScene> scene;
   cv::Mat render_mask;  // the aligned model's silhouette in the photo (0/255), made on first use
   fs::path align_file;
+  bool turned = false;    // the alignment is the one the front/rear vote turned
   std::string views_key;  // ViewsKey of this object
 };
 
 // Per-stage seconds, summed over threads (timing.json; never part of the compared output):
-// read (photo + mesh + scene), align, fit (FitView), synthesize, composite, write.
+// read (photo + mesh + scene), align, vote (the front/rear vote's pass), fit (FitView),
+// synthesize, composite, write.
 struct StageTimes {
-  std::atomic<double> read{0}, align{0}, fit{0}, synth{0}, composite{0}, write{0};
+  std::atomic<double> read{0}, align{0}, vote{0}, fit{0}, synth{0}, composite{0}, write{0};
 };
 
-// Stage 1: the photo, its instance masks and the object's alignment (cached in align/).
-// Throws InputError when the object cannot be a source.
-PreparedObject PrepareObject(const Manifest& m, const Work& w, const fs::path& out, const Aligner& aligner,
-                             const RunKeys& keys, MeshCache* cache, StageTimes* times, StageClock* clock,
-                             std::string* stage) {
-  auto t0 = StageClock::Clock::now();
-  PreparedObject p;
-  *stage = "read";
+// What an object's alignment is made from: its photo, its instance masks, and the cache key.
+struct AlignInputs {
+  cv::Mat photo;
+  InstanceMasks masks;
+  std::string key;        // AlignmentKey
+  std::string masks_key;  // the instance masks' hash, or "boxes"
+};
+
+// Reads them; throws InputError when the photo does not match its annotation or the box is
+// below alignment.min_box_px.
+AlignInputs ReadAlignInputs(const Manifest& m, const Work& w, const RunKeys& keys) {
+  AlignInputs in;
   const fs::path photo_path = w.dataset->root / "JPEGImages" / w.record.filename;
   const std::string photo_bytes = ReadFile(photo_path);
-  p.photo = ReadImage(photo_path);
-  if (p.photo.cols != w.record.width || p.photo.rows != w.record.height)
-    throw InputError(Str(w.record.id, ": image is ", p.photo.cols, "x", p.photo.rows, " but the annotation says ",
+  in.photo = ReadImage(photo_path);
+  if (in.photo.cols != w.record.width || in.photo.rows != w.record.height)
+    throw InputError(Str(w.record.id, ": image is ", in.photo.cols, "x", in.photo.rows, " but the annotation says ",
                          w.record.width, "x", w.record.height));
   const fs::path seg = w.dataset->root / "SegmentationObject" / (w.record.id + ".png");
-  p.masks = LoadInstanceMasks(seg, w.record);
-  std::error_code ec;
-  const std::string masks_key = p.masks.segmented ? Str(HashString(ReadFile(seg))) : "boxes";
+  in.masks = LoadInstanceMasks(seg, w.record);
+  in.masks_key = in.masks.segmented ? Str(HashString(ReadFile(seg))) : "boxes";
   const Box& box = w.record.objects[w.object].box;
   const int min_box_px = m.AlignmentFor(w.cls->name).min_box_px;
   if (std::min(box.Width(), box.Height()) < min_box_px)
     throw InputError(Str(w.record.id, ": object ", w.object, " box ", box.Width(), "x", box.Height(),
                          " is smaller than alignment.min_box_px ", min_box_px));
-  p.align_file = out / "align" / (ObjectKey(w.record.id, w.object) + ".json");
-  const std::string key = AlignmentKey(m, keys, w, photo_bytes, masks_key);
-  bool have = false;
-  if (fs::exists(p.align_file, ec)) {
+  in.key = AlignmentKey(m, keys, w, photo_bytes, in.masks_key);
+  return in;
+}
+
+// The object's alignment file: align/<key>.json, or align/<key>.turned.json for the alignment
+// the front/rear vote turned.
+fs::path AlignFile(const fs::path& out, const Work& w, bool turned) {
+  return out / "align" / (ObjectKey(w.record.id, w.object) + (turned ? ".turned.json" : ".json"));
+}
+
+// The object's alignment (turned: with its flip stage inverted), reused from its file when that
+// was made from the same inputs, else made (by `aligner`) and written. *made says which.
+ObjectAlignment AlignOrReuse(const Work& w, const fs::path& out, const Aligner& aligner, const AlignInputs& in,
+                             bool turned, bool* made) {
+  const fs::path file = AlignFile(out, w, turned);
+  const std::string key = turned ? in.key + ":turned" : in.key;
+  std::error_code ec;
+  if (fs::exists(file, ec)) {
     // Reused only when made from the same inputs; a corrupt or stale file is recomputed.
     try {
-      const json j = json::parse(ReadFile(p.align_file));
+      const json j = json::parse(ReadFile(file));
       if (j.value("cache_key", std::string()) == key) {
-        p.alignment = AlignmentFromJson(j, p.align_file.string());
-        have = true;
-      } else {
-        LogInfo(p.align_file.string(), ": made from other inputs (options, database, CAD list, photo or box); realigning");
+        *made = false;
+        return AlignmentFromJson(j, file.string());
       }
+      LogInfo(file.string(), ": made from other inputs (options, database, CAD list, photo or box); realigning");
     } catch (const std::exception& e) {
-      LogWarning(p.align_file.string(), ": unreadable (", e.what(), "); realigning");
+      LogWarning(file.string(), ": unreadable (", e.what(), "); realigning");
     }
   }
-  if (!have) {
-    t0 = clock->Add(times->read, t0);
-    *stage = "align";
-    AlignRequest req{p.photo, w.record, w.object, *w.cls, OtherInstancesMask(p.masks, w.object),
-                     p.masks.segmented ? p.masks.masks.at(w.object) : cv::Mat()};
-    p.alignment = aligner(req);
-    t0 = clock->Add(times->align, t0);
-    json j = AlignmentToJson(p.alignment);
-    j["cache_key"] = key;
-    WriteFileAtomic(p.align_file, j.dump(2) + "\n");
+  AlignRequest req{in.photo, w.record, w.object, *w.cls, OtherInstancesMask(in.masks, w.object),
+                   in.masks.segmented ? in.masks.masks.at(w.object) : cv::Mat(), turned};
+  ObjectAlignment a = aligner(req);
+  json j = AlignmentToJson(a);
+  j["cache_key"] = key;
+  WriteFileAtomic(file, j.dump(2) + "\n");
+  *made = true;
+  return a;
+}
+
+// Stage 1: the photo, its instance masks and the object's alignment (cached in align/; the
+// turned one when the front/rear vote turned the object). Throws InputError when the object
+// cannot be a source.
+PreparedObject PrepareObject(const Manifest& m, const Work& w, const fs::path& out, const Aligner& aligner,
+                             const RunKeys& keys, bool turned, MeshCache* cache, StageTimes* times,
+                             StageClock* clock, std::string* stage) {
+  auto t0 = StageClock::Clock::now();
+  PreparedObject p;
+  *stage = "read";
+  AlignInputs in = ReadAlignInputs(m, w, keys);
+  t0 = clock->Add(times->read, t0);
+  *stage = "align";
+  bool made = false;
+  p.alignment = AlignOrReuse(w, out, aligner, in, turned, &made);
+  p.align_file = AlignFile(out, w, turned);
+  p.turned = turned;
+  if (!turned) {
+    std::error_code ec;
+    fs::remove(AlignFile(out, w, true), ec);  // a turn an earlier run's vote made is no longer asked
   }
+  t0 = clock->Add(made ? times->align : times->read, t0);
+  p.photo = std::move(in.photo);
+  p.masks = std::move(in.masks);
+  const std::string key = turned ? in.key + ":turned" : in.key;
+  const std::string& masks_key = in.masks_key;
   p.views_key = ViewsKey(m, keys, key, masks_key);
   *stage = "scene";
   const ObjectAlignment& a = p.alignment;
@@ -452,6 +498,8 @@ struct RunState {
   StageTimes times;
   StageClock clock;
   std::atomic<int> written{0}, reused{0}, aligned{0}, excluded{0};
+  std::vector<char> turned;           // per plan.work: the front/rear vote turned it (VotePrepass)
+  int voted = 0;                      // objects that took part in the vote
   std::mutex mu;                      // guards problems
   std::vector<std::string> problems;  // one line per skipped object
 };
@@ -566,6 +614,7 @@ void WriteView(const RunState& run, const Work& w, const PreparedObject& p, cons
              {"object", w.object}, {"class", w.cls->name}, {"shape", a.shape}, {"view", ViewToJson(tv)},
              {"method", EnumName(m.synthesis.method)}, {"composite", EnumName(cv.composite)},
              {"seed", s.seed}, {"manifest_seed", m.seed}, {"key", p.views_key}};
+  if (p.turned) pj["front_rear_vote"] = "turned";
   if (!cv.background.is_null()) pj["background"] = cv.background;
   if (!cv.others.report.empty()) pj["instances"] = cv.others.report;
   if (cv.inpaint_kept_px > 0) pj["inpaint_kept_px"] = cv.inpaint_kept_px;
@@ -582,6 +631,8 @@ void ExcludeSource(RunState& run, const Work& w, const std::string& reason, cons
   e.update(extra);
   WriteFileAtomic(run.out / "excluded" / (ObjectKey(w.record.id, w.object) + ".json"), e.dump(2) + "\n");
   RemoveViewsFrom(run.out, w.record.id, w.object, 0);
+  std::error_code ec;
+  fs::remove(AlignFile(run.out, w, true), ec);  // a turned alignment is no longer used
   ++run.excluded;
   run.progress->Add(run.m.views.count);
 }
@@ -589,8 +640,9 @@ void ExcludeSource(RunState& run, const Work& w, const std::string& reason, cons
 // One object, every stage (align -> synthesize -> composite -> write per view). One object
 // never costs the run: whatever it throws (bad input, OpenCV, JSON, memory, a broken invariant)
 // is recorded in skipped/ with its stage, and the other items go on.
-void AugmentObject(RunState& run, const Work& w) {
+void AugmentObject(RunState& run, size_t index) {
   const Manifest& m = run.m;
+  const Work& w = run.plan.work[index];
   const std::string key = ObjectKey(w.record.id, w.object);
   const Object& source_obj = w.record.objects[w.object];
   if (const std::string reason = SourceExclusion(source_obj, m.sources); !reason.empty()) {
@@ -599,7 +651,9 @@ void AugmentObject(RunState& run, const Work& w) {
   }
   std::string stage = "read";
   try {
-    PreparedObject p = PrepareObject(m, w, run.out, run.aligner, run.plan.keys, run.cache, &run.times, &run.clock, &stage);
+    const bool turned = !run.turned.empty() && run.turned[index];
+    PreparedObject p =
+        PrepareObject(m, w, run.out, run.aligner, run.plan.keys, turned, run.cache, &run.times, &run.clock, &stage);
     ++run.aligned;
     if (source_obj.occluded) {
       const double share = SourceVisibleShare(p.masks, w.object, source_obj,
@@ -651,6 +705,92 @@ void AugmentObject(RunState& run, const Work& w) {
   }
 }
 
+// The front/rear vote (augment.h): every item of a voting class that may be a source (sources.*)
+// aligned, or read from its file, as PrepareObject does, and its crop kept; the vote per class
+// (front_rear_vote.h, the class's options); run->turned marks the turned items, and
+// front_rear_vote.json reports every voter (the same file from every shard): its alignment's
+// view, whether it could turn, its margin in the last round (of its final label: positive = the
+// class's other photos agree with it) and whether it turned. An item that cannot
+// be aligned, or has no flip stage, sits the vote out (the shard that owns it reports why).
+void VotePrepass(RunState& run, bool quiet) {
+  const Manifest& m = run.m;
+  const std::vector<Work>& work = run.plan.work;
+  run.turned.assign(work.size(), 0);
+  std::vector<size_t> items;
+  for (size_t i = 0; i < work.size(); ++i)
+    if (m.class_vote.count(work[i].cls->name) &&
+        SourceExclusion(work[i].record.objects[work[i].object], m.sources).empty())
+      items.push_back(i);
+  if (items.empty()) return;
+  struct Voter {
+    bool ok = false;
+    cv::Mat crop;  // the part of the photo the vote reads (VoteCrop): all are held at once
+    VoteObject object;
+  };
+  std::vector<Voter> voters(items.size());
+  Progress progress("augment (front/rear vote: align every object)", static_cast<int64_t>(items.size()), quiet);
+  ParallelFor(0, static_cast<int64_t>(items.size()), [&](int64_t k) {
+    const Work& w = work[items[k]];
+    try {
+      const AlignInputs in = ReadAlignInputs(m, w, run.plan.keys);
+      bool made = false;
+      const auto t0 = StageClock::Clock::now();
+      const ObjectAlignment a = AlignOrReuse(w, run.out, run.aligner, in, false, &made);
+      run.clock.Add(made ? run.times.align : run.times.read, t0);
+      const json stages = a.details.value("stages", json::array());
+      const json* flip = nullptr;
+      for (const json& st : stages)
+        if (st.value("name", std::string()) == "flip" && st.contains("alt_score")) flip = &st;
+      if (flip) {
+        Voter& v = voters[k];
+        v.crop = VoteCrop(in.photo, w.record.objects[w.object].box, &v.object.box);
+        v.object.photo = &v.crop;
+        v.object.azimuth = a.view.azimuth;
+        v.object.elevation = a.view.elevation;
+        const double tolerance = ClassCostOptions(*w.cls, m.AlignmentFor(w.cls->name)).flip_tolerance;
+        v.object.turnable = FlipTurnable(flip->at("score").get<double>(), flip->at("alt_score").get<double>(), tolerance);
+        v.ok = true;
+      }
+    } catch (const std::exception& e) {
+      // Sits out: the item's own run meets the same error and records it in skipped/.
+      LogInfo("front/rear vote: ", ObjectKey(w.record.id, w.object), " sits out: ", e.what());
+    }
+    progress.Add();
+  });
+  progress.Finish();
+  const auto t0 = StageClock::Clock::now();
+  const LdaStats stats = LoadOrLearnLdaStats(m, AlignStatsPath(m), !quiet);
+  json report = json::object();
+  for (const auto& [name, options] : m.class_vote) {
+    std::vector<VoteObject> objects;
+    std::vector<size_t> which;  // into items
+    for (size_t k = 0; k < items.size(); ++k)
+      if (voters[k].ok && work[items[k]].cls->name == name) {
+        objects.push_back(voters[k].object);
+        which.push_back(k);
+      }
+    if (objects.empty()) continue;
+    const FrontRearVote fv = VoteFrontRear(objects, stats.image, options);
+    json entries = json::array();
+    int turned = 0;
+    for (size_t j = 0; j < which.size(); ++j) {
+      const Work& w = work[items[which[j]]];
+      run.turned[items[which[j]]] = fv.turn[j];
+      turned += fv.turn[j];
+      entries.push_back({{"image", w.record.id}, {"object", w.object}, {"azimuth", objects[j].azimuth},
+                         {"elevation", objects[j].elevation}, {"turnable", objects[j].turnable},
+                         {"margin", fv.margin[j]}, {"turned", static_cast<bool>(fv.turn[j])}});
+    }
+    report[name] = {{"objects", objects.size()}, {"rounds", fv.rounds}, {"turned", turned}, {"voters", entries}};
+    run.voted += static_cast<int>(objects.size());
+    if (!quiet)
+      LogInfo("front/rear vote, class ", name, ": ", objects.size(), " objects, ", fv.rounds, " rounds, ", turned,
+              " turned");
+  }
+  WriteFileAtomic(run.out / "front_rear_vote.json", report.dump(2) + "\n");
+  run.clock.Add(run.times.vote, t0);
+}
+
 }  // namespace
 
 AugmentSummary RunAugmentation(const Manifest& m, const AugmentRunOptions& o, Aligner aligner) {
@@ -668,8 +808,14 @@ AugmentSummary RunAugmentation(const Manifest& m, const AugmentRunOptions& o, Al
   Progress progress("augment (views)", static_cast<int64_t>(plan.mine.size()) * m.views.count, o.quiet);
   RunState run(m, plan, aligner, out, &cache, &progress);
   const auto t_start = StageClock::Clock::now();
+  if (!m.class_vote.empty() && m.alignment.source == AlignSource::kAlign) {
+    VotePrepass(run, o.quiet);
+  } else {
+    std::error_code ec;
+    fs::remove(out / "front_rear_vote.json", ec);  // an earlier run's vote is no longer asked
+  }
   ParallelFor(0, static_cast<int64_t>(plan.mine.size()),
-              [&](int64_t wi) { AugmentObject(run, plan.work[plan.mine[wi]]); });
+              [&](int64_t wi) { AugmentObject(run, plan.mine[wi]); });
   progress.Finish();
 
   AugmentSummary summary;
@@ -681,9 +827,11 @@ AugmentSummary RunAugmentation(const Manifest& m, const AugmentRunOptions& o, Al
   summary.excluded = run.excluded;
   summary.views_written = run.written;
   summary.views_reused = run.reused;
+  summary.voted = run.voted;
+  summary.turned = static_cast<int>(std::count(run.turned.begin(), run.turned.end(), 1));
   // Stage seconds summed over threads: never part of the compared output.
   json timing = {{"items_wall_s", std::chrono::duration<double>(StageClock::Clock::now() - t_start).count()},
-                 {"read_s", run.times.read.load()}, {"align_s", run.times.align.load()},
+                 {"read_s", run.times.read.load()}, {"align_s", run.times.align.load()}, {"vote_s", run.times.vote.load()},
                  {"fit_s", run.times.fit.load()}, {"synthesize_s", run.times.synth.load()},
                  {"composite_s", run.times.composite.load()}, {"write_s", run.times.write.load()},
                  {"views_written", run.written.load()}, {"shard", o.shard}, {"num_shards", o.num_shards}};

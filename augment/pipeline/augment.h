@@ -16,12 +16,19 @@
 //   provenance/<id>.json            per synthetic image: source image, object, shape, view, method,
 //                                   seed, and what became of each other instance ("instances")
 //   align/<src>_<k>.json            the alignment used for object k of image src (reused on rerun)
+//   align/<src>_<k>.turned.json     the alignment used instead when the front/rear vote turned it
+//   front_rear_vote.json            classes with front_rear_vote: every voter's margin and turn
 //   skipped/<src>_<k>.json          objects that could not be augmented, with the reason
 //   excluded/<src>_<k>.json         objects that may not be sources (sources.*), with the reason
 //   ImageSets/Main/                 synth.txt, <set>.txt and <set>+synth.txt per augment set, + <class>_*.txt
 //   coco.json, yolo/                when asked for in output.formats
 //   summary.json                    counts and skipped items (deterministic); timing.json: seconds per stage
 //   contact_sheet.png               a sample of the synthetic images with their boxes
+// The front/rear vote (classes[].front_rear_vote, alignment.source "align"): before any views,
+// every object of such a class in the augment sets that may be a source is aligned (all of
+// them, whatever the shard or --max-objects, so that the vote does not depend on either), the
+// vote runs per class, and each turned object is re-aligned with its flip stage inverted (by
+// the shard that makes its views).
 // Determinism: view v of object k of image `id` draws from DeriveSeed(seed, id, k, v), so the
 // output is byte-identical for any thread count and any sharding (--shard K/N + merge).
 // Resumable: a synthetic image is done when its provenance file exists (written last, each file
@@ -70,6 +77,9 @@ struct AlignRequest {
   const ClassSpec& cls;
   cv::Mat exclude;  // CV_8U 255 on the other instances (their boxes without segmentation)
   cv::Mat mask;     // CV_8U 255 on this instance, from SegmentationObject; empty without it
+  // The front/rear vote turned this object (front_rear_vote.h): its flip stage takes the other
+  // hypothesis (AlignStages::invert_flip). Only the paper's aligner has a flip stage to invert.
+  bool invert_flip = false;
 };
 
 // Aligns the requested object. Throws InputError when it cannot (the pipeline then skips the
@@ -106,6 +116,7 @@ struct AugmentSummary {
   int excluded = 0;           // objects that may not be sources (sources.*): excluded/<key>.json
   int views_written = 0;      // synthesized this run
   int views_reused = 0;       // already on disk
+  int voted = 0, turned = 0;  // front/rear vote: objects that voted, and those turned (all shards')
   std::vector<std::string> problems;  // one line per skipped object
 };
 

@@ -142,7 +142,15 @@ void FinalizeAugmentation(const Manifest& m, const fs::path& out) {
     const std::string reason = e.value("reason", std::string("?"));
     c[reason] = c.value(reason, 0) + 1;
   }
-  const json summary = {{"synthetic_images", synth_ids.size()}, {"images", all.size()},
+  // The front/rear vote (front_rear_vote.json): per class, the objects that voted and those turned.
+  json vote = json::object();
+  std::error_code vec;
+  if (fs::exists(out / "front_rear_vote.json", vec)) {
+    const json v = json::parse(ReadFile(out / "front_rear_vote.json"));
+    for (auto it = v.begin(); it != v.end(); ++it)
+      vote[it.key()] = {{"objects", it.value().value("objects", 0)}, {"turned", it.value().value("turned", 0)}};
+  }
+  json summary = {{"synthetic_images", synth_ids.size()}, {"images", all.size()},
                         {"sets", [&] {
                            json s = json::array();
                            for (const auto& ref : m.augment_sets) s.push_back(ref.set + "+" + m.output.synth_set);
@@ -153,6 +161,7 @@ void FinalizeAugmentation(const Manifest& m, const fs::path& out) {
                         {"classes", classes},
                         {"method", EnumName(m.synthesis.method)},
                         {"views_per_object", m.views.count}};
+  if (!vote.empty()) summary["front_rear_vote"] = vote;
   WriteFileAtomic(out / "summary.json", summary.dump(2) + "\n");
   if (m.output.contact_sheet && !synth_records.empty()) {
     std::vector<ImageRecord> sample;
@@ -189,6 +198,19 @@ void MergeShards(const std::vector<fs::path>& shards, const fs::path& out) {
         WriteFileAtomic(dst, bytes);
       }
     }
+  }
+  // The front/rear vote's report: every shard votes over all objects, so all hold the same one.
+  {
+    std::string vote;
+    std::error_code ec;
+    for (const auto& s : shards) {
+      if (!fs::exists(s / "front_rear_vote.json", ec)) continue;
+      const std::string t = ReadFile(s / "front_rear_vote.json");
+      if (vote.empty()) vote = t;
+      else if (t != vote)
+        throw InputError(Str((s / "front_rear_vote.json").string(), ": differs from another shard's"));
+    }
+    if (!vote.empty()) WriteFileAtomic(out / "front_rear_vote.json", vote);
   }
   json j = json::parse(manifest_text);
   j["output"]["dir"] = ".";

@@ -162,6 +162,44 @@ TEST(FrontRearVote, TakesGreyAndBgraPhotosAlike) {
   for (size_t i = 0; i < bgr.size(); ++i) EXPECT_NEAR(mixed[i], bgr[i], 1e-9 * (1 + std::abs(bgr[i]))) << i;
 }
 
+// VoteCrop keeps what the vote reads of a photo and nothing more: margins from the crops equal
+// those from the whole photos bit for bit, whether the object lies inside the photo, at its
+// border (the crop then stops at the border, where the vote repeats the edge) or on a
+// fractional box.
+TEST(FrontRearVote, TheVoteCropGivesTheSameMargins) {
+  const ToySet s = MakeToySet(12, {4});
+  Rng rng(3);
+  const size_t n = s.objects.size();
+  std::vector<cv::Mat> big(n), crops(n);
+  std::vector<VoteObject> full = s.objects, cropped = s.objects;
+  for (size_t i = 0; i < n; ++i) {
+    cv::Mat canvas(500, 1000, CV_8UC3);
+    cv::randu(canvas, cv::Scalar::all(60), cv::Scalar::all(200));
+    const int ox = i % 3 == 0 ? 0 : i % 3 == 1 ? 400 : 1000 - s.photos[i].cols;
+    const int oy = i % 4 == 0 ? 0 : i % 4 == 1 ? 190 : 500 - s.photos[i].rows;
+    s.photos[i].copyTo(canvas(cv::Rect(ox, oy, s.photos[i].cols, s.photos[i].rows)));
+    big[i] = canvas;
+    const double frac = i % 2 ? 0.5 : 0.0;
+    full[i].photo = &big[i];
+    full[i].box = {s.objects[i].box.xmin + ox + frac, s.objects[i].box.ymin + oy, s.objects[i].box.xmax + ox + frac,
+                   s.objects[i].box.ymax + oy - frac};
+    crops[i] = VoteCrop(big[i], full[i].box, &cropped[i].box);
+    cropped[i].photo = &crops[i];
+    EXPECT_EQ(crops[i].channels(), 1);
+    EXPECT_LT(crops[i].total(), big[i].total()) << i;
+    EXPECT_DOUBLE_EQ(cropped[i].box.Width(), full[i].box.Width());
+  }
+  const LdaWhitener w(NoiseStats(), 0.1);
+  const std::vector<double> a = FrontRearMargins(full, w, ToyOptions()), b = FrontRearMargins(cropped, w, ToyOptions());
+  EXPECT_EQ(a, b);
+  EXPECT_NE(a, std::vector<double>(n, 0.0));
+  Box ignored;
+  EXPECT_THROW(VoteCrop(big[0], {1200, 10, 1300, 40}, &ignored), InputError);
+  EXPECT_THROW(VoteCrop(cv::Mat(), {1, 1, 10, 10}, &ignored), InputError);
+  EXPECT_TRUE(FlipTurnable(1.0, 1.25, 0.25));
+  EXPECT_FALSE(FlipTurnable(1.0, 1.26, 0.25));
+}
+
 TEST(FrontRearVote, AloneThereIsNoVote) {
   ToySet s = MakeToySet(1, {});
   const LdaWhitener w(NoiseStats(), 0.1);

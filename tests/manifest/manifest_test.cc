@@ -62,6 +62,7 @@ TEST(Manifest, MinimalGetsDefaults) {
   EXPECT_EQ(m.classes[0].models, std::vector<std::string>{(kData / "meshes" / "cube.obj").lexically_normal().string()});
   EXPECT_EQ(m.classes[0].parts, 8);
   EXPECT_FALSE(m.classes[0].rear_lights);
+  EXPECT_TRUE(m.class_vote.empty());
   EXPECT_EQ(m.seed, 0u);
   EXPECT_EQ(m.synthesis.method, SynthesisMethod::kGuided);
   EXPECT_DOUBLE_EQ(m.synthesis.guided.w_r, 2.0);
@@ -81,6 +82,13 @@ TEST(Manifest, FullFillsEveryStruct) {
   EXPECT_EQ(m.classes[0].models[1], "sh3d:Scopia/suv");
   EXPECT_EQ(m.classes[0].parts, 6);
   EXPECT_TRUE(m.classes[0].rear_lights);
+  // The class's front/rear vote: the keys it sets, the defaults beside them.
+  ASSERT_EQ(m.class_vote.count("car"), 1u);
+  EXPECT_DOUBLE_EQ(m.class_vote.at("car").threshold, 1.5);
+  EXPECT_EQ(m.class_vote.at("car").rounds, 2);
+  EXPECT_EQ(m.class_vote.at("car").cells, 80);
+  EXPECT_DOUBLE_EQ(m.class_vote.at("car").sigma_azimuth, FrontRearVoteOptions().sigma_azimuth);
+  EXPECT_EQ(m.class_vote.count("bus"), 0u);
   // The class's own alignment options over the section's; other classes get the section's.
   const AlignmentOptions car = m.AlignmentFor("car");
   EXPECT_EQ(car.mask, QueryMaskMethod::kGuided);
@@ -106,6 +114,9 @@ TEST(Manifest, FullFillsEveryStruct) {
   EXPECT_DOUBLE_EQ(cj["fine_ranges"]["log_stretch"].get<double>(), 0.6);
   EXPECT_DOUBLE_EQ(cj["part_ranges"]["translation"].get<double>(), 0.05);
   EXPECT_DOUBLE_EQ(cj["mask_frame"]["context"].get<double>(), 0.5);
+  const auto vj = ManifestToJson(m)["classes"][0]["front_rear_vote"];
+  EXPECT_DOUBLE_EQ(vj["threshold"].get<double>(), 1.5);
+  EXPECT_EQ(vj["cells"].get<int>(), 80);
   EXPECT_EQ(car.fine_iterations, 5);        // the section's
   EXPECT_EQ(car.samples_per_shape, 10);     // the database's: never per class
   EXPECT_EQ(m.AlignmentFor("bus").mask, QueryMaskMethod::kBox);

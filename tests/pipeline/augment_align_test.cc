@@ -6,6 +6,7 @@
 // (mask IoU against the benchmark's SegmentationObject), and that the output is byte-identical
 // for 1 and 2 threads.
 #include <functional>
+#include <map>
 
 #include <gtest/gtest.h>
 
@@ -267,7 +268,7 @@ TEST_F(AugmentAlignTest, AlignCommandRunsTheFrontRearVote) {
                             &out),
             0)
       << out;
-  const size_t at = out.find("front/rear vote: 3 objects, ");
+  const size_t at = out.find("front/rear vote (car): 3 objects, ");
   ASSERT_NE(at, std::string::npos) << out;
   const size_t t = out.find(" rounds, ", at);
   ASSERT_NE(t, std::string::npos) << out;
@@ -304,6 +305,100 @@ TEST_F(AugmentAlignTest, AlignCommandRunsTheFrontRearVote) {
   std::string err;
   EXPECT_EQ(testutil::Shell(bin + (root_ / "cli_nofine").string() + " --front-rear-vote --no-fine 2>&1", &err), 1);
   EXPECT_NE(err.find("needs the fine stage"), std::string::npos) << err;
+}
+
+// classes[].front_rear_vote in the augment job: every object of the class is aligned first, the
+// vote runs, and each turned object is re-aligned with its flip stage inverted
+// (align/<id>_<k>.turned.json) and its views made from that alignment (provenance says so);
+// front_rear_vote.json and the summary report it. The turns and final poses are those of
+// `viewaug align` on the same manifest, and the output is the same bytes for one and two threads
+// and for two shards merged.
+TEST_F(AugmentAlignTest, TheFrontRearVoteTurnsObjectsInTheAugmentJob) {
+  nlohmann::json j = nlohmann::json::parse(ReadFile(root_ / "m.json"));
+  j["classes"][0]["rear_lights"] = true;
+  // As in the CLI test: three side views are too few for the default vote, so every margin
+  // counts and no kernel weight is asked for; the turned path then runs.
+  j["classes"][0]["front_rear_vote"] = {{"threshold", 0}, {"min_weight", 0}};
+  j["alignment"]["lda_stats"] = (root_ / "tiny_stats.bin").string();
+  WriteFileAtomic(root_ / "m_fv.json", j.dump(2));
+  auto load = [&](const std::string& out) {
+    Manifest m = LoadManifest(root_ / "m_fv.json");
+    m.output.dir = (root_ / out).string();
+    return m;
+  };
+  AugmentRunOptions o;
+  o.quiet = true;
+  AugmentSummary s;
+  {
+    ThreadScope t(1);
+    s = RunAugmentation(load("fv1"), o);
+  }
+  ASSERT_EQ(s.skipped, 0) << (s.problems.empty() ? "" : s.problems[0]);
+  EXPECT_EQ(s.voted, 3);
+  EXPECT_GT(s.turned, 0);
+  const fs::path out = root_ / "fv1";
+  const nlohmann::json report = nlohmann::json::parse(ReadFile(out / "front_rear_vote.json"));
+  ASSERT_TRUE(report.contains("car"));
+  EXPECT_EQ(report["car"]["objects"], 3);
+  EXPECT_EQ(report["car"]["turned"], s.turned);
+  const nlohmann::json summary = nlohmann::json::parse(ReadFile(out / "summary.json"));
+  EXPECT_EQ(summary["front_rear_vote"]["car"]["turned"], s.turned);
+  std::map<std::string, bool> turned;
+  for (const auto& v : report["car"]["voters"]) {
+    const std::string id = v.at("image");
+    turned[id] = v.at("turned");
+    SCOPED_TRACE(id);
+    EXPECT_EQ(v.at("object"), 0);
+    // The margin of its final label in the last round: a vote that stopped before its last round
+    // (nothing turned) leaves none below minus the threshold (0).
+    if (report["car"]["rounds"].get<int>() < FrontRearVoteOptions().rounds) EXPECT_GE(v.at("margin").get<double>(), 0.0);
+    const fs::path first = out / "align" / (id + "_0.json"), turned_file = out / "align" / (id + "_0.turned.json");
+    ASSERT_TRUE(fs::exists(first));
+    EXPECT_EQ(fs::exists(turned_file), turned[id]);
+    if (turned[id]) {
+      EXPECT_TRUE(v.at("turnable").get<bool>());
+      const ObjectAlignment a = AlignmentFromJson(nlohmann::json::parse(ReadFile(first)), id);
+      const ObjectAlignment b = AlignmentFromJson(nlohmann::json::parse(ReadFile(turned_file)), id);
+      EXPECT_TRUE(b.details.value("flip_inverted", false));
+      EXPECT_GT(AzimuthErrorDeg(a.view.azimuth, b.view.azimuth), 90.0);  // the other side
+    }
+    for (int k = 0; k < 2; ++k) {
+      const auto p = nlohmann::json::parse(ReadFile(out / "provenance" / (SyntheticId(id, 0, k) + ".json")));
+      EXPECT_EQ(p.value("front_rear_vote", std::string()), turned[id] ? "turned" : "");
+    }
+  }
+  ASSERT_EQ(turned.size(), 3u);
+  // `viewaug align` on the same manifest (the vote is the manifest's): the same final poses.
+  const std::string bin = std::string(VIEWAUG_BINARY) + " align " + (root_ / "m_fv.json").string() + " --out ";
+  std::string cli_out;
+  ASSERT_EQ(testutil::Shell(bin + (root_ / "cli_fv").string(), &cli_out), 0) << cli_out;
+  EXPECT_NE(cli_out.find(Str("front/rear vote (car): 3 objects, ")), std::string::npos) << cli_out;
+  for (const auto& [id, t] : turned) {
+    SCOPED_TRACE(id);
+    const Alignment c = AlignmentResultFromJson(nlohmann::json::parse(ReadFile(root_ / "cli_fv" / (id + "_0.json"))), id);
+    const ObjectAlignment a =
+        AlignmentFromJson(nlohmann::json::parse(ReadFile(out / "align" / (id + (t ? "_0.turned.json" : "_0.json")))), id);
+    EXPECT_NEAR((c.camera.R - a.camera.R).norm(), 0.0, 1e-9);
+    EXPECT_NEAR((c.camera.t - a.camera.t).norm(), 0.0, 1e-9);
+  }
+  // Determinism: two threads, and two shards merged.
+  {
+    ThreadScope t(2);
+    RunAugmentation(load("fv2"), o);
+    AugmentRunOptions shard = o;
+    shard.num_shards = 2;
+    shard.shard = 0;
+    RunAugmentation(load("fvs0"), shard);
+    shard.shard = 1;
+    RunAugmentation(load("fvs1"), shard);
+  }
+  EXPECT_EQ(SnapshotDiff(Snapshot(out), Snapshot(root_ / "fv2")), "");
+  MergeShards({root_ / "fvs0", root_ / "fvs1"}, root_ / "fvm");
+  EXPECT_EQ(SnapshotDiff(Snapshot(out), Snapshot(root_ / "fvm")), "");
+  // A rerun reuses every alignment and view.
+  const AugmentSummary again = RunAugmentation(load("fv1"), o);
+  EXPECT_EQ(again.views_written, 0);
+  EXPECT_EQ(again.turned, s.turned);
 }
 
 TEST_F(AugmentAlignTest, MissingDatabaseIsAnInputErrorNamingTheFile) {

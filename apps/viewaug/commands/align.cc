@@ -6,10 +6,11 @@
 // Objects are aligned in parallel; a failing object is reported and skipped (exit 1 at the end).
 // Each is asked what the augment job asks (the other instances' pixels excluded, a truncated
 // object's border sides no silhouette edge), so its alignment is the one augment would make.
-// --front-rear-vote: once every object is aligned, the front/rear vote over each class's objects
-// (augment/align/front_rear_vote.h; classes with rear_lights, whose flip stage it inverts) turns
-// the objects whose front and rear the set's other photographs contradict; they are aligned
-// again with the flip stage inverted, and only then is anything written.
+// The front/rear vote (classes[].front_rear_vote of the manifest, or --front-rear-vote for every
+// class with rear_lights, whose flip stage it inverts): once every object is aligned, the vote
+// over each class's objects (augment/align/front_rear_vote.h) turns the objects whose front and
+// rear the set's other photographs contradict; they are aligned again with the flip stage
+// inverted, and only then is anything written.
 #include <filesystem>
 #include <iostream>
 #include <map>
@@ -50,12 +51,15 @@ int RunAlign(const Args& args) {
   app.add_flag("--front-rear-vote", vote,
                "After aligning, turn the objects whose front/rear the other photographs of their class contradict "
                "(classes with rear_lights; needs the fine stage)");
-  app.add_option("--vote-threshold", vote_options.threshold,
-                 "With --front-rear-vote: an object turns when its margin is below minus this (standard deviations)")
-      ->capture_default_str();
-  app.add_option("--vote-min-weight", vote_options.min_weight,
-                 "With --front-rear-vote: kernel weight each side of an object needs to vote")
-      ->capture_default_str();
+  CLI::Option* threshold_option =
+      app.add_option("--vote-threshold", vote_options.threshold,
+                     "Front/rear vote: an object turns when its margin is below minus this (standard deviations; "
+                     "over the manifest's)")
+          ->capture_default_str();
+  CLI::Option* weight_option =
+      app.add_option("--vote-min-weight", vote_options.min_weight,
+                     "Front/rear vote: kernel weight each side of an object needs to vote (over the manifest's)")
+          ->capture_default_str();
   AddCommonOptions(app, &common);
   return RunApp(app, args, [&] {
     ApplyCommonOptions(common);
@@ -101,6 +105,22 @@ int RunAlign(const Args& args) {
     }
     if (vote && no_fine) throw InputError("--front-rear-vote needs the fine stage (it inverts the flip stage's choice)");
     if (std::string why; !vote_options.Check(&why)) throw InputError(why);
+    // The voting classes and their options: the manifest's, and with --front-rear-vote every class
+    // with the flip stage (the defaults); the two flags override either.
+    auto vote_for = [&](const std::string& cls) -> std::optional<FrontRearVoteOptions> {
+      std::optional<FrontRearVoteOptions> v;
+      if (const auto it = m.class_vote.find(cls); it != m.class_vote.end()) v = it->second;
+      else if (vote) v = vote_options;
+      if (v && threshold_option->count()) v->threshold = vote_options.threshold;
+      if (v && weight_option->count()) v->min_weight = vote_options.min_weight;
+      return v;
+    };
+    if (!m.class_vote.empty() && no_fine) {
+      if (!common.quiet)
+        std::cerr << "viewaug align: note: --no-fine: the manifest's front/rear vote is not run (it needs the fine stage)\n";
+    } else if (!m.class_vote.empty()) {
+      vote = true;
+    }
     const fs::path dir(out);
     fs::create_directories(dir);
     std::mutex mutex;
@@ -150,9 +170,11 @@ int RunAlign(const Args& args) {
         std::cout << stem << ": " << a.shape_spec << " azimuth " << a.view.azimuth << " elevation "
                   << a.view.elevation << "\n";
     };
-    // With the vote every alignment waits for the others (and keeps its photo for the vote).
+    // With the vote every alignment waits for the others (and keeps the part of its photo the
+    // vote reads, VoteCrop).
     std::vector<std::optional<Alignment>> aligned(items.size());
-    std::vector<cv::Mat> photos(vote ? items.size() : 0);
+    std::vector<cv::Mat> crops(vote ? items.size() : 0);
+    std::vector<Box> crop_boxes(crops.size());
     ParallelFor(0, static_cast<int64_t>(items.size()), [&](int64_t n) {
       const Item& it = items[n];
       const ImageRecord& rec = it.ds->images[it.image];
@@ -165,7 +187,7 @@ int RunAlign(const Args& args) {
           write(it, q.photo, a);
           return;
         }
-        photos[n] = q.photo;
+        if (vote_for(q.class_name) && a.Stage("flip")) crops[n] = VoteCrop(q.photo, q.box, &crop_boxes[n]);
         aligned[n] = std::move(a);
       } catch (const InputError& e) {
         std::lock_guard<std::mutex> lock(mutex);
@@ -173,36 +195,37 @@ int RunAlign(const Args& args) {
       }
     });
     if (vote) {
-      // Per class with the flip stage: turnable = the turned pose's fine cost passed the tolerance.
-      std::vector<VoteObject> vo;
-      std::vector<size_t> which;
-      std::map<std::string, int> group;
-      for (size_t n = 0; n < items.size(); ++n) {
-        if (!aligned[n]) continue;
-        const Alignment& a = *aligned[n];
-        if (!a.Stage("flip")) continue;  // the class has no flip stage: it sits out
-        const auto v = VoteObjectOf(a, &photos[n], cost_for(a.class_name).flip_tolerance,
-                                    group.emplace(a.class_name, static_cast<int>(group.size())).first->second);
-        vo.push_back(*v);
-        which.push_back(n);
-      }
+      // Per voting class with the flip stage: turnable = the turned pose's fine cost passed the
+      // tolerance. Classes in name order, so the output does not depend on the items' order.
+      std::map<std::string, std::vector<size_t>> by_class;
+      for (size_t n = 0; n < items.size(); ++n)
+        if (aligned[n] && !crops[n].empty()) by_class[aligned[n]->class_name].push_back(n);
       std::vector<bool> turn(items.size(), false);
-      if (vo.empty()) {
-        std::cerr << "viewaug align: warning: --front-rear-vote: no class with rear_lights among the aligned objects; "
+      if (by_class.empty()) {
+        std::cerr << "viewaug align: warning: front/rear vote: no voting class (rear_lights) among the aligned objects; "
                      "nothing to vote on\n";
       } else {
         // A failed vote (e.g. unusable whitening statistics) loses no alignment: they are written
         // as aligned, and the run fails at the end.
         try {
-          const FrontRearVote fv =
-              VoteFrontRear(vo, LoadOrLearnLdaStats(m, AlignStatsPath(m), !common.quiet).image, vote_options);
-          int turned = 0;
-          for (size_t k = 0; k < which.size(); ++k) turned += (turn[which[k]] = fv.turn[k]);
-          if (!common.quiet)
-            std::cout << "front/rear vote: " << vo.size() << " objects, " << fv.rounds << " rounds, " << turned
-                      << " turned\n";
+          const LdaStats stats = LoadOrLearnLdaStats(m, AlignStatsPath(m), !common.quiet);
+          for (const auto& [cls, which] : by_class) {
+            std::vector<VoteObject> vo;
+            for (size_t n : which) {
+              auto v = VoteObjectOf(*aligned[n], &crops[n], cost_for(cls).flip_tolerance, 0);
+              v->box = crop_boxes[n];
+              vo.push_back(*v);
+            }
+            const FrontRearVote fv = VoteFrontRear(vo, stats.image, *vote_for(cls));
+            int turned = 0;
+            for (size_t k = 0; k < which.size(); ++k) turned += (turn[which[k]] = fv.turn[k]);
+            if (!common.quiet)
+              std::cout << "front/rear vote (" << cls << "): " << vo.size() << " objects, " << fv.rounds << " rounds, "
+                        << turned << " turned\n";
+          }
         } catch (const std::exception& e) {
-          failures.push_back(Str("--front-rear-vote: ", e.what(), " (alignments written without the vote)"));
+          std::fill(turn.begin(), turn.end(), false);
+          failures.push_back(Str("front/rear vote: ", e.what(), " (alignments written without the vote)"));
         }
       }
       ParallelFor(0, static_cast<int64_t>(items.size()), [&](int64_t n) {
@@ -210,14 +233,14 @@ int RunAlign(const Args& args) {
         const Item& it = items[n];
         const std::string stem = Str(aligned[n]->image_id, "_", it.object);
         try {
+          const AlignQuery q = query(it);  // the photo again: the vote kept only crops
           if (turn[n]) {
-            const AlignQuery q = query(it);
             AlignStages again = stages;
             again.invert_flip = true;
             *aligned[n] = AlignObject(db, library, q, m.AlignmentFor(q.class_name), m.seed, again, envmap,
                                       cost_for(q.class_name));
           }
-          write(it, photos[n], *aligned[n]);
+          write(it, q.photo, *aligned[n]);
         } catch (const InputError& e) {
           std::lock_guard<std::mutex> lock(mutex);
           failures.push_back(Str(stem, ": ", e.what()));

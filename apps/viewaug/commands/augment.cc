@@ -57,8 +57,11 @@ int RunAugment(const Args& args) {
     const AugmentSummary s = RunAugmentation(m, o);
     for (const auto& p : s.problems) std::cerr << p << "\n";
     std::cout << "objects " << s.objects << ", aligned " << s.aligned << ", skipped " << s.skipped
-              << ", views written " << s.views_written << ", reused " << s.views_reused << "\n"
-              << "output: " << m.OutputDir().string() << "\n";
+              << ", views written " << s.views_written << ", reused " << s.views_reused << "\n";
+    if (s.voted > 0)
+      std::cout << "front/rear vote: " << s.voted << " objects voted, " << s.turned
+                << " turned (front_rear_vote.json)\n";
+    std::cout << "output: " << m.OutputDir().string() << "\n";
     return 0;
   });
 }
