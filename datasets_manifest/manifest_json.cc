@@ -56,10 +56,9 @@ json ManifestToJson(const Manifest& m) {
     json cj = {{"name", c.name}, {"models", c.models}, {"parts", c.parts}, {"rear_lights", c.rear_lights}};
     const auto it = m.class_alignment.find(c.name);
     if (it != m.class_alignment.end()) cj["alignment"] = PerObjectAlignmentJson(it->second);
+    // Absent when the class does not vote: older effective manifests (and their outputs) stay as they were.
     const auto vote = m.class_vote.find(c.name);
-    if (vote == m.class_vote.end()) {
-      cj["front_rear_vote"] = false;
-    } else {
+    if (vote != m.class_vote.end()) {
       const FrontRearVoteOptions& v = vote->second;
       cj["front_rear_vote"] = {{"cells", v.cells}, {"sigma_azimuth", v.sigma_azimuth},
                                {"sigma_elevation", v.sigma_elevation}, {"min_weight", v.min_weight},

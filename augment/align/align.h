@@ -65,8 +65,9 @@ struct StageResult {
   double seconds = 0;                 // wall time of the stage
   double cpu_seconds = 0;             // process CPU time during the stage (all threads; a per-object
                                       // figure only when objects are aligned one at a time)
-  // "flip" stage only (diagnostics, not in the JSON): the turned hypothesis's fine cost and the
-  // appearance distances (cues.h) of the fine result and of the turned one.
+  // "flip" stage only: the turned hypothesis's fine cost (in the augment job's alignment files,
+  // the front/rear vote's turnable test) and the appearance distances (cues.h, diagnostics, not
+  // in the JSON) of the fine result and of the turned one.
   double alt_score = 0, appearance = 0, alt_appearance = 0;
 };
 

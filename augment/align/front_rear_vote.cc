@@ -9,6 +9,7 @@
 
 #include "core/camera.h"
 #include "core/error.h"
+#include "core/log.h"
 #include "core/parallel.h"
 #include "detectors/features/fhog.h"
 
@@ -119,6 +120,17 @@ class VoteTables {
     std::vector<std::pair<int, Grid>> keys(table.size());
     for (const auto& [k, t] : table) keys[t] = k;
     const int mirrors = o.mirror ? 2 : 1;
+    {
+      // Every crop of a group is held whitened on every grid of the group: say so when that is large.
+      std::map<int, int> group_size;
+      for (const VoteObject& ob : objects) ++group_size[ob.group];
+      double bytes = 0;
+      for (const auto& [group, g] : keys)
+        bytes += 8.0 * mirrors * group_size[group] * (g.rows + 2) * (g.cols + 2) * stats.channels;
+      if (bytes > 2.0 * (1 << 30))
+        LogWarning("front/rear vote: holds about ", std::lround(bytes / (1 << 20)), " MB of whitened crops (", n,
+                   " objects on ", keys.size(), " grids); fewer cells (", o.cells, ") lower it");
+    }
     white_.assign(keys.size(), std::vector<Eigen::VectorXd>(2 * n));
     // One grid at a time per thread, within the memory bound: its crops' features, Sigma's
     // factor, the whitening.

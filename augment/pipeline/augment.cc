@@ -213,10 +213,13 @@ std::string AlignmentKey(const Manifest& m, const RunKeys& keys, const Work& w, 
   if (ob.shape)
     obj["shape"] = {{"model", ob.shape->model}, {"stretch", {ob.shape->stretch.x(), ob.shape->stretch.y(), ob.shape->stretch.z()}}};
   json cls = {{"name", w.cls->name}, {"models", w.cls->models}, {"parts", w.cls->parts}};
-  if (w.cls->rear_lights) cls["rear_lights"] = true;  // absent when off: older alignments keep their keys
-  // A voting class's alignments hold the flip stage's alt_score (the vote's turnable test), which
-  // older files lack: keyed anew. The vote's options are not keyed: they decide only the turn.
-  if (m.class_vote.count(w.cls->name)) cls["front_rear_vote"] = true;
+  if (w.cls->rear_lights) {
+    cls["rear_lights"] = true;  // absent when off: older alignments keep their keys
+    // The flip stage's details now hold alt_score (the front/rear vote's turnable test), which
+    // older files lack: keyed anew, once. Whether the class votes is not keyed (the vote decides
+    // only the turn, and a turned alignment has a key of its own).
+    cls["flip_details"] = "alt_score";
+  }
   const auto own = m.class_alignment.find(w.cls->name);  // likewise classes[].alignment
   if (own != m.class_alignment.end()) cls["alignment"] = KeyedAlignmentOptions(PerObjectAlignmentJson(own->second));
   return HexKey({{"alignment", KeyedAlignmentOptions(mj.at("alignment"))},
@@ -631,8 +634,6 @@ void ExcludeSource(RunState& run, const Work& w, const std::string& reason, cons
   e.update(extra);
   WriteFileAtomic(run.out / "excluded" / (ObjectKey(w.record.id, w.object) + ".json"), e.dump(2) + "\n");
   RemoveViewsFrom(run.out, w.record.id, w.object, 0);
-  std::error_code ec;
-  fs::remove(AlignFile(run.out, w, true), ec);  // a turned alignment is no longer used
   ++run.excluded;
   run.progress->Add(run.m.views.count);
 }
@@ -647,6 +648,8 @@ void AugmentObject(RunState& run, size_t index) {
   const Object& source_obj = w.record.objects[w.object];
   if (const std::string reason = SourceExclusion(source_obj, m.sources); !reason.empty()) {
     ExcludeSource(run, w, reason, json::object());
+    std::error_code ec;
+    fs::remove(AlignFile(run.out, w, true), ec);  // never aligned now: an earlier run's turn is stale
     return;
   }
   std::string stage = "read";
@@ -721,7 +724,14 @@ void VotePrepass(RunState& run, bool quiet) {
     if (m.class_vote.count(work[i].cls->name) &&
         SourceExclusion(work[i].record.objects[work[i].object], m.sources).empty())
       items.push_back(i);
-  if (items.empty()) return;
+  // The statistics first: a run that cannot vote fails before it aligns anything. Never learned
+  // here (a shard on another machine would learn them from other photos): build-db writes them.
+  const std::string stats_path = AlignStatsPath(m);
+  std::error_code ec;
+  if (!fs::exists(stats_path, ec))
+    throw InputError(Str(stats_path, ": no whitening statistics for the front/rear vote (classes[].front_rear_vote); "
+                         "`viewaug build-db ", m.file.string(), "` writes them, or set alignment.lda_stats"));
+  const LdaStats stats = LoadLdaStats(stats_path);
   struct Voter {
     bool ok = false;
     cv::Mat crop;  // the part of the photo the vote reads (VoteCrop): all are held at once
@@ -751,15 +761,18 @@ void VotePrepass(RunState& run, bool quiet) {
         v.object.turnable = FlipTurnable(flip->at("score").get<double>(), flip->at("alt_score").get<double>(), tolerance);
         v.ok = true;
       }
-    } catch (const std::exception& e) {
+    } catch (const InputError& e) {
       // Sits out: the item's own run meets the same error and records it in skipped/.
-      LogInfo("front/rear vote: ", ObjectKey(w.record.id, w.object), " sits out: ", e.what());
+      LogWarning("front/rear vote: ", ObjectKey(w.record.id, w.object), " sits out: ", e.what());
+    } catch (const cv::Exception& e) {
+      LogWarning("front/rear vote: ", ObjectKey(w.record.id, w.object), " sits out: ", e.what());
     }
+    // Anything else (memory, a broken invariant) could leave out objects another run keeps, and
+    // so change the others' turns: it ends the run.
     progress.Add();
   });
   progress.Finish();
   const auto t0 = StageClock::Clock::now();
-  const LdaStats stats = LoadOrLearnLdaStats(m, AlignStatsPath(m), !quiet);
   json report = json::object();
   for (const auto& [name, options] : m.class_vote) {
     std::vector<VoteObject> objects;
@@ -769,8 +782,17 @@ void VotePrepass(RunState& run, bool quiet) {
         objects.push_back(voters[k].object);
         which.push_back(k);
       }
-    if (objects.empty()) continue;
-    const FrontRearVote fv = VoteFrontRear(objects, stats.image, options);
+    if (objects.empty()) {
+      report[name] = {{"objects", 0}, {"rounds", 0}, {"turned", 0}, {"voters", json::array()}};
+      LogWarning("front/rear vote, class ", name, ": no object of the class could be aligned; nothing to vote on");
+      continue;
+    }
+    FrontRearVote fv;
+    try {
+      fv = VoteFrontRear(objects, stats.image, options);
+    } catch (const InputError& e) {
+      throw InputError(Str("front/rear vote, class ", name, " (", objects.size(), " objects): ", e.what()));
+    }
     json entries = json::array();
     int turned = 0;
     for (size_t j = 0; j < which.size(); ++j) {
@@ -811,6 +833,9 @@ AugmentSummary RunAugmentation(const Manifest& m, const AugmentRunOptions& o, Al
   if (!m.class_vote.empty() && m.alignment.source == AlignSource::kAlign) {
     VotePrepass(run, o.quiet);
   } else {
+    if (!m.class_vote.empty())
+      LogWarning("classes[].front_rear_vote is not run: alignment.source is \"annotation\" (the vote turns the "
+                 "paper's alignment)");
     std::error_code ec;
     fs::remove(out / "front_rear_vote.json", ec);  // an earlier run's vote is no longer asked
   }

@@ -15,7 +15,8 @@
 //                                   and the originals' own masks (copied)
 //   provenance/<id>.json            per synthetic image: source image, object, shape, view, method,
 //                                   seed, and what became of each other instance ("instances")
-//   align/<src>_<k>.json            the alignment used for object k of image src (reused on rerun)
+//   align/<src>_<k>.json            the alignment of object k of image src (reused on rerun); with
+//                                   the front/rear vote, of every voting object, in every shard
 //   align/<src>_<k>.turned.json     the alignment used instead when the front/rear vote turned it
 //   front_rear_vote.json            classes with front_rear_vote: every voter's margin and turn
 //   skipped/<src>_<k>.json          objects that could not be augmented, with the reason

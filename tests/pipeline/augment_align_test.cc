@@ -399,6 +399,16 @@ TEST_F(AugmentAlignTest, TheFrontRearVoteTurnsObjectsInTheAugmentJob) {
   const AugmentSummary again = RunAugmentation(load("fv1"), o);
   EXPECT_EQ(again.views_written, 0);
   EXPECT_EQ(again.turned, s.turned);
+  // Without its whitening statistics the vote fails before anything is aligned, naming the file.
+  Manifest nostats = load("fv_nostats");
+  nostats.alignment.lda_stats = (root_ / "no_such_stats.bin").string();
+  try {
+    RunAugmentation(nostats, o);
+    FAIL() << "voted without statistics";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("no_such_stats.bin"), std::string::npos) << e.what();
+  }
+  EXPECT_FALSE(fs::exists(root_ / "fv_nostats" / "align"));
 }
 
 TEST_F(AugmentAlignTest, MissingDatabaseIsAnInputErrorNamingTheFile) {

@@ -10,12 +10,14 @@
 // class with rear_lights, whose flip stage it inverts): once every object is aligned, the vote
 // over each class's objects (augment/align/front_rear_vote.h) turns the objects whose front and
 // rear the set's other photographs contradict; they are aligned again with the flip stage
-// inverted, and only then is anything written.
+// inverted, and only then is anything written. The voters are the objects the augment job's
+// vote takes (the sources, sources.*); the others are aligned and written, and do not vote.
 #include <filesystem>
 #include <iostream>
 #include <map>
 #include <mutex>
 #include <optional>
+#include <set>
 
 #include "apps/viewaug/commands/cli_util.h"
 #include "augment/align/align.h"
@@ -85,6 +87,10 @@ int RunAlign(const Args& args) {
     };
     std::vector<std::unique_ptr<VocDataset>> datasets;
     std::vector<Item> items;
+    // The objects that may vote: those the augment job would take as sources (sources.*), each
+    // once (an image in two sets), so that the vote here is the augment job's.
+    std::vector<char> may_vote;
+    std::set<std::string> seen;
     for (const auto& ref : sets) {
       const DatasetSpec& spec = m.Dataset(ref.dataset);
       datasets.push_back(std::make_unique<VocDataset>(LoadDataset(spec, ref.set, DatasetLoadOptionsFor(m))));
@@ -99,6 +105,7 @@ int RunAlign(const Args& args) {
           const int min_box_px = m.AlignmentFor(o.name).min_box_px;
           if (o.box.Width() < min_box_px || o.box.Height() < min_box_px) continue;
           items.push_back({&ds, i, k});
+          may_vote.push_back(SourceExclusion(o, m.sources).empty() && seen.insert(Str(ds.images[i].id, "_", k)).second);
           ++count;
         }
       }
@@ -107,10 +114,12 @@ int RunAlign(const Args& args) {
     if (std::string why; !vote_options.Check(&why)) throw InputError(why);
     // The voting classes and their options: the manifest's, and with --front-rear-vote every class
     // with the flip stage (the defaults); the two flags override either.
-    auto vote_for = [&](const std::string& cls) -> std::optional<FrontRearVoteOptions> {
+    const bool cli_vote = vote;
+    auto vote_for = [&m, cli_vote, &vote_options, threshold_option,
+                     weight_option](const std::string& cls) -> std::optional<FrontRearVoteOptions> {
       std::optional<FrontRearVoteOptions> v;
       if (const auto it = m.class_vote.find(cls); it != m.class_vote.end()) v = it->second;
-      else if (vote) v = vote_options;
+      else if (cli_vote) v = vote_options;
       if (v && threshold_option->count()) v->threshold = vote_options.threshold;
       if (v && weight_option->count()) v->min_weight = vote_options.min_weight;
       return v;
@@ -187,7 +196,7 @@ int RunAlign(const Args& args) {
           write(it, q.photo, a);
           return;
         }
-        if (vote_for(q.class_name) && a.Stage("flip")) crops[n] = VoteCrop(q.photo, q.box, &crop_boxes[n]);
+        if (may_vote[n] && vote_for(q.class_name) && a.Stage("flip")) crops[n] = VoteCrop(q.photo, q.box, &crop_boxes[n]);
         aligned[n] = std::move(a);
       } catch (const InputError& e) {
         std::lock_guard<std::mutex> lock(mutex);
