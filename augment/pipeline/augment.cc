@@ -334,7 +334,7 @@ fs::path AlignFile(const fs::path& out, const Work& w, bool turned) {
 // The object's alignment (turned: with its flip stage inverted), reused from its file when that
 // was made from the same inputs, else made (by `aligner`) and written. *made says which.
 ObjectAlignment AlignOrReuse(const Work& w, const fs::path& out, const Aligner& aligner, const AlignInputs& in,
-                             bool turned, bool* made) {
+                             bool turned, const std::vector<fs::path>& from, bool* made) {
   const fs::path file = AlignFile(out, w, turned);
   const std::string key = turned ? in.key + ":turned" : in.key;
   std::error_code ec;
@@ -351,6 +351,22 @@ ObjectAlignment AlignOrReuse(const Work& w, const fs::path& out, const Aligner& 
       LogWarning(file.string(), ": unreadable (", e.what(), "); realigning");
     }
   }
+  // Another run's (AugmentRunOptions::align_from), when made from the same inputs: copied.
+  for (const fs::path& dir : from) {
+    const fs::path other = dir / "align" / file.filename();
+    if (other == file || !fs::exists(other, ec)) continue;
+    try {
+      const std::string bytes = ReadFile(other);
+      const json j = json::parse(bytes);
+      if (j.value("cache_key", std::string()) != key) continue;
+      ObjectAlignment a = AlignmentFromJson(j, other.string());
+      WriteFileAtomic(file, bytes);
+      *made = false;
+      return a;
+    } catch (const std::exception& e) {
+      LogWarning(other.string(), ": unreadable (", e.what(), "); not taken");
+    }
+  }
   AlignRequest req{in.photo, w.record, w.object, *w.cls, OtherInstancesMask(in.masks, w.object),
                    in.masks.segmented ? in.masks.masks.at(w.object) : cv::Mat(), turned};
   ObjectAlignment a = aligner(req);
@@ -365,23 +381,23 @@ ObjectAlignment AlignOrReuse(const Work& w, const fs::path& out, const Aligner& 
 // turned one when the front/rear vote turned the object). Throws InputError when the object
 // cannot be a source.
 PreparedObject PrepareObject(const Manifest& m, const Work& w, const fs::path& out, const Aligner& aligner,
-                             const RunKeys& keys, bool turned, MeshCache* cache, StageTimes* times,
-                             StageClock* clock, std::string* stage) {
+                             const RunKeys& keys, bool turned, const std::vector<fs::path>& align_from,
+                             MeshCache* cache, StageTimes* times, StageClock* clock, std::string* stage,
+                             bool* made) {
   auto t0 = StageClock::Clock::now();
   PreparedObject p;
   *stage = "read";
   AlignInputs in = ReadAlignInputs(m, w, keys);
   t0 = clock->Add(times->read, t0);
   *stage = "align";
-  bool made = false;
-  p.alignment = AlignOrReuse(w, out, aligner, in, turned, &made);
+  p.alignment = AlignOrReuse(w, out, aligner, in, turned, align_from, made);
   p.align_file = AlignFile(out, w, turned);
   p.turned = turned;
   if (!turned) {
     std::error_code ec;
     fs::remove(AlignFile(out, w, true), ec);  // a turn an earlier run's vote made is no longer asked
   }
-  t0 = clock->Add(made ? times->align : times->read, t0);
+  t0 = clock->Add(*made ? times->align : times->read, t0);
   p.photo = std::move(in.photo);
   p.masks = std::move(in.masks);
   const std::string key = turned ? in.key + ":turned" : in.key;
@@ -500,7 +516,8 @@ struct RunState {
   Progress* progress;
   StageTimes times;
   StageClock clock;
-  std::atomic<int> written{0}, reused{0}, aligned{0}, excluded{0};
+  std::atomic<int> written{0}, reused{0}, aligned{0}, excluded{0}, made{0};
+  std::vector<fs::path> align_from;   // AugmentRunOptions::align_from
   std::vector<char> turned;           // per plan.work: the front/rear vote turned it (VotePrepass)
   int voted = 0;                      // objects that took part in the vote
   std::mutex mu;                      // guards problems
@@ -655,9 +672,11 @@ void AugmentObject(RunState& run, size_t index) {
   std::string stage = "read";
   try {
     const bool turned = !run.turned.empty() && run.turned[index];
-    PreparedObject p =
-        PrepareObject(m, w, run.out, run.aligner, run.plan.keys, turned, run.cache, &run.times, &run.clock, &stage);
+    bool made = false;
+    PreparedObject p = PrepareObject(m, w, run.out, run.aligner, run.plan.keys, turned, run.align_from, run.cache,
+                                     &run.times, &run.clock, &stage, &made);
     ++run.aligned;
+    run.made += made;
     if (source_obj.occluded) {
       const double share = SourceVisibleShare(p.masks, w.object, source_obj,
                                               p.masks.segmented ? SourceRenderMask(&p) : cv::Mat(), m.sources);
@@ -745,8 +764,9 @@ void VotePrepass(RunState& run, bool quiet) {
       const AlignInputs in = ReadAlignInputs(m, w, run.plan.keys);
       bool made = false;
       const auto t0 = StageClock::Clock::now();
-      const ObjectAlignment a = AlignOrReuse(w, run.out, run.aligner, in, false, &made);
+      const ObjectAlignment a = AlignOrReuse(w, run.out, run.aligner, in, false, run.align_from, &made);
       run.clock.Add(made ? run.times.align : run.times.read, t0);
+      run.made += made;
       const json stages = a.details.value("stages", json::array());
       const json* flip = nullptr;
       for (const json& st : stages)
@@ -827,9 +847,54 @@ AugmentSummary RunAugmentation(const Manifest& m, const AugmentRunOptions& o, Al
     aligner = m.alignment.source == AlignSource::kAnnotation ? AnnotationAligner(&cache) : PaperAligner(m);
   const AugmentPlan plan = PlanAugmentation(m, o);
 
-  Progress progress("augment (views)", static_cast<int64_t>(plan.mine.size()) * m.views.count, o.quiet);
+  Progress progress("augment (views)", static_cast<int64_t>(plan.mine.size()) * m.views.count,
+                    o.quiet || o.align_only);
   RunState run(m, plan, aligner, out, &cache, &progress);
+  for (const fs::path& dir : o.align_from) {
+    std::error_code ec;
+    if (!fs::is_directory(dir, ec))
+      throw InputError(Str(dir.string(), ": not a folder (align_from: the output folder of another run)"));
+    run.align_from.push_back(fs::absolute(dir).lexically_normal());
+  }
   const auto t_start = StageClock::Clock::now();
+  if (o.align_only) {
+    // Phase one of a sharded run with the vote: this shard's sources, aligned (or already so).
+    Progress aligning("augment --align-only (objects)", static_cast<int64_t>(plan.mine.size()), o.quiet);
+    ParallelFor(0, static_cast<int64_t>(plan.mine.size()), [&](int64_t wi) {
+      const Work& w = plan.work[plan.mine[wi]];
+      if (SourceExclusion(w.record.objects[w.object], m.sources).empty()) {
+        try {
+          const AlignInputs in = ReadAlignInputs(m, w, plan.keys);
+          bool made = false;
+          const auto t0 = StageClock::Clock::now();
+          AlignOrReuse(w, out, aligner, in, false, run.align_from, &made);
+          run.clock.Add(made ? run.times.align : run.times.read, t0);
+          ++run.aligned;
+          run.made += made;
+        } catch (const std::exception& e) {
+          // Reported (and recorded in skipped/) by the run that makes the views.
+          std::lock_guard<std::mutex> lock(run.mu);
+          run.problems.push_back(Str("not aligned ", ObjectKey(w.record.id, w.object), ": ", e.what()));
+        }
+      }
+      aligning.Add();
+    });
+    aligning.Finish();
+    AugmentSummary summary;
+    summary.objects = static_cast<int>(plan.mine.size());
+    summary.aligned = run.aligned;
+    summary.alignments_made = run.made;
+    summary.problems = std::move(run.problems);
+    std::sort(summary.problems.begin(), summary.problems.end());
+    summary.skipped = static_cast<int>(summary.problems.size());
+    const json timing = {{"items_wall_s", std::chrono::duration<double>(StageClock::Clock::now() - t_start).count()},
+                         {"read_s", run.times.read.load()}, {"align_s", run.times.align.load()},
+                         {"align_only", true}, {"shard", o.shard}, {"num_shards", o.num_shards}};
+    WriteFileAtomic(out / "timing.json", timing.dump(2) + "\n");
+    if (o.strict && summary.skipped > 0)
+      throw InputError(Str(summary.skipped, " objects could not be aligned (--strict); first: ", summary.problems[0]));
+    return summary;
+  }
   if (!m.class_vote.empty() && m.alignment.source == AlignSource::kAlign) {
     VotePrepass(run, o.quiet);
   } else {
@@ -854,6 +919,7 @@ AugmentSummary RunAugmentation(const Manifest& m, const AugmentRunOptions& o, Al
   summary.views_reused = run.reused;
   summary.voted = run.voted;
   summary.turned = static_cast<int>(std::count(run.turned.begin(), run.turned.end(), 1));
+  summary.alignments_made = run.made;
   // Stage seconds summed over threads: never part of the compared output.
   json timing = {{"items_wall_s", std::chrono::duration<double>(StageClock::Clock::now() - t_start).count()},
                  {"read_s", run.times.read.load()}, {"align_s", run.times.align.load()}, {"vote_s", run.times.vote.load()},

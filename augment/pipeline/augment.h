@@ -103,6 +103,13 @@ struct AugmentRunOptions {
   bool quiet = false;             // no progress output
   int max_objects = -1;           // stop after this many objects (tests, previews); -1 = all
   bool finalize = true;           // write sets, COCO/YOLO, summary after the items
+  // Only align this shard's sources (align/<key>.json) and stop: no vote, no views, no finalize.
+  // The first phase of a sharded run with the front/rear vote (docs/cluster.md).
+  bool align_only = false;
+  // Output folders of other runs (e.g. the --align-only shards) whose align/ files are taken,
+  // when made from the same inputs (the cache key), instead of aligning again; each is copied
+  // into this run's align/, so the output is the same bytes. Each must be a folder.
+  std::vector<std::filesystem::path> align_from;
   bool Check(std::string* why) const;
 };
 
@@ -118,6 +125,7 @@ struct AugmentSummary {
   int views_written = 0;      // synthesized this run
   int views_reused = 0;       // already on disk
   int voted = 0, turned = 0;  // front/rear vote: objects that voted, and those turned (all shards')
+  int alignments_made = 0;    // aligner calls of this run (an alignment taken from a file is none)
   std::vector<std::string> problems;  // one line per skipped object
 };
 

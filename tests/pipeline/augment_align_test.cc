@@ -395,10 +395,42 @@ TEST_F(AugmentAlignTest, TheFrontRearVoteTurnsObjectsInTheAugmentJob) {
   EXPECT_EQ(SnapshotDiff(Snapshot(out), Snapshot(root_ / "fv2")), "");
   MergeShards({root_ / "fvs0", root_ / "fvs1"}, root_ / "fvm");
   EXPECT_EQ(SnapshotDiff(Snapshot(out), Snapshot(root_ / "fvm")), "");
+  EXPECT_EQ(s.alignments_made, 3 + s.turned);
+  // Two phases, as on a cluster (docs/cluster.md): each shard aligns its own sources
+  // (align_only), then each shard votes over every alignment (align_from the shards): every
+  // object is aligned once, a turned one once more, and the merge is the same bytes.
+  {
+    AugmentRunOptions a = o;
+    a.num_shards = 2;
+    a.align_only = true;
+    int made = 0;
+    for (int k = 0; k < 2; ++k) {
+      a.shard = k;
+      const AugmentSummary p = RunAugmentation(load(Str("fvp", k)), a);
+      made += p.alignments_made;
+      EXPECT_EQ(p.views_written, 0);
+      EXPECT_FALSE(fs::exists(root_ / Str("fvp", k) / "front_rear_vote.json"));
+    }
+    EXPECT_EQ(made, 3);
+    AugmentRunOptions b = o;
+    b.num_shards = 2;
+    b.align_from = {root_ / "fvp0", root_ / "fvp1"};
+    made = 0;
+    for (int k = 0; k < 2; ++k) {
+      b.shard = k;
+      made += RunAugmentation(load(Str("fvp", k)), b).alignments_made;
+    }
+    EXPECT_EQ(made, s.turned);
+    MergeShards({root_ / "fvp0", root_ / "fvp1"}, root_ / "fvpm");
+    EXPECT_EQ(SnapshotDiff(Snapshot(out), Snapshot(root_ / "fvpm")), "");
+    b.align_from = {root_ / "no_such_folder"};
+    EXPECT_THROW(RunAugmentation(load("fvp0"), b), InputError);
+  }
   // A rerun reuses every alignment and view.
   const AugmentSummary again = RunAugmentation(load("fv1"), o);
   EXPECT_EQ(again.views_written, 0);
   EXPECT_EQ(again.turned, s.turned);
+  EXPECT_EQ(again.alignments_made, 0);
   // Without its whitening statistics the vote fails before anything is aligned, naming the file.
   Manifest nostats = load("fv_nostats");
   nostats.alignment.lda_stats = (root_ / "no_such_stats.bin").string();

@@ -40,6 +40,14 @@ int RunAugment(const Args& args) {
   app.add_option("--shard", shard, "Run shard K of N (K/N, 0-based); join shards with viewaug merge")->capture_default_str();
   app.add_flag("--strict", strict, "Fail when any object is skipped");
   app.add_option("--max-objects", max_objects, "Stop after this many objects (a quick preview)");
+  bool align_only = false;
+  std::vector<std::string> align_from;
+  app.add_flag("--align-only", align_only,
+               "Only align this shard's sources (align/), nothing else: the first phase of a sharded run "
+               "with the front/rear vote (docs/cluster.md)");
+  app.add_option("--align-from", align_from,
+                 "Output folders of other runs (e.g. the --align-only shards) whose alignments are taken when "
+                 "made from the same inputs, instead of aligning again");
   AddCommonOptions(app, &common);
   return RunApp(app, args, [&] {
     ApplyCommonOptions(common);
@@ -53,9 +61,17 @@ int RunAugment(const Args& args) {
     o.strict = strict;
     o.quiet = common.quiet;
     o.max_objects = max_objects;
+    o.align_only = align_only;
+    for (const auto& d : align_from) o.align_from.push_back(d);
     ThreadScope threads(common.threads > 0 ? common.threads : m.threads);
     const AugmentSummary s = RunAugmentation(m, o);
     for (const auto& p : s.problems) std::cerr << p << "\n";
+    if (align_only) {
+      std::cout << "objects " << s.objects << ", aligned " << s.aligned << " (" << s.alignments_made
+                << " made, the others reused), not aligned " << s.skipped << "\n"
+                << "output: " << m.OutputDir().string() << "\n";
+      return 0;
+    }
     std::cout << "objects " << s.objects << ", aligned " << s.aligned << ", skipped " << s.skipped
               << ", views written " << s.views_written << ", reused " << s.views_reused << "\n";
     if (s.voted > 0)
