@@ -355,17 +355,20 @@ ObjectAlignment AlignOrReuse(const Work& w, const fs::path& out, const Aligner& 
   for (const fs::path& dir : from) {
     const fs::path other = dir / "align" / file.filename();
     if (other == file || !fs::exists(other, ec)) continue;
+    std::string bytes;
+    ObjectAlignment a;
     try {
-      const std::string bytes = ReadFile(other);
+      bytes = ReadFile(other);
       const json j = json::parse(bytes);
       if (j.value("cache_key", std::string()) != key) continue;
-      ObjectAlignment a = AlignmentFromJson(j, other.string());
-      WriteFileAtomic(file, bytes);
-      *made = false;
-      return a;
+      a = AlignmentFromJson(j, other.string());
     } catch (const std::exception& e) {
       LogWarning(other.string(), ": unreadable (", e.what(), "); not taken");
+      continue;
     }
+    WriteFileAtomic(file, bytes);  // a failure to write here is this run's I/O error, not the file's
+    *made = false;
+    return a;
   }
   AlignRequest req{in.photo, w.record, w.object, *w.cls, OtherInstancesMask(in.masks, w.object),
                    in.masks.segmented ? in.masks.masks.at(w.object) : cv::Mat(), turned};
@@ -727,6 +730,22 @@ void AugmentObject(RunState& run, size_t index) {
   }
 }
 
+// Whether the run votes: a class with front_rear_vote, aligned by the paper's alignment.
+bool RunsTheVote(const Manifest& m) { return !m.class_vote.empty() && m.alignment.source == AlignSource::kAlign; }
+
+// The vote's whitening statistics, which must exist: never learned here (a shard on another
+// machine would learn them from other photos); build-db writes them. Checked before anything is
+// aligned, so a run that cannot vote fails at once.
+std::string VoteStatsPath(const Manifest& m) {
+  const std::string path = AlignStatsPath(m);
+  std::error_code ec;
+  if (!fs::exists(path, ec))
+    throw InputError(Str(path, ": no whitening statistics for the front/rear vote (classes[].front_rear_vote); `viewaug "
+                         "build-db ", m.file.string(), "` writes them; with --out elsewhere, set alignment.lda_stats "
+                         "(and alignment.database) to its files"));
+  return path;
+}
+
 // The front/rear vote (augment.h): every item of a voting class that may be a source (sources.*)
 // aligned, or read from its file, as PrepareObject does, and its crop kept; the vote per class
 // (front_rear_vote.h, the class's options); run->turned marks the turned items, and
@@ -743,14 +762,7 @@ void VotePrepass(RunState& run, bool quiet) {
     if (m.class_vote.count(work[i].cls->name) &&
         SourceExclusion(work[i].record.objects[work[i].object], m.sources).empty())
       items.push_back(i);
-  // The statistics first: a run that cannot vote fails before it aligns anything. Never learned
-  // here (a shard on another machine would learn them from other photos): build-db writes them.
-  const std::string stats_path = AlignStatsPath(m);
-  std::error_code ec;
-  if (!fs::exists(stats_path, ec))
-    throw InputError(Str(stats_path, ": no whitening statistics for the front/rear vote (classes[].front_rear_vote); "
-                         "`viewaug build-db ", m.file.string(), "` writes them, or set alignment.lda_stats"));
-  const LdaStats stats = LoadLdaStats(stats_path);
+  const LdaStats stats = LoadLdaStats(VoteStatsPath(m));
   struct Voter {
     bool ok = false;
     cv::Mat crop;  // the part of the photo the vote reads (VoteCrop): all are held at once
@@ -838,10 +850,28 @@ void VotePrepass(RunState& run, bool quiet) {
 AugmentSummary RunAugmentation(const Manifest& m, const AugmentRunOptions& o, Aligner aligner) {
   std::string why;
   if (!o.Check(&why)) throw InputError(why);
+  std::vector<fs::path> align_from;
+  for (const fs::path& dir : o.align_from) {
+    std::error_code ec;
+    if (!fs::is_directory(dir, ec))
+      throw InputError(Str("--align-from ", dir.string(), ": not a folder (the output folder of another augment run)"));
+    if (!fs::is_directory(dir / "align", ec))
+      LogWarning("--align-from ", dir.string(), ": holds no align/ folder (no alignments to take)");
+    align_from.push_back(fs::absolute(dir).lexically_normal());
+  }
+  if (RunsTheVote(m)) VoteStatsPath(m);  // fails before anything is done
   const fs::path out = m.OutputDir();
   fs::create_directories(out);
   RemoveStaleTemporaries(out);  // resuming after a kill (DESIGN.md: no partial files left)
   WriteEffectiveManifest(m, out);
+  // An --align-only run leaves this marker (merge refuses such a folder); a full run removes it.
+  {
+    std::error_code ec;
+    if (o.align_only)
+      WriteFileAtomic(out / kAlignOnlyMarker, "this folder holds only alignments (viewaug augment --align-only)\n");
+    else
+      fs::remove(out / kAlignOnlyMarker, ec);
+  }
   MeshCache cache;
   if (!aligner)
     aligner = m.alignment.source == AlignSource::kAnnotation ? AnnotationAligner(&cache) : PaperAligner(m);
@@ -850,19 +880,22 @@ AugmentSummary RunAugmentation(const Manifest& m, const AugmentRunOptions& o, Al
   Progress progress("augment (views)", static_cast<int64_t>(plan.mine.size()) * m.views.count,
                     o.quiet || o.align_only);
   RunState run(m, plan, aligner, out, &cache, &progress);
-  for (const fs::path& dir : o.align_from) {
-    std::error_code ec;
-    if (!fs::is_directory(dir, ec))
-      throw InputError(Str(dir.string(), ": not a folder (align_from: the output folder of another run)"));
-    run.align_from.push_back(fs::absolute(dir).lexically_normal());
-  }
+  run.align_from = std::move(align_from);
   const auto t_start = StageClock::Clock::now();
   if (o.align_only) {
     // Phase one of a sharded run with the vote: this shard's sources, aligned (or already so).
     Progress aligning("augment --align-only (objects)", static_cast<int64_t>(plan.mine.size()), o.quiet);
     ParallelFor(0, static_cast<int64_t>(plan.mine.size()), [&](int64_t wi) {
       const Work& w = plan.work[plan.mine[wi]];
-      if (SourceExclusion(w.record.objects[w.object], m.sources).empty()) {
+      if (!SourceExclusion(w.record.objects[w.object], m.sources).empty()) {
+        ++run.excluded;
+      } else {
+        // Bad input is reported (and recorded in skipped/) by the run that makes the views;
+        // anything else (memory, a broken invariant) ends this one.
+        auto problem = [&](const std::exception& e) {
+          std::lock_guard<std::mutex> lock(run.mu);
+          run.problems.push_back(Str("not aligned ", ObjectKey(w.record.id, w.object), ": ", e.what()));
+        };
         try {
           const AlignInputs in = ReadAlignInputs(m, w, plan.keys);
           bool made = false;
@@ -871,10 +904,10 @@ AugmentSummary RunAugmentation(const Manifest& m, const AugmentRunOptions& o, Al
           run.clock.Add(made ? run.times.align : run.times.read, t0);
           ++run.aligned;
           run.made += made;
-        } catch (const std::exception& e) {
-          // Reported (and recorded in skipped/) by the run that makes the views.
-          std::lock_guard<std::mutex> lock(run.mu);
-          run.problems.push_back(Str("not aligned ", ObjectKey(w.record.id, w.object), ": ", e.what()));
+        } catch (const InputError& e) {
+          problem(e);
+        } catch (const cv::Exception& e) {
+          problem(e);
         }
       }
       aligning.Add();
@@ -883,6 +916,7 @@ AugmentSummary RunAugmentation(const Manifest& m, const AugmentRunOptions& o, Al
     AugmentSummary summary;
     summary.objects = static_cast<int>(plan.mine.size());
     summary.aligned = run.aligned;
+    summary.excluded = run.excluded;
     summary.alignments_made = run.made;
     summary.problems = std::move(run.problems);
     std::sort(summary.problems.begin(), summary.problems.end());
@@ -895,7 +929,7 @@ AugmentSummary RunAugmentation(const Manifest& m, const AugmentRunOptions& o, Al
       throw InputError(Str(summary.skipped, " objects could not be aligned (--strict); first: ", summary.problems[0]));
     return summary;
   }
-  if (!m.class_vote.empty() && m.alignment.source == AlignSource::kAlign) {
+  if (RunsTheVote(m)) {
     VotePrepass(run, o.quiet);
   } else {
     if (!m.class_vote.empty())

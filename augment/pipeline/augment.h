@@ -144,6 +144,10 @@ void FinalizeAugmentation(const Manifest& manifest, const std::filesystem::path&
 // must come from the same manifest. Throws InputError naming the folder otherwise.
 void MergeShards(const std::vector<std::filesystem::path>& shard_dirs, const std::filesystem::path& out_dir);
 
+// The file an --align-only run leaves in its output folder (MergeShards refuses such a folder;
+// a full run removes it).
+inline constexpr const char* kAlignOnlyMarker = "ALIGN_ONLY";
+
 // The synthetic image id of view v of object k of image `id`: "<id>_o<k>_v<vv>".
 std::string SyntheticId(const std::string& id, int object_index, int view_index);
 

@@ -175,6 +175,10 @@ void MergeShards(const std::vector<fs::path>& shards, const fs::path& out) {
   if (shards.empty()) throw InputError("merge: no shard folders given");
   std::string manifest_text;
   for (const auto& s : shards) {
+    std::error_code ec;
+    if (fs::exists(s / kAlignOnlyMarker, ec))
+      throw InputError(Str(s.string(), ": made with --align-only (alignments, no views): run its shard again without "
+                           "--align-only (with --align-from the shards) before merging"));
     const std::string t = ReadFile(s / "manifest.json");
     if (manifest_text.empty()) manifest_text = t;
     else if (t != manifest_text)

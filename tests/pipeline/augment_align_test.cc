@@ -412,6 +412,8 @@ TEST_F(AugmentAlignTest, TheFrontRearVoteTurnsObjectsInTheAugmentJob) {
       EXPECT_FALSE(fs::exists(root_ / Str("fvp", k) / "front_rear_vote.json"));
     }
     EXPECT_EQ(made, 3);
+    // Alignments only: no dataset to merge yet.
+    EXPECT_THROW(MergeShards({root_ / "fvp0", root_ / "fvp1"}, root_ / "fvp_early"), InputError);
     AugmentRunOptions b = o;
     b.num_shards = 2;
     b.align_from = {root_ / "fvp0", root_ / "fvp1"};
@@ -425,6 +427,16 @@ TEST_F(AugmentAlignTest, TheFrontRearVoteTurnsObjectsInTheAugmentJob) {
     EXPECT_EQ(SnapshotDiff(Snapshot(out), Snapshot(root_ / "fvpm")), "");
     b.align_from = {root_ / "no_such_folder"};
     EXPECT_THROW(RunAugmentation(load("fvp0"), b), InputError);
+    // The command line takes the folders comma-separated (and the flag repeated).
+    std::string err;
+    EXPECT_EQ(testutil::Shell(std::string(VIEWAUG_BINARY) + " augment " + (root_ / "m_fv.json").string() +
+                                  " --out " + (root_ / "fvp_cli").string() + " --align-from " +
+                                  (root_ / "fvp0").string() + "," + (root_ / "no_such_folder").string() +
+                                  " --align-from " + (root_ / "fvp1").string() + " --shard 0/2 2>&1",
+                              &err),
+              1)
+        << err;
+    EXPECT_NE(err.find("no_such_folder: not a folder"), std::string::npos) << err;
   }
   // A rerun reuses every alignment and view.
   const AugmentSummary again = RunAugmentation(load("fv1"), o);

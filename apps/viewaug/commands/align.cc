@@ -87,8 +87,8 @@ int RunAlign(const Args& args) {
     };
     std::vector<std::unique_ptr<VocDataset>> datasets;
     std::vector<Item> items;
-    // The objects that may vote: those the augment job would take as sources (sources.*), each
-    // once (an image in two sets), so that the vote here is the augment job's.
+    // The objects that may vote: those the augment job would take as sources (sources.*), so
+    // that the vote here is the augment job's (with every set and no --limit).
     std::vector<char> may_vote;
     std::set<std::string> seen;
     for (const auto& ref : sets) {
@@ -104,8 +104,10 @@ int RunAlign(const Args& args) {
           if (!known || (limit > 0 && count >= limit)) continue;
           const int min_box_px = m.AlignmentFor(o.name).min_box_px;
           if (o.box.Width() < min_box_px || o.box.Height() < min_box_px) continue;
+          // An image in two sets is aligned once (its files would collide), as augment plans it.
+          if (!seen.insert(Str(ds.images[i].id, "_", k)).second) continue;
           items.push_back({&ds, i, k});
-          may_vote.push_back(SourceExclusion(o, m.sources).empty() && seen.insert(Str(ds.images[i].id, "_", k)).second);
+          may_vote.push_back(SourceExclusion(o, m.sources).empty());
           ++count;
         }
       }

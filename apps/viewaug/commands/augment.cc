@@ -1,6 +1,8 @@
-// viewaug augment MANIFEST [--out DIR] [--threads T] [--shard K/N] [--strict]
+// viewaug augment MANIFEST [--out DIR] [--threads T] [--shard K/N] [--strict] [--max-objects N]
+//                 [--align-only] [--align-from DIR[,DIR...]]
 // viewaug merge SHARD_DIR... --out DIR
 #include <iostream>
+#include <sstream>
 
 #include "apps/viewaug/commands/cli_util.h"
 #include "augment/pipeline/augment.h"
@@ -46,8 +48,10 @@ int RunAugment(const Args& args) {
                "Only align this shard's sources (align/), nothing else: the first phase of a sharded run "
                "with the front/rear vote (docs/cluster.md)");
   app.add_option("--align-from", align_from,
-                 "Output folders of other runs (e.g. the --align-only shards) whose alignments are taken when "
-                 "made from the same inputs, instead of aligning again");
+                 "Output folders of other runs (e.g. the --align-only shards), comma-separated or the flag "
+                 "repeated, whose alignments are taken when made from the same inputs, instead of aligning again")
+      ->expected(1)
+      ->multi_option_policy(CLI::MultiOptionPolicy::TakeAll);  // one folder list per flag: MANIFEST stays positional
   AddCommonOptions(app, &common);
   return RunApp(app, args, [&] {
     ApplyCommonOptions(common);
@@ -62,7 +66,11 @@ int RunAugment(const Args& args) {
     o.quiet = common.quiet;
     o.max_objects = max_objects;
     o.align_only = align_only;
-    for (const auto& d : align_from) o.align_from.push_back(d);
+    for (const auto& list : align_from) {
+      std::stringstream ss(list);
+      for (std::string d; std::getline(ss, d, ',');)
+        if (!d.empty()) o.align_from.push_back(d);
+    }
     ThreadScope threads(common.threads > 0 ? common.threads : m.threads);
     const AugmentSummary s = RunAugmentation(m, o);
     for (const auto& p : s.problems) std::cerr << p << "\n";
