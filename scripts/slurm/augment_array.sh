@@ -7,6 +7,10 @@
 # The merged folder holds the same bytes as a single-process `viewaug augment` run (timing.json
 # aside). Logs: OUT/logs/augment-<array id>_<K>.out and merge-<job id>.out.
 # Prints "array <id>" and "merge <id>" on stdout.
+# ALIGN_FIRST=1 (for a manifest with classes[].front_rear_vote, docs/cluster.md): first an array
+# whose task K runs the same command with --align-only, then the array above, after it
+# (--dependency=afterok), with --align-from OUT/shard-0,...,OUT/shard-(N-1), so that every
+# object is aligned once; prints "align <id>" too.
 # Environment:
 #   VIEWAUG        the viewaug binary (default: `viewaug` on PATH, else build-release's)
 #   SBATCH_ARGS    extra sbatch options for both jobs, e.g. "--partition=cpu --time=2:00:00"
@@ -34,10 +38,23 @@ viewaug=$(realpath "$viewaug")
 [[ -x $viewaug ]] || { echo "$0: $viewaug is not executable (set VIEWAUG)" >&2; exit 2; }
 command -v sbatch >/dev/null || { echo "$0: sbatch not found (is Slurm installed?)" >&2; exit 2; }
 mkdir -p "$out/logs"
+after=()
+extra=()
+if [[ ${ALIGN_FIRST:-0} == 1 ]]; then
+  # shellcheck disable=SC2086
+  align=$(sbatch --parsable --job-name=viewaug-align --array="0-$((n - 1))" \
+          --output="$out/logs/align-%A_%a.out" ${SBATCH_ARGS:-} ${ARRAY_ARGS:-} \
+          "$here/augment_task.sh" "$viewaug" "$manifest" "$out" "$n" "$@" --align-only)
+  align=${align%%;*}
+  echo "align $align"
+  after=(--dependency="afterok:$align" --kill-on-invalid-dep=yes)
+  shards=$(for ((k = 0; k < n; ++k)); do printf '%s%s' "$( ((k)) && echo ,)" "$out/shard-$k"; done)
+  extra=(--align-from "$shards")
+fi
 # shellcheck disable=SC2086  # *_ARGS are option lists, split on purpose
-array=$(sbatch --parsable --job-name=viewaug-augment --array="0-$((n - 1))" \
+array=$(sbatch --parsable --job-name=viewaug-augment --array="0-$((n - 1))" "${after[@]}" \
         --output="$out/logs/augment-%A_%a.out" ${SBATCH_ARGS:-} ${ARRAY_ARGS:-} \
-        "$here/augment_task.sh" "$viewaug" "$manifest" "$out" "$n" "$@")
+        "$here/augment_task.sh" "$viewaug" "$manifest" "$out" "$n" "$@" "${extra[@]}")
 array=${array%%;*}  # --parsable prints "id[;cluster]"
 # shellcheck disable=SC2086
 merge=$(sbatch --parsable --job-name=viewaug-merge --dependency="afterok:$array" --kill-on-invalid-dep=yes \

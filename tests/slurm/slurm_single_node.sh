@@ -178,7 +178,30 @@ if ! diff -r --exclude=timing.json "$dir/single" "$dir/sharded/merged" >"$dir/di
   fail "merged output of the 4-task Slurm array differs from the single-process run"
 fi
 files=$(find "$dir/single" -type f ! -name timing.json | wc -l)
-echo "[slurm-test] PASS: 4 Slurm array tasks + merge job = single-process output ($files files, $n_synth synthetic images identical)"
+echo "[slurm-test] 4 Slurm array tasks + merge job = single-process output ($files files, $n_synth synthetic images identical)"
+
+# The two-phase run (ALIGN_FIRST=1: an --align-only array, then the array with --align-from every
+# shard, then the merge): the same bytes again.
+ids=$(ALIGN_FIRST=1 VIEWAUG=$viewaug ARRAY_ARGS="--cpus-per-task=1" "$src/scripts/slurm/augment_array.sh" "$dir/m.json" "$dir/two_phase" 4 -q) ||
+  fail "augment_array.sh (ALIGN_FIRST=1) could not submit"
+echo "$ids"
+align=$(awk '$1 == "align" {print $2}' <<<"$ids") array=$(awk '$1 == "array" {print $2}' <<<"$ids") merge=$(awk '$1 == "merge" {print $2}' <<<"$ids")
+[[ -n $align && -n $array && -n $merge ]] || fail "augment_array.sh (ALIGN_FIRST=1) printed no align / array / merge ids"
+for ((t = 0; t < 1800; ++t)); do
+  [[ -z $(squeue -h -j "$align,$array,$merge" 2>/dev/null) ]] && break
+  sleep 0.5
+done
+echo "[slurm-test] align $align: $(job_state "$align"); array $array: $(job_state "$array"); merge $merge: $(job_state "$merge")"
+[[ -z $(squeue -h -j "$align,$array,$merge" 2>/dev/null) ]] || { squeue; fail "two-phase jobs still queued or running after 15 minutes"; }
+for j in "$align" "$array" "$merge"; do
+  [[ $(job_state "$j") == "JobState=COMPLETED " ]] || { for f in "$dir"/two_phase/logs/*.out; do echo "--- $f"; cat "$f"; done; fail "two-phase job $j did not complete"; }
+done
+[[ ! -e $dir/two_phase/shard-0/ALIGN_ONLY ]] || fail "shard-0 still holds the --align-only marker after its full run"
+if ! diff -r --exclude=timing.json "$dir/single" "$dir/two_phase/merged" >"$dir/diff2.txt"; then
+  head -20 "$dir/diff2.txt"
+  fail "merged output of the two-phase Slurm run differs from the single-process run"
+fi
+echo "[slurm-test] PASS: 4 Slurm array tasks + merge job, and the two-phase run (ALIGN_FIRST=1), = single-process output ($files files, $n_synth synthetic images identical)"
 stop_daemons
 trap - EXIT
 ((own_dir)) && rm -rf "$dir"
