@@ -53,10 +53,10 @@ Grid BoxGrid(const Box& b, int cells, int max_side) {
 
 // FHOG of the grey crop of the box grown by two cells a side (one is the ring FHOG drops),
 // resampled to (cols + 4) x (rows + 4) cells: a (rows + 2) x (cols + 2) map. Outside the photo
-// the crop repeats its border. Not features.h's window sampling (sub-pixel bilinear): a crop is
-// shrunk several times over here, and area averaging (INTER_AREA) keeps its gradients from
-// aliasing; with features.h's sampling the vote mended 3 swaps and made 1 where this one mends
-// 8 and makes 2 (viewbench-cars, seed 1, session 22).
+// the crop repeats its border. Not features.h's window sampling (sub-pixel bilinear, and its own
+// grid rule): with it the vote mended 3 swaps and made 1 where this one mends 8 and makes 2
+// (viewbench-cars, seed 1, session 22), likely because a crop is shrunk several times over here
+// and area averaging (INTER_AREA) keeps its gradients from aliasing.
 FhogMap CropFeatures(const cv::Mat& grey, const Box& b, Grid g, int cell_size, bool mirror) {
   const double cw = b.Width() / g.cols, ch = b.Height() / g.rows;
   // VOC boxes are 1-based inclusive: pixels [xmin - 1, xmax) 0-based.
