@@ -264,6 +264,21 @@ std::vector<double> FrontRearMargins(const std::vector<VoteObject>& objects, con
   return VoteTables(objects, whitener, options).Margins(azimuth);
 }
 
+nlohmann::json FrontRearVoteReport(const std::vector<VoteObject>& objects, const FrontRearVote& vote,
+                                   const std::vector<std::pair<std::string, int>>& ids) {
+  VA_CHECK(ids.size() == objects.size() && vote.turn.size() == objects.size() && vote.margin.size() == objects.size(),
+           "FrontRearVoteReport: ", objects.size(), " objects, ", ids.size(), " ids, ", vote.turn.size(), " turns");
+  nlohmann::json voters = nlohmann::json::array();
+  int turned = 0;
+  for (size_t i = 0; i < objects.size(); ++i) {
+    turned += vote.turn[i];
+    voters.push_back({{"image", ids[i].first}, {"object", ids[i].second}, {"azimuth", objects[i].azimuth},
+                      {"elevation", objects[i].elevation}, {"turnable", objects[i].turnable},
+                      {"margin", vote.margin[i]}, {"turned", static_cast<bool>(vote.turn[i])}});
+  }
+  return {{"objects", objects.size()}, {"rounds", vote.rounds}, {"turned", turned}, {"voters", voters}};
+}
+
 FrontRearVote VoteFrontRear(const std::vector<VoteObject>& objects, const WhiteningStats& image_stats,
                             const FrontRearVoteOptions& options) {
   std::string why;

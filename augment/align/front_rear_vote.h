@@ -23,8 +23,10 @@
 
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
+#include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
 
 #include "augment/align/align.h"
@@ -81,5 +83,12 @@ struct FrontRearVote {
 // Builds its own LdaWhitener from `image_stats` with options.regularization.
 FrontRearVote VoteFrontRear(const std::vector<VoteObject>& objects, const WhiteningStats& image_stats,
                             const FrontRearVoteOptions& options);
+
+// One class's entry of a vote report (front_rear_vote.json of `viewaug augment` and `viewaug
+// align`): {"objects", "rounds", "turned" (count), "voters": [{"image", "object", "azimuth",
+// "elevation", "turnable", "margin" (the last round's, of the final label), "turned"}]}.
+// ids[i] = (image id, object index) of objects[i]; `vote` is VoteFrontRear's result for them.
+nlohmann::json FrontRearVoteReport(const std::vector<VoteObject>& objects, const FrontRearVote& vote,
+                                   const std::vector<std::pair<std::string, int>>& ids);
 
 }  // namespace viewaug

@@ -825,17 +825,15 @@ void VotePrepass(RunState& run, bool quiet) {
     } catch (const InputError& e) {
       throw InputError(Str("front/rear vote, class ", name, " (", objects.size(), " objects): ", e.what()));
     }
-    json entries = json::array();
+    std::vector<std::pair<std::string, int>> ids;
     int turned = 0;
     for (size_t j = 0; j < which.size(); ++j) {
       const Work& w = work[items[which[j]]];
       run.turned[items[which[j]]] = fv.turn[j];
       turned += fv.turn[j];
-      entries.push_back({{"image", w.record.id}, {"object", w.object}, {"azimuth", objects[j].azimuth},
-                         {"elevation", objects[j].elevation}, {"turnable", objects[j].turnable},
-                         {"margin", fv.margin[j]}, {"turned", static_cast<bool>(fv.turn[j])}});
+      ids.emplace_back(w.record.id, w.object);
     }
-    report[name] = {{"objects", objects.size()}, {"rounds", fv.rounds}, {"turned", turned}, {"voters", entries}};
+    report[name] = FrontRearVoteReport(objects, fv, ids);
     run.voted += static_cast<int>(objects.size());
     if (!quiet)
       LogInfo("front/rear vote, class ", name, ": ", objects.size(), " objects, ", fv.rounds, " rounds, ", turned,

@@ -275,7 +275,9 @@ TEST_F(AugmentAlignTest, AlignCommandRunsTheFrontRearVote) {
   const int turned = std::stoi(out.substr(t + 9));
   EXPECT_GT(turned, 0) << out;
   const auto plain = Snapshot(root_ / "cli_plain"), voted = Snapshot(root_ / "cli_vote");
-  ASSERT_EQ(plain.size(), voted.size());
+  ASSERT_EQ(plain.size() + 1, voted.size());  // and the vote's report
+  ASSERT_TRUE(voted.count("front_rear_vote.json"));
+  EXPECT_EQ(nlohmann::json::parse(voted.at("front_rear_vote.json"))["car"]["turned"], turned);
   int differ = 0;
   for (const auto& [name, bytes] : plain) {
     ASSERT_TRUE(voted.count(name)) << name;
@@ -373,6 +375,7 @@ TEST_F(AugmentAlignTest, TheFrontRearVoteTurnsObjectsInTheAugmentJob) {
   std::string cli_out;
   ASSERT_EQ(testutil::Shell(bin + (root_ / "cli_fv").string(), &cli_out), 0) << cli_out;
   EXPECT_NE(cli_out.find(Str("front/rear vote (car): 3 objects, ")), std::string::npos) << cli_out;
+  EXPECT_EQ(nlohmann::json::parse(ReadFile(root_ / "cli_fv" / "front_rear_vote.json")), report);  // the same vote
   for (const auto& [id, t] : turned) {
     SCOPED_TRACE(id);
     const Alignment c = AlignmentResultFromJson(nlohmann::json::parse(ReadFile(root_ / "cli_fv" / (id + "_0.json"))), id);

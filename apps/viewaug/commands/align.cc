@@ -10,7 +10,8 @@
 // class with rear_lights, whose flip stage it inverts): once every object is aligned, the vote
 // over each class's objects (augment/align/front_rear_vote.h) turns the objects whose front and
 // rear the set's other photographs contradict; they are aligned again with the flip stage
-// inverted, and only then is anything written. The voters are the objects the augment job's
+// inverted, and only then is anything written (with DIR/front_rear_vote.json, every voter's
+// margin and turn, as the augment job's). The voters are the objects the augment job's
 // vote takes (the sources, sources.*); the others are aligned and written, and do not vote.
 #include <filesystem>
 #include <iostream>
@@ -219,6 +220,7 @@ int RunAlign(const Args& args) {
         // A failed vote (e.g. unusable whitening statistics) loses no alignment: they are written
         // as aligned, and the run fails at the end.
         try {
+          nlohmann::json report = nlohmann::json::object();
           const LdaStats stats = LoadOrLearnLdaStats(m, AlignStatsPath(m), !common.quiet);
           for (const auto& [cls, which] : by_class) {
             std::vector<VoteObject> vo;
@@ -229,11 +231,17 @@ int RunAlign(const Args& args) {
             }
             const FrontRearVote fv = VoteFrontRear(vo, stats.image, *vote_for(cls));
             int turned = 0;
-            for (size_t k = 0; k < which.size(); ++k) turned += (turn[which[k]] = fv.turn[k]);
+            std::vector<std::pair<std::string, int>> ids;
+            for (size_t k = 0; k < which.size(); ++k) {
+              turned += (turn[which[k]] = fv.turn[k]);
+              ids.emplace_back(aligned[which[k]]->image_id, items[which[k]].object);
+            }
+            report[cls] = FrontRearVoteReport(vo, fv, ids);
             if (!common.quiet)
               std::cout << "front/rear vote (" << cls << "): " << vo.size() << " objects, " << fv.rounds << " rounds, "
                         << turned << " turned\n";
           }
+          WriteFileAtomic(dir / "front_rear_vote.json", report.dump(2) + "\n");  // as augment's
         } catch (const std::exception& e) {
           std::fill(turn.begin(), turn.end(), false);
           failures.push_back(Str("front/rear vote: ", e.what(), " (alignments written without the vote)"));
