@@ -769,6 +769,9 @@ void VotePrepass(RunState& run, bool quiet) {
     VoteObject object;
   };
   std::vector<Voter> voters(items.size());
+  if (!quiet)
+    LogInfo("front/rear vote: aligning all ", items.size(), " objects of the voting classes first (the vote needs "
+            "every one, whatever the shard or --max-objects; --align-from reuses earlier runs' alignments)");
   Progress progress("augment (front/rear vote: align every object)", static_cast<int64_t>(items.size()), quiet);
   ParallelFor(0, static_cast<int64_t>(items.size()), [&](int64_t k) {
     const Work& w = work[items[k]];
