@@ -174,13 +174,17 @@ std::string HexKey(const json& j) { return HexHash(j.dump()); }
 // What an object's alignment depends on (its cache key, stored in align/<key>.json): the
 // alignment options, the class's CAD list and parts, the photo's bytes, the object's annotation
 // (box, and viewpoint/shape for "annotation"), the instance masks (SegmentationObject's bytes:
-// the exclude mask, and the query mask "annotation"), the seed and the shape-view database's
-// bytes.
+// the exclude mask, and the query mask "annotation"), the seed, the shape-view database's
+// bytes and the bytes of the environment map the fine and part stages render with.
 // What every cache key of one run shares, computed once per run: the effective manifest and
-// the shape-view database's hash.
+// the hashes of the database and the environment map.
 struct RunKeys {
   json manifest;              // ManifestToJson
   std::string db = "none";    // "align": hash of the database's bytes
+  // "align": hash of AlignEnvmap's bytes ("none" without one). The manifest names the map only
+  // when render.envmap is set; the default depends on what the machine has installed, and an
+  // alignment taken from another machine's run (--align-from) must have rendered with the same.
+  std::string envmap;
 };
 
 // The alignment options as an alignment's key sees them: with one fine start (the default)
@@ -222,15 +226,17 @@ std::string AlignmentKey(const Manifest& m, const RunKeys& keys, const Work& w, 
   }
   const auto own = m.class_alignment.find(w.cls->name);  // likewise classes[].alignment
   if (own != m.class_alignment.end()) cls["alignment"] = KeyedAlignmentOptions(PerObjectAlignmentJson(own->second));
-  return HexKey({{"alignment", KeyedAlignmentOptions(mj.at("alignment"))},
-                 {"render", mj.at("render")},
-                 {"class", cls},
-                 {"photo", HashString(photo_bytes)},
-                 {"masks", masks_key},  // the exclude mask, and the query mask "annotation"
-                 {"size", {w.record.width, w.record.height}},
-                 {"object", obj},
-                 {"seed", m.seed},
-                 {"database", keys.db}});
+  json k = {{"alignment", KeyedAlignmentOptions(mj.at("alignment"))},
+            {"render", mj.at("render")},
+            {"class", cls},
+            {"photo", HashString(photo_bytes)},
+            {"masks", masks_key},  // the exclude mask, and the query mask "annotation"
+            {"size", {w.record.width, w.record.height}},
+            {"object", obj},
+            {"seed", m.seed},
+            {"database", keys.db}};
+  if (!keys.envmap.empty()) k["envmap"] = keys.envmap;  // absent for "annotation": its keys stay
+  return HexKey(k);
 }
 
 // What the views of an aligned object depend on besides their alignment (stored in each view's
@@ -487,6 +493,8 @@ AugmentPlan PlanAugmentation(const Manifest& m, const AugmentRunOptions& o) {
     std::error_code ec;
     const fs::path db = AlignDatabasePath(m);
     if (fs::exists(db, ec)) plan.keys.db = Str(HashString(ReadFile(db)));
+    const std::string envmap = AlignEnvmap(m);
+    plan.keys.envmap = envmap.empty() ? "none" : Str(HashString(ReadFile(envmap)));
   }
   for (size_t i = 0; i < plan.work.size(); ++i)
     if (static_cast<int>(i % o.num_shards) == o.shard) plan.mine.push_back(i);

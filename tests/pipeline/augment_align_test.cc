@@ -458,6 +458,23 @@ TEST_F(AugmentAlignTest, TheFrontRearVoteTurnsObjectsInTheAugmentJob) {
   EXPECT_FALSE(fs::exists(root_ / "fv_nostats" / "align"));
 }
 
+// The alignment's key holds the bytes of the environment map the fine and part stages render
+// with, not only its name: the same path with other contents is aligned again (an alignment
+// taken from another machine's run, --align-from, must have rendered with the same map).
+TEST_F(AugmentAlignTest, AnotherEnvironmentMapIsAlignedAgain) {
+  const fs::path exr = root_ / "envmap.exr";
+  fs::copy_file(testutil::kCityEnvmap, exr, fs::copy_options::overwrite_existing);
+  Manifest m = Load("envmap");
+  m.render.envmap = exr.string();
+  AugmentRunOptions o;
+  o.quiet = true;
+  EXPECT_EQ(RunAugmentation(m, o).alignments_made, 3);
+  EXPECT_EQ(RunAugmentation(m, o).alignments_made, 0);
+  // Another of blender-data's light probes (HaveAlignData has the package).
+  fs::copy_file(fs::path(testutil::kCityEnvmap).parent_path() / "forest.exr", exr, fs::copy_options::overwrite_existing);
+  EXPECT_EQ(RunAugmentation(m, o).alignments_made, 3);
+}
+
 TEST_F(AugmentAlignTest, MissingDatabaseIsAnInputErrorNamingTheFile) {
   Manifest m = Load("nodb");
   m.alignment.database = (root_ / "no_such.db").string();
