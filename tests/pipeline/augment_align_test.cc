@@ -426,7 +426,14 @@ TEST_F(AugmentAlignTest, TheFrontRearVoteTurnsObjectsInTheAugmentJob) {
       made += RunAugmentation(load(Str("fvp", k)), b).alignments_made;
     }
     EXPECT_EQ(made, s.turned);
-    MergeShards({root_ / "fvp0", root_ / "fvp1"}, root_ / "fvpm");
+    // Through the command line, quiet as every command can be.
+    std::string merge_out;
+    ASSERT_EQ(testutil::Shell(std::string(VIEWAUG_BINARY) + " merge " + (root_ / "fvp0").string() + " " +
+                                  (root_ / "fvp1").string() + " --out " + (root_ / "fvpm").string() + " -q",
+                              &merge_out),
+              0)
+        << merge_out;
+    EXPECT_EQ(merge_out, "");
     EXPECT_EQ(SnapshotDiff(Snapshot(out), Snapshot(root_ / "fvpm")), "");
     b.align_from = {root_ / "no_such_folder"};
     EXPECT_THROW(RunAugmentation(load("fvp0"), b), InputError);

@@ -97,10 +97,14 @@ int RunMerge(const Args& args) {
   std::string out;
   app.add_option("SHARD_DIR", shards, "Shard output folders")->required();
   app.add_option("--out", out, "Merged output folder")->required();
+  CommonOptions common;
+  AddCommonOptions(app, &common);  // -q / -v / --threads, as every command takes them
   return RunApp(app, args, [&] {
+    ApplyCommonOptions(common);
+    ThreadScope threads(common.threads);
     std::vector<fs::path> dirs(shards.begin(), shards.end());
     MergeShards(dirs, out);
-    std::cout << "merged " << dirs.size() << " shards into " << out << "\n";
+    if (!common.quiet) std::cout << "merged " << dirs.size() << " shards into " << out << "\n";
     return 0;
   });
 }
