@@ -80,7 +80,8 @@ int RunAugment(const Args& args) {
                 << "output: " << m.OutputDir().string() << "\n";
       return 0;
     }
-    std::cout << "objects " << s.objects << ", aligned " << s.aligned << ", skipped " << s.skipped
+    std::cout << "objects " << s.objects << ", aligned " << s.aligned << " (" << s.alignments_made
+              << " alignments made, the others reused), skipped " << s.skipped
               << ", views written " << s.views_written << ", reused " << s.views_reused << "\n";
     if (s.voted > 0)
       std::cout << "front/rear vote: " << s.voted << " objects voted, " << s.turned
