@@ -86,7 +86,8 @@ FrontRearVote VoteFrontRear(const std::vector<VoteObject>& objects, const Whiten
 
 // One class's entry of a vote report (front_rear_vote.json of `viewaug augment` and `viewaug
 // align`): {"objects", "rounds", "turned" (count), "voters": [{"image", "object", "azimuth",
-// "elevation", "turnable", "margin" (the last round's, of the final label), "turned"}]}.
+// "elevation", "turnable", "margin" (the last round's, taken before that round's turns: of the
+// final label unless the vote stopped at `rounds` with turns left), "turned"}]}.
 // ids[i] = (image id, object index) of objects[i]; `vote` is VoteFrontRear's result for them.
 nlohmann::json FrontRearVoteReport(const std::vector<VoteObject>& objects, const FrontRearVote& vote,
                                    const std::vector<std::pair<std::string, int>>& ids);

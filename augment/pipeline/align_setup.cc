@@ -22,7 +22,8 @@ std::string AlignStatsPath(const Manifest& m) { return Resolve(m, m.alignment.ld
 std::string AlignEnvmap(const Manifest& m) {
   if (!m.render.envmap.empty()) return m.render.envmap;
   const std::string d = "/usr/share/blender/datafiles/studiolights/world/forest.exr";
-  return fs::exists(d) ? d : "";
+  std::error_code ec;
+  return fs::is_regular_file(d, ec) ? d : "";
 }
 
 DatabaseBuildOptions AlignBuildOptions(const Manifest& m) {

@@ -758,8 +758,9 @@ std::string VoteStatsPath(const Manifest& m) {
 // aligned, or read from its file, as PrepareObject does, and its crop kept; the vote per class
 // (front_rear_vote.h, the class's options); run->turned marks the turned items, and
 // front_rear_vote.json reports every voter (the same file from every shard): its alignment's
-// view, whether it could turn, its margin in the last round (of its final label: positive = the
-// class's other photos agree with it) and whether it turned. An item that cannot
+// view, whether it could turn, its margin in the last round (taken before that round's turns, so
+// of its final label unless the vote stopped at `rounds` with turns left; positive = the class's
+// other photos agree with that label) and whether it turned. An item that cannot
 // be aligned, or has no flip stage, sits the vote out (the shard that owns it reports why).
 void VotePrepass(RunState& run, bool quiet) {
   const Manifest& m = run.m;

@@ -8,12 +8,12 @@
 # aside). Logs: OUT/logs/augment-<array id>_<K>.out and merge-<job id>.out.
 # Prints "array <id>" and "merge <id>" on stdout.
 # ALIGN_FIRST=1 (for a manifest with classes[].front_rear_vote, docs/cluster.md): first an array
-# whose task K runs the same command with --align-only, then the array above, after it
-# (--dependency=afterok), with --align-from OUT/shard-0,...,OUT/shard-(N-1), so that every
-# object is aligned once; prints "align <id>" too.
+# whose task K runs the same command with --align-only (logs OUT/logs/align-<id>_<K>.out), then
+# the array above, after it (--dependency=afterok), with --align-from OUT/shard-K for every K,
+# so that every object is aligned once; prints "align <id>" too. OUT must hold no comma.
 # Environment:
 #   VIEWAUG        the viewaug binary (default: `viewaug` on PATH, else build-release's)
-#   SBATCH_ARGS    extra sbatch options for both jobs, e.g. "--partition=cpu --time=2:00:00"
+#   SBATCH_ARGS    extra sbatch options for every job, e.g. "--partition=cpu --time=2:00:00"
 #   ARRAY_ARGS     extra sbatch options for the array only, e.g. "--cpus-per-task=4 --mem=8G"
 #                  (each task runs --threads $SLURM_CPUS_PER_TASK)
 #   MERGE_ARGS     extra sbatch options for the merge job
@@ -48,13 +48,14 @@ if [[ ${ALIGN_FIRST:-0} == 1 ]]; then
   align=${align%%;*}
   echo "align $align"
   after=(--dependency="afterok:$align" --kill-on-invalid-dep=yes)
-  shards=$(for ((k = 0; k < n; ++k)); do printf '%s%s' "$( ((k)) && echo ,)" "$out/shard-$k"; done)
-  extra=(--align-from "$shards")
+  for ((k = 0; k < n; ++k)); do extra+=(--align-from "$out/shard-$k"); done
 fi
+# ${a[@]+"${a[@]}"}: an empty array expands to nothing under set -u in every bash.
 # shellcheck disable=SC2086  # *_ARGS are option lists, split on purpose
-array=$(sbatch --parsable --job-name=viewaug-augment --array="0-$((n - 1))" "${after[@]}" \
+array=$(sbatch --parsable --job-name=viewaug-augment --array="0-$((n - 1))" ${after[@]+"${after[@]}"} \
         --output="$out/logs/augment-%A_%a.out" ${SBATCH_ARGS:-} ${ARRAY_ARGS:-} \
-        "$here/augment_task.sh" "$viewaug" "$manifest" "$out" "$n" "$@" "${extra[@]}")
+        "$here/augment_task.sh" "$viewaug" "$manifest" "$out" "$n" "$@" ${extra[@]+"${extra[@]}"}) ||
+  { [[ -n ${align:-} ]] && scancel "$align"; echo "$0: sbatch of the augment array failed" >&2; exit 1; }
 array=${array%%;*}  # --parsable prints "id[;cluster]"
 # shellcheck disable=SC2086
 merge=$(sbatch --parsable --job-name=viewaug-merge --dependency="afterok:$array" --kill-on-invalid-dep=yes \

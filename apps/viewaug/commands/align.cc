@@ -213,6 +213,10 @@ int RunAlign(const Args& args) {
       for (size_t n = 0; n < items.size(); ++n)
         if (aligned[n] && !crops[n].empty()) by_class[aligned[n]->class_name].push_back(n);
       std::vector<bool> turn(items.size(), false);
+      {
+        std::error_code ec;
+        fs::remove(dir / "front_rear_vote.json", ec);  // an earlier run's report: this run writes its own, or none
+      }
       if (by_class.empty()) {
         std::cerr << "viewaug align: warning: front/rear vote: no voting class (rear_lights) among the aligned objects; "
                      "nothing to vote on\n";

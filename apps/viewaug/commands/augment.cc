@@ -80,9 +80,10 @@ int RunAugment(const Args& args) {
                 << "output: " << m.OutputDir().string() << "\n";
       return 0;
     }
-    std::cout << "objects " << s.objects << ", aligned " << s.aligned << " (" << s.alignments_made
-              << " alignments made, the others reused), skipped " << s.skipped
+    std::cout << "objects " << s.objects << ", aligned " << s.aligned << ", skipped " << s.skipped
               << ", views written " << s.views_written << ", reused " << s.views_reused << "\n";
+    std::cout << "alignments made this run: " << s.alignments_made
+              << " (the others read from align/ or --align-from; the vote's pass over every shard's voters included)\n";
     if (s.voted > 0)
       std::cout << "front/rear vote: " << s.voted << " objects voted, " << s.turned
                 << " turned (front_rear_vote.json)\n";
