@@ -217,9 +217,20 @@ int RunAlign(const Args& args) {
         std::error_code ec;
         fs::remove(dir / "front_rear_vote.json", ec);  // an earlier run's report: this run writes its own, or none
       }
+      // A voting class none of whose objects could vote is reported with none, as the augment job does.
+      auto add_empty = [&](nlohmann::json* report) {
+        for (const ClassSpec& c : m.classes)
+          if (vote_for(c.name) && c.rear_lights && !report->contains(c.name)) {
+            (*report)[c.name] = {{"objects", 0}, {"rounds", 0}, {"turned", 0}, {"voters", nlohmann::json::array()}};
+            std::cerr << "viewaug align: warning: front/rear vote, class " << c.name << ": no object could vote\n";
+          }
+      };
       if (by_class.empty()) {
         std::cerr << "viewaug align: warning: front/rear vote: no voting class (rear_lights) among the aligned objects; "
                      "nothing to vote on\n";
+        nlohmann::json report = nlohmann::json::object();
+        add_empty(&report);
+        if (!report.empty()) WriteFileAtomic(dir / "front_rear_vote.json", report.dump(2) + "\n");
       } else {
         // A failed vote (e.g. unusable whitening statistics) loses no alignment: they are written
         // as aligned, and the run fails at the end.
@@ -245,6 +256,7 @@ int RunAlign(const Args& args) {
               std::cout << "front/rear vote (" << cls << "): " << vo.size() << " objects, " << fv.rounds << " rounds, "
                         << turned << " turned\n";
           }
+          add_empty(&report);
           WriteFileAtomic(dir / "front_rear_vote.json", report.dump(2) + "\n");  // as augment's
         } catch (const std::exception& e) {
           std::fill(turn.begin(), turn.end(), false);
