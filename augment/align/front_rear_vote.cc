@@ -75,6 +75,30 @@ FhogMap CropFeatures(const cv::Mat& grey, const Box& b, Grid g, int cell_size, b
   return m;
 }
 
+// What is wrong with a photo or a box as the vote's input ("" = nothing), for the caller's message:
+// the photo must be 8-bit grey, BGR or BGRA, the box finite, non-empty and meeting the photo.
+std::string PhotoProblem(const cv::Mat& photo) {
+  if (photo.empty()) return "is empty";
+  if (photo.depth() != CV_8U || (photo.channels() != 1 && photo.channels() != 3 && photo.channels() != 4))
+    return "is not 8-bit grey, BGR or BGRA";
+  return "";
+}
+std::string BoxProblem(const Box& b, const cv::Mat& photo) {
+  if (std::isfinite(b.xmin + b.ymin + b.xmax + b.ymax) && b.Width() >= 1 && b.Height() >= 1 && b.xmax >= 1 &&
+      b.ymax >= 1 && b.xmin <= photo.cols && b.ymin <= photo.rows)
+    return "";
+  return Str("box (", b.xmin, ", ", b.ymin, ", ", b.xmax, ", ", b.ymax, ") is empty or outside the ", photo.cols, "x",
+             photo.rows, " photo");
+}
+
+// The grey image of a photo PhotoProblem accepts (the photo itself when it is grey).
+cv::Mat ToGrey(const cv::Mat& photo) {
+  if (photo.channels() == 1) return photo;
+  cv::Mat grey;
+  cv::cvtColor(photo, grey, photo.channels() == 3 ? cv::COLOR_BGR2GRAY : cv::COLOR_BGRA2GRAY);
+  return grey;
+}
+
 double Wrap360(double a) {
   a = std::fmod(a, 360.0);
   return a < 0 ? a + 360 : a;
@@ -104,19 +128,12 @@ class VoteTables {
     std::map<std::pair<int, Grid>, int> table;  // (group, grid) -> table
     for (int i = 0; i < n; ++i) {
       const VoteObject& ob = objects[i];
-      if (!ob.photo || ob.photo->empty()) throw InputError(Str("FrontRearVote: object ", i, " has no photo"));
-      const cv::Mat& ph = *ob.photo;
-      if (ph.depth() != CV_8U || (ph.channels() != 1 && ph.channels() != 3 && ph.channels() != 4))
-        throw InputError(Str("FrontRearVote: object ", i, "'s photo is not 8-bit grey, BGR or BGRA"));
-      if (ph.channels() == 1)
-        grey[i] = ph;
-      else
-        cv::cvtColor(ph, grey[i], ph.channels() == 3 ? cv::COLOR_BGR2GRAY : cv::COLOR_BGRA2GRAY);
-      const Box& b = ob.box;
-      if (!std::isfinite(b.xmin + b.ymin + b.xmax + b.ymax) || !(b.Width() >= 1 && b.Height() >= 1) ||
-          b.xmax < 1 || b.ymax < 1 || b.xmin > ph.cols || b.ymin > ph.rows)
-        throw InputError(Str("FrontRearVote: object ", i, "'s box (", b.xmin, ", ", b.ymin, ", ", b.xmax, ", ", b.ymax,
-                             ") is empty or outside its ", ph.cols, "x", ph.rows, " photo"));
+      if (!ob.photo) throw InputError(Str("FrontRearVote: object ", i, " has no photo"));
+      if (const std::string why = PhotoProblem(*ob.photo); !why.empty())
+        throw InputError(Str("FrontRearVote: object ", i, "'s photo ", why));
+      if (const std::string why = BoxProblem(ob.box, *ob.photo); !why.empty())
+        throw InputError(Str("FrontRearVote: object ", i, "'s ", why));
+      grey[i] = ToGrey(*ob.photo);
       const auto key = std::make_pair(ob.group, BoxGrid(ob.box, o.cells, max_side));
       table_of_[i] = table.emplace(key, static_cast<int>(table.size())).first->second;
     }
@@ -217,25 +234,17 @@ bool FlipTurnable(double score, double alt_score, double flip_tolerance) {
 }
 
 cv::Mat VoteCrop(const cv::Mat& photo, const Box& box, Box* crop_box) {
-  if (photo.empty() || photo.depth() != CV_8U ||
-      (photo.channels() != 1 && photo.channels() != 3 && photo.channels() != 4))
-    throw InputError("VoteCrop: the photo is not 8-bit grey, BGR or BGRA");
+  if (const std::string why = PhotoProblem(photo); !why.empty()) throw InputError(Str("VoteCrop: the photo ", why));
+  if (const std::string why = BoxProblem(box, photo); !why.empty()) throw InputError(Str("VoteCrop: ", why));
   const Box& b = box;
-  if (!std::isfinite(b.xmin + b.ymin + b.xmax + b.ymax) || !(b.Width() >= 1 && b.Height() >= 1) || b.xmax < 1 ||
-      b.ymax < 1 || b.xmin > photo.cols || b.ymin > photo.rows)
-    throw InputError(Str("VoteCrop: box (", b.xmin, ", ", b.ymin, ", ", b.xmax, ", ", b.ymax, ") is empty or outside the ",
-                         photo.cols, "x", photo.rows, " photo"));
   // CropFeatures reads [floor(xmin - 1 - 2 cw), ceil(xmax + 2 cw)) with cw = width / cols <= width.
   const int x0 = std::clamp(static_cast<int>(std::floor(b.xmin - 2 - 2 * b.Width())), 0, photo.cols - 1);
   const int y0 = std::clamp(static_cast<int>(std::floor(b.ymin - 2 - 2 * b.Height())), 0, photo.rows - 1);
   const int x1 = std::clamp(static_cast<int>(std::ceil(b.xmax + 1 + 2 * b.Width())), x0 + 1, photo.cols);
   const int y1 = std::clamp(static_cast<int>(std::ceil(b.ymax + 1 + 2 * b.Height())), y0 + 1, photo.rows);
   const cv::Mat part = photo(cv::Rect(x0, y0, x1 - x0, y1 - y0));
-  cv::Mat grey;
-  if (photo.channels() == 1)
-    grey = part.clone();
-  else
-    cv::cvtColor(part, grey, photo.channels() == 3 ? cv::COLOR_BGR2GRAY : cv::COLOR_BGRA2GRAY);
+  // A copy either way: the crop must not keep the whole photo alive.
+  const cv::Mat grey = photo.channels() == 1 ? part.clone() : ToGrey(part);
   *crop_box = b;
   crop_box->xmin -= x0;
   crop_box->xmax -= x0;

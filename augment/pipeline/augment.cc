@@ -307,6 +307,8 @@ struct AlignInputs {
   InstanceMasks masks;
   std::string key;        // AlignmentKey
   std::string masks_key;  // the instance masks' hash, or "boxes"
+  // The key of the alignment file: the turned alignment (front/rear vote) has its own.
+  std::string FileKey(bool turned) const { return turned ? key + ":turned" : key; }
 };
 
 // Reads them; throws InputError when the photo does not match its annotation or the box is
@@ -342,7 +344,7 @@ fs::path AlignFile(const fs::path& out, const Work& w, bool turned) {
 ObjectAlignment AlignOrReuse(const Work& w, const fs::path& out, const Aligner& aligner, const AlignInputs& in,
                              bool turned, const std::vector<fs::path>& from, bool* made) {
   const fs::path file = AlignFile(out, w, turned);
-  const std::string key = turned ? in.key + ":turned" : in.key;
+  const std::string key = in.FileKey(turned);
   std::error_code ec;
   if (fs::exists(file, ec)) {
     // Reused only when made from the same inputs; a corrupt or stale file is recomputed.
@@ -409,9 +411,7 @@ PreparedObject PrepareObject(const Manifest& m, const Work& w, const fs::path& o
   t0 = clock->Add(*made ? times->align : times->read, t0);
   p.photo = std::move(in.photo);
   p.masks = std::move(in.masks);
-  const std::string key = turned ? in.key + ":turned" : in.key;
-  const std::string& masks_key = in.masks_key;
-  p.views_key = ViewsKey(m, keys, key, masks_key);
+  p.views_key = ViewsKey(m, keys, in.FileKey(turned), in.masks_key);
   *stage = "scene";
   const ObjectAlignment& a = p.alignment;
   Mesh mesh = *cache->Get(a.shape);
@@ -738,6 +738,17 @@ void AugmentObject(RunState& run, size_t index) {
   }
 }
 
+// An item's first alignment (AlignOrReuse, not turned) for the vote's pass and --align-only,
+// timed and counted in `run`.
+ObjectAlignment AlignItem(RunState& run, const Work& w, const AlignInputs& in) {
+  bool made = false;
+  const auto t0 = StageClock::Clock::now();
+  ObjectAlignment a = AlignOrReuse(w, run.out, run.aligner, in, false, run.align_from, &made);
+  run.clock.Add(made ? run.times.align : run.times.read, t0);
+  run.made += made;
+  return a;
+}
+
 // Whether the run votes: a class with front_rear_vote, aligned by the paper's alignment.
 bool RunsTheVote(const Manifest& m) { return !m.class_vote.empty() && m.alignment.source == AlignSource::kAlign; }
 
@@ -786,11 +797,7 @@ void VotePrepass(RunState& run, bool quiet) {
     const Work& w = work[items[k]];
     try {
       const AlignInputs in = ReadAlignInputs(m, w, run.plan.keys);
-      bool made = false;
-      const auto t0 = StageClock::Clock::now();
-      const ObjectAlignment a = AlignOrReuse(w, run.out, run.aligner, in, false, run.align_from, &made);
-      run.clock.Add(made ? run.times.align : run.times.read, t0);
-      run.made += made;
+      const ObjectAlignment a = AlignItem(run, w, in);
       const json stages = a.details.value("stages", json::array());
       const json* flip = nullptr;
       for (const json& st : stages)
@@ -827,7 +834,7 @@ void VotePrepass(RunState& run, bool quiet) {
         which.push_back(k);
       }
     if (objects.empty()) {
-      report[name] = {{"objects", 0}, {"rounds", 0}, {"turned", 0}, {"voters", json::array()}};
+      report[name] = FrontRearVoteReport({}, FrontRearVote(), {});
       LogWarning("front/rear vote, class ", name, ": no object of the class could be aligned; nothing to vote on");
       continue;
     }
@@ -838,18 +845,16 @@ void VotePrepass(RunState& run, bool quiet) {
       throw InputError(Str("front/rear vote, class ", name, " (", objects.size(), " objects): ", e.what()));
     }
     std::vector<std::pair<std::string, int>> ids;
-    int turned = 0;
     for (size_t j = 0; j < which.size(); ++j) {
       const Work& w = work[items[which[j]]];
       run.turned[items[which[j]]] = fv.turn[j];
-      turned += fv.turn[j];
       ids.emplace_back(w.record.id, w.object);
     }
     report[name] = FrontRearVoteReport(objects, fv, ids);
     run.voted += static_cast<int>(objects.size());
     if (!quiet)
-      LogInfo("front/rear vote, class ", name, ": ", objects.size(), " objects, ", fv.rounds, " rounds, ", turned,
-              " turned");
+      LogInfo("front/rear vote, class ", name, ": ", objects.size(), " objects, ", fv.rounds, " rounds, ",
+              report[name]["turned"].get<int>(), " turned");
   }
   WriteFileAtomic(run.out / "front_rear_vote.json", report.dump(2) + "\n");
   run.clock.Add(run.times.vote, t0);
@@ -907,13 +912,8 @@ AugmentSummary RunAugmentation(const Manifest& m, const AugmentRunOptions& o, Al
           run.problems.push_back(Str("not aligned ", ObjectKey(w.record.id, w.object), ": ", e.what()));
         };
         try {
-          const AlignInputs in = ReadAlignInputs(m, w, plan.keys);
-          bool made = false;
-          const auto t0 = StageClock::Clock::now();
-          AlignOrReuse(w, out, aligner, in, false, run.align_from, &made);
-          run.clock.Add(made ? run.times.align : run.times.read, t0);
+          AlignItem(run, w, ReadAlignInputs(m, w, plan.keys));
           ++run.aligned;
-          run.made += made;
         } catch (const InputError& e) {
           problem(e);
         } catch (const cv::Exception& e) {

@@ -185,6 +185,17 @@ void MergeShards(const std::vector<fs::path>& shards, const fs::path& out) {
       throw InputError(Str((s / "manifest.json").string(), ": made from a different manifest than ",
                            (shards[0] / "manifest.json").string()));
   }
+  // Each file once: a file two shards hold (an image's original, an alignment both needed, the
+  // front/rear vote's report, which every shard makes alike) must be the same bytes.
+  auto copy_once = [&](const fs::path& f, const fs::path& dst) {
+    std::error_code ec;
+    const std::string bytes = ReadFile(f);
+    if (fs::exists(dst, ec)) {
+      if (ReadFile(dst) != bytes) throw InputError(Str(f.string(), ": differs from ", dst.string(), " of another shard"));
+      return;
+    }
+    WriteFileAtomic(dst, bytes);
+  };
   for (const auto& s : shards) {
     for (const char* sub : {"JPEGImages", "Annotations", "SegmentationObject", "provenance", "align", "skipped", "excluded"}) {
       std::error_code ec;
@@ -192,29 +203,10 @@ void MergeShards(const std::vector<fs::path>& shards, const fs::path& out) {
       std::vector<fs::path> files;
       for (const auto& e : fs::directory_iterator(s / sub)) files.push_back(e.path());
       std::sort(files.begin(), files.end());
-      for (const auto& f : files) {
-        const fs::path dst = out / sub / f.filename();
-        const std::string bytes = ReadFile(f);
-        if (fs::exists(dst, ec)) {
-          if (ReadFile(dst) != bytes) throw InputError(Str(f.string(), ": differs from ", dst.string(), " of another shard"));
-          continue;
-        }
-        WriteFileAtomic(dst, bytes);
-      }
+      for (const auto& f : files) copy_once(f, out / sub / f.filename());
     }
-  }
-  // The front/rear vote's report: every shard votes over all objects, so all hold the same one.
-  {
-    std::string vote;
     std::error_code ec;
-    for (const auto& s : shards) {
-      if (!fs::exists(s / "front_rear_vote.json", ec)) continue;
-      const std::string t = ReadFile(s / "front_rear_vote.json");
-      if (vote.empty()) vote = t;
-      else if (t != vote)
-        throw InputError(Str((s / "front_rear_vote.json").string(), ": differs from another shard's"));
-    }
-    if (!vote.empty()) WriteFileAtomic(out / "front_rear_vote.json", vote);
+    if (fs::exists(s / "front_rear_vote.json", ec)) copy_once(s / "front_rear_vote.json", out / "front_rear_vote.json");
   }
   json j = json::parse(manifest_text);
   j["output"]["dir"] = ".";

@@ -221,7 +221,7 @@ int RunAlign(const Args& args) {
       auto add_empty = [&](nlohmann::json* report) {
         for (const ClassSpec& c : m.classes)
           if (vote_for(c.name) && c.rear_lights && !report->contains(c.name)) {
-            (*report)[c.name] = {{"objects", 0}, {"rounds", 0}, {"turned", 0}, {"voters", nlohmann::json::array()}};
+            (*report)[c.name] = FrontRearVoteReport({}, FrontRearVote(), {});
             std::cerr << "viewaug align: warning: front/rear vote, class " << c.name << ": no object could vote\n";
           }
       };
