@@ -34,7 +34,7 @@
 //   the weights ALIGN_BENCH_MASK_IOU, _BORDER, _BOX_FIT and _PRIOR, ALIGN_BENCH_MIN_BOX_IOU,
 //   FineSpace's rotation and log-stretch bounds ALIGN_BENCH_FINE_ROT and _FINE_STRETCH, the front/rear check
 //   ALIGN_BENCH_FLIP (0 | 1), _FLIP_TOL, _FLIP_ITER, _FLIP_CHROMA, _FLIP_LUM, _FLIP_RED,
-//   _FLIP_END, _FLIP_LIGHTS, _FLIP_MIN_PIXELS (AlignCostOptions::flip_*), the per-part limits
+//   _FLIP_END, _FLIP_LIGHTS, _FLIP_MIN_PIXELS, _FLIP_SILENT (AlignCostOptions::flip_*), the per-part limits
 //   ALIGN_BENCH_PART_ROT, _PART_SHIFT, _PART_SCALE (PartLimits) and passes ALIGN_BENCH_PART_PASSES,
 //   _PART_ITER (AlignmentOptions::part_*), the fine stage's starts ALIGN_BENCH_HYPOTHESES and
 //   _HYPOTHESIS_AZ, _HYPOTHESIS_ITER (AlignmentOptions::fine_hypotheses, fine_hypothesis_*);
@@ -46,7 +46,7 @@
 //   are the manifest's, as `viewaug align` sets them (Manifest::AlignmentFor, ClassCostOptions:
 //   classes[].alignment over the "alignment" section, box_fit, rear_lights), and the database
 //   holds the manifest's models and parts per class; the classes default to the manifest's.
-//   The alignment and cost variables above do not apply then; the database's samples and cells
+//   The alignment and cost variables above do not apply then (but ALIGN_BENCH_FLIP_SILENT); the database's samples and cells
 //   stay ALIGN_BENCH_SAMPLES and _CELLS (the manifest's samples_per_shape: set them alike);
 // - ALIGN_BENCH_ORACLE=1: also each object's best database shape at the true viewpoint (a ceiling
 //   of what the shapes can give, see below);
@@ -275,6 +275,7 @@ void BM_AlignViewbench(benchmark::State& state) {
   cost.flip_end_fraction = std::atof(EnvStr("ALIGN_BENCH_FLIP_END", std::to_string(cost.flip_end_fraction)).c_str());
   cost.flip_red_lights = EnvInt("ALIGN_BENCH_FLIP_LIGHTS", cost.flip_red_lights) != 0;
   cost.flip_red_min_pixels = EnvInt("ALIGN_BENCH_FLIP_MIN_PIXELS", cost.flip_red_min_pixels);
+  cost.flip_silent_by_cost = EnvInt("ALIGN_BENCH_FLIP_SILENT", cost.flip_silent_by_cost) != 0;
   const bool vote = EnvInt("ALIGN_BENCH_VOTE", 0) != 0;
   FrontRearVoteOptions vote_options;
   vote_options.cells = EnvInt("ALIGN_BENCH_VOTE_CELLS", vote_options.cells);
@@ -297,7 +298,11 @@ void BM_AlignViewbench(benchmark::State& state) {
     AlignmentOptions a = manifest->AlignmentFor(c);
     a.samples_per_shape = align.samples_per_shape;  // the database's, which align_bench builds
     a.hog_cells = align.hog_cells;
-    class_options[c] = {a, ClassCostOptions(*spec, a)};
+    AlignCostOptions ca = ClassCostOptions(*spec, a);
+    // ALIGN_BENCH_FLIP_SILENT applies over a manifest too when set (to compare it on a
+    // manifest's classes).
+    if (!EnvStr("ALIGN_BENCH_FLIP_SILENT", "").empty()) ca.flip_silent_by_cost = cost.flip_silent_by_cost;
+    class_options[c] = {a, ca};
   }
   const std::string envmap = "/usr/share/blender/datafiles/studiolights/world/forest.exr";
   const std::string env = std::filesystem::exists(envmap) ? envmap : "";

@@ -470,6 +470,7 @@ void FlipStage(RefineState& st, const QueryFeatures& q, bool invert, StageResult
   const RenderCost& cost = st.cost;
   // m_cur, m_alt: each hypothesis's cue, lower is better; the turned one must win by `margin`.
   double m_cur = 0, m_alt = 0, margin = 0;
+  bool silent = false;  // the red cue says nothing either way
   if (co.flip_red_margin > 0) {
     // Red-rear cue, at twice the cost's resolution (rear lights are a few pixels wide).
     const int W = 2 * cost.Width(), H = 2 * cost.Height();
@@ -483,6 +484,7 @@ void FlipStage(RefineState& st, const QueryFeatures& q, bool invert, StageResult
     m_cur = -contrast(cur->camera, cur->scale);
     m_alt = -contrast(alt.camera, alt.scale);
     margin = co.flip_red_margin;
+    silent = m_cur == 0 && m_alt == 0;
   } else {
     const cv::Mat photo_window = SampleWindowColour(q.query.photo, cost.window, cost.Width(), cost.Height());
     const cv::Mat cover = WindowCover(q.mask_img, cost.window, cost.Width(), cost.Height(), cost.ignore);
@@ -506,7 +508,9 @@ void FlipStage(RefineState& st, const QueryFeatures& q, bool invert, StageResult
   alt.alt_score = cur->score;
   alt.appearance = m_alt;
   alt.alt_appearance = m_cur;
-  const bool take = alt.score <= cur->score * (1 + co.flip_tolerance) && m_cur - m_alt > margin;
+  const bool take = co.flip_silent_by_cost && silent
+                        ? alt.score < cur->score
+                        : alt.score <= cur->score * (1 + co.flip_tolerance) && m_cur - m_alt > margin;
   if (take != invert) *cur = alt;
   cur->name = "flip";
   cur->start_score = start;

@@ -52,6 +52,12 @@
 
 namespace viewaug {
 
+// The alignment code's version. A change that alters what AlignObject returns for the same
+// inputs (options, database, photo, seed) bumps it; the augment job records it in each stored
+// alignment and makes an alignment of another version again (its cache key cannot see code).
+// 1: the version field itself (2026-12-25).
+inline constexpr int kAlignerVersion = 1;
+
 // The result of one stage.
 struct StageResult {
   std::string name;                   // "nn", "lda", "coarse", "fine", "flip", "part"
@@ -197,6 +203,11 @@ struct AlignCostOptions {
   double flip_end_fraction = 0.2;
   bool flip_red_lights = false;
   int flip_red_min_pixels = 20;
+  // When the red cue is silent, both hypotheses' light contrasts exactly 0 (no lit red pixel
+  // at either end: a car seen from the front, whose rear is hidden, or a car without red
+  // lights), the turned hypothesis wins when its fine cost is lower, so the cue's silence no
+  // longer keeps a costlier pose. Needs flip_red_margin > 0.
+  bool flip_silent_by_cost = false;
   // (The fine stage's search space, its prior and the per-part limits are AlignmentOptions'
   // fine_space, fine_prior and part_limits.)
   bool Check(std::string* why) const;

@@ -339,8 +339,16 @@ fs::path AlignFile(const fs::path& out, const Work& w, bool turned) {
   return out / "align" / (ObjectKey(w.record.id, w.object) + (turned ? ".turned.json" : ".json"));
 }
 
+// Whether a stored alignment was made by this version of the alignment code (files written
+// before the version was recorded count as version 0).
+bool SameAligner(const json& j) {
+  const auto v = j.find("aligner_version");
+  return (v != j.end() && v->is_number_integer() ? v->get<int>() : 0) == kAlignerVersion;
+}
+
 // The object's alignment (turned: with its flip stage inverted), reused from its file when that
-// was made from the same inputs, else made (by `aligner`) and written. *made says which.
+// was made from the same inputs by the same aligner version, else made (by `aligner`) and
+// written. *made says which.
 ObjectAlignment AlignOrReuse(const Work& w, const fs::path& out, const Aligner& aligner, const AlignInputs& in,
                              bool turned, const std::vector<fs::path>& from, bool* made) {
   const fs::path file = AlignFile(out, w, turned);
@@ -350,11 +358,15 @@ ObjectAlignment AlignOrReuse(const Work& w, const fs::path& out, const Aligner& 
     // Reused only when made from the same inputs; a corrupt or stale file is recomputed.
     try {
       const json j = json::parse(ReadFile(file));
-      if (j.value("cache_key", std::string()) == key) {
+      if (j.value("cache_key", std::string()) == key && SameAligner(j)) {
         *made = false;
         return AlignmentFromJson(j, file.string());
       }
-      LogInfo(file.string(), ": made from other inputs (options, database, CAD list, photo or box); realigning");
+      if (!SameAligner(j))
+        LogInfo(file.string(), ": made by aligner version ", j.value("aligner_version", 0), ", this is ",
+                kAlignerVersion, "; realigning");
+      else
+        LogInfo(file.string(), ": made from other inputs (options, database, CAD list, photo or box); realigning");
     } catch (const std::exception& e) {
       LogWarning(file.string(), ": unreadable (", e.what(), "); realigning");
     }
@@ -368,7 +380,7 @@ ObjectAlignment AlignOrReuse(const Work& w, const fs::path& out, const Aligner& 
     try {
       bytes = ReadFile(other);
       const json j = json::parse(bytes);
-      if (j.value("cache_key", std::string()) != key) continue;
+      if (j.value("cache_key", std::string()) != key || !SameAligner(j)) continue;
       a = AlignmentFromJson(j, other.string());
     } catch (const std::exception& e) {
       LogWarning(other.string(), ": unreadable (", e.what(), "); not taken");
@@ -383,6 +395,7 @@ ObjectAlignment AlignOrReuse(const Work& w, const fs::path& out, const Aligner& 
   ObjectAlignment a = aligner(req);
   json j = AlignmentToJson(a);
   j["cache_key"] = key;
+  j["aligner_version"] = kAlignerVersion;
   WriteFileAtomic(file, j.dump(2) + "\n");
   *made = true;
   return a;

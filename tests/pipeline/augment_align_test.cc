@@ -353,7 +353,9 @@ TEST_F(AugmentAlignTest, TheFrontRearVoteTurnsObjectsInTheAugmentJob) {
     EXPECT_EQ(v.at("object"), 0);
     // The margin of its final label in the last round: a vote that stopped before its last round
     // (nothing turned) leaves none below minus the threshold (0).
-    if (report["car"]["rounds"].get<int>() < FrontRearVoteOptions().rounds) EXPECT_GE(v.at("margin").get<double>(), 0.0);
+    if (report["car"]["rounds"].get<int>() < FrontRearVoteOptions().rounds) {
+      EXPECT_GE(v.at("margin").get<double>(), 0.0);
+    }
     const fs::path first = out / "align" / (id + "_0.json"), turned_file = out / "align" / (id + "_0.turned.json");
     ASSERT_TRUE(fs::exists(first));
     EXPECT_EQ(fs::exists(turned_file), turned[id]);
@@ -480,6 +482,31 @@ TEST_F(AugmentAlignTest, AnotherEnvironmentMapIsAlignedAgain) {
   // Another of blender-data's light probes (HaveAlignData has the package).
   fs::copy_file(fs::path(testutil::kCityEnvmap).parent_path() / "forest.exr", exr, fs::copy_options::overwrite_existing);
   EXPECT_EQ(RunAugmentation(m, o).alignments_made, 3);
+}
+
+TEST_F(AugmentAlignTest, AnAlignmentOfAnotherAlignerVersionIsMadeAgain) {
+  Manifest m = Load("version");
+  AugmentRunOptions o;
+  o.quiet = true;
+  EXPECT_EQ(RunAugmentation(m, o).alignments_made, 3);
+  const fs::path align_dir = m.OutputDir() / "align";
+  std::vector<fs::path> files;
+  for (const auto& e : fs::directory_iterator(align_dir))
+    if (e.path().extension() == ".json") files.push_back(e.path());
+  std::sort(files.begin(), files.end());
+  ASSERT_EQ(files.size(), 3u);
+  nlohmann::json j = nlohmann::json::parse(ReadFile(files[0].string()));
+  EXPECT_EQ(j.at("aligner_version"), kAlignerVersion);
+  // Another version (an older binary's file), the same inputs: made again, the others reused.
+  j["aligner_version"] = kAlignerVersion - 1;
+  WriteFileAtomic(files[0].string(), j.dump(2) + "\n");
+  EXPECT_EQ(RunAugmentation(m, o).alignments_made, 1);
+  EXPECT_EQ(nlohmann::json::parse(ReadFile(files[0].string())).at("aligner_version"), kAlignerVersion);
+  // A file without the field (written before it existed) counts as version 0.
+  j.erase("aligner_version");
+  WriteFileAtomic(files[1].string(), j.dump(2) + "\n");
+  EXPECT_EQ(RunAugmentation(m, o).alignments_made, 1);
+  EXPECT_EQ(RunAugmentation(m, o).alignments_made, 0);
 }
 
 TEST_F(AugmentAlignTest, MissingDatabaseIsAnInputErrorNamingTheFile) {
