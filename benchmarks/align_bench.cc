@@ -33,6 +33,7 @@
 // - the annealing cost (AlignCostOptions; unset = its defaults): ALIGN_BENCH_NORMALIZE (0 | 1),
 //   the weights ALIGN_BENCH_MASK_IOU, _BORDER, _BOX_FIT and _PRIOR, ALIGN_BENCH_MIN_BOX_IOU,
 //   FineSpace's rotation and log-stretch bounds ALIGN_BENCH_FINE_ROT and _FINE_STRETCH, the front/rear check
+//   ALIGN_BENCH_REAR_LIGHTS=1 (as a class with "rear_lights": true has it) or by its parts
 //   ALIGN_BENCH_FLIP (0 | 1), _FLIP_TOL, _FLIP_ITER, _FLIP_CHROMA, _FLIP_LUM, _FLIP_RED,
 //   _FLIP_END, _FLIP_LIGHTS, _FLIP_MIN_PIXELS, _FLIP_SILENT (AlignCostOptions::flip_*), the per-part limits
 //   ALIGN_BENCH_PART_ROT, _PART_SHIFT, _PART_SCALE (PartLimits) and passes ALIGN_BENCH_PART_PASSES,
@@ -249,7 +250,10 @@ void BM_AlignViewbench(benchmark::State& state) {
   align.mask_frame.context = EnvDouble("ALIGN_BENCH_MASK_CONTEXT", align.mask_frame.context);
   align.mask_frame.resolution = EnvInt("ALIGN_BENCH_MASK_RESOLUTION", align.mask_frame.resolution);
   align.render_size = EnvInt("ALIGN_BENCH_RENDER_SIZE", align.render_size);
-  AlignCostOptions cost;
+  // ALIGN_BENCH_REAR_LIGHTS=1: the front/rear check of a class with "rear_lights": true
+  // (AlignCostOptions::WithRearLightsCheck); the flip variables below then override its values.
+  AlignCostOptions cost =
+      EnvInt("ALIGN_BENCH_REAR_LIGHTS", 0) != 0 ? AlignCostOptions().WithRearLightsCheck() : AlignCostOptions();
   cost.normalize = EnvInt("ALIGN_BENCH_NORMALIZE", cost.normalize) != 0;
   cost.mask_iou_weight = std::atof(EnvStr("ALIGN_BENCH_MASK_IOU", std::to_string(cost.mask_iou_weight)).c_str());
   cost.border_weight = std::atof(EnvStr("ALIGN_BENCH_BORDER", std::to_string(cost.border_weight)).c_str());

@@ -100,12 +100,19 @@ double ProcessCpuSeconds() {
 
 }  // namespace
 
+bool FlipTakesTurned(const AlignCostOptions& co, double score, double alt_score, double cue, double alt_cue,
+                     double margin, bool silent) {
+  if (co.flip_silent_by_cost && silent) return alt_score < score;
+  return alt_score <= score * (1 + co.flip_tolerance) && cue - alt_cue > margin;
+}
+
 AlignCostOptions AlignCostOptions::WithRearLightsCheck() const {
   AlignCostOptions o = *this;
   o.flip_check = true;
   o.flip_red_margin = 0.005;
   o.flip_red_lights = true;
   o.flip_tolerance = 0.25;
+  o.flip_silent_by_cost = true;
   return o;
 }
 
@@ -508,9 +515,7 @@ void FlipStage(RefineState& st, const QueryFeatures& q, bool invert, StageResult
   alt.alt_score = cur->score;
   alt.appearance = m_alt;
   alt.alt_appearance = m_cur;
-  const bool take = co.flip_silent_by_cost && silent
-                        ? alt.score < cur->score
-                        : alt.score <= cur->score * (1 + co.flip_tolerance) && m_cur - m_alt > margin;
+  const bool take = FlipTakesTurned(co, cur->score, alt.score, m_cur, m_alt, margin, silent);
   if (take != invert) *cur = alt;
   cur->name = "flip";
   cur->start_score = start;

@@ -55,8 +55,9 @@ namespace viewaug {
 // The alignment code's version. A change that alters what AlignObject returns for the same
 // inputs (options, database, photo, seed) bumps it; the augment job records it in each stored
 // alignment and makes an alignment of another version again (its cache key cannot see code).
-// 1: the version field itself (2026-12-25).
-inline constexpr int kAlignerVersion = 1;
+// 1: the version field itself (2026-12-25); 2: the rear-light check lets the fine cost decide
+// when its cue is silent (AlignCostOptions::flip_silent_by_cost).
+inline constexpr int kAlignerVersion = 2;
 
 // The result of one stage.
 struct StageResult {
@@ -204,17 +205,31 @@ struct AlignCostOptions {
   bool flip_red_lights = false;
   int flip_red_min_pixels = 20;
   // When the red cue is silent, both hypotheses' light contrasts exactly 0 (no lit red pixel
-  // at either end: a car seen from the front, whose rear is hidden, or a car without red
-  // lights), the turned hypothesis wins when its fine cost is lower, so the cue's silence no
-  // longer keeps a costlier pose. Needs flip_red_margin > 0.
+  // at either end: a car seen from the front, whose rear is hidden, or lights too dark to
+  // tell), the turned hypothesis wins when its fine cost is lower, so the cue's silence no
+  // longer keeps a costlier pose. Needs flip_red_margin > 0. On in WithRearLightsCheck: on
+  // viewbench-cars (226, align_bench, guided mask, three starts, seeds 1-3, AMD EPYC AVX-512)
+  // the part stage's cars within 30 degrees of azimuth went up by 1, 3, 1 (1, 3, 2 mended,
+  // mostly front views the fine stage had seen from the rear; 0, 0, 1 swapped); on
+  // viewbench-multi's 120 unoccluded cars
+  // (viewbench-multi.json) by 1, 0, 2 (2, 1, 2 mended, 1, 1, 0 swapped). Off otherwise.
   bool flip_silent_by_cost = false;
   // (The fine stage's search space, its prior and the per-part limits are AlignmentOptions'
   // fine_space, fine_prior and part_limits.)
   bool Check(std::string* why) const;
   // These options with the red-rear-light front/rear check on, at the operating point measured
-  // above (margin 0.005, tolerance 0.25, lights): a manifest class with rear_lights.
+  // above (margin 0.005, tolerance 0.25, lights, the cost when the cue is silent): a manifest
+  // class with rear_lights.
   AlignCostOptions WithRearLightsCheck() const;
 };
+
+// The flip stage's choice (AlignCostOptions' front/rear check): whether the turned hypothesis,
+// of fine cost alt_score and cue alt_cue (lower is better), replaces the fine result (score,
+// cue). It does when its cost is at most (1 + flip_tolerance) times the result's and its cue
+// is lower by more than `margin`; or, with flip_silent_by_cost, when the cue is `silent` (says
+// nothing either way), exactly when its cost is lower.
+bool FlipTakesTurned(const AlignCostOptions& co, double score, double alt_score, double cue, double alt_cue,
+                     double margin, bool silent);
 
 
 // Foreground mask (CV_8U 0/1, photo size) from a box: kBox fills it; kGrabCut runs

@@ -40,6 +40,7 @@ nlohmann::json AlignmentResultToJson(const Alignment& a) {
   for (const auto& s : a.stages) stages.push_back(StageJson(s));
   return {{"format", "viewaug-alignment"},
           {"version", 1},
+          {"aligner_version", kAlignerVersion},  // the code that made it (align.h)
           {"image_id", a.image_id},
           {"object_index", a.object_index},
           {"class", a.class_name},

@@ -969,6 +969,27 @@ TEST(RedRearContrast, LightsTellARearViewFromAFrontView) {
   EXPECT_EQ(RedRearEnds(t.scene, t.cam, {1, 1, 1}, t.ro, red_car, t.cover, 0.2).LightContrast(20), 0.0);
 }
 
+TEST(FlipTakesTurned, TheCueDecidesWithinTheToleranceAndTheCostWhenTheCueIsSilent) {
+  AlignCostOptions co = AlignCostOptions().WithRearLightsCheck();  // tolerance 0.25, margin 0.005
+  EXPECT_TRUE(co.flip_silent_by_cost);
+  co.flip_silent_by_cost = false;
+  const double m = co.flip_red_margin;
+  // The cue: the turned one must be lower by more than the margin, within the cost tolerance.
+  EXPECT_TRUE(FlipTakesTurned(co, 1.0, 1.2, 0.0, -0.01, m, false));
+  EXPECT_FALSE(FlipTakesTurned(co, 1.0, 1.3, 0.0, -0.01, m, false));    // costs 30% more
+  EXPECT_FALSE(FlipTakesTurned(co, 1.0, 0.9, 0.0, -0.004, m, false));   // cue within the margin
+  EXPECT_FALSE(FlipTakesTurned(co, 1.0, 0.5, -0.01, 0.01, m, false));   // the cue says keep
+  // A silent cue keeps the fine result whatever the costs, unless the cost decides then.
+  EXPECT_FALSE(FlipTakesTurned(co, 1.0, 0.9, 0.0, 0.0, m, true));
+  co.flip_silent_by_cost = true;
+  EXPECT_TRUE(FlipTakesTurned(co, 1.0, 0.9, 0.0, 0.0, m, true));
+  EXPECT_FALSE(FlipTakesTurned(co, 1.0, 1.0, 0.0, 0.0, m, true));   // a tie keeps it
+  EXPECT_FALSE(FlipTakesTurned(co, 1.0, 1.1, 0.0, 0.0, m, true));
+  // A cue that speaks is not overruled by the cost.
+  EXPECT_FALSE(FlipTakesTurned(co, 1.0, 0.5, -0.01, 0.01, m, false));
+  EXPECT_TRUE(FlipTakesTurned(co, 1.0, 1.2, 0.01, -0.01, m, false));
+}
+
 TEST(AlignJson, MalformedInputIsAnInputError) {
   EXPECT_THROW(AlignmentResultFromJson(nlohmann::json::parse(R"({"format": "viewaug-alignment"})"), "x.json"),
                InputError);
