@@ -13,6 +13,7 @@
 #include <opencv2/imgproc.hpp>
 #include <opencv2/photo.hpp>
 
+#include "augment/align/align.h"
 #include "augment/pipeline/align_setup.h"
 #include "augment/mesh/import.h"
 #include "augment/mesh/parts.h"
@@ -149,8 +150,17 @@ std::vector<PilotSet> BuildPilotSets(const Manifest& m, const fs::path& out, con
     const std::string name = Str(id, "_", k, ".json");
     std::error_code ec;
     *found = true;
-    if (!augmented.empty() && fs::exists(augmented / "align" / name, ec)) return augmented / "align" / name;
-    if (fs::exists(pilot / "align" / name, ec)) return pilot / "align" / name;
+    // An alignment of another aligner version (augment.h: MadeByThisAligner) is made again.
+    auto current = [&](const fs::path& f) {
+      if (!fs::exists(f, ec)) return false;
+      try {
+        return MadeByThisAligner(json::parse(ReadFile(f.string())));
+      } catch (const std::exception&) {
+        return false;  // unreadable: made again (and overwritten, under pilot/align)
+      }
+    };
+    if (!augmented.empty() && current(augmented / "align" / name)) return augmented / "align" / name;
+    if (current(pilot / "align" / name)) return pilot / "align" / name;
     *found = false;
     return pilot / "align" / name;
   };
@@ -219,7 +229,9 @@ std::vector<PilotSet> BuildPilotSets(const Manifest& m, const fs::path& out, con
           if (!masks) masks = LoadInstanceMasks(src.segmentation, src.record);
           r.a = aligner(AlignRequest{photo, src.record, k, *cls, OtherInstancesMask(*masks, k),
                                      masks->segmented ? masks->masks.at(k) : cv::Mat()});
-          WriteFileAtomic(file, AlignmentToJson(r.a).dump(2) + "\n");
+          json j = AlignmentToJson(r.a);
+          j["aligner_version"] = kAlignerVersion;
+          WriteFileAtomic(file, j.dump(2) + "\n");
         }
         if (r.a.camera.width != photo.cols || r.a.camera.height != photo.rows)
           throw InputError(Str(file.string(), ": camera is ", r.a.camera.width, "x", r.a.camera.height,

@@ -483,15 +483,17 @@ void FlipStage(RefineState& st, const QueryFeatures& q, bool invert, StageResult
     const int W = 2 * cost.Width(), H = 2 * cost.Height();
     const cv::Mat photo2 = SampleWindowColour(q.query.photo, cost.window, W, H);
     const cv::Mat cover = WindowCover(q.mask_img, cost.window, W, H, cost.ignore);
-    auto contrast = [&](const Camera& c, const Eigen::Vector3d& s) {
-      const EndRedness e =
-          RedRearEnds(st.scene, WindowCamera(c, cost.window, W, H), s, cost.ro, photo2, cover, co.flip_end_fraction);
+    auto ends = [&](const Camera& c, const Eigen::Vector3d& s) {
+      return RedRearEnds(st.scene, WindowCamera(c, cost.window, W, H), s, cost.ro, photo2, cover, co.flip_end_fraction);
+    };
+    const EndRedness e_cur = ends(cur->camera, cur->scale), e_alt = ends(alt.camera, alt.scale);
+    auto contrast = [&](const EndRedness& e) {
       return co.flip_red_lights ? e.LightContrast(co.flip_red_min_pixels) : e.Contrast();
     };
-    m_cur = -contrast(cur->camera, cur->scale);
-    m_alt = -contrast(alt.camera, alt.scale);
+    m_cur = -contrast(e_cur);
+    m_alt = -contrast(e_alt);
     margin = co.flip_red_margin;
-    silent = m_cur == 0 && m_alt == 0;
+    silent = co.flip_red_lights && !e_cur.AnyLit(co.flip_red_min_pixels) && !e_alt.AnyLit(co.flip_red_min_pixels);
   } else {
     const cv::Mat photo_window = SampleWindowColour(q.query.photo, cost.window, cost.Width(), cost.Height());
     const cv::Mat cover = WindowCover(q.mask_img, cost.window, cost.Width(), cost.Height(), cost.ignore);

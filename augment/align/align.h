@@ -204,10 +204,12 @@ struct AlignCostOptions {
   double flip_end_fraction = 0.2;
   bool flip_red_lights = false;
   int flip_red_min_pixels = 20;
-  // When the red cue is silent, both hypotheses' light contrasts exactly 0 (no lit red pixel
-  // at either end: a car seen from the front, whose rear is hidden, or lights too dark to
-  // tell), the turned hypothesis wins when its fine cost is lower, so the cue's silence no
-  // longer keeps a costlier pose. Needs flip_red_margin > 0. On in WithRearLightsCheck: on
+  // When the red-light cue is silent, for both hypotheses no end it counts has a lit red pixel
+  // (EndRedness::AnyLit: a car seen from the front, whose rear is hidden; lights too dark to
+  // tell; ends of fewer than flip_red_min_pixels pixels, as on a small or occluded object; a
+  // red car, on which no pixel is redder than the paint by kLit), the turned hypothesis wins
+  // when its fine cost is lower, so the cue's silence no longer keeps a costlier pose. Needs
+  // flip_red_margin > 0 and flip_red_lights. On in WithRearLightsCheck: on
   // viewbench-cars (226, align_bench, guided mask, three starts, seeds 1-3, AMD EPYC AVX-512)
   // the part stage's cars within 30 degrees of azimuth went up by 1, 3, 1 (1, 3, 2 mended,
   // mostly front views the fine stage had seen from the rear; 0, 0, 1 swapped); on

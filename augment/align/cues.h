@@ -71,6 +71,11 @@ struct EndRedness {
   double LightContrast(int min_pixels) const {
     return (rear_pixels >= min_pixels ? rear_lit : 0.0) - (front_pixels >= min_pixels ? front_lit : 0.0);
   }
+  // Whether an end LightContrast counts (min_pixels or more) has a lit pixel: when neither has,
+  // the cue says nothing (and LightContrast is 0).
+  bool AnyLit(int min_pixels) const {
+    return (rear_pixels >= min_pixels && rear_lit > 0) || (front_pixels >= min_pixels && front_lit > 0);
+  }
 };
 // photo_window: CV_32FC3 BGR 0..255; position: the G-buffer's world positions (CV_32FC3) of a
 // render of the hypothesis over the same pixels; valid: CV_8U, non-zero where both the render

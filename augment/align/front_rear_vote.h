@@ -44,9 +44,12 @@ struct VoteObject {
   bool turnable = true;               // may turn (e.g. the turned pose's fit is good enough)
 };
 
-// Whether the flip stage's turned pose passed the stage's own cost test: its fine cost
+// Whether the flip stage's turned pose passed the stage's cost tolerance: its fine cost
 // `alt_score` at most (1 + flip_tolerance) times the chosen one's `score`
-// (AlignCostOptions::flip_tolerance).
+// (AlignCostOptions::flip_tolerance). The stage's own test when its cue spoke; when the cue was
+// silent (AlignCostOptions::flip_silent_by_cost) the stage chose the lower cost, and the vote
+// may still turn the object to the other pose within the tolerance, as its evidence outweighs
+// a cost difference that small.
 bool FlipTurnable(double score, double alt_score, double flip_tolerance);
 
 // The part of `photo` the vote reads for `box`, grey: the box grown by twice its width and
@@ -59,7 +62,7 @@ cv::Mat VoteCrop(const cv::Mat& photo, const Box& box, Box* crop_box);
 
 // The vote's view of alignment `a` of an object in `photo` (kept alive by the caller): its box
 // and final view, in `group`, turnable when the flip stage's turned pose cost at most (1 +
-// flip_tolerance) times its choice (AlignCostOptions::flip_tolerance, the stage's own test).
+// flip_tolerance) times its choice (FlipTurnable).
 // nullopt when the flip stage did not run (the vote has no turn to invert).
 std::optional<VoteObject> VoteObjectOf(const Alignment& a, const cv::Mat* photo, double flip_tolerance, int group);
 

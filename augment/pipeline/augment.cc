@@ -239,6 +239,15 @@ std::string AlignmentKey(const Manifest& m, const RunKeys& keys, const Work& w, 
   return HexKey(k);
 }
 
+// The hash of what views are made from in an alignment (its JSON without the aligner's
+// details: scores and timings): an alignment made again (another aligner version) whose pose
+// is the same keeps its views, one whose pose moved has them made again.
+std::string PoseKey(const ObjectAlignment& a) {
+  json j = AlignmentToJson(a);
+  j.erase("details");
+  return Str(HashString(j.dump()));
+}
+
 // What the views of an aligned object depend on besides their alignment (stored in each view's
 // provenance: a view is reused only when its key matches).
 std::string ViewsKey(const Manifest& m, const RunKeys& keys, const std::string& alignment_key,
@@ -339,13 +348,6 @@ fs::path AlignFile(const fs::path& out, const Work& w, bool turned) {
   return out / "align" / (ObjectKey(w.record.id, w.object) + (turned ? ".turned.json" : ".json"));
 }
 
-// Whether a stored alignment was made by this version of the alignment code (files written
-// before the version was recorded count as version 0).
-bool SameAligner(const json& j) {
-  const auto v = j.find("aligner_version");
-  return (v != j.end() && v->is_number_integer() ? v->get<int>() : 0) == kAlignerVersion;
-}
-
 // The object's alignment (turned: with its flip stage inverted), reused from its file when that
 // was made from the same inputs by the same aligner version, else made (by `aligner`) and
 // written. *made says which.
@@ -358,12 +360,13 @@ ObjectAlignment AlignOrReuse(const Work& w, const fs::path& out, const Aligner& 
     // Reused only when made from the same inputs; a corrupt or stale file is recomputed.
     try {
       const json j = json::parse(ReadFile(file));
-      if (j.value("cache_key", std::string()) == key && SameAligner(j)) {
+      if (j.value("cache_key", std::string()) == key && MadeByThisAligner(j)) {
         *made = false;
         return AlignmentFromJson(j, file.string());
       }
-      if (!SameAligner(j))
-        LogInfo(file.string(), ": made by aligner version ", j.value("aligner_version", 0), ", this is ",
+      if (!MadeByThisAligner(j))
+        LogInfo(file.string(), ": made by aligner version ",
+                j.contains("aligner_version") ? j.at("aligner_version").dump() : std::string("none"), ", this is ",
                 kAlignerVersion, "; realigning");
       else
         LogInfo(file.string(), ": made from other inputs (options, database, CAD list, photo or box); realigning");
@@ -380,7 +383,11 @@ ObjectAlignment AlignOrReuse(const Work& w, const fs::path& out, const Aligner& 
     try {
       bytes = ReadFile(other);
       const json j = json::parse(bytes);
-      if (j.value("cache_key", std::string()) != key || !SameAligner(j)) continue;
+      if (j.value("cache_key", std::string()) != key) continue;
+      if (!MadeByThisAligner(j)) {
+        LogInfo(other.string(), ": made by another aligner version; not taken");
+        continue;
+      }
       a = AlignmentFromJson(j, other.string());
     } catch (const std::exception& e) {
       LogWarning(other.string(), ": unreadable (", e.what(), "); not taken");
@@ -424,7 +431,7 @@ PreparedObject PrepareObject(const Manifest& m, const Work& w, const fs::path& o
   t0 = clock->Add(*made ? times->align : times->read, t0);
   p.photo = std::move(in.photo);
   p.masks = std::move(in.masks);
-  p.views_key = ViewsKey(m, keys, in.FileKey(turned), in.masks_key);
+  p.views_key = ViewsKey(m, keys, in.FileKey(turned) + ":" + PoseKey(p.alignment), in.masks_key);
   *stage = "scene";
   const ObjectAlignment& a = p.alignment;
   Mesh mesh = *cache->Get(a.shape);
@@ -993,6 +1000,11 @@ AugmentSummary RunAugmentation(const Manifest& m, const AugmentRunOptions& o, Al
     WriteFileAtomic(out / "timing.json", timing.dump(2) + "\n");
   }
   return summary;
+}
+
+bool MadeByThisAligner(const nlohmann::json& alignment) {
+  const auto v = alignment.find("aligner_version");
+  return (v != alignment.end() && v->is_number_integer() ? v->get<int>() : 0) == kAlignerVersion;
 }
 
 }  // namespace viewaug

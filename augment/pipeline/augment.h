@@ -97,6 +97,12 @@ Aligner AnnotationAligner(MeshCache* cache);
 // aligner keeps the database alive.
 Aligner PaperAligner(const Manifest& manifest);
 
+// Whether a stored alignment (an align/*.json object) was made by this version of the alignment
+// code (its "aligner_version" is kAlignerVersion, augment/align/align.h; a file without it, made
+// before the version was recorded, counts as version 0). Stored alignments of another version
+// are made again.
+bool MadeByThisAligner(const nlohmann::json& alignment);
+
 struct AugmentRunOptions {
   int shard = 0, num_shards = 1;  // this run does the objects with index % num_shards == shard
   bool strict = false;            // a skipped object fails the run

@@ -910,6 +910,21 @@ TEST(EndRedness, HandComputedEnds) {
   EXPECT_THROW(MeasureEndRedness(photo, pos, valid, 0.3, -0.3), std::exception);
 }
 
+TEST(EndRedness, AnyLitCountsOnlyTheEndsLightContrastCounts) {
+  EndRedness e;
+  e.rear_pixels = 30;
+  e.front_pixels = 30;
+  EXPECT_FALSE(e.AnyLit(20));  // nothing lit: the cue is silent
+  e.front_lit = 0.1;
+  e.rear_lit = 0.1;
+  EXPECT_EQ(e.LightContrast(20), 0.0);  // balanced, but not silent
+  EXPECT_TRUE(e.AnyLit(20));
+  e.front_lit = 0;
+  e.rear_pixels = 10;  // too few pixels to count: its light says nothing
+  EXPECT_FALSE(e.AnyLit(20));
+  EXPECT_TRUE(e.AnyLit(10));
+}
+
 // A 1 x 0.4 x 0.3 box along Y (a car's length axis, the rear towards +Y), seen from
 // `azimuth` at `elevation`, and a "photo" of it by the same camera: green background, the box
 // painted by paint(surface point) (BGR).

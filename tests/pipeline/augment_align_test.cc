@@ -488,25 +488,53 @@ TEST_F(AugmentAlignTest, AnAlignmentOfAnotherAlignerVersionIsMadeAgain) {
   Manifest m = Load("version");
   AugmentRunOptions o;
   o.quiet = true;
-  EXPECT_EQ(RunAugmentation(m, o).alignments_made, 3);
+  const AugmentSummary first = RunAugmentation(m, o);
+  EXPECT_EQ(first.alignments_made, 3);
+  const int views_per_object = first.views_written / 3;
+  ASSERT_GT(views_per_object, 0);
   const fs::path align_dir = m.OutputDir() / "align";
   std::vector<fs::path> files;
   for (const auto& e : fs::directory_iterator(align_dir))
     if (e.path().extension() == ".json") files.push_back(e.path());
   std::sort(files.begin(), files.end());
   ASSERT_EQ(files.size(), 3u);
-  nlohmann::json j = nlohmann::json::parse(ReadFile(files[0].string()));
-  EXPECT_EQ(j.at("aligner_version"), kAlignerVersion);
-  // Another version (an older binary's file), the same inputs: made again, the others reused.
-  j["aligner_version"] = kAlignerVersion - 1;
-  WriteFileAtomic(files[0].string(), j.dump(2) + "\n");
-  EXPECT_EQ(RunAugmentation(m, o).alignments_made, 1);
-  EXPECT_EQ(nlohmann::json::parse(ReadFile(files[0].string())).at("aligner_version"), kAlignerVersion);
-  // A file without the field (written before it existed) counts as version 0.
-  j.erase("aligner_version");
-  WriteFileAtomic(files[1].string(), j.dump(2) + "\n");
-  EXPECT_EQ(RunAugmentation(m, o).alignments_made, 1);
-  EXPECT_EQ(RunAugmentation(m, o).alignments_made, 0);
+  auto read = [](const fs::path& f) { return nlohmann::json::parse(ReadFile(f.string())); };
+  auto write = [](const fs::path& f, const nlohmann::json& j) { WriteFileAtomic(f.string(), j.dump(2) + "\n"); };
+  EXPECT_EQ(read(files[0]).at("aligner_version"), kAlignerVersion);
+  // Another version (an older binary's file), the same inputs: made again, the others reused;
+  // the same pose again, so its views are kept.
+  nlohmann::json j0 = read(files[0]);
+  j0["aligner_version"] = kAlignerVersion - 1;
+  write(files[0], j0);
+  AugmentSummary s = RunAugmentation(m, o);
+  EXPECT_EQ(s.alignments_made, 1);
+  EXPECT_EQ(s.views_written, 0);
+  EXPECT_EQ(read(files[0]).at("aligner_version"), kAlignerVersion);
+  // A file without the field (written before it existed) counts as another version. This time
+  // the aligner finds another pose (as a changed aligner would): that object's views are made again.
+  nlohmann::json j1 = read(files[1]);
+  j1.erase("aligner_version");
+  write(files[1], j1);
+  const Aligner paper = PaperAligner(m);
+  const Aligner moved = [&](const AlignRequest& r) {
+    ObjectAlignment a = paper(r);
+    a.view.azimuth += 1.0;
+    return a;
+  };
+  s = RunAugmentation(m, o, moved);
+  EXPECT_EQ(s.alignments_made, 1);
+  EXPECT_EQ(s.views_written, views_per_object);
+  s = RunAugmentation(m, o);
+  EXPECT_EQ(s.alignments_made, 0);
+  EXPECT_EQ(s.views_written, 0);
+  // --align-from takes another run's alignments of this version only.
+  j0 = read(files[0]);
+  j0["aligner_version"] = kAlignerVersion + 1;
+  write(files[0], j0);
+  Manifest other = Load("version_from");
+  AugmentRunOptions from = o;
+  from.align_from = {m.OutputDir()};
+  EXPECT_EQ(RunAugmentation(other, from).alignments_made, 1);
 }
 
 TEST_F(AugmentAlignTest, MissingDatabaseIsAnInputErrorNamingTheFile) {
