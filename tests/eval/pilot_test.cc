@@ -23,6 +23,7 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "augment/align/align.h"
 #include "augment/mesh/import.h"
 #include "augment/pipeline/augment.h"
 #include "augment/render/gbuffer.h"
@@ -207,6 +208,33 @@ TEST_F(Pilot, RerunAndFreshBuildAreByteIdentical) {
     ASSERT_NE(it, second.end()) << path;
     EXPECT_TRUE(it->second == bytes) << path << " differs between runs";
   }
+}
+
+// An augment alignment of another aligner version is not taken: the pilot aligns that object
+// itself (into pilot/align, with this version) and takes the others.
+TEST_F(Pilot, AnAlignmentOfAnotherAlignerVersionIsAlignedAgain) {
+  const Manifest m = LoadManifest(dir_ / "m.json");
+  const fs::path aug = dir_ / "old_augment", out = dir_ / "old_version";
+  fs::remove_all(aug);
+  fs::remove_all(out);
+  fs::create_directories(aug);
+  fs::copy(Out() / "augment" / "align", aug / "align", fs::copy_options::recursive);
+  std::vector<fs::path> files;
+  for (const auto& e : fs::directory_iterator(aug / "align"))
+    if (e.path().extension() == ".json") files.push_back(e.path());
+  std::sort(files.begin(), files.end());
+  ASSERT_GE(files.size(), 2u);
+  json j = json::parse(ReadFile(files[0]));
+  ASSERT_EQ(j.at("aligner_version"), kAlignerVersion);
+  j["aligner_version"] = kAlignerVersion - 1;
+  WriteFileAtomic(files[0], j.dump(2));
+  PilotOptions po;
+  po.quiet = true;
+  BuildPilotSets(m, out, aug, po);
+  const fs::path own = out / "pilot" / "align" / files[0].filename();
+  ASSERT_TRUE(fs::exists(own));
+  EXPECT_EQ(json::parse(ReadFile(own)).at("aligner_version"), kAlignerVersion);
+  EXPECT_FALSE(fs::exists(out / "pilot" / "align" / files[1].filename()));
 }
 
 // ---- SynthesisInput::disocclude_object on an analytic scene (no data packages) ----
