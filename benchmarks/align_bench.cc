@@ -41,7 +41,8 @@
 //   _HYPOTHESIS_AZ, _HYPOTHESIS_ITER (AlignmentOptions::fine_hypotheses, fine_hypothesis_*);
 // - ALIGN_BENCH_VOTE=1: after every object is aligned, the front/rear vote of each class's
 //   objects (front_rear_vote.h; needs the flip check), and a "vote" stage per object: its last
-//   stage, or for a turned one that of its re-alignment with the flip stage inverted;
+//   stage, or for a turned one that of its re-alignment with the flip stage inverted; a
+//   manifest class with "front_rear_vote" votes with its own options without the variable;
 //   FrontRearVoteOptions: ALIGN_BENCH_VOTE_CELLS, _VOTE_THR, _VOTE_ROUNDS, _VOTE_SIGMA_AZ, _VOTE_SIGMA_EL;
 // - ALIGN_BENCH_MANIFEST (a manifest file): each class's per-object alignment and cost options
 //   are the manifest's, as `viewaug align` sets them (Manifest::AlignmentFor, ClassCostOptions:
@@ -280,7 +281,7 @@ void BM_AlignViewbench(benchmark::State& state) {
   cost.flip_red_lights = EnvInt("ALIGN_BENCH_FLIP_LIGHTS", cost.flip_red_lights) != 0;
   cost.flip_red_min_pixels = EnvInt("ALIGN_BENCH_FLIP_MIN_PIXELS", cost.flip_red_min_pixels);
   cost.flip_silent_by_cost = EnvInt("ALIGN_BENCH_FLIP_SILENT", cost.flip_silent_by_cost) != 0;
-  const bool vote = EnvInt("ALIGN_BENCH_VOTE", 0) != 0;
+  const bool vote_env = EnvInt("ALIGN_BENCH_VOTE", 0) != 0;
   FrontRearVoteOptions vote_options;
   vote_options.cells = EnvInt("ALIGN_BENCH_VOTE_CELLS", vote_options.cells);
   vote_options.threshold = EnvDouble("ALIGN_BENCH_VOTE_THR", vote_options.threshold);
@@ -308,6 +309,21 @@ void BM_AlignViewbench(benchmark::State& state) {
     if (!EnvStr("ALIGN_BENCH_FLIP_SILENT", "").empty()) ca.flip_silent_by_cost = cost.flip_silent_by_cost;
     class_options[c] = {a, ca};
   }
+  // The classes that vote and their options: a manifest class with "front_rear_vote" its own;
+  // with ALIGN_BENCH_VOTE=1 every other class the variables' (a class without the flip check
+  // then sits out).
+  std::map<std::string, FrontRearVoteOptions> class_vote;
+  for (const auto& c : classes) {
+    if (manifest) {
+      const auto it = manifest->class_vote.find(c);
+      if (it != manifest->class_vote.end()) {
+        class_vote[c] = it->second;
+        continue;
+      }
+    }
+    if (vote_env) class_vote[c] = vote_options;
+  }
+  const bool vote = !class_vote.empty();
   const std::string envmap = "/usr/share/blender/datafiles/studiolights/world/forest.exr";
   const std::string env = std::filesystem::exists(envmap) ? envmap : "";
   for (auto _ : state) {
@@ -437,30 +453,39 @@ void BM_AlignViewbench(benchmark::State& state) {
       aligned[qi] = align_one(qi, false, &qmasks[qi]);
     }
     if (vote) {
-      // The vote within each class whose alignment has the flip stage (the turn it inverts); a
-      // turnable object is one whose turned pose's fine cost passed the flip tolerance.
+      // The vote within each voting class whose alignment has the flip stage (the turn it
+      // inverts), with the class's options, one class after another as the augment job votes;
+      // a turnable object is one whose turned pose's fine cost passed the flip tolerance.
       const Stopwatch vote_clock;
-      std::vector<VoteObject> vo;
-      std::vector<size_t> which;
-      for (size_t qi = 0; qi < nq; ++qi) {
-        const auto& co = class_options.at(aqs[qi].class_name).second;
-        const int group =
-            static_cast<int>(std::find(classes.begin(), classes.end(), aqs[qi].class_name) - classes.begin());
-        const auto v = VoteObjectOf(aligned[qi], &aqs[qi].photo, co.flip_tolerance, group);
-        if (!co.flip_check || !v) continue;
-        vo.push_back(*v);
-        which.push_back(qi);
+      std::vector<bool> turn(nq, false);
+      for (const auto& [cls, vopt] : class_vote) {
+        const auto& co = class_options.at(cls).second;
+        std::vector<VoteObject> vo;
+        std::vector<size_t> which;
+        for (size_t qi = 0; qi < nq; ++qi) {
+          if (aqs[qi].class_name != cls) continue;
+          const auto v = VoteObjectOf(aligned[qi], &aqs[qi].photo, co.flip_tolerance, 0);
+          if (!co.flip_check || !v) continue;
+          vo.push_back(*v);
+          which.push_back(qi);
+        }
+        if (vo.empty()) {
+          std::printf("front/rear vote, %s: no object has the flip check (the class sits out)\n", cls.c_str());
+          continue;
+        }
+        const FrontRearVote fv = VoteFrontRear(vo, stats.image, vopt);
+        int turned = 0;
+        for (size_t k = 0; k < which.size(); ++k) {
+          turn[which[k]] = fv.turn[k];
+          turned += fv.turn[k];
+        }
+        std::printf("front/rear vote, %s: %d rounds, %d of %zu objects turned\n", cls.c_str(), fv.rounds, turned,
+                    vo.size());
       }
-      if (vo.size() < nq) std::printf("front/rear vote: %zu of %zu objects (classes without the flip check sit out)\n", vo.size(), nq);
-      const FrontRearVote fv = VoteFrontRear(vo, stats.image, vote_options);
       const double vote_s = vote_clock.WallSeconds(), vote_cpu = vote_clock.CpuSeconds();
-      int turned = 0;
-      for (size_t k = 0; k < which.size(); ++k) turned += fv.turn[k];
-      std::printf("front/rear vote: %.1f s, %d rounds, %d of %zu objects turned\n", vote_s, fv.rounds, turned, vo.size());
+      std::printf("front/rear vote: %.1f s\n", vote_s);
       // Every object gets a "vote" stage: its last stage, or for a turned one the last stage of
       // its re-alignment with the flip stage inverted.
-      std::vector<bool> turn(nq, false);
-      for (size_t k = 0; k < which.size(); ++k) turn[which[k]] = fv.turn[k];
       for (size_t qi = 0; qi < nq; ++qi) {
         StageResult v = aligned[qi].stages.back();
         // The pass's time shared by every object, plus a turned one's re-alignment.
