@@ -13,7 +13,6 @@
 #include <opencv2/imgproc.hpp>
 #include <opencv2/photo.hpp>
 
-#include "augment/align/align.h"
 #include "augment/pipeline/align_setup.h"
 #include "augment/mesh/import.h"
 #include "augment/mesh/parts.h"
@@ -229,9 +228,7 @@ std::vector<PilotSet> BuildPilotSets(const Manifest& m, const fs::path& out, con
           if (!masks) masks = LoadInstanceMasks(src.segmentation, src.record);
           r.a = aligner(AlignRequest{photo, src.record, k, *cls, OtherInstancesMask(*masks, k),
                                      masks->segmented ? masks->masks.at(k) : cv::Mat()});
-          json j = AlignmentToJson(r.a);
-          j["aligner_version"] = kAlignerVersion;
-          WriteFileAtomic(file, j.dump(2) + "\n");
+          WriteFileAtomic(file, StoredAlignmentJson(r.a).dump(2) + "\n");
         }
         if (r.a.camera.width != photo.cols || r.a.camera.height != photo.rows)
           throw InputError(Str(file.string(), ": camera is ", r.a.camera.width, "x", r.a.camera.height,

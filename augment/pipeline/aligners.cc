@@ -32,6 +32,17 @@ json AlignmentToJson(const ObjectAlignment& a) {
           {"details", a.details}};
 }
 
+json StoredAlignmentJson(const ObjectAlignment& a) {
+  json j = AlignmentToJson(a);
+  j["aligner_version"] = kAlignerVersion;
+  return j;
+}
+
+bool MadeByThisAligner(const json& alignment) {
+  const auto v = alignment.find("aligner_version");
+  return (v != alignment.end() && v->is_number_integer() ? v->get<int>() : 0) == kAlignerVersion;
+}
+
 ObjectAlignment AlignmentFromJson(const json& j, const std::string& source) {
   try {
     ObjectAlignment a;

@@ -360,11 +360,12 @@ ObjectAlignment AlignOrReuse(const Work& w, const fs::path& out, const Aligner& 
     // Reused only when made from the same inputs; a corrupt or stale file is recomputed.
     try {
       const json j = json::parse(ReadFile(file));
-      if (j.value("cache_key", std::string()) == key && MadeByThisAligner(j)) {
+      const bool same_aligner = MadeByThisAligner(j);
+      if (j.value("cache_key", std::string()) == key && same_aligner) {
         *made = false;
         return AlignmentFromJson(j, file.string());
       }
-      if (!MadeByThisAligner(j))
+      if (!same_aligner)
         LogInfo(file.string(), ": made by aligner version ",
                 j.contains("aligner_version") ? j.at("aligner_version").dump() : std::string("none"), ", this is ",
                 kAlignerVersion, "; realigning");
@@ -400,9 +401,8 @@ ObjectAlignment AlignOrReuse(const Work& w, const fs::path& out, const Aligner& 
   AlignRequest req{in.photo, w.record, w.object, *w.cls, OtherInstancesMask(in.masks, w.object),
                    in.masks.segmented ? in.masks.masks.at(w.object) : cv::Mat(), turned};
   ObjectAlignment a = aligner(req);
-  json j = AlignmentToJson(a);
+  json j = StoredAlignmentJson(a);
   j["cache_key"] = key;
-  j["aligner_version"] = kAlignerVersion;
   WriteFileAtomic(file, j.dump(2) + "\n");
   *made = true;
   return a;
@@ -1000,11 +1000,6 @@ AugmentSummary RunAugmentation(const Manifest& m, const AugmentRunOptions& o, Al
     WriteFileAtomic(out / "timing.json", timing.dump(2) + "\n");
   }
   return summary;
-}
-
-bool MadeByThisAligner(const nlohmann::json& alignment) {
-  const auto v = alignment.find("aligner_version");
-  return (v != alignment.end() && v->is_number_integer() ? v->get<int>() : 0) == kAlignerVersion;
 }
 
 }  // namespace viewaug

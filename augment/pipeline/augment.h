@@ -67,6 +67,13 @@ struct ObjectAlignment {
 nlohmann::json AlignmentToJson(const ObjectAlignment& a);
 // Throws InputError naming `source` when the JSON is not an alignment.
 ObjectAlignment AlignmentFromJson(const nlohmann::json& j, const std::string& source);
+// An alignment as stored (align/*.json, pilot/align/*.json): AlignmentToJson with the version of
+// the alignment code that made it ("aligner_version", kAlignerVersion, augment/align/align.h).
+nlohmann::json StoredAlignmentJson(const ObjectAlignment& a);
+// Whether a stored alignment was made by this version of the alignment code (a file without the
+// field, made before the version was recorded, counts as version 0). Stored alignments of
+// another version are made again.
+bool MadeByThisAligner(const nlohmann::json& alignment);
 
 // What an aligner is asked: object `object_index` of `record` in `photo`, of class `cls`.
 // `exclude` (photo-sized CV_8U, 255 = pixels of the photo's other annotated instances; empty =
@@ -96,12 +103,6 @@ Aligner AnnotationAligner(MeshCache* cache);
 // (`viewaug build-db MANIFEST`); throws InputError naming the file otherwise. The returned
 // aligner keeps the database alive.
 Aligner PaperAligner(const Manifest& manifest);
-
-// Whether a stored alignment (an align/*.json object) was made by this version of the alignment
-// code (its "aligner_version" is kAlignerVersion, augment/align/align.h; a file without it, made
-// before the version was recorded, counts as version 0). Stored alignments of another version
-// are made again.
-bool MadeByThisAligner(const nlohmann::json& alignment);
 
 struct AugmentRunOptions {
   int shard = 0, num_shards = 1;  // this run does the objects with index % num_shards == shard
