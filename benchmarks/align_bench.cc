@@ -462,10 +462,10 @@ void BM_AlignViewbench(benchmark::State& state) {
         const auto& co = class_options.at(cls).second;
         std::vector<VoteObject> vo;
         std::vector<size_t> which;
-        for (size_t qi = 0; qi < nq; ++qi) {
+        for (size_t qi = 0; qi < nq && co.flip_check; ++qi) {
           if (aqs[qi].class_name != cls) continue;
           const auto v = VoteObjectOf(aligned[qi], &aqs[qi].photo, co.flip_tolerance, 0);
-          if (!co.flip_check || !v) continue;
+          if (!v) continue;
           vo.push_back(*v);
           which.push_back(qi);
         }
