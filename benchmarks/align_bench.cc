@@ -415,10 +415,10 @@ void BM_AlignViewbench(benchmark::State& state) {
     // ALIGN_BENCH_ORACLE=1: per object, the best database shape's IoU at the true viewpoint
     // (stretched to the photographed shape's box) and the IoU of the shape alignment chose, at
     // that viewpoint; CSV rows with stage "oracle" (iou = best, iou_query = chosen's; score and
-    // start_score hold the two shape indices).
+    // start_score hold the two shape indices, alt_score the chosen shape's fine cost there).
     const bool oracle = EnvInt("ALIGN_BENCH_ORACLE", 0) != 0;
     std::vector<double> oracle_best, oracle_chosen;
-    int oracle_same = 0;
+    int oracle_same = 0, oracle_cheaper = 0, oracle_costed = 0;
     std::map<std::string, std::shared_ptr<const Mesh>> truth_meshes;
     std::map<std::string, cv::Mat> seg_cache;
     // First every object's alignment, then (ALIGN_BENCH_VOTE=1) the front/rear vote over them,
@@ -543,12 +543,36 @@ void BM_AlignViewbench(benchmark::State& state) {
           if (iou > best) best = iou, best_shape = si;
           if (si == chosen_shape) chosen = iou;
         }
+        // The fine cost (no prior) of the chosen shape at the true viewpoint, box-stretched, against
+        // the query mask the alignment used: below the fine stage's result, the search missed a
+        // cheaper pose; above it, the cost prefers a wrong one (with this shape).
+        double truth_cost = 0;
+        const StageResult* fine = nullptr;
+        for (const auto& s : a.stages)
+          if (s.name == "fine") fine = &s;
+        if (chosen_shape >= 0) {
+          const auto mesh = lib.Get(chosen_shape);
+          const Eigen::Vector3d dims = mesh->Bounds().Size().cast<double>().cwiseMax(1e-6);
+          const Eigen::Vector3d sc = truth_dims.cwiseQuotient(dims);
+          const Camera cam =
+              CameraFromView(truth, sc.cwiseProduct(mesh->Bounds().Center().cast<double>()), q.photo.cols, q.photo.rows);
+          AlignQuery mq = q;
+          mq.mask = qmask;
+          AlignmentOptions mo = class_options.at(obj.name).first;
+          mo.mask = QueryMaskMethod::kAnnotation;
+          truth_cost = AlignmentCost(*mesh, cam, sc, {}, mq, db, mo, env, class_options.at(obj.name).second);
+          if (fine && fine->shape == chosen_shape) {
+            ++oracle_costed;
+            oracle_cheaper += truth_cost < fine->score;
+          }
+        }
         oracle_best.push_back(best);
         oracle_chosen.push_back(chosen);
         oracle_same += best_shape == chosen_shape;
         if (csv.is_open())
           csv << qr.ds->set << "," << rec.id << "," << qr.object << "," << obj.name << ",oracle," << best << ","
-              << chosen << ",0,0,0,0," << best_shape << "," << chosen_shape << ",0,0,0,0,0,0,0,0,0,0,0,0" << std::endl;
+              << chosen << ",0,0,0,0," << best_shape << "," << chosen_shape << ",0,0,0,0,0," << truth_cost
+              << ",0,0,0,0,0,0" << std::endl;
       }
       std::vector<cv::Mat> tiles = {q.photo.clone()};
       {
@@ -634,6 +658,9 @@ void BM_AlignViewbench(benchmark::State& state) {
       std::printf("oracle (true viewpoint, box-stretched database shapes): best shape mean IoU %.3f, the shape "
                   "alignment chose %.3f; alignment chose the best shape for %d of %zu\n",
                   Mean(oracle_best), Mean(oracle_chosen), oracle_same, oracle_best.size());
+      std::printf("  the chosen shape at the true viewpoint (box-stretched) costs less than the fine result for %d "
+                  "of %d (the others: the cost prefers the found pose)\n",
+                  oracle_cheaper, oracle_costed);
       state.counters["align_oracle_iou_best"] = Mean(oracle_best);
       state.counters["align_oracle_iou_chosen"] = Mean(oracle_chosen);
     }
