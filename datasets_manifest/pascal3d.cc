@@ -434,8 +434,11 @@ Pascal3dRecord Pascal3dFromImageRecord(const ImageRecord& image, const std::stri
     p.truncated = o.truncated;
     p.occluded = o.occluded;
     p.difficult = o.difficult;
-    if (o.name == cls && o.viewpoint)
-      p.viewpoint = ViewToPascal3d(*o.viewpoint, image.width, image.height, options);
+    // An object of the folder's class always has a viewpoint (the loader requires one): distance
+    // 0, Pascal3D+'s "not annotated", when the object has none (a plain VOC photo copied into an
+    // augmented set, another instance of a synthesized image).
+    if (o.name == cls)
+      p.viewpoint = o.viewpoint ? ViewToPascal3d(*o.viewpoint, image.width, image.height, options) : Pascal3dViewpoint{};
     if (o.shape) {
       const std::string& m = o.shape->model;
       const auto n = m.rfind(prefix, 0) == 0 ? ParseFiniteNumber(m.substr(prefix.size())) : std::nullopt;

@@ -112,8 +112,9 @@ ImageRecord Pascal3dToImageRecord(const Pascal3dRecord& record, const Pascal3dOp
                                   int* not_annotated = nullptr);
 
 // The Pascal3D+ record of an image for folder `<cls>_pascal`: every object, those of class
-// `cls` with their viewpoint (ViewToPascal3d) when they have one, the others with an empty
-// viewpoint; cad_index N when the shape is "pascal3d:<class>/N", else absent; `shape` kept.
+// `cls` with their viewpoint (ViewToPascal3d), or distance 0 (not annotated) when they have
+// none, the others with an empty viewpoint; cad_index N when the shape is "pascal3d:<class>/N",
+// else absent; `shape` kept. LoadDataset reads the records it writes back.
 Pascal3dRecord Pascal3dFromImageRecord(const ImageRecord& image, const std::string& cls,
                                        const Pascal3dOptions& options = {});
 

@@ -693,6 +693,39 @@ TEST_F(Pascal3dDataset, ReportsUnmatchedRecordsAndNamesBadInput) {
   EXPECT_EQ(Error(), a.string() + ": not a MATLAB .mat file matio can read");
 }
 
+TEST_F(Pascal3dDataset, RecordsWrittenForObjectsWithoutViewpointLoadBack) {
+  // WritePascal3dRecords of images whose cars lack a viewpoint (a plain VOC photo copied into an
+  // augmented set): each such car gets distance 0 (not annotated), so LoadDataset reads the
+  // records back instead of rejecting the object as having no viewpoint.
+  ImageRecord a{"a", "a.jpg", 400, 300, 3, false, {}};
+  a.objects.push_back(Obj("car", {10, 10, 100, 80}));
+  a.objects.push_back(Obj("person", {150, 20, 200, 200}));
+  a.objects.push_back(Obj("car", {210, 100, 390, 290}));
+  a.objects[0].viewpoint = ViewParams{30, 10, 3, 50, 0, 0, 0};
+  ImageRecord b{"b", "b.jpg", 400, 300, 3, false, {Obj("car", {5, 5, 60, 60})}};
+  ImageRecord c{"c", "c.jpg", 400, 300, 3, false, {Obj("chair", {5, 5, 60, 60})}};
+  fs::remove_all(p3d_);
+  WritePascal3dRecords(p3d_, {a, b, c}, {"car", "chair"});
+  const Pascal3dRecord rec = ReadPascal3dRecord(p3d_ / "Annotations" / "car_pascal" / "a.mat");
+  ASSERT_EQ(rec.objects.size(), 3u);
+  ASSERT_TRUE(rec.objects[2].viewpoint.has_value());
+  EXPECT_EQ(rec.objects[2].viewpoint->distance, 0);
+  EXPECT_FALSE(rec.objects[1].viewpoint.has_value());  // the person: not the folder's class
+  DatasetLoadReport rep;
+  DatasetLoadOptions o;
+  o.warn_unmatched = false;
+  const VocDataset ds = LoadDataset(Spec(), "train", o, &rep);
+  ASSERT_EQ(ds.images.size(), 3u);
+  ASSERT_TRUE(ds.images[0].objects[0].viewpoint.has_value());
+  EXPECT_NEAR(ds.images[0].objects[0].viewpoint->azimuth, 30, 1e-9);
+  EXPECT_FALSE(ds.images[0].objects[2].viewpoint.has_value());
+  EXPECT_FALSE(ds.images[1].objects[0].viewpoint.has_value());
+  EXPECT_EQ(rep.matched, 4);  // three cars and the chair
+  EXPECT_EQ(rep.viewpoints, 1);
+  EXPECT_EQ(rep.not_annotated, 3);
+  EXPECT_TRUE(rep.unmatched.empty());
+}
+
 // --- viewbench-multi's records (scipy.io.savemat, not matio) ---------------------------------
 
 const fs::path kMulti = fs::path(VIEWAUG_SHARED_DIR) / "benchmarks" / "viewbench-multi";
