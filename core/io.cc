@@ -170,7 +170,9 @@ cv::Mat ReadImage(const fs::path& path, bool color) {
   // Guard against headers that claim huge sizes before OpenCV allocates for them.
   cv::Mat img;
   try {
-    img = cv::imdecode(buf, color ? cv::IMREAD_COLOR : cv::IMREAD_GRAYSCALE);
+    // The pixels as stored, whatever an EXIF Orientation tag says: annotations (VOC boxes and
+    // <size>) refer to them, as the VOC devkit reads images (OpenCV would rotate).
+    img = cv::imdecode(buf, (color ? cv::IMREAD_COLOR : cv::IMREAD_GRAYSCALE) | cv::IMREAD_IGNORE_ORIENTATION);
   } catch (const cv::Exception& e) {
     throw InputError(Str(path.string(), ": cannot decode image (", e.err, ")"));
   }

@@ -51,7 +51,9 @@ constexpr int64_t kMaxImagePixels = 100'000'000;
 // int, so a larger file is rejected (before it is read) rather than truncated by a cast.
 constexpr int64_t kMaxImageFileBytes = 2147483647;
 
-// Reads an 8-bit image (BGR for color = true, else gray). Throws InputError naming the file:
+// Reads an 8-bit image (BGR for color = true, else gray), its pixels as stored (an EXIF
+// Orientation tag is ignored, as by the VOC devkit: annotations refer to the stored pixels).
+// Throws InputError naming the file:
 // missing, not an image / corrupt, or too large (pixels or bytes). Ensures a non-empty Mat.
 cv::Mat ReadImage(const fs::path& path, bool color = true);
 

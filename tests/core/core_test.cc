@@ -15,6 +15,7 @@
 
 #include <opencv2/core/utility.hpp>
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "core/error.h"
 #include "core/io.h"
@@ -316,6 +317,37 @@ TEST_F(IoTest, ImageErrors) {
     EXPECT_EQ(t.cols, 30);
   } catch (const InputError& e) {
     EXPECT_NE(std::string(e.what()).find("trunc.jpg"), std::string::npos);
+  }
+}
+
+TEST_F(IoTest, ImagesAreReadAsStoredWhateverTheirExifOrientation) {
+  // A JPEG whose EXIF Orientation says "rotate 90 degrees clockwise to display" (6), as phone
+  // photos carry: annotations (VOC boxes, <size>) refer to the stored pixels, as the VOC devkit
+  // (MATLAB's imread) reads them, so ReadImage must not rotate it (OpenCV's default does).
+  cv::Mat img(20, 40, CV_8UC3, cv::Scalar(0, 0, 0));
+  img(cv::Rect(0, 0, 10, 20)).setTo(cv::Scalar(255, 255, 255));  // a white left quarter
+  std::vector<uchar> jpg;
+  ASSERT_TRUE(cv::imencode(".jpg", img, jpg, {cv::IMWRITE_JPEG_QUALITY, 95}));
+  // APP1 "Exif": a little-endian TIFF header and one IFD entry, Orientation (0x0112) SHORT 6.
+  const std::vector<uchar> app1 = {0xFF, 0xE1, 0x00, 0x22, 'E', 'x', 'i', 'f', 0, 0,     //
+                                   'I', 'I', 0x2A, 0x00, 0x08, 0x00, 0x00, 0x00,  // TIFF header
+                                   0x01, 0x00,                                    // one entry
+                                   0x12, 0x01, 0x03, 0x00, 0x01, 0x00, 0x00, 0x00, 0x06, 0x00, 0x00, 0x00,
+                                   0x00, 0x00, 0x00, 0x00};                      // no next IFD
+  std::vector<uchar> tagged(jpg.begin(), jpg.begin() + 2);  // SOI
+  tagged.insert(tagged.end(), app1.begin(), app1.end());
+  tagged.insert(tagged.end(), jpg.begin() + 2, jpg.end());
+  WriteFileAtomic(dir_ / "exif6.jpg", std::string(tagged.begin(), tagged.end()));
+  // The tag is seen by OpenCV (else this test would not test anything).
+  ASSERT_EQ(cv::imdecode(tagged, cv::IMREAD_COLOR).cols, 20);
+  for (bool colour : {true, false}) {
+    const cv::Mat back = ReadImage(dir_ / "exif6.jpg", colour);
+    EXPECT_EQ(back.cols, 40);
+    EXPECT_EQ(back.rows, 20);
+    cv::Mat grey = back;
+    if (colour) cv::cvtColor(back, grey, cv::COLOR_BGR2GRAY);
+    EXPECT_GT(grey.at<uint8_t>(10, 2), 200);  // the white quarter still on the left
+    EXPECT_LT(grey.at<uint8_t>(10, 37), 50);
   }
 }
 
