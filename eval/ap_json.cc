@@ -48,6 +48,7 @@ nlohmann::json ViewpointFilterToJson(const ViewpointFilter& f) {
   j["elevation_min"] = Num(f.elevation_min);
   j["elevation_max"] = Num(f.elevation_max);
   j["azimuth_bins"] = f.azimuth_bins;
+  j["rule"] = SubsetRuleName(f.rule);
   if (f.azimuth_bins > 0) {
     j["azimuth_bin"] = f.azimuth_bin;
     j["azimuth_center"] = AzimuthBinCenter(f.azimuth_bin, f.azimuth_bins);
@@ -63,6 +64,7 @@ nlohmann::json SubsetApToJson(const SubsetAp& s, bool curves) {
   j["negative_images_kept"] = s.stats.negative_images_kept;
   j["images_dropped"] = s.stats.images_dropped;
   j["objects_without_viewpoint"] = s.stats.objects_without_viewpoint;
+  j["objects_ignored"] = s.stats.objects_ignored;
   j["result"] = ApResultToJson(s.result, curves);
   return j;
 }

@@ -16,12 +16,12 @@ namespace viewaug::eval {
 // NaN values (AP without positives, 0/0 precisions) become JSON null.
 nlohmann::json ApResultToJson(const ApResult& result, bool curves = true);
 
-// {"elevation_min", "elevation_max" (null when unbounded), "azimuth_bins", "azimuth_bin",
-//  "azimuth_center" (with bins)}.
+// {"elevation_min", "elevation_max" (null when unbounded), "azimuth_bins", "rule" ("images" |
+//  "objects"), "azimuth_bin", "azimuth_center" (with bins)}.
 nlohmann::json ViewpointFilterToJson(const ViewpointFilter& filter);
 
 // {"filter", "images_in", "positive_images_kept", "negative_images_kept", "images_dropped",
-//  "objects_without_viewpoint", "result": ApResultToJson(result, curves)}.
+//  "objects_without_viewpoint", "objects_ignored", "result": ApResultToJson(result, curves)}.
 nlohmann::json SubsetApToJson(const SubsetAp& subset, bool curves = true);
 
 }  // namespace viewaug::eval

@@ -6,6 +6,15 @@
 
 namespace viewaug::eval {
 
+const char* SubsetRuleName(SubsetRule r) { return r == SubsetRule::kObjects ? "objects" : "images"; }
+
+bool ParseSubsetRule(const std::string& name, SubsetRule* r) {
+  if (name == "images") *r = SubsetRule::kImages;
+  else if (name == "objects") *r = SubsetRule::kObjects;
+  else return false;
+  return true;
+}
+
 bool ViewpointFilter::Check(std::string* why) const {
   auto fail = [&](const std::string& m) {
     if (why) *why = m;
@@ -53,6 +62,27 @@ std::vector<ImageRecord> ViewpointSubset(const std::vector<ImageRecord>& images,
   SubsetStats s;
   s.images_in = static_cast<int>(images.size());
   std::vector<ImageRecord> kept;
+  if (filter.rule == SubsetRule::kObjects) {
+    for (ImageRecord im : images) {
+      bool in_subset = false;
+      for (Object& o : im.objects) {
+        if (o.name != cls) continue;
+        if (!o.viewpoint) ++s.objects_without_viewpoint;
+        if (o.viewpoint && filter.Accepts(*o.viewpoint)) {
+          in_subset = true;
+        } else if (!o.difficult) {
+          o.difficult = true;
+          ++s.objects_ignored;
+        }
+      }
+      // An image whose objects of the class all lie outside the subset is kept too, as a
+      // negative: detections on those objects are ignored, its other detections are false positives.
+      ++(in_subset ? s.positive_images_kept : s.negative_images_kept);
+      kept.push_back(std::move(im));
+    }
+    if (stats) *stats = s;
+    return kept;
+  }
   for (const ImageRecord& im : images) {
     bool has_class = false, all_pass = true;
     for (const Object& o : im.objects) {

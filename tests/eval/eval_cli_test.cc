@@ -133,6 +133,17 @@ TEST_F(EvalCli, ElevationSubsetAzimuthBinsAndPlot) {
   const cv::Mat img = cv::imread(png.string());
   EXPECT_EQ(img.cols, 800);
   EXPECT_EQ(img.rows, 600);
+  // The objects rule keeps b, its car B1 (elevation 10) ignored: its detection (.85) is no FP,
+  // so the ranking and AP stay the image rule's.
+  ASSERT_EQ(Run({"--elevation-min", "30", "--subset-rule", "objects", "--json"}, &out), 0);
+  const nlohmann::json k = nlohmann::json::parse(out);
+  EXPECT_DOUBLE_EQ(k["ap"].get<double>(), 5.2 / 11.0);
+  EXPECT_EQ(k["n_positives"], 3);
+  EXPECT_EQ(k["subset"]["images_dropped"], 0);
+  EXPECT_EQ(k["subset"]["objects_ignored"], 1);
+  EXPECT_EQ(k["subset"]["filter"]["rule"], "objects");
+  EXPECT_EQ(k["outcome"][2], "difficult");  // b's .85 on B1
+  EXPECT_EQ(Run({"--elevation-min", "30", "--subset-rule", "object"}, &out), 1);
   ASSERT_EQ(Run({"--elevation-max", "30"}, &out), 0);
   // b only (+ d): TP on B1 after the FP on d; the difficult box is ignored: AP 0.5.
   EXPECT_EQ(out.rfind("AP 0.500000", 0), 0u) << out;

@@ -135,6 +135,66 @@ TEST(EvaluateSubset, DetectionsOfDroppedImagesAreSkipped) {
   EXPECT_DOUBLE_EQ(all.result.ap, (6.0 + 5.0 * 2.0 / 3.0) / 11.0);
 }
 
+TEST(EvaluateSubset, ObjectsRuleIgnoresTheObjectsOutsideTheSubsetAndKeepsTheirImages) {
+  // "mixed" holds a car seen from above (A, elevation 40) and one from the side (B, 10), as
+  // photos of several objects do; the image rule loses A with its image.
+  Object car_no_view;
+  car_no_view.name = "car";
+  car_no_view.box = Box{50, 50, 60, 60};
+  const std::vector<ImageRecord> images = {
+      Image("high", {Car(10, 40)}),
+      Image("mixed", {Car(10, 40), Car(200, 10, Box{20, 20, 30, 30})}),
+      Image("low", {Car(10, 10)}),
+      Image("neg", {}),
+      Image("no_view", {car_no_view}),
+  };
+  const std::vector<Detection> dets = {
+      {"mixed", 0.95, Box{20, 20, 30, 30}},  // on B: outside the subset, ignored
+      {"mixed", 0.9, Box{1, 1, 10, 10}},     // on A: TP
+      {"neg", 0.8, Box{1, 1, 10, 10}},       // FP
+      {"low", 0.75, Box{1, 1, 10, 10}},      // on the low car: ignored
+      {"high", 0.7, Box{1, 1, 10, 10}},      // TP
+      {"no_view", 0.65, Box{50, 50, 60, 60}},  // on a car without a viewpoint: ignored
+      {"low", 0.6, Box{40, 40, 45, 45}},     // on nothing: FP
+  };
+  ViewpointFilter rare;
+  rare.elevation_min = 30;
+  rare.rule = SubsetRule::kObjects;
+  SubsetStats st;
+  const std::vector<ImageRecord> kept = ViewpointSubset(images, "car", rare, &st);
+  EXPECT_EQ(Ids(kept), Ids(images));
+  EXPECT_FALSE(kept[1].objects[0].difficult);
+  EXPECT_TRUE(kept[1].objects[1].difficult);
+  EXPECT_EQ(st.positive_images_kept, 2);  // high, mixed
+  EXPECT_EQ(st.negative_images_kept, 3);  // low, neg, no_view: nothing in the subset
+  EXPECT_EQ(st.images_dropped, 0);
+  EXPECT_EQ(st.objects_ignored, 3);
+  EXPECT_EQ(st.objects_without_viewpoint, 1);
+  const SubsetAp s = EvaluateSubset(images, "car", dets, rare);
+  EXPECT_EQ(s.result.n_positives, 2);
+  // Ranked, ignored ones left out: TP (mixed A), FP (neg), TP (high), FP (low):
+  // precision 1, 1/2, 2/3, 1/2 at recall 1/2, 1/2, 1, 1 -> 11-point (6 * 1 + 5 * 2/3) / 11.
+  EXPECT_DOUBLE_EQ(s.result.ap, (6.0 + 5.0 * 2.0 / 3.0) / 11.0);
+  // The image rule on the same: only "high" and the negatives (neg); mixed, low and no_view
+  // dropped with their detections: TP (high) after FP (neg) -> 0.5.
+  rare.rule = SubsetRule::kImages;
+  const SubsetAp by_image = EvaluateSubset(images, "car", dets, rare);
+  EXPECT_EQ(by_image.result.n_positives, 1);
+  EXPECT_EQ(by_image.stats.images_dropped, 3);
+  EXPECT_DOUBLE_EQ(by_image.result.ap, 0.5);
+  // Per azimuth bin with the objects rule, "mixed"'s B counts in its own bin (rear, 200).
+  ViewpointFilter any;
+  any.rule = SubsetRule::kObjects;
+  const std::vector<SubsetAp> bins = PerAzimuthBinAp(images, "car", dets, 4, any);
+  EXPECT_EQ(bins[2].result.n_positives, 1);
+  EXPECT_EQ(bins[0].result.n_positives, 3);  // high, mixed's A, low
+  SubsetRule r = SubsetRule::kImages;
+  EXPECT_TRUE(ParseSubsetRule("objects", &r));
+  EXPECT_EQ(r, SubsetRule::kObjects);
+  EXPECT_FALSE(ParseSubsetRule("image", &r));
+  EXPECT_STREQ(SubsetRuleName(SubsetRule::kImages), "images");
+}
+
 TEST(PerAzimuthBinAp, OneResultPerBin) {
   const std::vector<ImageRecord> images = {
       Image("front", {Car(5, 10)}),

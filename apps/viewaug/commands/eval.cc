@@ -1,5 +1,6 @@
 // viewaug eval --voc ROOT --set NAME --class CLS --dets DETS [--metric voc07|voc10]
-//   [--normalized N] [--elevation-min E] [--elevation-max E] [--azimuth-bins K] [--json]
+//   [--normalized N] [--elevation-min E] [--elevation-max E] [--subset-rule images|objects]
+//   [--azimuth-bins K] [--json]
 //   [--plot PNG]
 // The VOC AP of one class's comp3 detections on an image set (eval/ap.h), optionally on a
 // viewpoint subset (eval/subsets.h) and per azimuth bin. Text on stdout by default; with
@@ -42,7 +43,8 @@ std::string SubsetName(const eval::ViewpointFilter& f) {
     s += Str(s.empty() ? "" : ", ", "azimuth bin ", f.azimuth_bin, "/", f.azimuth_bins, " (",
              eval::AzimuthBinCenter(f.azimuth_bin, f.azimuth_bins), " +- ",
              180.0 / f.azimuth_bins, " deg)");
-  return s.empty() ? "all images" : s;
+  if (s.empty()) return "all images";
+  return f.rule == eval::SubsetRule::kObjects ? s + " (objects rule)" : s;
 }
 
 }  // namespace
@@ -50,10 +52,12 @@ std::string SubsetName(const eval::ViewpointFilter& f) {
 int RunEval(const Args& args) {
   CLI::App app("VOC average precision of one class's detections (comp3 file: image_id score x1 "
                "y1 x2 y2, 1-based) on a VOC image set, as the devkit's VOCevaldet; optionally "
-               "on a viewpoint subset (images whose objects of the class all pass the "
-               "elevation/azimuth filter, plus every image without the class).",
+               "on a viewpoint subset: the images whose objects of the class all pass the "
+               "elevation/azimuth filter, plus every image without the class (--subset-rule "
+               "images, the paper's), or every image with the objects outside the subset "
+               "ignored as difficult ones are (--subset-rule objects, Hoiem et al.'s).",
                "viewaug eval");
-  std::string root, pascal3d, set, cls, dets_path, metric_name = "voc07", plot_path;
+  std::string root, pascal3d, set, cls, dets_path, metric_name = "voc07", plot_path, rule_name = "images";
   double normalized = 0.0, min_overlap = 0.5;
   std::optional<double> elevation_min, elevation_max;
   int azimuth_bins = 0;
@@ -74,10 +78,13 @@ int RunEval(const Args& args) {
       ->check(CLI::NonNegativeNumber);
   app.add_option("--min-overlap", min_overlap, "Overlap (VOC IoU) a match needs")
       ->capture_default_str();
-  app.add_option("--elevation-min", elevation_min,
-                 "Subset: keep positive images whose objects all have elevation >= E (degrees)");
-  app.add_option("--elevation-max", elevation_max,
-                 "Subset: keep positive images whose objects all have elevation < E (degrees)");
+  app.add_option("--elevation-min", elevation_min, "Subset: objects with elevation >= E (degrees)");
+  app.add_option("--elevation-max", elevation_max, "Subset: objects with elevation < E (degrees)");
+  app.add_option("--subset-rule", rule_name,
+                 "What an object outside the subset (or the azimuth bin) takes out: 'images' drops "
+                 "its image (the paper's rule; on photos of several objects an image with objects "
+                 "on both sides is lost), 'objects' ignores just that object (Hoiem et al.'s)")
+      ->capture_default_str();
   app.add_option("--azimuth-bins", azimuth_bins,
                  "Also report AP per azimuth bin: K bins centred on 0, 360/K, ... (0 = off)")
       ->check(CLI::NonNegativeNumber);
@@ -103,6 +110,8 @@ int RunEval(const Args& args) {
     eval::ViewpointFilter filter;
     if (elevation_min) filter.elevation_min = *elevation_min;
     if (elevation_max) filter.elevation_max = *elevation_max;
+    if (!eval::ParseSubsetRule(rule_name, &filter.rule))
+      throw InputError(Str("--subset-rule: '", rule_name, "' is not images or objects"));
     if (!filter.Check(&why)) throw InputError(Str("--elevation-min/--elevation-max: ", why));
     const bool subset = elevation_min.has_value() || elevation_max.has_value();
 
@@ -172,7 +181,11 @@ int RunEval(const Args& args) {
     if (subset)
       std::cout << "subset: " << main.stats.positive_images_kept << " positive and "
                 << main.stats.negative_images_kept << " negative images kept, "
-                << main.stats.images_dropped << " dropped of " << main.stats.images_in << "\n";
+                << main.stats.images_dropped << " dropped of " << main.stats.images_in
+                << (filter.rule == eval::SubsetRule::kObjects
+                        ? Str("; ", main.stats.objects_ignored, " objects outside it ignored")
+                        : std::string())
+                << "\n";
     if (normalized > 0)
       std::cout << "AP_N " << ApText(r.ap_normalized) << "  (Hoiem et al. normalised, N = "
                 << normalized << ")\n";
