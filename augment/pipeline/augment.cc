@@ -527,6 +527,9 @@ AugmentPlan PlanAugmentation(const Manifest& m, const AugmentRunOptions& o) {
 void WriteEffectiveManifest(const Manifest& m, const fs::path& out) {
   json effective = ManifestToJson(m);
   effective["output"]["dir"] = ".";
+  // The thread count changes no byte of the output: left out, so that shards run with other
+  // counts (the manifest's "threads" or --threads) hold the same manifest.json and merge.
+  effective.erase("threads");
   const std::string text = effective.dump(2) + "\n";
   std::error_code ec;
   if (fs::exists(out / "manifest.json", ec) && ReadFile(out / "manifest.json") != text)
@@ -675,12 +678,15 @@ void WriteView(const RunState& run, const Work& w, const PreparedObject& p, cons
 }
 
 // An object that may not be a source (sources.*): excluded/<key>.json says why, and views an
-// earlier run made from it are removed.
+// earlier run made from it (and its skipped/ record) are removed.
 void ExcludeSource(RunState& run, const Work& w, const std::string& reason, const json& extra) {
   const Object& ob = w.record.objects[w.object];
   json e = {{"image", w.record.id}, {"object", w.object}, {"set", w.set}, {"class", ob.name}, {"reason", reason}};
   e.update(extra);
-  WriteFileAtomic(run.out / "excluded" / (ObjectKey(w.record.id, w.object) + ".json"), e.dump(2) + "\n");
+  const std::string key = ObjectKey(w.record.id, w.object);
+  WriteFileAtomic(run.out / "excluded" / (key + ".json"), e.dump(2) + "\n");
+  std::error_code ec;
+  fs::remove(run.out / "skipped" / (key + ".json"), ec);  // an earlier run's outcome
   RemoveViewsFrom(run.out, w.record.id, w.object, 0);
   ++run.excluded;
   run.progress->Add(run.m.views.count);
@@ -688,7 +694,9 @@ void ExcludeSource(RunState& run, const Work& w, const std::string& reason, cons
 
 // One object, every stage (align -> synthesize -> composite -> write per view). One object
 // never costs the run: whatever it throws (bad input, OpenCV, JSON, memory, a broken invariant)
-// is recorded in skipped/ with its stage, and the other items go on.
+// is recorded in skipped/ with its stage, its views are removed, and the other items go on.
+// Each outcome (views, excluded/, skipped/) removes the others' files: a run over an earlier
+// run's folder ends as a fresh one would.
 void AugmentObject(RunState& run, size_t index) {
   const Manifest& m = run.m;
   const Work& w = run.plan.work[index];
@@ -752,6 +760,16 @@ void AugmentObject(RunState& run, size_t index) {
     const json s = {{"image", w.record.id}, {"object", w.object}, {"set", w.set}, {"stage", stage},
                     {"error", kind}, {"reason", e.what()}};
     WriteFileAtomic(run.out / "skipped" / (key + ".json"), s.dump(2) + "\n");
+    // A skipped object contributes nothing, as in a fresh run: no views (this run's before the
+    // failure, an earlier run's), no exclusion record of an earlier run.
+    try {
+      std::error_code ec;
+      fs::remove(run.out / "excluded" / (key + ".json"), ec);
+      RemoveViewsFrom(run.out, w.record.id, w.object, 0);
+    } catch (const std::exception& e2) {
+      std::lock_guard<std::mutex> lock(run.mu);
+      run.problems.push_back(Str("skipped ", key, ": its views could not be removed: ", e2.what()));
+    }
     std::lock_guard<std::mutex> lock(run.mu);
     run.problems.push_back(Str("skipped ", key, ": ", e.what(), " [stage ", stage, ", ", kind, " error]"));
     run.progress->Add(m.views.count);

@@ -33,6 +33,19 @@ std::vector<std::string> SortedStems(const fs::path& dir, const std::string& ext
   return out;
 }
 
+// Removes the regular files of `dir` (not recursing) whose name (by_stem: stem) is not in
+// `keep`: what an earlier run wrote there for images the output no longer holds.
+void PruneStale(const fs::path& dir, const std::set<std::string>& keep, bool by_stem) {
+  std::error_code ec;
+  if (!fs::is_directory(dir, ec)) return;
+  std::vector<fs::path> stale;
+  for (const auto& e : fs::directory_iterator(dir)) {
+    if (!e.is_regular_file(ec)) continue;
+    if (!keep.count(by_stem ? e.path().stem().string() : e.path().filename().string())) stale.push_back(e.path());
+  }
+  for (const auto& f : stale) fs::remove(f, ec);
+}
+
 }  // namespace
 
 void FinalizeAugmentation(const Manifest& m, const fs::path& out) {
@@ -93,6 +106,35 @@ void FinalizeAugmentation(const Manifest& m, const fs::path& out) {
     WriteVocDataset(out, ref.set + "+" + m.output.synth_set, merged, classes);
   }
   std::sort(all.begin(), all.end(), [](const ImageRecord& a, const ImageRecord& b) { return a.id < b.id; });
+  // A requested format's folder holds this output's images only: an earlier run's files of
+  // views removed since (a skipped or excluded object, a smaller views.count) go.
+  std::set<std::string> all_ids, all_files;
+  for (const auto& r : all) all_ids.insert(r.id), all_files.insert(r.filename);
+  for (const auto& f : m.output.formats) {
+    if (f == "yolo") {
+      PruneStale(out / "yolo" / "labels", all_ids, true);
+      PruneStale(out / "yolo" / "images", all_files, false);
+    }
+    if (f == "pascal3d") {
+      std::error_code ec;
+      const fs::path ann = out / "PASCAL3D" / "Annotations";
+      if (fs::is_directory(ann, ec))
+        for (const auto& e : fs::directory_iterator(ann)) {
+          const std::string folder = e.path().filename().string();
+          const std::string suffix = "_pascal";
+          if (!e.is_directory(ec) || folder.size() <= suffix.size() ||
+              folder.compare(folder.size() - suffix.size(), suffix.size(), suffix) != 0)
+            continue;
+          const std::string cls = folder.substr(0, folder.size() - suffix.size());
+          std::set<std::string> keep;
+          if (std::find(classes.begin(), classes.end(), cls) != classes.end())
+            for (const auto& r : all)
+              if (std::any_of(r.objects.begin(), r.objects.end(), [&](const Object& o) { return o.name == cls; }))
+                keep.insert(r.id);
+          PruneStale(e.path(), keep, true);
+        }
+    }
+  }
   for (const auto& f : m.output.formats) {
     if (f == "coco") {
       CocoOptions co;

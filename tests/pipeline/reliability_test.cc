@@ -130,6 +130,58 @@ TEST_F(ReliabilityTest, ThrowingObjectsDoNotCostTheOthers) {
   EXPECT_EQ(std::distance(fs::directory_iterator(root_ / "strict" / "provenance"), fs::directory_iterator()), 26);
 }
 
+TEST_F(ReliabilityTest, ARunOverAnEarlierRunsFolderEndsAsAFreshRun) {
+  // The same folder run clean, then with three objects failing, then clean again: after each run
+  // it holds exactly what a fresh run with that aligner makes (a skipped object keeps no view of
+  // the earlier run, a mended one no skipped/ record), in every format.
+  json mj = json::parse(ReadFile(root_ / "m.json"));
+  mj["output"]["formats"] = {"voc", "coco", "yolo", "pascal3d"};
+  WriteFileAtomic(root_ / "m.json", mj.dump(2));
+  MeshCache cache;
+  ASSERT_EQ(Run("again", Counting(&cache)).skipped, 0);
+  std::vector<std::string> ids;
+  for (const auto& e : fs::directory_iterator(root_ / "again" / "align")) ids.push_back(e.path().stem().string());
+  std::sort(ids.begin(), ids.end());
+  ASSERT_EQ(ids.size(), 16u);
+  const std::set<std::string> failing = {ids[1], ids[6], ids[12]};
+  Aligner inner = AnnotationAligner(&cache);
+  Aligner throwing = [&](const AlignRequest& r) -> ObjectAlignment {
+    if (failing.count(Str(r.record.id, "_", r.object_index))) throw InputError("planted failure");
+    return inner(r);
+  };
+  // The failure comes at the alignment: no cached alignment may hide it.
+  for (const auto& key : failing) fs::remove(root_ / "again" / "align" / (key + ".json"));
+  EXPECT_EQ(Run("again", throwing).skipped, 3);
+  EXPECT_EQ(Run("fresh_broken", throwing).skipped, 3);
+  const auto broken = Snapshot(root_ / "fresh_broken");
+  EXPECT_EQ(testing_pipeline::SnapshotDiff(broken, Snapshot(root_ / "again")), "");
+  EXPECT_EQ(Run("again", Counting(&cache)).skipped, 0);
+  EXPECT_TRUE(fs::is_empty(root_ / "again" / "skipped"));
+  ASSERT_EQ(Run("fresh_clean", Counting(&cache)).skipped, 0);
+  EXPECT_EQ(testing_pipeline::SnapshotDiff(Snapshot(root_ / "fresh_clean"), Snapshot(root_ / "again")), "");
+}
+
+TEST_F(ReliabilityTest, TheThreadCountIsNotPartOfTheOutputsManifest) {
+  // Shards whose manifests differ only in "threads" hold the same manifest.json, so they merge.
+  json m = json::parse(ReadFile(root_ / "m.json"));
+  m["threads"] = 2;
+  WriteFileAtomic(root_ / "m.json", m.dump(2));
+  MeshCache cache;
+  ThreadScope scope(2);
+  AugmentRunOptions o;
+  o.quiet = true;
+  o.shard = 0;
+  o.num_shards = 2;
+  RunAugmentation(Load("s0"), o, AnnotationAligner(&cache));
+  m["threads"] = 1;
+  WriteFileAtomic(root_ / "m.json", m.dump(2));
+  o.shard = 1;
+  RunAugmentation(Load("s1"), o, AnnotationAligner(&cache));
+  EXPECT_EQ(ReadFile(root_ / "s0" / "manifest.json"), ReadFile(root_ / "s1" / "manifest.json"));
+  EXPECT_EQ(json::parse(ReadFile(root_ / "s0" / "manifest.json")).count("threads"), 0u);
+  EXPECT_NO_THROW(MergeShards({root_ / "s0", root_ / "s1"}, root_ / "merged"));
+}
+
 TEST_F(ReliabilityTest, CorruptCachedAlignmentIsRecomputed) {
   MeshCache cache;
   Run("c", Counting(&cache));
