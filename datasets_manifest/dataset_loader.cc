@@ -189,4 +189,13 @@ VocDataset LoadDataset(const DatasetSpec& d, const std::string& set, const Datas
   return ds;
 }
 
+void ClaimImageId(std::map<std::string, std::string>* owners, const std::string& id, const std::string& dataset,
+                  const std::string& what) {
+  const auto [it, fresh] = owners->emplace(id, dataset);
+  if (!fresh && it->second != dataset)
+    throw InputError(Str(what, ": image id '", id, "' is in dataset '", it->second, "' and in dataset '", dataset,
+                         "'; files and results are named by image id, so the datasets read together need distinct "
+                         "ids (rename one's images, or run them separately)"));
+}
+
 }  // namespace viewaug

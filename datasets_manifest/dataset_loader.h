@@ -17,6 +17,7 @@
 #pragma once
 
 #include <filesystem>
+#include <map>
 #include <string>
 #include <vector>
 
@@ -63,5 +64,14 @@ VocDataset LoadDataset(const DatasetSpec& d, const std::string& set,
 // The CAD model file of Pascal3D+ cad_index `index` of class `cls`:
 // PASCAL3D/CAD/<cls>/<NN>.off (01.off for index 1).
 fs::path Pascal3dCadPath(const fs::path& pascal3d_root, const std::string& cls, int index);
+
+// Image ids name files and images across the datasets one job reads together (the augment
+// output's JPEGImages/<id>.jpg and Annotations/<id>.xml, the experiment's test images), so two
+// datasets may not share one. Records dataset `dataset`'s image `id` in *owners (id -> dataset)
+// and throws InputError naming both datasets when another one holds it already; `what` says
+// which sets, e.g. "sets.augment". The same dataset may claim an id again (an image in two of
+// its sets).
+void ClaimImageId(std::map<std::string, std::string>* owners, const std::string& id, const std::string& dataset,
+                  const std::string& what);
 
 }  // namespace viewaug

@@ -428,10 +428,14 @@ std::vector<ExperimentResultRow> RunExperiment(const Manifest& m, const fs::path
   // Test sets and the union of their images (detected once per model).
   std::vector<VocDataset> tests;
   std::map<std::string, std::pair<fs::path, ImageRecord>> test_images;
+  std::map<std::string, std::string> test_owner;  // image id -> dataset (ClaimImageId)
   for (const auto& t : m.evaluation.test_sets) {
     const SetRef ref = m.ParseSetRef(t);
     tests.push_back(LoadDataset(m.Dataset(ref.dataset), ref.set, DatasetLoadOptionsFor(m)));
-    for (const auto& r : tests.back().images) test_images.emplace(r.id, std::make_pair(tests.back().ImagePath(r), r));
+    for (const auto& r : tests.back().images) {
+      ClaimImageId(&test_owner, r.id, ref.dataset, "evaluation.test_sets");
+      test_images.emplace(r.id, std::make_pair(tests.back().ImagePath(r), r));
+    }
   }
   std::vector<std::pair<fs::path, std::string>> test_list;
   for (const auto& [id, pr] : test_images) test_list.push_back({pr.first, id});

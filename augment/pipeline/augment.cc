@@ -485,6 +485,7 @@ struct AugmentPlan {
 AugmentPlan PlanAugmentation(const Manifest& m, const AugmentRunOptions& o) {
   AugmentPlan plan;
   std::set<std::string> seen;
+  std::map<std::string, std::string> id_owner;  // image id -> dataset (ClaimImageId)
   std::vector<ViewParams> source_views;
   for (const auto& ref : m.augment_sets) {
     const DatasetSpec& d = m.Dataset(ref.dataset);
@@ -495,6 +496,7 @@ AugmentPlan PlanAugmentation(const Manifest& m, const AugmentRunOptions& o) {
       throw InputError(Str((root / "ImageSets" / "Main" / (ref.set + ".txt")).string(), ": image set '", ref.set,
                            "' of dataset '", d.name, "' is empty: nothing to augment"));
     for (auto& rec : ds.images) {
+      ClaimImageId(&id_owner, rec.id, d.name, "sets.augment");
       for (int k = 0; k < static_cast<int>(rec.objects.size()); ++k) {
         const Object& obj = rec.objects[k];
         const ClassSpec* cls = FindClass(m, obj.name);

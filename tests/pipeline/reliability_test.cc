@@ -17,6 +17,7 @@
 #include "core/io.h"
 #include "core/log.h"
 #include "core/parallel.h"
+#include "datasets_manifest/dataset_loader.h"
 #include "tests/pipeline/pipeline_helpers.h"
 
 namespace viewaug {
@@ -180,6 +181,32 @@ TEST_F(ReliabilityTest, TheThreadCountIsNotPartOfTheOutputsManifest) {
   EXPECT_EQ(ReadFile(root_ / "s0" / "manifest.json"), ReadFile(root_ / "s1" / "manifest.json"));
   EXPECT_EQ(json::parse(ReadFile(root_ / "s0" / "manifest.json")).count("threads"), 0u);
   EXPECT_NO_THROW(MergeShards({root_ / "s0", root_ / "s1"}, root_ / "merged"));
+}
+
+TEST_F(ReliabilityTest, TwoDatasetsWithTheSameImageIdsAreRejected) {
+  // Two datasets whose images share ids (both generated, 000000 ...): the output would hold one
+  // image's JPEG with the other's annotation. Refused at the plan, naming both datasets.
+  json m = json::parse(ReadFile(root_ / "m.json"));
+  json other = m["datasets"][0];
+  other["name"] = "tiny2";
+  other["root"] = (root_ / "bench2").string();
+  m["datasets"].push_back(other);
+  m["sets"]["augment"] = {"tiny:train_side", "tiny2:train_side"};
+  WriteFileAtomic(root_ / "m.json", m.dump(2));
+  MeshCache cache;
+  try {
+    Run("two", AnnotationAligner(&cache));
+    ADD_FAILURE() << "two datasets with the same ids were augmented together";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("sets.augment: image id '000000' is in dataset 'tiny' and in dataset 'tiny2'"),
+              std::string::npos)
+        << e.what();
+  }
+  // The same dataset may claim an id again (an image in two of its sets is planned once).
+  std::map<std::string, std::string> owners;
+  ClaimImageId(&owners, "x", "a", "t");
+  EXPECT_NO_THROW(ClaimImageId(&owners, "x", "a", "t"));
+  EXPECT_THROW(ClaimImageId(&owners, "x", "b", "t"), InputError);
 }
 
 TEST_F(ReliabilityTest, CorruptCachedAlignmentIsRecomputed) {

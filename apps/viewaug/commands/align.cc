@@ -92,11 +92,13 @@ int RunAlign(const Args& args) {
     // that the vote here is the augment job's (with every set and no --limit).
     std::vector<char> may_vote;
     std::set<std::string> seen;
+    std::map<std::string, std::string> id_owner;  // image id -> dataset (ClaimImageId)
     for (const auto& ref : sets) {
       const DatasetSpec& spec = m.Dataset(ref.dataset);
       datasets.push_back(std::make_unique<VocDataset>(LoadDataset(spec, ref.set, DatasetLoadOptionsFor(m))));
       const VocDataset& ds = *datasets.back();
       int count = 0;
+      for (const auto& r : ds.images) ClaimImageId(&id_owner, r.id, spec.name, "the sets aligned");
       for (int i = 0; i < static_cast<int>(ds.images.size()); ++i) {
         for (int k = 0; k < static_cast<int>(ds.images[i].objects.size()); ++k) {
           const auto& o = ds.images[i].objects[k];
