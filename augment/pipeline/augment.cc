@@ -253,7 +253,9 @@ std::string PoseKey(const ObjectAlignment& a) {
 std::string ViewsKey(const Manifest& m, const RunKeys& keys, const std::string& alignment_key,
                      const std::string& masks_key) {
   const json& mj = keys.manifest;
-  return HexKey({{"alignment", alignment_key}, {"masks", masks_key}, {"render", mj.at("render")},
+  // "annotation": what WriteView writes beyond these inputs, raised when that changes (2: the
+  // synthesized object's difficult flag), so a folder's older views are made again.
+  return HexKey({{"annotation", 2}, {"alignment", alignment_key}, {"masks", masks_key}, {"render", mj.at("render")},
                  {"synthesis", mj.at("synthesis")}, {"views", mj.at("views")}, {"composite", mj.at("composite")},
                  {"sources", mj.at("sources")}, {"negatives", mj.at("sets").value("negatives", json::array())},
                  {"seed", m.seed}});
@@ -658,6 +660,9 @@ void WriteView(const RunState& run, const Work& w, const PreparedObject& p, cons
   obj.pose = PoseFromAzimuth(tv.azimuth);
   obj.truncated = rb.x == 0 || rb.y == 0 || rb.x + rb.width == cv.image.cols || rb.y + rb.height == cv.image.rows;
   obj.box = TightBox(s.result.mask);
+  // The VOC rule the other instances follow (composite.difficult_min_height): an object drawn
+  // lower than that is difficult, neither a positive to train on nor a miss.
+  obj.difficult = obj.box.Height() < m.composite.difficult_min_height;
   obj.viewpoint = tv;
   obj.shape = ShapeRef{a.shape, a.transforms.scale};
   rec.objects.push_back(obj);

@@ -57,7 +57,7 @@ struct CompositeOptions : Checkable<CompositeOptions> {
   // pixels than drop_below_px remain (VOC annotators do not see such objects).
   double occluded_below = 0.85;   // visible share below this: <occluded>1
   double difficult_below = 0.30;  // visible share below this: <difficult>1
-  int difficult_min_height = 24;  // visible box lower than this (px): <difficult>1
+  int difficult_min_height = 24;  // visible box lower than this (px): <difficult>1 (the synthesized object's too)
   int drop_below_px = 150;        // fewer visible pixels: the instance is dropped
   std::vector<OptionError> Errors() const;
 };

@@ -18,6 +18,7 @@
 #include "core/log.h"
 #include "core/parallel.h"
 #include "datasets_manifest/dataset_loader.h"
+#include "datasets_manifest/voc.h"
 #include "tests/pipeline/pipeline_helpers.h"
 
 namespace viewaug {
@@ -26,6 +27,13 @@ namespace {
 using nlohmann::json;
 using testing_pipeline::HaveData;
 using testing_pipeline::Snapshot;
+
+std::vector<std::string> SortedIds(const fs::path& dir) {
+  std::vector<std::string> ids;
+  for (const auto& e : fs::directory_iterator(dir)) ids.push_back(e.path().stem().string());
+  std::sort(ids.begin(), ids.end());
+  return ids;
+}
 
 class ReliabilityTest : public ::testing::Test {
  protected:
@@ -207,6 +215,28 @@ TEST_F(ReliabilityTest, TwoDatasetsWithTheSameImageIdsAreRejected) {
   ClaimImageId(&owners, "x", "a", "t");
   EXPECT_NO_THROW(ClaimImageId(&owners, "x", "a", "t"));
   EXPECT_THROW(ClaimImageId(&owners, "x", "b", "t"), InputError);
+}
+
+TEST_F(ReliabilityTest, ASynthesizedObjectLowerThanTheDifficultHeightIsDifficult) {
+  // composite.difficult_min_height applies to the synthesized object as to the photo's other
+  // instances: above every object's height all are difficult, at 0 none is.
+  MeshCache cache;
+  for (int height : {0, 100000}) {
+    json m = json::parse(ReadFile(root_ / "m.json"));
+    m["composite"]["difficult_min_height"] = height;
+    m["output"]["formats"] = {"voc"};
+    WriteFileAtomic(root_ / "m.json", m.dump(2));
+    const std::string out = Str("h", height);
+    ASSERT_EQ(Run(out, AnnotationAligner(&cache)).skipped, 0);
+    int views = 0;
+    for (const auto& id : SortedIds(root_ / out / "provenance")) {
+      const ImageRecord r = ReadVocAnnotation(root_ / out / "Annotations" / (id + ".xml"));
+      ASSERT_FALSE(r.objects.empty());
+      EXPECT_EQ(r.objects[0].difficult, height > 0) << id << " box height " << r.objects[0].box.Height();
+      ++views;
+    }
+    EXPECT_EQ(views, 32);
+  }
 }
 
 TEST_F(ReliabilityTest, CorruptCachedAlignmentIsRecomputed) {
