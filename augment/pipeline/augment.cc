@@ -931,6 +931,10 @@ AugmentSummary RunAugmentation(const Manifest& m, const AugmentRunOptions& o, Al
       WriteFileAtomic(out / kAlignOnlyMarker, "this folder holds only alignments (viewaug augment --align-only)\n");
     else
       fs::remove(out / kAlignOnlyMarker, ec);
+    if (o.num_shards > 1)
+      WriteFileAtomic(out / kShardFile, json({{"shard", o.shard}, {"num_shards", o.num_shards}}).dump() + "\n");
+    else
+      fs::remove(out / kShardFile, ec);
   }
   MeshCache cache;
   if (!aligner)

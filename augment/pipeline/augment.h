@@ -148,8 +148,14 @@ AugmentSummary RunAugmentation(const Manifest& manifest, const AugmentRunOptions
 void FinalizeAugmentation(const Manifest& manifest, const std::filesystem::path& out_dir);
 
 // Joins shard outputs into `out_dir` (copies the items, then FinalizeAugmentation). Every shard
-// must come from the same manifest. Throws InputError naming the folder otherwise.
+// must come from the same manifest, and together they must be shards 0 .. N-1 of one N, each
+// once (kShardFile; a folder without it counts as shard 0 of 1, a whole run); `out_dir` may not
+// be one of them. Throws InputError naming the folder otherwise.
 void MergeShards(const std::vector<std::filesystem::path>& shard_dirs, const std::filesystem::path& out_dir);
+
+// The file a sharded run (num_shards > 1) leaves in its output folder: {"shard": K,
+// "num_shards": N}, which MergeShards checks (an unsharded run removes it).
+inline constexpr const char* kShardFile = "shard.json";
 
 // The file an --align-only run leaves in its output folder (MergeShards refuses such a folder;
 // a full run removes it).

@@ -215,6 +215,41 @@ void FinalizeAugmentation(const Manifest& m, const fs::path& out) {
 
 void MergeShards(const std::vector<fs::path>& shards, const fs::path& out) {
   if (shards.empty()) throw InputError("merge: no shard folders given");
+  // Shards 0 .. N-1 of one N, each once, none the output folder.
+  {
+    std::error_code ec;
+    const fs::path out_c = fs::weakly_canonical(out, ec);
+    int n = -1;
+    std::map<int, fs::path> seen;
+    for (const auto& s : shards) {
+      if (!fs::is_directory(s, ec) || !fs::exists(s / "manifest.json", ec))
+        throw InputError(Str(s.string(), ": not an augment output folder (no manifest.json)"));
+      if (fs::weakly_canonical(s, ec) == out_c)
+        throw InputError(Str("merge: the output folder ", out.string(), " is one of the shards"));
+      int k = 0, count = 1;
+      if (fs::exists(s / kShardFile, ec)) {
+        try {
+          const json j = json::parse(ReadFile(s / kShardFile));
+          k = j.at("shard").get<int>();
+          count = j.at("num_shards").get<int>();
+        } catch (const json::exception& e) {
+          throw InputError(Str((s / kShardFile).string(), ": unreadable (", e.what(), ")"));
+        }
+      }
+      if (n < 0) n = count;
+      if (count != n)
+        throw InputError(Str(s.string(), ": shard ", k, " of ", count, ", but ", shards[0].string(), " is of ", n,
+                             " shards"));
+      const auto [it, fresh] = seen.emplace(k, s);
+      if (!fresh)
+        throw InputError(Str(s.string(), ": shard ", k, " of ", n, " again (", it->second.string(), " is that shard)"));
+    }
+    std::string missing;
+    for (int k = 0; k < n; ++k)
+      if (!seen.count(k)) missing += Str(missing.empty() ? "" : ", ", k);
+    if (!missing.empty())
+      throw InputError(Str("merge: shard(s) ", missing, " of ", n, " missing: give every shard's folder"));
+  }
   std::string manifest_text;
   for (const auto& s : shards) {
     std::error_code ec;

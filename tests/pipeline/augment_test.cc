@@ -95,6 +95,21 @@ TEST_F(AugmentTest, SameBytesForAnyThreadCountAndSharding) {
   const auto c = Snapshot(root_ / "merged");
   EXPECT_EQ(a.size(), c.size());
   for (const auto& [name, bytes] : a) EXPECT_TRUE(c.count(name) && c.at(name) == bytes) << name;
+  // Not every shard, one twice, a whole run among shards, the output among the inputs: refused.
+  auto merge_error = [&](const std::vector<fs::path>& in, const fs::path& out) -> std::string {
+    try {
+      MergeShards(in, out);
+    } catch (const InputError& e) {
+      return e.what();
+    }
+    return "merged";
+  };
+  EXPECT_NE(merge_error({root_ / "s0"}, root_ / "m1").find("shard(s) 1 of 2 missing"), std::string::npos);
+  EXPECT_NE(merge_error({root_ / "s0", root_ / "s0"}, root_ / "m2").find("shard 0 of 2 again"), std::string::npos);
+  EXPECT_NE(merge_error({root_ / "s0", root_ / "t1"}, root_ / "m3").find("shard 0 of 1, but"), std::string::npos);
+  EXPECT_NE(merge_error({root_ / "s0", root_ / "s1"}, root_ / "s1").find("is one of the shards"), std::string::npos);
+  EXPECT_NE(merge_error({root_ / "s0", root_ / "nope"}, root_ / "m4").find("not an augment output folder"),
+            std::string::npos);
 }
 
 TEST_F(AugmentTest, ResumesAfterLostItems) {
@@ -118,7 +133,10 @@ TEST_F(AugmentTest, ResumesAfterLostItems) {
 
 TEST_F(AugmentTest, CliRejectsBadShard) {
   EXPECT_EQ(cli::RunAugment({(root_ / "m.json").string(), "--shard", "2/2", "-q"}), 2);
-  EXPECT_EQ(cli::RunAugment({(root_ / "nope.json").string(), "-q"}), 1);
+  // A manifest that is missing or invalid: exit 2, as `viewaug validate` gives for it.
+  EXPECT_EQ(cli::RunAugment({(root_ / "nope.json").string(), "-q"}), 2);
+  WriteFileAtomic(root_ / "bad.json", "{\"seed\": 1, \"bogus\": 2}");
+  EXPECT_EQ(cli::RunAugment({(root_ / "bad.json").string(), "-q"}), 2);
 }
 
 }  // namespace

@@ -1,10 +1,16 @@
 #include "apps/viewaug/commands/cli_util.h"
 
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
 #include <iostream>
+
+#include <opencv2/imgcodecs.hpp>
 
 #include "core/error.h"
 #include "core/log.h"
 #include "datasets_manifest/dataset_loader.h"
+#include "datasets_manifest/manifest.h"
 
 namespace viewaug::cli {
 
@@ -26,6 +32,11 @@ int RunApp(CLI::App& app, const Args& args, const std::function<int()>& body) {
   }
   try {
     return body();
+  } catch (const ManifestError& e) {
+    // An invalid manifest is invalid usage (exit 2), as `viewaug validate` says of it.
+    for (const auto& p : e.problems()) std::cerr << app.get_name() << ": error: " << p << "\n";
+    if (e.problems().empty()) std::cerr << app.get_name() << ": error: " << e.what() << "\n";
+    return 2;
   } catch (const InputError& e) {
     std::cerr << app.get_name() << ": error: " << e.what() << "\n";
     return 1;
@@ -35,9 +46,53 @@ int RunApp(CLI::App& app, const Args& args, const std::function<int()>& body) {
   }
 }
 
+namespace {
+CLI::Validator NumberCheck(bool strict, const std::string& what) {
+  return CLI::Validator(
+      [strict, what](std::string& v) -> std::string {
+        double x = 0;
+        char* end = nullptr;
+        x = std::strtod(v.c_str(), &end);
+        if (v.empty() || end == v.c_str() || *end != '\0' || !std::isfinite(x) || (strict ? !(x > 0) : !(x >= 0)))
+          return Str("'", v, "': must be a number ", what);
+        return std::string();
+      },
+      what == ">= 0" ? "NONNEGATIVE" : "POSITIVE");
+}
+}  // namespace
+
+CLI::Validator AtLeastZero() { return NumberCheck(false, ">= 0"); }
+CLI::Validator OutputFileName() {
+  return CLI::Validator(
+      [](std::string& v) -> std::string {
+        std::error_code ec;
+        const std::filesystem::path p(v);
+        if (std::filesystem::is_directory(p, ec)) return Str("'", v, "' is a folder: give a file name");
+        for (std::filesystem::path a = p.parent_path(); !a.empty(); a = a.parent_path()) {
+          if (std::filesystem::exists(a, ec)) {
+            if (!std::filesystem::is_directory(a, ec)) return Str("'", v, "': ", a.string(), " is not a folder");
+            break;
+          }
+          if (a == a.parent_path()) break;
+        }
+        return std::string();
+      },
+      "FILE");
+}
+
+CLI::Validator WritableImageName() {
+  return CLI::Validator(
+      [](std::string& v) -> std::string {
+        if (cv::haveImageWriter(v)) return std::string();
+        return Str("'", v, "': not an image file name OpenCV can write (end it in .png or .jpg)");
+      },
+      "IMAGE");
+}
+CLI::Validator AboveZero() { return NumberCheck(true, "> 0"); }
+
 void AddCommonOptions(CLI::App& app, CommonOptions* o) {
   app.add_option("--threads", o->threads, "Worker threads (0 = all cores, 1 = run inline)")
-      ->check(CLI::NonNegativeNumber);
+      ->check(AtLeastZero());
   app.add_flag("-q,--quiet", o->quiet, "Only print errors");
   app.add_flag("-v,--verbose", o->verbose, "Print debug messages");
 }

@@ -13,9 +13,21 @@
 namespace viewaug::cli {
 
 // Parses `args` into `app` (whose name is "viewaug NAME") and runs `body`. Maps --help to exit
-// 0 with the help text on stdout, a usage error to 2, an InputError to 1 with its message on
-// stderr as "viewaug NAME: error: MESSAGE", any other exception to 1 as an internal error.
+// 0 with the help text on stdout, a usage error and an invalid manifest (ManifestError, one
+// line per problem) to 2, any other InputError to 1 with its message on stderr as "viewaug
+// NAME: error: MESSAGE", any other exception to 1 as an internal error.
 int RunApp(CLI::App& app, const Args& args, const std::function<int()>& body);
+
+// Option checks whose failure says what is wanted ("must be a number >= 0"; CLI11's own
+// NonNegativeNumber and PositiveNumber print a range up to 1.8e308, "0 not in range 0 to ...").
+CLI::Validator AtLeastZero();
+CLI::Validator AboveZero();
+// An image file name OpenCV can write (by its extension: .png, .jpg, ...), checked before the
+// work rather than failing at its end.
+CLI::Validator WritableImageName();
+// A file the command may write at its end: not a folder, and its nearest existing ancestor is
+// a folder (the rest is created), so that the work is not lost to a bad path.
+CLI::Validator OutputFileName();
 
 // Adds the common options --threads and --quiet/--verbose; returns the thread count holder.
 struct CommonOptions {

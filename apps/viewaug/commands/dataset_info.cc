@@ -28,7 +28,7 @@ int RunDatasetInfo(const Args& args) {
   app.add_flag("--json", json, "Print machine-readable JSON instead of text");
   app.add_option("--plot", plot,
                  "Write the azimuth x elevation heatmap to this PNG (and, with several classes, "
-                 "one per class to PNG's stem + _CLASS.png)");
+                 "one per class to PNG's stem + _CLASS.png)")->check(WritableImageName());
   app.add_option("--azimuth-bin", opt.azimuth_bin_deg, "Azimuth bin width in degrees (divides 360)")
       ->capture_default_str();
   app.add_flag("--azimuth-bins-from-zero", from_zero,

@@ -37,7 +37,7 @@ int RunDetect(const Args& args) {
   app.add_option("--model", model_path, "Model written by viewaug train")->required();
   app.add_option("--voc", root, "VOC root")->required();
   app.add_option("--set", set, "Image set: ImageSets/Main/SET.txt")->required();
-  app.add_option("--out", out, "Detections file (comp3)")->required();
+  app.add_option("--out", out, "Detections file (comp3)")->required()->check(OutputFileName());
   app.add_option("--threshold", threshold, "Score threshold (default: the model's, -1 ... see model)");
   app.add_option("--nms", nms, "NMS overlap (intersection / area of the suppressed box)")->capture_default_str();
   app.add_option("--interval", interval, "Detection pyramid levels per octave (0 = the model's)")->capture_default_str();

@@ -75,7 +75,7 @@ int RunEval(const Args& args) {
       ->capture_default_str();
   app.add_option("--normalized", normalized,
                  "Also report Hoiem et al.'s normalised AP with N positives (0 = off)")
-      ->check(CLI::NonNegativeNumber);
+      ->check(AtLeastZero());
   app.add_option("--min-overlap", min_overlap, "Overlap (VOC IoU) a match needs")
       ->capture_default_str();
   app.add_option("--elevation-min", elevation_min, "Subset: objects with elevation >= E (degrees)");
@@ -87,9 +87,10 @@ int RunEval(const Args& args) {
       ->capture_default_str();
   app.add_option("--azimuth-bins", azimuth_bins,
                  "Also report AP per azimuth bin: K bins centred on 0, 360/K, ... (0 = off)")
-      ->check(CLI::NonNegativeNumber);
+      ->check(AtLeastZero());
   app.add_flag("--json", json, "Print one JSON document (AP, counts, curves) instead of text");
-  app.add_option("--plot", plot_path, "Write the precision-recall curve(s) to this PNG");
+  app.add_option("--plot", plot_path, "Write the precision-recall curve(s) to this PNG")
+      ->check(WritableImageName());
   app.add_flag("--error-on-unknown-image", strict_images,
                "Fail on a detection of an image not in the set (the devkit's behaviour); by "
                "default such detections are skipped and counted");

@@ -61,7 +61,7 @@ int RunInspectMesh(const Args& args) {
   app.add_option("model", model, "A mesh file or sh3d:CATALOG/FOLDER (e.g. sh3d:Scopia/peugeot-308)");
   app.add_option("--list", list, "List the models of a Sweet Home 3D catalog (name or .sh3f path) instead");
   app.add_flag("--json", as_json, "Print JSON");
-  app.add_option("--parts", parts, "Also segment into K parts (paper Sec. 4.1)")->check(CLI::PositiveNumber);
+  app.add_option("--parts", parts, "Also segment into K parts (paper Sec. 4.1)")->check(AboveZero());
   app.add_option("--up", up, "Up axis of a mesh file (+x, -x, +y, -y, +z, -z)")->capture_default_str();
   app.add_option("--front", front, "Axis the object's front faces in a mesh file")->capture_default_str();
   app.add_option("--sh3d-dir", sh3d_dir, "Where sh3d:CATALOG resolves to CATALOG.sh3f")->capture_default_str();

@@ -63,7 +63,7 @@ int RunSynthesize(const Args& args) {
   app.add_option("--target-view", target_view, "The novel view A,E,D,F[,R]")->required();
   app.add_option("--method", method, "guided | reflectance-map | projective | projective-inpaint")
       ->capture_default_str();
-  app.add_option("--out", out, "Output image (PNG)")->required();
+  app.add_option("--out", out, "Output image (PNG)")->required()->check(WritableImageName());
   app.add_option("--mask-out", mask_out, "Output coverage mask of the object in the novel view (PNG)");
   app.add_option("--envmap", render.envmap, "Environment of the guide renders (EXR); default: white sky");
   app.add_option("--ao-samples", render.ao_samples, "Ambient-occlusion rays per pixel (0 = off)")->capture_default_str();

@@ -33,7 +33,7 @@ int RunTrain(const Args& args) {
   app.add_option("--parts", o.parts, "Parts per component (0 = root only)")->capture_default_str();
   app.add_option("--negatives-set", neg_sets,
                  "Extra negative image set of the first --voc root (repeatable)");
-  app.add_option("--out", out, "Model file to write")->required();
+  app.add_option("--out", out, "Model file to write")->required()->check(OutputFileName());
   app.add_option("--C", o.C, "SVM regularisation")->capture_default_str();
   app.add_option("--root-iterations", o.root_iterations, "Latent iterations before parts")->capture_default_str();
   app.add_option("--iterations", o.latent_iterations, "Latent iterations with parts")->capture_default_str();
@@ -43,7 +43,7 @@ int RunTrain(const Args& args) {
                  "Memory for the negative images' feature pyramids, kept between mining rounds (MB; 0 = rebuild "
                  "them every round: slower, same model)")
       ->capture_default_str()
-      ->check(CLI::NonNegativeNumber);
+      ->check(AtLeastZero());
   app.add_option("--positive-overlap", o.positive_overlap, "Latent placement overlap")->capture_default_str();
   app.add_option("--min-root-area", o.min_root_area, "Root filter area lower clamp (px^2)")->capture_default_str();
   app.add_option("--max-root-area", o.max_root_area, "Root filter area upper clamp (px^2)")->capture_default_str();
