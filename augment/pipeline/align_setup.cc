@@ -57,4 +57,27 @@ LdaStats LoadOrLearnLdaStats(const Manifest& m, const std::string& path, bool ve
   return s;
 }
 
+std::vector<ShapeViewShape> ManifestShapes(const Manifest& m) {
+  std::vector<ShapeViewShape> shapes;
+  for (const auto& c : m.classes)
+    for (const auto& model : c.models) shapes.push_back({c.name, model, c.parts});
+  return shapes;
+}
+
+void CheckDatabaseMatchesManifest(const ShapeViewDatabase& db, const Manifest& m, const std::string& path) {
+  const std::vector<ShapeViewShape> want = ManifestShapes(m);
+  auto name = [](const ShapeViewShape& s) { return Str(s.class_name, " ", s.spec, " (", s.parts, " parts)"); };
+  std::string diff;
+  for (size_t i = 0; i < std::max(want.size(), db.shapes.size()) && diff.empty(); ++i) {
+    if (i >= db.shapes.size()) diff = Str("it lacks ", name(want[i]));
+    else if (i >= want.size()) diff = Str("it holds ", name(db.shapes[i]), ", which the manifest does not list");
+    else if (want[i].class_name != db.shapes[i].class_name || want[i].spec != db.shapes[i].spec ||
+             want[i].parts != db.shapes[i].parts)
+      diff = Str("shape ", i + 1, " is ", name(db.shapes[i]), ", the manifest's ", name(want[i]));
+  }
+  if (!diff.empty())
+    throw InputError(Str(path, ": the shape-view database was built for other CAD models than the manifest's (", diff,
+                         "); run `viewaug build-db ", m.file.string(), "` again"));
+}
+
 }  // namespace viewaug

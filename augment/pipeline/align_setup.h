@@ -3,6 +3,7 @@
 #pragma once
 
 #include <string>
+#include <vector>
 
 #include "augment/align/align.h"
 #include "augment/align/shapeview_db.h"
@@ -23,6 +24,13 @@ DatabaseBuildOptions AlignBuildOptions(const Manifest& m);
 // (Manifest::AlignmentFor): the box-fit weight (alignment.box_fit) and, for a class with
 // rear_lights, the red-rear-light front/rear check (AlignCostOptions::WithRearLightsCheck).
 AlignCostOptions ClassCostOptions(const ClassSpec& cls, const AlignmentOptions& options);
+// The shapes `viewaug build-db` makes of the manifest: every class's models, in order, with the
+// class's part count.
+std::vector<ShapeViewShape> ManifestShapes(const Manifest& m);
+// Throws InputError (naming `path` and the first difference, and saying to run build-db again)
+// unless `db` holds exactly ManifestShapes(m): a database built for other models, classes or
+// part counts would align objects to shapes the manifest does not list.
+void CheckDatabaseMatchesManifest(const ShapeViewDatabase& db, const Manifest& m, const std::string& path);
 // Loads `path`, or learns the statistics (alignment.lda_photos or DefaultLdaPhotos(), random
 // blob masks; LdaLearnOptions defaults, max_offset 30) and writes them there.
 LdaStats LoadOrLearnLdaStats(const Manifest& m, const std::string& path, bool verbose);

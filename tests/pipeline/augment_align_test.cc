@@ -104,6 +104,46 @@ AlignQuery FirstObjectQuery(const VocDataset& ds, const ImageRecord& rec) {
   return q;
 }
 
+TEST(AlignDatabase, ADatabaseOfOtherModelsThanTheManifestsIsRefused) {
+  // A shape-view database left in the output folder by a manifest with other models (or
+  // classes, or part counts) would align the objects to shapes the manifest does not list.
+  Manifest m;
+  m.file = "m.json";
+  ClassSpec car;
+  car.name = "car";
+  car.models = {"sh3d:Scopia/suv", "sh3d:Scopia/van"};
+  m.classes = {car};
+  ShapeViewDatabase db;
+  db.shapes = ManifestShapes(m);
+  ASSERT_EQ(db.shapes.size(), 2u);
+  EXPECT_NO_THROW(CheckDatabaseMatchesManifest(db, m, "x.db"));
+  auto error = [&](const ShapeViewDatabase& d) -> std::string {
+    try {
+      CheckDatabaseMatchesManifest(d, m, "x.db");
+    } catch (const InputError& e) {
+      return e.what();
+    }
+    return "accepted";
+  };
+  ShapeViewDatabase other = db;
+  other.shapes[1].spec = "sh3d:Scopia/peugeot-308";
+  EXPECT_EQ(error(other), "x.db: the shape-view database was built for other CAD models than the manifest's (shape 2 "
+                          "is car sh3d:Scopia/peugeot-308 (8 parts), the manifest's car sh3d:Scopia/van (8 parts)); "
+                          "run `viewaug build-db m.json` again");
+  other = db;
+  other.shapes.pop_back();
+  EXPECT_NE(error(other).find("it lacks car sh3d:Scopia/van"), std::string::npos);
+  other = db;
+  other.shapes.push_back({"chair", "sh3d:Scopia/chair", 12});
+  EXPECT_NE(error(other).find("which the manifest does not list"), std::string::npos);
+  other = db;
+  other.shapes[0].parts = 4;
+  EXPECT_NE(error(other).find("(4 parts)"), std::string::npos);
+  other = db;
+  other.shapes[0].class_name = "bicycle";
+  EXPECT_NE(error(other), "accepted");
+}
+
 TEST_F(AugmentAlignTest, AlignsEveryObjectAndSynthesizesFromThatAlignment) {
   const AugmentSummary s = Run("one", 1);
   ASSERT_EQ(s.skipped, 0) << (s.problems.empty() ? "" : s.problems[0]);

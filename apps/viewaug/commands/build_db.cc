@@ -44,9 +44,7 @@ int RunBuildDb(const Args& args) {
     const LdaStats stats = LoadOrLearnLdaStats(m, stats_path, !common.quiet);
     const LdaWhitener img(stats.image, align.lda_regularization);
     const LdaWhitener msk(stats.mask, align.lda_regularization);
-    std::vector<ShapeViewShape> shapes;
-    for (const auto& c : m.classes)
-      for (const auto& model : c.models) shapes.push_back({c.name, model, c.parts});
+    const std::vector<ShapeViewShape> shapes = ManifestShapes(m);
     if (shapes.empty()) throw InputError(Str(manifest_path, ": no CAD models in classes[].models"));
     DatabaseBuildOptions bo = AlignBuildOptions(m);
     bo.factor_memory_mb = factor_mb;
