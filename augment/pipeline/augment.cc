@@ -509,6 +509,16 @@ AugmentPlan PlanAugmentation(const Manifest& m, const AugmentRunOptions& o) {
       }
     }
   }
+  // A manifest class without an object in the augment sets gets no view: say so (a misspelt
+  // class name, or sets of another dataset), rather than finishing as if all went well.
+  for (const ClassSpec& c : m.classes) {
+    const bool any = std::any_of(plan.work.begin(), plan.work.end(), [&](const Work& w) { return w.cls == &c; });
+    if (!any) {
+      std::string sets;
+      for (const auto& ref : m.augment_sets) sets += Str(sets.empty() ? "" : ", ", ref.ToString());
+      LogWarning("class '", c.name, "' has no object in sets.augment (", sets, "): no view is made for it");
+    }
+  }
   plan.histogram = BinViews(source_views, m.views);
   plan.negatives = ListNegatives(m, o.quiet);
   // The manifest and the database's bytes are part of every cache key (once per run, not per object).

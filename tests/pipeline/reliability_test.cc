@@ -239,6 +239,21 @@ TEST_F(ReliabilityTest, ASynthesizedObjectLowerThanTheDifficultHeightIsDifficult
   }
 }
 
+TEST_F(ReliabilityTest, AClassWithoutObjectsInTheAugmentSetsIsReported) {
+  json m = json::parse(ReadFile(root_ / "m.json"));
+  m["classes"].push_back({{"name", "bicycle"}, {"models", {"sh3d:Scopia/suv"}}});
+  WriteFileAtomic(root_ / "m.json", m.dump(2));
+  MeshCache cache;
+  testing::internal::CaptureStderr();
+  const AugmentSummary s = Run("cls", AnnotationAligner(&cache));
+  const std::string err = testing::internal::GetCapturedStderr();
+  EXPECT_EQ(s.skipped, 0);
+  EXPECT_NE(err.find("class 'bicycle' has no object in sets.augment (tiny:train_side): no view is made for it"),
+            std::string::npos)
+      << err;
+  EXPECT_EQ(err.find("class 'car' has no object"), std::string::npos);
+}
+
 TEST_F(ReliabilityTest, CorruptCachedAlignmentIsRecomputed) {
   MeshCache cache;
   Run("c", Counting(&cache));
