@@ -163,7 +163,7 @@ TEST(DatasetInfoCli, JsonTextPlotAndErrors) {
             nlohmann::json({{3, 1, 2, 0}, {0, 0, 0, 0}, {0, 0, 0, 0}}));
   EXPECT_EQ(RunCli({"--voc", dir.path().string(), "--set", "nope"}, &out), 1);
   EXPECT_EQ(RunCli({"--voc", dir.path().string()}, &out), 2);
-  EXPECT_EQ(RunCli({"--voc", dir.path().string(), "--set", "all", "--azimuth-bin", "7"}, &out), 1);
+  EXPECT_EQ(RunCli({"--voc", dir.path().string(), "--set", "all", "--azimuth-bin", "7"}, &out), 2);  // usage
 }
 
 // Independent counts of viewbench-cars: set-file lines, and a plain text scan of each XML for

@@ -143,7 +143,7 @@ TEST_F(EvalCli, ElevationSubsetAzimuthBinsAndPlot) {
   EXPECT_EQ(k["subset"]["objects_ignored"], 1);
   EXPECT_EQ(k["subset"]["filter"]["rule"], "objects");
   EXPECT_EQ(k["outcome"][2], "difficult");  // b's .85 on B1
-  EXPECT_EQ(Run({"--elevation-min", "30", "--subset-rule", "object"}, &out), 1);
+  EXPECT_EQ(Run({"--elevation-min", "30", "--subset-rule", "object"}, &out), 2);  // usage
   ASSERT_EQ(Run({"--elevation-max", "30"}, &out), 0);
   // b only (+ d): TP on B1 after the FP on d; the difficult box is ignored: AP 0.5.
   EXPECT_EQ(out.rfind("AP 0.500000", 0), 0u) << out;
@@ -151,8 +151,8 @@ TEST_F(EvalCli, ElevationSubsetAzimuthBinsAndPlot) {
 
 TEST_F(EvalCli, BadInputExitCodes) {
   std::string out;
-  EXPECT_EQ(Run({"--metric", "coco"}, &out), 1);
-  EXPECT_EQ(Run({"--elevation-min", "30", "--elevation-max", "10"}, &out), 1);
+  EXPECT_EQ(Run({"--metric", "coco"}, &out), 2);  // invalid usage: exit 2 (README)
+  EXPECT_EQ(Run({"--elevation-min", "30", "--elevation-max", "10"}, &out), 2);
   EXPECT_EQ(Run({"--error-on-unknown-image"}, &out), 1);  // "zzz" is not in the set
   EXPECT_EQ(Run({"--no-such-option"}, &out), 2);
   WriteFileAtomic(dir_ / "dets.txt", "a 0.5 1 1 2\n");

@@ -93,9 +93,9 @@ TEST(InspectMesh, ErrorsAndUsage) {
   const Result missing = RunCli({"/nonexistent/model.obj"});
   EXPECT_EQ(missing.code, 1);
   EXPECT_NE(missing.err.find("/nonexistent/model.obj: file not found"), std::string::npos) << missing.err;
-  EXPECT_EQ(RunCli({}).code, 1);                                // neither MODEL nor --list
+  EXPECT_EQ(RunCli({}).code, 2);                                // neither MODEL nor --list: usage
   EXPECT_EQ(RunCli({"x.obj", "--parts", "0"}).code, 2);         // invalid option value
-  EXPECT_EQ(RunCli({"x.obj", "--up", "+y", "--front", "-y"}).code, 1);  // not perpendicular
+  EXPECT_EQ(RunCli({"x.obj", "--up", "+y", "--front", "-y"}).code, 2);  // not perpendicular: usage
   EXPECT_EQ(RunCli({"--help"}).code, 0);
 }
 

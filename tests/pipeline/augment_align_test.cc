@@ -345,7 +345,7 @@ TEST_F(AugmentAlignTest, AlignCommandRunsTheFrontRearVote) {
     EXPECT_NEAR((c.camera.t - a.camera.t).norm(), 0.0, 1e-9);
   });
   std::string err;
-  EXPECT_EQ(testutil::Shell(bin + (root_ / "cli_nofine").string() + " --front-rear-vote --no-fine 2>&1", &err), 1);
+  EXPECT_EQ(testutil::Shell(bin + (root_ / "cli_nofine").string() + " --front-rear-vote --no-fine 2>&1", &err), 2);  // usage
   EXPECT_NE(err.find("needs the fine stage"), std::string::npos) << err;
 }
 

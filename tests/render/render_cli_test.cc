@@ -54,7 +54,7 @@ TEST(RenderCli, BadInputFailsWithAMessage) {
   testing::internal::CaptureStderr();
   EXPECT_EQ(cli::RunRender({"--model", obj.string(), "--azimuth", "0", "--elevation", "0", "--distance",
                             "3", "--focal-mm", "50", "--size", "64by48", "--out", (dir / "o").string()}),
-            1);
+            2);  // invalid usage
   EXPECT_NE(testing::internal::GetCapturedStderr().find("--size"), std::string::npos);
   testing::internal::CaptureStderr();
   EXPECT_EQ(cli::RunRender({"--model", (dir / "missing.obj").string(), "--azimuth", "0", "--elevation", "0",

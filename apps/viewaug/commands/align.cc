@@ -116,8 +116,8 @@ int RunAlign(const Args& args) {
         }
       }
     }
-    if (vote && no_fine) throw InputError("--front-rear-vote needs the fine stage (it inverts the flip stage's choice)");
-    if (std::string why; !vote_options.Check(&why)) throw InputError(why);
+    if (vote && no_fine) throw UsageError("--front-rear-vote needs the fine stage (it inverts the flip stage's choice)");
+    if (std::string why; !vote_options.Check(&why)) throw UsageError(why);
     // The voting classes and their options: the manifest's, and with --front-rear-vote every class
     // with the flip stage (the defaults); the two flags override either.
     const bool cli_vote = vote;

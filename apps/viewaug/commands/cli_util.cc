@@ -32,6 +32,10 @@ int RunApp(CLI::App& app, const Args& args, const std::function<int()>& body) {
   }
   try {
     return body();
+  } catch (const UsageError& e) {
+    std::cerr << app.get_name() << ": error: " << e.what() << "\n"
+              << "Run '" << app.get_name() << " --help' for usage.\n";
+    return 2;
   } catch (const ManifestError& e) {
     // An invalid manifest is invalid usage (exit 2), as `viewaug validate` says of it.
     for (const auto& p : e.problems()) std::cerr << app.get_name() << ": error: " << p << "\n";

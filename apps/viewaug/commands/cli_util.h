@@ -8,15 +8,23 @@
 #include <CLI/CLI.hpp>
 
 #include "apps/viewaug/commands/commands.h"
+#include "core/error.h"
 #include "datasets_manifest/voc.h"
 
 namespace viewaug::cli {
 
 // Parses `args` into `app` (whose name is "viewaug NAME") and runs `body`. Maps --help to exit
-// 0 with the help text on stdout, a usage error and an invalid manifest (ManifestError, one
+// 0 with the help text on stdout, a usage error (a parse error, UsageError) and an invalid manifest (ManifestError, one
 // line per problem) to 2, any other InputError to 1 with its message on stderr as "viewaug
 // NAME: error: MESSAGE", any other exception to 1 as an internal error.
 int RunApp(CLI::App& app, const Args& args, const std::function<int()>& body);
+
+// An option value or combination the command's own checks reject after parsing (e.g. an
+// options struct's Check()): invalid usage, exit 2 as for a parse error.
+class UsageError : public InputError {
+ public:
+  using InputError::InputError;
+};
 
 // Option checks whose failure says what is wanted ("must be a number >= 0"; CLI11's own
 // NonNegativeNumber and PositiveNumber print a range up to 1.8e308, "0 not in range 0 to ...").

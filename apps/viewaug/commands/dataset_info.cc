@@ -47,7 +47,7 @@ int RunDatasetInfo(const Args& args) {
     opt.azimuth_centered = !from_zero;
     ThreadScope threads(common.threads);
     std::string why;
-    if (!opt.Check(&why)) throw InputError(why);
+    if (!opt.Check(&why)) throw UsageError(why);
     VocLoadOptions load;
     load.check_images = check_images;
     load.read.check_box_bounds = !no_bounds;

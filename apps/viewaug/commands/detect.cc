@@ -70,7 +70,7 @@ int RunDetect(const Args& args) {
     dopt.interval = interval;
     DpmCascade cas;
     if (cascade) {
-      if (cascade_set.empty()) throw InputError("detect: --cascade needs --cascade-set (its positives calibrate the thresholds)");
+      if (cascade_set.empty()) throw UsageError("detect: --cascade needs --cascade-set (its positives calibrate the thresholds)");
       const VocDataset cv = LoadVocDataset(cascade_voc.empty() ? root : cascade_voc, cascade_set);
       std::vector<DpmTrainImage> pos;
       for (const ImageRecord& r : cv.images) {
@@ -87,7 +87,7 @@ int RunDetect(const Args& args) {
       dopt.cascade = &cas;
     }
     std::string why;
-    if (!dopt.Check(&why)) throw InputError(Str("detect: ", why));
+    if (!dopt.Check(&why)) throw UsageError(Str("detect: ", why));
     std::vector<std::vector<eval::Detection>> per(voc.images.size());
     Progress progress("detect", static_cast<int64_t>(voc.images.size()), common.quiet);
     ParallelFor(0, static_cast<int64_t>(voc.images.size()), [&](int64_t i) {

@@ -101,19 +101,19 @@ int RunEval(const Args& args) {
     ThreadScope threads(common.threads);
     eval::ApOptions options;
     if (!eval::ParseApMetric(metric_name, &options.metric))
-      throw InputError(Str("--metric: '", metric_name, "' is not voc07 or voc10"));
+      throw UsageError(Str("--metric: '", metric_name, "' is not voc07 or voc10"));
     options.min_overlap = min_overlap;
     options.normalized_positives = normalized;
     options.error_on_unknown_image = strict_images;
     std::string why;
-    if (!options.Check(&why)) throw InputError(why);
+    if (!options.Check(&why)) throw UsageError(why);
 
     eval::ViewpointFilter filter;
     if (elevation_min) filter.elevation_min = *elevation_min;
     if (elevation_max) filter.elevation_max = *elevation_max;
     if (!eval::ParseSubsetRule(rule_name, &filter.rule))
-      throw InputError(Str("--subset-rule: '", rule_name, "' is not images or objects"));
-    if (!filter.Check(&why)) throw InputError(Str("--elevation-min/--elevation-max: ", why));
+      throw UsageError(Str("--subset-rule: '", rule_name, "' is not images or objects"));
+    if (!filter.Check(&why)) throw UsageError(Str("--elevation-min/--elevation-max: ", why));
     const bool subset = elevation_min.has_value() || elevation_max.has_value();
 
     const VocDataset voc = LoadCliDataset(root, pascal3d, set);

@@ -69,13 +69,13 @@ int RunInspectMesh(const Args& args) {
   return RunApp(app, args, [&]() -> int {
     ApplyCommonOptions(common);
     if (!list.empty()) return ListCatalogCommand(list, sh3d_dir, as_json);
-    if (model.empty()) throw InputError("inspect-mesh: give a MODEL or --list CATALOG");
+    if (model.empty()) throw UsageError("inspect-mesh: give a MODEL or --list CATALOG");
     LoadOptions options;
     options.up = ParseAxis(up, "--up");
     options.front = ParseAxis(front, "--front");
     options.sh3d_dir = sh3d_dir;
     std::string why;
-    if (!options.Check(&why)) throw InputError(Str("inspect-mesh: ", why));
+    if (!options.Check(&why)) throw UsageError(Str("inspect-mesh: ", why));
     options.normalize = false;
     const auto t0 = std::chrono::steady_clock::now();
     Mesh raw = LoadMesh(model, options);

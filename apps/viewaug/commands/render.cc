@@ -56,20 +56,20 @@ int RunRender(const Args& args) {
     int w = 0, h = 0;
     char tail = 0;
     if (std::sscanf(size.c_str(), "%dx%d%c", &w, &h, &tail) != 2 || w <= 0 || h <= 0 || w > 16384 || h > 16384)
-      throw InputError(Str("--size: '", size, "' is not WxH with 1 <= W, H <= 16384"));
-    if (!(view.distance > 0)) throw InputError(Str("--distance: ", view.distance, " must be > 0"));
-    if (!(view.focal_mm > 0)) throw InputError(Str("--focal-mm: ", view.focal_mm, " must be > 0"));
+      throw UsageError(Str("--size: '", size, "' is not WxH with 1 <= W, H <= 16384"));
+    if (!(view.distance > 0)) throw UsageError(Str("--distance: ", view.distance, " must be > 0"));
+    if (!(view.focal_mm > 0)) throw UsageError(Str("--focal-mm: ", view.focal_mm, " must be > 0"));
     if (!(view.elevation >= -90 && view.elevation <= 90))
-      throw InputError(Str("--elevation: ", view.elevation, " is not in [-90, 90]"));
+      throw UsageError(Str("--elevation: ", view.elevation, " is not in [-90, 90]"));
     opt.supersample = supersample ? 2 : 1;
     std::string why;
-    if (!opt.Check(&why)) throw InputError(why);
+    if (!opt.Check(&why)) throw UsageError(why);
     Mesh mesh = LoadMesh(model);
     if (!stretch.empty()) {
       float s[3];
       if (std::sscanf(stretch.c_str(), "%f,%f,%f%c", &s[0], &s[1], &s[2], &tail) != 3 || !(s[0] > 0) ||
           !(s[1] > 0) || !(s[2] > 0))
-        throw InputError(Str("--stretch: '", stretch, "' is not SX,SY,SZ with positive factors"));
+        throw UsageError(Str("--stretch: '", stretch, "' is not SX,SY,SZ with positive factors"));
       mesh.Stretch(Eigen::Vector3f(s[0], s[1], s[2]));
     }
     RenderScene scene(std::move(mesh));

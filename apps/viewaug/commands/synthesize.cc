@@ -74,10 +74,10 @@ int RunSynthesize(const Args& args) {
     ThreadScope threads(common.threads);
     const ViewParams sv = ParseView(source_view, "--source-view");
     const ViewParams tv = ParseView(target_view, "--target-view");
-    if (!ParseEnum(method, &opt.method)) throw InputError("--method: " + NotOneOf<SynthesisMethod>(method));
+    if (!ParseEnum(method, &opt.method)) throw UsageError("--method: " + NotOneOf<SynthesisMethod>(method));
     std::string why;
-    if (!opt.Check(&why)) throw InputError(why);
-    if (!render.Check(&why)) throw InputError(why);
+    if (!opt.Check(&why)) throw UsageError(why);
+    if (!render.Check(&why)) throw UsageError(why);
     const cv::Mat photo = ReadImage(image);
     RenderScene scene(LoadMesh(model));
     const Eigen::Vector3d centre = scene.WorldBounds().Center().cast<double>();

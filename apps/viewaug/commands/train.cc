@@ -56,12 +56,12 @@ int RunTrain(const Args& args) {
     ApplyCommonOptions(common);
     ThreadScope threads(common.threads);
     if (roots.size() != sets.size())
-      throw InputError(Str("--voc and --set must be given in pairs (", roots.size(), " roots, ",
+      throw UsageError(Str("--voc and --set must be given in pairs (", roots.size(), " roots, ",
                            sets.size(), " sets)"));
     o.bbox_prediction = !no_bbox;
     o.quiet = common.quiet;
     std::string why;
-    if (!o.Check(&why)) throw InputError(why);
+    if (!o.Check(&why)) throw UsageError(why);
     std::vector<DpmTrainImage> pos, neg;
     std::set<std::string> seen;
     auto add = [&](const VocDataset& ds, bool allow_pos) {
