@@ -137,6 +137,13 @@ TEST_F(AugmentTest, CliRejectsBadShard) {
   EXPECT_EQ(cli::RunAugment({(root_ / "nope.json").string(), "-q"}), 2);
   WriteFileAtomic(root_ / "bad.json", "{\"seed\": 1, \"bogus\": 2}");
   EXPECT_EQ(cli::RunAugment({(root_ / "bad.json").string(), "-q"}), 2);
+  // An output "folder" that is a file: an I/O error naming it (exit 1), not an internal error.
+  WriteFileAtomic(root_ / "afile", "x");
+  testing::internal::CaptureStderr();
+  EXPECT_EQ(cli::RunAugment({(root_ / "m.json").string(), "--out", (root_ / "afile").string(), "-q"}), 1);
+  const std::string err = testing::internal::GetCapturedStderr();
+  EXPECT_EQ(err.find("internal error"), std::string::npos) << err;
+  EXPECT_NE(err.find("afile"), std::string::npos) << err;
 }
 
 }  // namespace

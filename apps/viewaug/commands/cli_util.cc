@@ -44,6 +44,10 @@ int RunApp(CLI::App& app, const Args& args, const std::function<int()>& body) {
   } catch (const InputError& e) {
     std::cerr << app.get_name() << ": error: " << e.what() << "\n";
     return 1;
+  } catch (const std::filesystem::filesystem_error& e) {
+    // An I/O error (a path that is a file, no permission, a full disk), not a bug of viewaug.
+    std::cerr << app.get_name() << ": error: " << e.what() << "\n";
+    return 1;
   } catch (const std::exception& e) {
     std::cerr << app.get_name() << ": internal error: " << e.what() << "\n";
     return 1;

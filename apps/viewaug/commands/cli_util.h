@@ -16,7 +16,8 @@ namespace viewaug::cli {
 // Parses `args` into `app` (whose name is "viewaug NAME") and runs `body`. Maps --help to exit
 // 0 with the help text on stdout, a usage error (a parse error, UsageError) and an invalid manifest (ManifestError, one
 // line per problem) to 2, any other InputError to 1 with its message on stderr as "viewaug
-// NAME: error: MESSAGE", any other exception to 1 as an internal error.
+// NAME: error: MESSAGE", a filesystem error (I/O) to 1 likewise, any other exception to 1 as an
+// internal error.
 int RunApp(CLI::App& app, const Args& args, const std::function<int()>& body);
 
 // An option value or combination the command's own checks reject after parsing (e.g. an
