@@ -763,6 +763,10 @@ TEST(DpmEndToEnd, TrainDetectAndEvaluate) {
   ASSERT_EQ(cli::RunDetect({"--model", (dir / "m2.dpm").string(), "--voc", root, "--set", "test",
                             "--out", (dir / "dets.txt").string(), "--quiet"}),
             0);
+  // A cascade option without --cascade would be ignored: usage error.
+  EXPECT_EQ(cli::RunDetect({"--model", (dir / "m2.dpm").string(), "--voc", root, "--set", "test", "--out",
+                            (dir / "dets2.txt").string(), "--quiet", "--cascade-set", "test"}),
+            2);
   const auto dets = eval::ReadComp3(dir / "dets.txt");
   const VocDataset test = LoadVocDataset(dir / "voc", "test");
   const eval::ApResult ap = eval::EvaluateDetections(eval::GroundTruthForClass(test.images, "car"), dets);

@@ -155,6 +155,7 @@ TEST_F(EvalCli, BadInputExitCodes) {
   EXPECT_EQ(Run({"--elevation-min", "30", "--elevation-max", "10"}, &out), 2);
   EXPECT_EQ(Run({"--error-on-unknown-image"}, &out), 1);  // "zzz" is not in the set
   EXPECT_EQ(Run({"--no-such-option"}, &out), 2);
+  EXPECT_EQ(Run({"-v"}, &out), 2);  // --quiet (Run's) and --verbose contradict each other
   WriteFileAtomic(dir_ / "dets.txt", "a 0.5 1 1 2\n");
   EXPECT_EQ(Run({}, &out), 1);
   testing::internal::CaptureStdout();

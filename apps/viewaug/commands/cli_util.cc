@@ -101,8 +101,8 @@ CLI::Validator AboveZero() { return NumberCheck(true, "> 0"); }
 void AddCommonOptions(CLI::App& app, CommonOptions* o) {
   app.add_option("--threads", o->threads, "Worker threads (0 = all cores, 1 = run inline)")
       ->check(AtLeastZero());
-  app.add_flag("-q,--quiet", o->quiet, "Only print errors");
-  app.add_flag("-v,--verbose", o->verbose, "Print debug messages");
+  CLI::Option* quiet = app.add_flag("-q,--quiet", o->quiet, "Only print errors");
+  app.add_flag("-v,--verbose", o->verbose, "Print debug messages")->excludes(quiet);
 }
 
 void ApplyCommonOptions(const CommonOptions& o) {

@@ -41,13 +41,20 @@ int RunDetect(const Args& args) {
   app.add_option("--threshold", threshold, "Score threshold (default: the model's, -1 ... see model)");
   app.add_option("--nms", nms, "NMS overlap (intersection / area of the suppressed box)")->capture_default_str();
   app.add_option("--interval", interval, "Detection pyramid levels per octave (0 = the model's)")->capture_default_str();
-  app.add_flag("--cascade", cascade, "Star-cascade scoring (PCA filters first; needs --cascade-set)");
-  app.add_option("--cascade-voc", cascade_voc, "VOC root of the cascade's calibration positives (default: --voc)");
-  app.add_option("--cascade-set", cascade_set, "Image set whose positives calibrate the cascade thresholds");
-  app.add_option("--cascade-slack", cascade_options.slack, "Subtracted from the cascade's stage offsets")->capture_default_str();
+  // The cascade's options without --cascade would be ignored: CLI11 refuses them (usage, exit 2).
+  CLI::Option* cascade_flag =
+      app.add_flag("--cascade", cascade, "Star-cascade scoring (PCA filters first; needs --cascade-set)");
+  app.add_option("--cascade-voc", cascade_voc, "VOC root of the cascade's calibration positives (default: --voc)")
+      ->needs(cascade_flag);
+  app.add_option("--cascade-set", cascade_set, "Image set whose positives calibrate the cascade thresholds")
+      ->needs(cascade_flag);
+  app.add_option("--cascade-slack", cascade_options.slack, "Subtracted from the cascade's stage offsets")
+      ->capture_default_str()
+      ->needs(cascade_flag);
   app.add_option("--cascade-quantile", cascade_options.quantile,
                  "Stage offsets from this quantile of the positives' values instead of their minimum (0)")
       ->capture_default_str()
+      ->needs(cascade_flag)
       ->check(CLI::Range(0.0, 0.5));
   app.add_option("--cascade-dims", cascade_options.pca_dims, "PCA dimensions of the cascade")->capture_default_str();
   std::string cascade_thresholds = "relative";
