@@ -547,9 +547,7 @@ void BM_AlignViewbench(benchmark::State& state) {
         // the query mask the alignment used: below the fine stage's result, the search missed a
         // cheaper pose; above it, the cost prefers a wrong one (with this shape).
         double truth_cost = 0;
-        const StageResult* fine = nullptr;
-        for (const auto& s : a.stages)
-          if (s.name == "fine") fine = &s;
+        const StageResult* fine = a.Stage("fine");
         if (chosen_shape >= 0) {
           const auto mesh = lib.Get(chosen_shape);
           const Eigen::Vector3d dims = mesh->Bounds().Size().cast<double>().cwiseMax(1e-6);

@@ -37,15 +37,7 @@ std::vector<std::string> ClassFolders(const DatasetSpec& d, const DatasetLoadOpt
   std::error_code ec;
   if (!fs::is_directory(ann, ec))
     throw InputError(Str(ann.string(), ": not a Pascal3D+ root (no Annotations folder; dataset '", d.name, "')"));
-  std::vector<std::string> classes = options.classes;
-  if (classes.empty()) {
-    const std::string suffix = kSuffix;
-    for (const auto& e : fs::directory_iterator(ann)) {
-      const std::string n = e.path().filename().string();
-      if (e.is_directory() && n.size() > suffix.size() && n.compare(n.size() - suffix.size(), suffix.size(), suffix) == 0)
-        classes.push_back(n.substr(0, n.size() - suffix.size()));
-    }
-  }
+  std::vector<std::string> classes = options.classes.empty() ? Pascal3dClassFolders(ann) : options.classes;
   std::sort(classes.begin(), classes.end());
   classes.erase(std::unique(classes.begin(), classes.end()), classes.end());
   for (const auto& c : classes) {

@@ -2,6 +2,7 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cmath>
 #include <cstdint>
@@ -552,6 +553,20 @@ void WritePascal3dRecord(const fs::path& path, const Pascal3dRecord& record) {
     fs::remove(tmp, ec);
     throw InputError(Str(path.string(), ": cannot write (", ec.message(), ")"));
   }
+}
+
+std::vector<std::string> Pascal3dClassFolders(const fs::path& annotations) {
+  static const std::string suffix = "_pascal";
+  std::vector<std::string> classes;
+  std::error_code ec;
+  if (!fs::is_directory(annotations, ec)) return classes;
+  for (const auto& e : fs::directory_iterator(annotations)) {
+    const std::string n = e.path().filename().string();
+    if (e.is_directory(ec) && n.size() > suffix.size() && n.compare(n.size() - suffix.size(), suffix.size(), suffix) == 0)
+      classes.push_back(n.substr(0, n.size() - suffix.size()));
+  }
+  std::sort(classes.begin(), classes.end());
+  return classes;
 }
 
 void WritePascal3dRecords(const fs::path& root, const std::vector<ImageRecord>& records,

@@ -121,6 +121,10 @@ Pascal3dRecord Pascal3dFromImageRecord(const ImageRecord& image, const std::stri
 // ReadPascal3dRecord + Pascal3dToImageRecord.
 ImageRecord ReadPascal3dAnnotation(const fs::path& mat, const Pascal3dOptions& options = {});
 
+// The classes of the <cls>_pascal folders in `annotations` (a Pascal3D+ root's Annotations/),
+// sorted; none when it is not a folder.
+std::vector<std::string> Pascal3dClassFolders(const fs::path& annotations);
+
 // Writes ROOT/Annotations/<cls>_pascal/<id>.mat for every class in `classes` and every record
 // holding an object of that class (Pascal3dFromImageRecord), in parallel; the bytes do not
 // depend on the thread count.

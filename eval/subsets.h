@@ -33,12 +33,12 @@
 
 namespace viewaug::eval {
 
-// Azimuths follow the viewbench convention (core/camera.h): 0 front, 90 left, 180 rear, 270 right.
 enum class SubsetRule { kImages, kObjects };  // see the header comment
 const char* SubsetRuleName(SubsetRule r);       // "images" | "objects"
 // "images" or "objects" into *r; false (r untouched) for anything else.
 bool ParseSubsetRule(const std::string& name, SubsetRule* r);
 
+// Azimuths follow the viewbench convention (core/camera.h): 0 front, 90 left, 180 rear, 270 right.
 struct ViewpointFilter {
   // elevation_min <= elevation < elevation_max (degrees). Defaults: no bound.
   double elevation_min = -std::numeric_limits<double>::infinity();

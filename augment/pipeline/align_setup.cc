@@ -80,4 +80,13 @@ void CheckDatabaseMatchesManifest(const ShapeViewDatabase& db, const Manifest& m
                          "); run `viewaug build-db ", m.file.string(), "` again"));
 }
 
+ShapeViewDatabase LoadManifestDatabase(const Manifest& m, const std::string& path) {
+  std::error_code ec;
+  if (!fs::exists(path, ec))
+    throw InputError(Str(path, ": no shape-view database; run `viewaug build-db ", m.file.string(), "` first"));
+  ShapeViewDatabase db = LoadShapeViewDatabase(path);
+  CheckDatabaseMatchesManifest(db, m, path);
+  return db;
+}
+
 }  // namespace viewaug

@@ -31,6 +31,9 @@ std::vector<ShapeViewShape> ManifestShapes(const Manifest& m);
 // unless `db` holds exactly ManifestShapes(m): a database built for other models, classes or
 // part counts would align objects to shapes the manifest does not list.
 void CheckDatabaseMatchesManifest(const ShapeViewDatabase& db, const Manifest& m, const std::string& path);
+// The shape-view database at `path` for the manifest's objects: InputError when there is none
+// (run build-db first) or when it is not the manifest's (CheckDatabaseMatchesManifest).
+ShapeViewDatabase LoadManifestDatabase(const Manifest& m, const std::string& path);
 // Loads `path`, or learns the statistics (alignment.lda_photos or DefaultLdaPhotos(), random
 // blob masks; LdaLearnOptions defaults, max_offset 30) and writes them there.
 LdaStats LoadOrLearnLdaStats(const Manifest& m, const std::string& path, bool verbose);

@@ -98,11 +98,7 @@ Aligner AnnotationAligner(MeshCache* cache) {
 
 Aligner PaperAligner(const Manifest& m) {
   const std::string path = AlignDatabasePath(m);
-  std::error_code ec;
-  if (!fs::exists(path, ec))
-    throw InputError(Str(path, ": no shape-view database; run `viewaug build-db ", m.file.string(), "` first"));
-  auto db = std::make_shared<ShapeViewDatabase>(LoadShapeViewDatabase(path));
-  CheckDatabaseMatchesManifest(*db, m, path);
+  auto db = std::make_shared<ShapeViewDatabase>(LoadManifestDatabase(m, path));
   auto library = std::make_shared<ShapeLibrary>(db.get());
   const std::string envmap = AlignEnvmap(m);
   // Per class (a request's class is always one of the manifest's): the "alignment" section with

@@ -116,23 +116,15 @@ void FinalizeAugmentation(const Manifest& m, const fs::path& out) {
       PruneStale(out / "yolo" / "images", all_files, false);
     }
     if (f == "pascal3d") {
-      std::error_code ec;
       const fs::path ann = out / "PASCAL3D" / "Annotations";
-      if (fs::is_directory(ann, ec))
-        for (const auto& e : fs::directory_iterator(ann)) {
-          const std::string folder = e.path().filename().string();
-          const std::string suffix = "_pascal";
-          if (!e.is_directory(ec) || folder.size() <= suffix.size() ||
-              folder.compare(folder.size() - suffix.size(), suffix.size(), suffix) != 0)
-            continue;
-          const std::string cls = folder.substr(0, folder.size() - suffix.size());
-          std::set<std::string> keep;
-          if (std::find(classes.begin(), classes.end(), cls) != classes.end())
-            for (const auto& r : all)
-              if (std::any_of(r.objects.begin(), r.objects.end(), [&](const Object& o) { return o.name == cls; }))
-                keep.insert(r.id);
-          PruneStale(e.path(), keep, true);
-        }
+      for (const std::string& cls : Pascal3dClassFolders(ann)) {
+        std::set<std::string> keep;  // the records WritePascal3dRecords writes for cls
+        if (std::find(classes.begin(), classes.end(), cls) != classes.end())
+          for (const auto& r : all)
+            if (std::any_of(r.objects.begin(), r.objects.end(), [&](const Object& o) { return o.name == cls; }))
+              keep.insert(r.id);
+        PruneStale(ann / (cls + "_pascal"), keep, true);
+      }
     }
   }
   for (const auto& f : m.output.formats) {
@@ -215,44 +207,18 @@ void FinalizeAugmentation(const Manifest& m, const fs::path& out) {
 
 void MergeShards(const std::vector<fs::path>& shards, const fs::path& out) {
   if (shards.empty()) throw InputError("merge: no shard folders given");
-  // Shards 0 .. N-1 of one N, each once, none the output folder.
-  {
-    std::error_code ec;
-    const fs::path out_c = fs::weakly_canonical(out, ec);
-    int n = -1;
-    std::map<int, fs::path> seen;
-    for (const auto& s : shards) {
-      if (!fs::is_directory(s, ec) || !fs::exists(s / "manifest.json", ec))
-        throw InputError(Str(s.string(), ": not an augment output folder (no manifest.json)"));
-      if (fs::weakly_canonical(s, ec) == out_c)
-        throw InputError(Str("merge: the output folder ", out.string(), " is one of the shards"));
-      int k = 0, count = 1;
-      if (fs::exists(s / kShardFile, ec)) {
-        try {
-          const json j = json::parse(ReadFile(s / kShardFile));
-          k = j.at("shard").get<int>();
-          count = j.at("num_shards").get<int>();
-        } catch (const json::exception& e) {
-          throw InputError(Str((s / kShardFile).string(), ": unreadable (", e.what(), ")"));
-        }
-      }
-      if (n < 0) n = count;
-      if (count != n)
-        throw InputError(Str(s.string(), ": shard ", k, " of ", count, ", but ", shards[0].string(), " is of ", n,
-                             " shards"));
-      const auto [it, fresh] = seen.emplace(k, s);
-      if (!fresh)
-        throw InputError(Str(s.string(), ": shard ", k, " of ", n, " again (", it->second.string(), " is that shard)"));
-    }
-    std::string missing;
-    for (int k = 0; k < n; ++k)
-      if (!seen.count(k)) missing += Str(missing.empty() ? "" : ", ", k);
-    if (!missing.empty())
-      throw InputError(Str("merge: shard(s) ", missing, " of ", n, " missing: give every shard's folder"));
-  }
+  // Every folder an augment output of the same manifest, not --align-only, not the output
+  // folder; together shards 0 .. N-1 of one N, each once.
   std::string manifest_text;
+  std::error_code ec;
+  const fs::path out_c = fs::weakly_canonical(out, ec);
+  int n = -1;
+  std::map<int, fs::path> seen;
   for (const auto& s : shards) {
-    std::error_code ec;
+    if (!fs::is_directory(s, ec) || !fs::exists(s / "manifest.json", ec))
+      throw InputError(Str(s.string(), ": not an augment output folder (no manifest.json)"));
+    if (fs::weakly_canonical(s, ec) == out_c)
+      throw InputError(Str("merge: the output folder ", out.string(), " is one of the shards"));
     if (fs::exists(s / kAlignOnlyMarker, ec))
       throw InputError(Str(s.string(), ": made with --align-only (alignments, no views): run its shard again without "
                            "--align-only (with --align-from the shards) before merging"));
@@ -261,7 +227,29 @@ void MergeShards(const std::vector<fs::path>& shards, const fs::path& out) {
     else if (t != manifest_text)
       throw InputError(Str((s / "manifest.json").string(), ": made from a different manifest than ",
                            (shards[0] / "manifest.json").string()));
+    int k = 0, count = 1;
+    if (fs::exists(s / kShardFile, ec)) {
+      try {
+        const json j = json::parse(ReadFile(s / kShardFile));
+        k = j.at("shard").get<int>();
+        count = j.at("num_shards").get<int>();
+      } catch (const json::exception& e) {
+        throw InputError(Str((s / kShardFile).string(), ": unreadable (", e.what(), ")"));
+      }
+    }
+    if (n < 0) n = count;
+    if (count != n)
+      throw InputError(Str(s.string(), ": shard ", k, " of ", count, ", but ", shards[0].string(), " is of ", n,
+                           " shards"));
+    const auto [it, fresh] = seen.emplace(k, s);
+    if (!fresh)
+      throw InputError(Str(s.string(), ": shard ", k, " of ", n, " again (", it->second.string(), " is that shard)"));
   }
+  std::string missing;
+  for (int k = 0; k < n; ++k)
+    if (!seen.count(k)) missing += Str(missing.empty() ? "" : ", ", k);
+  if (!missing.empty())
+    throw InputError(Str("merge: shard(s) ", missing, " of ", n, " missing: give every shard's folder"));
   // Each file once: a file two shards hold (an image's original, an alignment both needed, the
   // front/rear vote's report, which every shard makes alike) must be the same bytes.
   auto copy_once = [&](const fs::path& f, const fs::path& dst) {
@@ -275,14 +263,12 @@ void MergeShards(const std::vector<fs::path>& shards, const fs::path& out) {
   };
   for (const auto& s : shards) {
     for (const char* sub : {"JPEGImages", "Annotations", "SegmentationObject", "provenance", "align", "skipped", "excluded"}) {
-      std::error_code ec;
       if (!fs::is_directory(s / sub, ec)) continue;
       std::vector<fs::path> files;
       for (const auto& e : fs::directory_iterator(s / sub)) files.push_back(e.path());
       std::sort(files.begin(), files.end());
       for (const auto& f : files) copy_once(f, out / sub / f.filename());
     }
-    std::error_code ec;
     if (fs::exists(s / "front_rear_vote.json", ec)) copy_once(s / "front_rear_vote.json", out / "front_rear_vote.json");
   }
   json j = json::parse(manifest_text);
@@ -300,7 +286,6 @@ void MergeShards(const std::vector<fs::path>& shards, const fs::path& out) {
   try {
     m = LoadManifest(tmp, lo);
   } catch (...) {
-    std::error_code ec;
     fs::remove(tmp, ec);
     throw;
   }

@@ -69,10 +69,7 @@ int RunAlign(const Args& args) {
     ThreadScope threads(common.threads);
     const Manifest m = LoadManifest(manifest_path);
     if (db_path.empty()) db_path = AlignDatabasePath(m);
-    if (!fs::exists(db_path))
-      throw InputError(Str(db_path, ": no shape-view database; run `viewaug build-db ", manifest_path, "` first"));
-    const ShapeViewDatabase db = LoadShapeViewDatabase(db_path);
-    CheckDatabaseMatchesManifest(db, m, db_path);
+    const ShapeViewDatabase db = LoadManifestDatabase(m, db_path);
     ShapeLibrary library(&db);
     EnsureGeneratedDatasets(m, common.quiet);  // a "generated" dataset is made on first use, as augment does
     const std::string envmap = AlignEnvmap(m);

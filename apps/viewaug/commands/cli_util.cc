@@ -55,21 +55,23 @@ int RunApp(CLI::App& app, const Args& args, const std::function<int()>& body) {
 }
 
 namespace {
-CLI::Validator NumberCheck(bool strict, const std::string& what) {
+// A finite number above 0 (strict) or at least 0; `what` says which in the message.
+CLI::Validator NumberCheck(bool strict, const std::string& what, const std::string& name) {
   return CLI::Validator(
       [strict, what](std::string& v) -> std::string {
-        double x = 0;
         char* end = nullptr;
-        x = std::strtod(v.c_str(), &end);
+        const double x = std::strtod(v.c_str(), &end);
         if (v.empty() || end == v.c_str() || *end != '\0' || !std::isfinite(x) || (strict ? !(x > 0) : !(x >= 0)))
           return Str("'", v, "': must be a number ", what);
         return std::string();
       },
-      what == ">= 0" ? "NONNEGATIVE" : "POSITIVE");
+      name);
 }
 }  // namespace
 
-CLI::Validator AtLeastZero() { return NumberCheck(false, ">= 0"); }
+CLI::Validator AtLeastZero() { return NumberCheck(false, ">= 0", "NONNEGATIVE"); }
+CLI::Validator AboveZero() { return NumberCheck(true, "> 0", "POSITIVE"); }
+
 CLI::Validator OutputFileName() {
   return CLI::Validator(
       [](std::string& v) -> std::string {
@@ -96,7 +98,6 @@ CLI::Validator WritableImageName() {
       },
       "IMAGE");
 }
-CLI::Validator AboveZero() { return NumberCheck(true, "> 0"); }
 
 void AddCommonOptions(CLI::App& app, CommonOptions* o) {
   app.add_option("--threads", o->threads, "Worker threads (0 = all cores, 1 = run inline)")
